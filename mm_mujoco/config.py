@@ -1,0 +1,522 @@
+"""Scenario configs: YAML loading, schema validation, the Table II random generator, resolution.
+
+Every error is a :class:`~mm_mujoco.errors.ConfigError` whose one-line message names the YAML
+path (``obstacles.ellipses[2].axes``), the value and what is allowed. Unknown keys are rejected
+with the close match suggested. Validation happens entirely here, before any run starts.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
+from .potentials import FAMILIES, avoidance
+from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict
+
+PAPER_CONFIG = "paper_3mm.yaml"
+_METHODS = ("LSODA", "BDF", "Radau")
+_PLATFORMS = ("wheeled", "ideal")
+
+
+def default_scenario_dict() -> dict[str, Any]:
+    """Table II defaults (paper Sec. V) for everything but the obstacles: the one place defaults live."""
+    return {
+        "robot": {
+            "links": [0.8, 0.8, 0.8],
+            "platform": {"length": 1.8, "width": 0.8},
+            "clearance": {"eps1": 0.1, "eps2": 0.1, "eps3": 0.2},
+            "limits": {"v_max": 5.0, "omega_max": [1.0, 1.0, 1.0], "phi_max": 7 * math.pi / 18},
+        },
+        "initial": {
+            "ee": [5.0, 5.0],
+            "theta": [0.0, math.pi / 3, -math.pi / 4, -math.pi / 4],
+            "v0": 1.0,
+            "omega": [0.05, 0.05, 0.05, 0.05],
+        },
+        "target": {"center": [49.0, 45.0], "radius": 0.5},
+        "workspace": {"width": 50.0, "height": 50.0},
+        "obstacles": {"ellipses": [], "rods": []},
+        "gains": {"alpha": 1.0, "xi": 0.5, "beta": 2.5, "delta": 500.0},
+        "sim": _settings_dict(SimSettings()),
+        "mujoco": _settings_dict(MujocoSettings()),
+    }
+
+
+def _settings_dict(settings: Any) -> dict[str, Any]:
+    return {f.name: getattr(settings, f.name) for f in fields(settings)}
+
+
+# ---------------------------------------------------------------- schema of allowed keys
+# A mapping's schema lists its keys; leaves are None. Lists of mappings use a one-element list.
+_OBSTACLE_RANDOM = {"seed": None, "ellipses": None, "rods": None, "margin": None, "max_attempts": None}
+_SCHEMA: dict[str, Any] = {
+    "robot": {
+        "links": None,
+        "platform": {"length": None, "width": None},
+        "clearance": {"eps1": None, "eps2": None, "eps3": None},
+        "limits": {"v_max": None, "omega_max": None, "phi_max": None},
+    },
+    "initial": {"ee": None, "theta": None, "v0": None, "omega": None},
+    "target": {"center": None, "radius": None},
+    "workspace": {"width": None, "height": None},
+    "obstacles": {
+        "ellipses": [{"center": None, "axes": None, "angle": None, "gamma": None}],
+        "rods": [{"start": None, "end": None, "sigma": None}],
+        "random": _OBSTACLE_RANDOM,
+    },
+    "gains": {"alpha": None, "xi": None, "beta": None, "delta": None},
+    "sim": {f.name: None for f in fields(SimSettings)},
+    "mujoco": {f.name: None for f in fields(MujocoSettings)},
+    "source": {"random_seed": None, "config": None},
+}
+
+
+def _check_keys(value: Any, schema: Any, path: str) -> None:
+    if isinstance(schema, dict):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {_show(value)}")
+        for key in value:
+            if not isinstance(key, str) or key not in schema:
+                close = difflib.get_close_matches(str(key), list(schema), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                where = f"{path}.{key}" if path else str(key)
+                allowed = ", ".join(schema)
+                raise UnknownKeyError(f"{where}: unknown key{hint}; allowed here: {allowed}")
+            _check_keys(value[key], schema[key], f"{path}.{key}" if path else key)
+    elif isinstance(schema, list):
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
+        for i, item in enumerate(value):
+            _check_keys(item, schema[0], f"{path}[{i}]")
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ---------------------------------------------------------------- typed leaf readers
+def _number(value: Any, path: str) -> float:
+    if isinstance(value, bool) or value is None:
+        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ConfigError(f"{path}: expected a number, got {_show(value)}") from None
+    if not isinstance(value, (int, float)):
+        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{path}: must be finite, got {value}")
+    return value
+
+
+def _positive(value: Any, path: str) -> float:
+    number = _number(value, path)
+    if number <= 0:
+        raise ConfigError(f"{path}: must be > 0, got {number:g}")
+    return number
+
+
+def _non_negative(value: Any, path: str) -> float:
+    number = _number(value, path)
+    if number < 0:
+        raise ConfigError(f"{path}: must be >= 0, got {number:g}")
+    return number
+
+
+def _integer(value: Any, path: str, minimum: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+        raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
+    if value < minimum:
+        raise ConfigError(f"{path}: must be >= {minimum}, got {int(value)}")
+    return int(value)
+
+
+def _vector(
+    value: Any, path: str, length: int | None, reader: Callable[[Any, str], float] = _number,
+    what: str = "",
+) -> np.ndarray:  # fmt: skip
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{path}: expected a list of numbers, got {_show(value)}")
+    if length is not None and len(value) != length:
+        raise ConfigError(f"{path}: expected {length} values{what}, got {len(value)}")
+    return np.array([reader(v, f"{path}[{i}]") for i, v in enumerate(value)], dtype=float)
+
+
+def _per_body(value: Any, path: str, n_bodies: int, reader=_positive) -> np.ndarray:
+    """A scalar (the same for every body) or one value per body m = 0..n."""
+    if isinstance(value, (list, tuple)):
+        return _vector(value, path, n_bodies, reader, f" (one per body m = 0..{n_bodies - 1})")
+    return np.full(n_bodies, reader(value, path))
+
+
+def _gain(value: Any, path: str, shape: tuple[int, ...], meaning: str) -> np.ndarray:
+    """A gain: a positive scalar, or the full list in the paper's order."""
+    if not isinstance(value, (list, tuple)):
+        return np.full(shape, _positive(value, path))
+    flat = np.asarray(value, dtype=object).reshape(-1) if _is_nested(value) else value
+    size = int(np.prod(shape))
+    if len(flat) != size:
+        raise ConfigError(f"{path}: expected a scalar or {size} values ({meaning}), got {len(flat)}")
+    return np.array([_positive(v, f"{path}[{i}]") for i, v in enumerate(flat)]).reshape(shape)
+
+
+def _is_nested(value: Sequence[Any]) -> bool:
+    if not all(isinstance(v, (list, tuple)) for v in value):
+        return False
+    return len({len(v) for v in value}) == 1
+
+
+# ---------------------------------------------------------------- loading
+class _SafeLoader(yaml.SafeLoader):
+    """safe_load's loader: tags that construct objects are refused."""
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping with ``yaml.safe_load`` semantics; every failure is a ConfigError."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such config file")
+    try:
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_SafeLoader)  # noqa: S506
+    except yaml.constructor.ConstructorError as exc:
+        mark = exc.problem_mark
+        where = f" (line {mark.line + 1})" if mark else ""
+        raise ConfigError(f"{path}: YAML tag not allowed{where}: {exc.problem}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {_show(data)}")
+    return data
+
+
+def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
+    """Path of a config shipped inside the package (works from any folder)."""
+    ref = resources.files("mm_mujoco") / "configs" / name
+    with resources.as_file(ref) as path:
+        return Path(path)
+
+
+def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
+    """Set ``a.b.0.c`` in a nested mapping (list items by index), creating mappings as needed."""
+    parts = dotted_key.split(".")
+    if not dotted_key or any(not p for p in parts):
+        raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
+    node: Any = raw
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.lstrip("-").isdigit() or not -len(node) <= int(part) < len(node):
+                raise ConfigError(f"{where}: no list item {part} (the list has {len(node)})")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key.path=value`` with the value read as YAML (``--set gains.delta=100``)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected key.path=value")
+    try:
+        parsed = yaml.load(value, Loader=_SafeLoader)  # noqa: S506
+    except yaml.YAMLError:
+        raise ConfigError(f"--set {key}: value {value!r} is not valid YAML") from None
+    return key.strip(), parsed
+
+
+def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_scenario(
+    source: str | Path | Mapping[str, Any] | None = None,
+    *,
+    seed: int | None = None,
+    overrides: Sequence[tuple[str, Any]] = (),
+) -> Scenario:
+    """Load, validate and resolve a scenario.
+
+    Args:
+        source: a YAML path, an already-parsed mapping, or None for the bundled paper scenario.
+        seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
+        overrides: ``(dotted.key, value)`` pairs applied before validation.
+
+    Raises:
+        ConfigError (or a subclass) with a one-line message naming the field.
+    """
+    if source is None:
+        source = bundled_config_path()
+    raw = dict(source) if isinstance(source, Mapping) else load_yaml(source)
+    raw = copy.deepcopy(raw)
+    _check_keys(raw, _SCHEMA, "")
+    for key, value in overrides:
+        set_dotted(raw, key, value)
+    if seed is not None:
+        random_block = raw.get("obstacles", {}).get("random")
+        if not isinstance(random_block, dict):
+            raise ConfigError("--seed: the scenario has no obstacles.random block to seed")
+        random_block["seed"] = seed
+    _check_keys(raw, _SCHEMA, "")
+    return resolve(raw)
+
+
+def resolve(raw: Mapping[str, Any]) -> Scenario:
+    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario."""
+    cfg = _merge(default_scenario_dict(), raw)
+    robot = cfg["robot"]
+    links = _vector(robot["links"], "robot.links", None, _positive)
+    if links.size == 0:
+        raise ConfigError("robot.links: need at least one link")
+    n = links.size
+    plat = robot["platform"]
+    length = _positive(plat["length"], "robot.platform.length")
+    width = _positive(plat["width"], "robot.platform.width")
+    clear = robot["clearance"]
+    eps = [_non_negative(clear[k], f"robot.clearance.{k}") for k in ("eps1", "eps2", "eps3")]
+    lim = robot["limits"]
+    v_max = _positive(lim["v_max"], "robot.limits.v_max")
+    omega_max = _vector(lim["omega_max"], "robot.limits.omega_max", n, _positive, f" (n = {n})")
+    phi_max = _positive(lim["phi_max"], "robot.limits.phi_max")
+    if phi_max >= math.pi / 2:
+        raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
+
+    init = cfg["initial"]
+    ee = _vector(init["ee"], "initial.ee", 2)
+    theta = _vector(init["theta"], "initial.theta", n + 1, what=f" (θ0..θ{n})")
+    v0 = _number(init["v0"], "initial.v0")
+    omega = _vector(init["omega"], "initial.omega", n + 1, what=f" (ω0..ω{n})")
+    state = np.concatenate([ee, theta, [v0], omega])
+
+    target = _vector(cfg["target"]["center"], "target.center", 2)
+    target_radius = _positive(cfg["target"]["radius"], "target.radius")
+    ws = np.array([
+        _positive(cfg["workspace"]["width"], "workspace.width"),
+        _positive(cfg["workspace"]["height"], "workspace.height"),
+    ])  # fmt: skip
+    if not (0 < target[0] < ws[0] and 0 < target[1] < ws[1]):
+        raise ConfigError(
+            f"target.center: {target.tolist()} is outside the workspace (0, {ws[0]:g}) × (0, {ws[1]:g})"
+        )
+    radii = _radii(length, width, links, eps)
+    if min(ws) <= 2 * radii.sum():
+        raise ConfigError(
+            f"workspace: {ws[0]:g} × {ws[1]:g} is too small for the robot; both sides must exceed "
+            f"2Σr_m = {2 * radii.sum():.3f} m (paper Sec. III-B-1)"
+        )
+
+    gains = cfg["gains"]
+    alpha = _gain(gains["alpha"], "gains.alpha", (n + 1, 4), f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper")
+    xi = _gain(gains["xi"], "gains.xi", (2 * n - 1,), f"2n−1 = {2 * n - 1}, S_1..S_{2 * n - 1}")
+    beta = _gain(gains["beta"], "gains.beta", (n + 2,), f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}")
+    delta = _gain(gains["delta"], "gains.delta", (n + 2,), f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}")
+
+    sim = _sim_settings(cfg["sim"])
+    mujoco_settings = _mujoco_settings(cfg["mujoco"])
+    ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
+    rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
+    random_seed = None
+    random_block = cfg["obstacles"].get("random")
+    source_block = cfg.get("source") or {}
+    base = dict(
+        links=links, platform_length=length, platform_width=width, eps1=eps[0], eps2=eps[1],
+        eps3=eps[2], v_max=v_max, omega_max=omega_max, phi_max=phi_max, initial_state=state,
+        target_center=target, target_radius=target_radius, workspace=ws, alpha=alpha, xi=xi,
+        beta=beta, delta=delta, sim=sim, mujoco=mujoco_settings,
+    )  # fmt: skip
+    if random_block is not None:
+        from .random_layout import draw_layout
+
+        random_seed, extra_ellipses, extra_rods = draw_layout(
+            random_block, _scenario(base, ellipses, rods, None), "obstacles.random"
+        )
+        ellipses = [np.concatenate([a, b]) for a, b in zip(ellipses, extra_ellipses, strict=True)]
+        rods = [np.concatenate([a, b]) for a, b in zip(rods, extra_rods, strict=True)]
+    elif "random_seed" in source_block:
+        random_seed = _integer(source_block["random_seed"], "source.random_seed")
+    scenario = _scenario(base, ellipses, rods, random_seed)
+    check_initial_domain(scenario)
+    return scenario
+
+
+def _scenario(base: dict[str, Any], ellipses, rods, seed: int | None) -> Scenario:
+    return Scenario(
+        **base, ellipse_center=ellipses[0], ellipse_axes=ellipses[1], ellipse_angle=ellipses[2],
+        ellipse_gamma=ellipses[3], rod_start=rods[0], rod_end=rods[1], rod_sigma=rods[2],
+        random_seed=seed,
+    )  # fmt: skip
+
+
+def _radii(length: float, width: float, links: np.ndarray, eps: list[float]) -> np.ndarray:
+    from .kinematics import protective_radii
+
+    return protective_radii(np.concatenate([[length], links]), width, *eps)
+
+
+def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
+    centers, axes, angles, gammas = [], [], [], []
+    for i, item in enumerate(items):
+        path = f"obstacles.ellipses[{i}]"
+        for key in ("center", "axes", "angle"):
+            if key not in item:
+                raise ConfigError(f"{path}.{key}: missing")
+        centers.append(_vector(item["center"], f"{path}.center", 2))
+        axes.append(_vector(item["axes"], f"{path}.axes", 2, _positive, " (A, B)"))
+        angles.append(_number(item["angle"], f"{path}.angle"))
+        gammas.append(_per_body(item.get("gamma", 3.0), f"{path}.gamma", n + 1))
+    return [
+        np.array(centers).reshape(-1, 2), np.array(axes).reshape(-1, 2),
+        np.array(angles).reshape(-1), np.array(gammas).reshape(-1, n + 1),
+    ]  # fmt: skip
+
+
+def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
+    starts, ends, sigmas = [], [], []
+    for i, item in enumerate(items):
+        path = f"obstacles.rods[{i}]"
+        for key in ("start", "end"):
+            if key not in item:
+                raise ConfigError(f"{path}.{key}: missing")
+        start = _vector(item["start"], f"{path}.start", 2)
+        end = _vector(item["end"], f"{path}.end", 2)
+        if np.allclose(start, end):
+            raise ConfigError(f"{path}: start and end coincide ({start.tolist()}); a rod needs length")
+        starts.append(start)
+        ends.append(end)
+        sigmas.append(_per_body(item.get("sigma", 0.5), f"{path}.sigma", n + 1))
+    return [
+        np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
+        np.array(sigmas).reshape(-1, n + 1),
+    ]  # fmt: skip
+
+
+def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
+    method = block["method"]
+    if method not in _METHODS:
+        raise ConfigError(f"sim.method: {_show(method)} is not one of {', '.join(_METHODS)}")
+    values = {
+        name: _positive(block[name], f"sim.{name}")
+        for name in ("t_max", "output_dt", "rtol", "atol", "speed_tol", "stall_tol")
+    }
+    return SimSettings(method=method, **values)
+
+
+def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
+    values: dict[str, Any] = {}
+    for f in fields(MujocoSettings):
+        default = getattr(MujocoSettings(), f.name)
+        path = f"mujoco.{f.name}"
+        value = block[f.name]
+        if f.name == "platform":
+            if value not in _PLATFORMS:
+                raise ConfigError(f"{path}: {_show(value)} is not one of {', '.join(_PLATFORMS)}")
+            values[f.name] = value
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
+            values[f.name] = value
+        elif isinstance(default, int):
+            values[f.name] = _integer(value, path, minimum=1)
+        elif isinstance(default, float):
+            values[f.name] = _positive(value, path)
+        else:
+            values[f.name] = value
+    return MujocoSettings(**values)
+
+
+_BODY_NAMES = ("platform",)
+
+
+def body_name(m: int) -> str:
+    """'platform' for m = 0, 'link k' for m = k."""
+    return "platform" if m == 0 else f"link {m}"
+
+
+def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
+    """Human-readable reasons a state is outside D(L) (empty when every avoidance function > 0)."""
+    values = avoidance(scenario.params, state)
+    reasons: list[str] = []
+    wall_names = ("left", "lower", "right", "upper")
+    for m, k in zip(*np.nonzero(values["W"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} touches the {wall_names[k]} wall (W = {values['W'][m, k]:.3g})")
+    for m, l in zip(*np.nonzero(values["EO"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} overlaps ellipse {l} (EO = {values['EO'][m, l]:.3g})")
+    for m, k in zip(*np.nonzero(values["RO"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} overlaps rod {k} (RO = {values['RO'][m, k]:.3g})")
+    n = scenario.n
+    for i in np.nonzero(values["S"] <= 0)[0]:
+        if i == 2 * n - 2:
+            reasons.append("θ1 must lie in (−π/2, π/2)")
+        else:
+            m = i // 2 + 2
+            reasons.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
+    names = ["v0", "ω0"] + [f"ω{k}" for k in range(1, n + 1)]
+    bounds = scenario.nu_max
+    for r in np.nonzero(values["U"] <= 0)[0]:
+        reasons.append(f"|{names[r]}| must be < {bounds[r]:.4g}")
+    return reasons
+
+
+def check_initial_domain(scenario: Scenario) -> None:
+    """Raise DomainError when the initial state is outside the Lyapunov domain D(L)."""
+    reasons = domain_violations(scenario, scenario.initial_state)
+    if reasons:
+        more = f" (and {len(reasons) - 1} more)" if len(reasons) > 1 else ""
+        raise DomainError(f"initial: state outside the Lyapunov domain: {reasons[0]}{more}")
+
+
+def save_scenario(scenario: Scenario, path: str | Path) -> None:
+    """Write the resolved scenario as YAML (loading it back gives an equal Scenario)."""
+    text = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False, default_flow_style=None, width=100)
+    Path(path).write_text(text, encoding="utf-8")
+
+
+__all__ = [
+    "FAMILIES",
+    "PAPER_CONFIG",
+    "PlacementError",
+    "bundled_config_path",
+    "check_initial_domain",
+    "default_scenario_dict",
+    "domain_violations",
+    "load_scenario",
+    "load_yaml",
+    "parse_override",
+    "resolve",
+    "save_scenario",
+    "set_dotted",
+]

@@ -1,0 +1,228 @@
+"""Avoidance functions, the Lyapunov function L and its exact gradient (Theorem 1).
+
+Families (paper Sec. III, paper-notes "Avoidance functions"), each must stay > 0:
+W walls (eq. for W_{4m+1..4m+4}), EO ellipses (with the (B_l + r_m) typo fixed), RO rods (closest
+point, λ clipped to [0, 1]), S singularities, U velocity bounds. L = F(1 + Φ) + ½|ν|² with
+F = ½|ee − p|² and Φ = Σα/W + Σγ/EO + Σσ/RO + Σξ/S + Σβ/U. Vectorised over bodies × obstacles by
+numba loops; the kernels take the fields of :class:`mm_mujoco.scenario.ControlParams` in order.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .kinematics import body_centres
+from .scenario import ControlParams
+
+FAMILIES = ("W", "EO", "RO", "S", "U")
+
+
+class Lyapunov(NamedTuple):
+    """L at a state, ∂L/∂q (n+3,), and g (n+2,) with ∂L/∂ν_r = g_r ν_r."""
+
+    value: float
+    grad_q: np.ndarray
+    g: np.ndarray
+
+
+@njit(cache=True, fastmath=False)
+def _lyapunov_kernel(
+    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_angle, gamma,
+    rod_start, rod_end, sigma, xi, beta, nu_max, delta,
+):  # fmt: skip
+    n1 = lengths.shape[0]
+    n = n1 - 1
+    q = state[: n + 3]
+    nu = state[n + 3 :]
+    p = body_centres(q, lengths)
+    # h[m] = ∇_{p_m} Φ (the body-dependent part), phi_sum = Φ
+    h = np.zeros((n1, 2))
+    phi_sum = 0.0
+    for m in range(n1):
+        px = p[m, 0]
+        py = p[m, 1]
+        r = radii[m]
+        # walls: left, lower, right, upper
+        w = px - r
+        phi_sum += alpha[m, 0] / w
+        h[m, 0] -= alpha[m, 0] / (w * w)
+        w = py - r
+        phi_sum += alpha[m, 1] / w
+        h[m, 1] -= alpha[m, 1] / (w * w)
+        w = workspace[0] - r - px
+        phi_sum += alpha[m, 2] / w
+        h[m, 0] += alpha[m, 2] / (w * w)
+        w = workspace[1] - r - py
+        phi_sum += alpha[m, 3] / w
+        h[m, 1] += alpha[m, 3] / (w * w)
+        for l in range(ell_center.shape[0]):
+            cpsi = math.cos(ell_angle[l])
+            spsi = math.sin(ell_angle[l])
+            dx = px - ell_center[l, 0]
+            dy = py - ell_center[l, 1]
+            du = dx * cpsi + dy * spsi
+            dv = -dx * spsi + dy * cpsi
+            ia = 1.0 / ((ell_axes[l, 0] + r) * (ell_axes[l, 0] + r))
+            ib = 1.0 / ((ell_axes[l, 1] + r) * (ell_axes[l, 1] + r))
+            eo = 0.5 * (du * du * ia + dv * dv * ib - 1.0)
+            phi_sum += gamma[m, l] / eo
+            coef = -gamma[m, l] / (eo * eo)
+            h[m, 0] += coef * (du * ia * cpsi - dv * ib * spsi)
+            h[m, 1] += coef * (du * ia * spsi + dv * ib * cpsi)
+        for k in range(rod_start.shape[0]):
+            ax = rod_start[k, 0]
+            ay = rod_start[k, 1]
+            sx = rod_end[k, 0] - ax
+            sy = rod_end[k, 1] - ay
+            lam = ((px - ax) * sx + (py - ay) * sy) / (sx * sx + sy * sy)
+            lam = min(1.0, max(0.0, lam))
+            ex = px - (ax + lam * sx)
+            ey = py - (ay + lam * sy)
+            ro = 0.5 * (ex * ex + ey * ey - r * r)
+            phi_sum += sigma[m, k] / ro
+            coef = -sigma[m, k] / (ro * ro)
+            h[m, 0] += coef * ex
+            h[m, 1] += coef * ey
+    # singularities: explicit θ-dependence
+    dphi_dtheta = np.zeros(n1)
+    for m in range(2, n1):
+        th = q[2 + m]
+        sgn = 1.0 if th > 0 else -1.0
+        sa = abs(th)
+        sb = math.pi - abs(th)
+        xa = xi[2 * m - 4]
+        xb = xi[2 * m - 3]
+        phi_sum += xa / sa + xb / sb
+        dphi_dtheta[m] += (-xa / (sa * sa) + xb / (sb * sb)) * sgn
+    th1 = q[3]
+    s1 = 0.5 * (0.25 * math.pi * math.pi - th1 * th1)
+    x1 = xi[2 * n - 2]
+    phi_sum += x1 / s1
+    dphi_dtheta[1] += x1 * th1 / (s1 * s1)
+    # velocity bounds
+    n_nu = nu.shape[0]
+    u_terms = np.empty(n_nu)
+    for r_ in range(n_nu):
+        u_r = 0.5 * (nu_max[r_] * nu_max[r_] - nu[r_] * nu[r_])
+        u_terms[r_] = u_r
+        phi_sum += beta[r_] / u_r
+    ex = q[0] - target[0]
+    ey = q[1] - target[1]
+    f = 0.5 * (ex * ex + ey * ey)
+    kinetic = 0.0
+    for r_ in range(n_nu):
+        kinetic += 0.5 * nu[r_] * nu[r_]
+    value = f * (1.0 + phi_sum) + kinetic
+    grad_q = np.zeros(n + 3)
+    hx = 0.0
+    hy = 0.0
+    for m in range(n1):
+        hx += h[m, 0]
+        hy += h[m, 1]
+    grad_q[0] = (1.0 + phi_sum) * ex + f * hx
+    grad_q[1] = (1.0 + phi_sum) * ey + f * hy
+    # ∂p_m/∂θj = Σ_{k ≥ max(j, m)} d_mk (sin φk, −cos φk), d_mm = ℓm/2, d_mk = ℓk (k > m)
+    cos_phi = np.empty(n1)
+    sin_phi = np.empty(n1)
+    acc = 0.0
+    for k in range(n1):
+        acc += q[2 + k]
+        cos_phi[k] = math.cos(acc)
+        sin_phi[k] = math.sin(acc)
+    per_k = np.zeros(n1)
+    for m in range(n1):
+        for k in range(m, n1):
+            d = 0.5 * lengths[m] if k == m else lengths[k]
+            per_k[k] += d * (h[m, 0] * sin_phi[k] - h[m, 1] * cos_phi[k])
+    suffix = 0.0
+    for j in range(n1 - 1, -1, -1):
+        suffix += per_k[j]
+        grad_q[2 + j] = f * (suffix + dphi_dtheta[j])
+    g = np.empty(n_nu)
+    for r_ in range(n_nu):
+        g[r_] = 1.0 + beta[r_] * f / (u_terms[r_] * u_terms[r_])
+    return value, grad_q, g
+
+
+@njit(cache=True)
+def _avoidance_kernel(
+    state, lengths, radii, workspace, ell_center, ell_axes, ell_angle, rod_start, rod_end, nu_max,
+):  # fmt: skip
+    """Every avoidance function's value: W (n+1, 4), EO (n+1, q), RO (n+1, z), S (2n-1,), U (n+2,)."""
+    n1 = lengths.shape[0]
+    n = n1 - 1
+    q = state[: n + 3]
+    nu = state[n + 3 :]
+    p = body_centres(q, lengths)
+    walls = np.empty((n1, 4))
+    eo = np.empty((n1, ell_center.shape[0]))
+    ro = np.empty((n1, rod_start.shape[0]))
+    for m in range(n1):
+        px = p[m, 0]
+        py = p[m, 1]
+        r = radii[m]
+        walls[m, 0] = px - r
+        walls[m, 1] = py - r
+        walls[m, 2] = workspace[0] - r - px
+        walls[m, 3] = workspace[1] - r - py
+        for l in range(ell_center.shape[0]):
+            cpsi = math.cos(ell_angle[l])
+            spsi = math.sin(ell_angle[l])
+            dx = px - ell_center[l, 0]
+            dy = py - ell_center[l, 1]
+            du = (dx * cpsi + dy * spsi) / (ell_axes[l, 0] + r)
+            dv = (-dx * spsi + dy * cpsi) / (ell_axes[l, 1] + r)
+            eo[m, l] = 0.5 * (du * du + dv * dv - 1.0)
+        for k in range(rod_start.shape[0]):
+            ax = rod_start[k, 0]
+            ay = rod_start[k, 1]
+            sx = rod_end[k, 0] - ax
+            sy = rod_end[k, 1] - ay
+            lam = ((px - ax) * sx + (py - ay) * sy) / (sx * sx + sy * sy)
+            lam = min(1.0, max(0.0, lam))
+            ex = px - (ax + lam * sx)
+            ey = py - (ay + lam * sy)
+            ro[m, k] = 0.5 * (ex * ex + ey * ey - r * r)
+    sing = np.empty(2 * n - 1)
+    for m in range(2, n1):
+        sing[2 * m - 4] = abs(q[2 + m])
+        sing[2 * m - 3] = math.pi - abs(q[2 + m])
+    sing[2 * n - 2] = 0.5 * (0.5 * math.pi - q[3]) * (0.5 * math.pi + q[3])
+    ubound = 0.5 * (nu_max * nu_max - nu * nu)
+    return walls, eo, ro, sing, ubound
+
+
+def lyapunov(params: ControlParams, state: np.ndarray) -> Lyapunov:
+    """L(x), ∂L/∂q and g at a state x ∈ R^{2n+5} (Theorem 1, done exactly as in paper-notes)."""
+    value, grad_q, g = _lyapunov_kernel(np.asarray(state, dtype=float), *params)
+    return Lyapunov(float(value), grad_q, g)
+
+
+def gradient(params: ControlParams, state: np.ndarray) -> np.ndarray:
+    """The full gradient ∂L/∂x ∈ R^{2n+5}: (∂L/∂q, g ∘ ν)."""
+    state = np.asarray(state, dtype=float)
+    lyap = lyapunov(params, state)
+    nu = state[state.shape[0] - lyap.g.shape[0] :]
+    return np.concatenate([lyap.grad_q, lyap.g * nu])
+
+
+def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]:
+    """Every avoidance function at a state, by family: W (n+1, 4), EO (n+1, q), RO (n+1, z),
+    S (2n−1,) and U (n+2,). The state is in the Lyapunov domain iff all are > 0."""
+    values = _avoidance_kernel(
+        np.asarray(state, dtype=float), params.lengths, params.radii, params.workspace,
+        params.ell_center, params.ell_axes, params.ell_angle, params.rod_start, params.rod_end,
+        params.nu_max,
+    )  # fmt: skip
+    return dict(zip(FAMILIES, values, strict=True))
+
+
+def family_minima(params: ControlParams, state: np.ndarray) -> np.ndarray:
+    """(5,) minimum of each avoidance family W, EO, RO, S, U (+inf for an empty family)."""
+    return np.array(
+        [float(np.min(v)) if v.size else math.inf for v in avoidance(params, state).values()]
+    )

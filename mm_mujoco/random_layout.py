@@ -1,0 +1,117 @@
+"""The Table II random obstacle generator (paper Sec. V, intervals read as in paper-notes).
+
+Ellipse centres in [3, η−3]², semi-axes in (0, 3], ψ ∈ [−π, π], γ ∈ [1, 5] per (body, obstacle);
+rod starts in [4, η−4]², ends within ±4 of the start per axis, σ ∈ (0, 1] per (body, obstacle).
+An obstacle that would cover an initial body (inflated by its radius plus ``margin``) or the target
+(kept clear for link n in any pose) is rejected and redrawn, at most ``max_attempts`` times.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigError, PlacementError
+from .kinematics import body_centres
+from .scenario import Scenario
+
+DEFAULTS = {"seed": 0, "ellipses": 20, "rods": 20, "margin": 0.5, "max_attempts": 1000}
+
+
+def _clearances(base: Scenario, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points to keep clear and the radius around each: initial bodies, and the target."""
+    n = base.n
+    centres = body_centres(base.initial_state[: n + 3].copy(), base.lengths)
+    radii = base.radii + margin
+    target_radius = base.target_radius + base.links[-1] / 2 + base.radii[-1] + margin
+    points = np.vstack([centres, base.target_center[None, :]])
+    return points, np.concatenate([radii, [target_radius]])
+
+
+def _ellipse_clear(points, radii, center, axes, angle) -> bool:
+    c, s = math.cos(angle), math.sin(angle)
+    d = points - center
+    du = (d[:, 0] * c + d[:, 1] * s) / (axes[0] + radii)
+    dv = (-d[:, 0] * s + d[:, 1] * c) / (axes[1] + radii)
+    return bool(np.all(du * du + dv * dv > 1.0))
+
+
+def _rod_clear(points, radii, start, end) -> bool:
+    seg = end - start
+    lam = np.clip(((points - start) @ seg) / (seg @ seg), 0.0, 1.0)
+    closest = start + lam[:, None] * seg
+    return bool(np.all(np.linalg.norm(points - closest, axis=1) > radii))
+
+
+def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
+    if not isinstance(block, Mapping):
+        raise ConfigError(f"{path}: expected a mapping like {{seed: 0, ellipses: 20, rods: 20}}")
+    out = dict(DEFAULTS, **block)
+    for key in ("seed", "ellipses", "rods", "max_attempts"):
+        value = out[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "max_attempts" else 0):
+            raise ConfigError(f"{path}.{key}: expected a non-negative integer, got {value!r}")
+    margin = out["margin"]
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
+        raise ConfigError(f"{path}.margin: expected a number >= 0, got {margin!r}")
+    return out
+
+
+def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles.random"):
+    """Draw Table II obstacles with ``np.random.default_rng(seed)``.
+
+    Returns:
+        (seed, [centres (q,2), axes (q,2), angles (q,), gamma (q, n+1)],
+         [starts (z,2), ends (z,2), sigma (z, n+1)])
+    """
+    spec = _read_block(block, path)
+    rng = np.random.default_rng(spec["seed"])
+    eta = base.workspace
+    bodies = base.n + 1
+    points, radii = _clearances(base, float(spec["margin"]))
+    if np.any(eta <= 8.0):
+        raise PlacementError(f"{path}: the workspace must exceed 8 m per side for Table II obstacles")
+    ellipses: list[tuple] = []
+    for index in range(spec["ellipses"]):
+        for _ in range(spec["max_attempts"]):
+            center = rng.uniform([3.0, 3.0], eta - 3.0)
+            axes = 3.0 - rng.uniform(0.0, 3.0, size=2)  # (0, 3]: a zero axis is degenerate
+            angle = rng.uniform(-math.pi, math.pi)
+            gamma = rng.uniform(1.0, 5.0, size=bodies)
+            if _ellipse_clear(points, radii, center, axes, angle):
+                ellipses.append((center, axes, angle, gamma))
+                break
+        else:
+            raise PlacementError(
+                f"{path}: could not place ellipse {index} clear of the robot and target "
+                f"in {spec['max_attempts']} attempts"
+            )
+    rods: list[tuple] = []
+    for index in range(spec["rods"]):
+        for _ in range(spec["max_attempts"]):
+            start = rng.uniform([4.0, 4.0], eta - 4.0)
+            end = start + rng.uniform(-4.0, 4.0, size=2)
+            sigma = 1.0 - rng.uniform(0.0, 1.0, size=bodies)  # (0, 1]: σ must be > 0
+            if np.hypot(*(end - start)) > 1e-6 and _rod_clear(points, radii, start, end):
+                rods.append((start, end, sigma))
+                break
+        else:
+            raise PlacementError(
+                f"{path}: could not place rod {index} clear of the robot and target "
+                f"in {spec['max_attempts']} attempts"
+            )
+    ell = [
+        np.array([e[0] for e in ellipses]).reshape(-1, 2),
+        np.array([e[1] for e in ellipses]).reshape(-1, 2),
+        np.array([e[2] for e in ellipses]).reshape(-1),
+        np.array([e[3] for e in ellipses]).reshape(-1, bodies),
+    ]
+    rod = [
+        np.array([r[0] for r in rods]).reshape(-1, 2),
+        np.array([r[1] for r in rods]).reshape(-1, 2),
+        np.array([r[2] for r in rods]).reshape(-1, bodies),
+    ]
+    return int(spec["seed"]), ell, rod

@@ -1,0 +1,142 @@
+"""A finished run in memory (:class:`Run`) and its run directory on disk.
+
+Run directory contract (public: users script against these names):
+``scenario.yaml`` (resolved), ``trajectory.npz`` (``t``, ``state``, ``u``, ``L``, ``Ldot``,
+``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` plus backend extras), ``summary.json``,
+and ``figures/``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import load_scenario, save_scenario
+from .potentials import FAMILIES
+from .scenario import Scenario
+
+OUTCOMES = ("reached", "stalled", "collision", "constraint_violation", "timeout", "diverged")
+CORE_ARRAYS = ("t", "state", "u", "L", "Ldot") + tuple(f"min_{f}" for f in FAMILIES)
+
+
+@dataclass
+class Run:
+    """Arrays sampled along a run, its outcome and summary numbers.
+
+    state is (T, 2n+5) in the paper's order; u is (T, n+2); minima is (T, 5) for W, EO, RO, S, U.
+    """
+
+    scenario: Scenario
+    backend: str
+    outcome: str
+    t: np.ndarray
+    state: np.ndarray
+    u: np.ndarray
+    L: np.ndarray
+    Ldot: np.ndarray
+    minima: np.ndarray
+    wall_time_s: float = 0.0
+    message: str = ""
+    extra_arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    extra_summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t_final(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
+
+    @property
+    def final_distance(self) -> float:
+        """Distance of the last end-effector sample from the target centre [m]."""
+        return float(np.hypot(*(self.state[-1, :2] - self.scenario.target_center)))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        core = {"t": self.t, "state": self.state, "u": self.u, "L": self.L, "Ldot": self.Ldot}
+        core.update({f"min_{f}": self.minima[:, i] for i, f in enumerate(FAMILIES)})
+        return {**core, **self.extra_arrays}
+
+    def summary(self) -> dict[str, Any]:
+        min_avoid = {f: _finite_or_none(np.min(self.minima[:, i])) for i, f in enumerate(FAMILIES)}
+        out: dict[str, Any] = {
+            "backend": self.backend,
+            "outcome": self.outcome,
+            "message": self.message,
+            "t_final": self.t_final,
+            "final_distance": self.final_distance,
+            "min_avoidance": min_avoid,
+            "wall_time_s": float(self.wall_time_s),
+            "n_links": self.scenario.n,
+            "samples": int(self.t.size),
+            "random_seed": self.scenario.random_seed,
+        }
+        out.update(self.extra_summary)
+        return out
+
+
+def _finite_or_none(value: float) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (tmp file, then rename), NaN written as null."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_json_default, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def prepare_run_dir(out_dir: str | Path, scenario: Scenario) -> Path:
+    """Create the directory and write the resolved ``scenario.yaml`` before any work."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_scenario(scenario, out / "scenario.yaml")
+    return out
+
+
+def write_run(run: Run, out_dir: str | Path, figures: bool = True) -> Path:
+    """Write trajectory.npz and summary.json (and the figures) into a prepared run directory."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "scenario.yaml").exists():
+        save_scenario(run.scenario, out / "scenario.yaml")
+    tmp = out / "trajectory.tmp.npz"
+    np.savez_compressed(tmp, **run.arrays())
+    os.replace(tmp, out / "trajectory.npz")
+    write_json(out / "summary.json", run.summary())
+    if figures:
+        from .plots import run_figures
+
+        run_figures(run, out / "figures")
+    return out
+
+
+def load_run(run_dir: str | Path) -> Run:
+    """Read a run directory back into a :class:`Run` (scenario, arrays, summary)."""
+    run_dir = Path(run_dir)
+    scenario = load_scenario(run_dir / "scenario.yaml")
+    summary = json.loads((run_dir / "summary.json").read_text())
+    with np.load(run_dir / "trajectory.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
+    core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
+    known = {"backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
+             "wall_time_s", "n_links", "samples", "random_seed"}  # fmt: skip
+    return Run(
+        scenario=scenario, backend=summary["backend"], outcome=summary["outcome"], minima=minima,
+        wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
+        extra_arrays=arrays, extra_summary={k: v for k, v in summary.items() if k not in known},
+        **core,
+    )  # fmt: skip

@@ -1,0 +1,242 @@
+"""The immutable, fully resolved scenario that every backend, plot and comparison takes.
+
+Only :mod:`mm_mujoco.config` builds one (from YAML); :func:`scenario_to_dict` writes it back so that
+the written ``scenario.yaml`` reproduces the run bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
+
+import numpy as np
+
+
+class ControlParams(NamedTuple):
+    """Arrays the math kernels take, in the shapes they expect (n = number of links).
+
+    lengths: (n+1,) ℓ0..ℓn [m]; radii: (n+1,) r0..rn [m]; target: (2,) [m]; workspace: (2,) η1, η2 [m];
+    alpha: (n+1, 4); ell_center (q, 2), ell_axes (q, 2), ell_angle (q,), gamma (n+1, q);
+    rod_start (z, 2), rod_end (z, 2), sigma (n+1, z); xi (2n-1,); beta, nu_max, delta: (n+2,).
+    """
+
+    lengths: np.ndarray
+    radii: np.ndarray
+    target: np.ndarray
+    workspace: np.ndarray
+    alpha: np.ndarray
+    ell_center: np.ndarray
+    ell_axes: np.ndarray
+    ell_angle: np.ndarray
+    gamma: np.ndarray
+    rod_start: np.ndarray
+    rod_end: np.ndarray
+    sigma: np.ndarray
+    xi: np.ndarray
+    beta: np.ndarray
+    nu_max: np.ndarray
+    delta: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class SimSettings:
+    """Integration and outcome-detection settings (``sim:`` in YAML)."""
+
+    t_max: float = 600.0
+    output_dt: float = 0.02  # [s] sampling of the written trajectory
+    method: str = "LSODA"  # scipy stiff solver: LSODA, BDF or Radau
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    speed_tol: float = 1e-2  # reached/stalled: every |ν_r| below this
+    stall_tol: float = 1e-4  # stalled: every |G_r/δ_r| below this, outside the target
+
+
+@dataclass(frozen=True, slots=True)
+class MujocoSettings:
+    """Physical model and closed-loop settings (``mujoco:`` in YAML)."""
+
+    platform: str = "wheeled"  # wheeled | ideal
+    timestep: float = 0.002  # [s]
+    control_every: int = 1  # physics steps per controller evaluation
+    chassis_mass: float = 40.0  # [kg]
+    link_density: float = 300.0  # [kg/m^3] of the arm capsules
+    link_radius: float = 0.05  # [m] arm capsule radius
+    wheel_radius: float = 0.3  # [m]
+    friction: float = 1.0  # wheel-ground sliding friction μ
+    wheel_torque_max: float = 200.0  # [N m] per rear wheel
+    arm_torque_max: float = 2000.0  # [N m] per arm joint
+    height: float = 0.6  # [m] arm plane height above the ground
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A resolved scenario: robot, initial state, target, workspace, obstacles, gains, settings.
+
+    Angles are in radians, lengths in metres. Arrays are read-only. ``initial_state`` follows the
+    paper's state order x = (x, y, θ0..θn, v0, ω0..ωn) ∈ R^{2n+5} (paper-notes, "State").
+    """
+
+    links: np.ndarray  # (n,) ℓ1..ℓn
+    platform_length: float  # ℓ0
+    platform_width: float  # b0
+    eps1: float
+    eps2: float
+    eps3: float
+    v_max: float
+    omega_max: np.ndarray  # (n,) ω1max..ωnmax
+    phi_max: float  # maximal steering angle
+    initial_state: np.ndarray  # (2n+5,)
+    target_center: np.ndarray  # (2,)
+    target_radius: float
+    workspace: np.ndarray  # (2,) η1, η2
+    ellipse_center: np.ndarray  # (q, 2)
+    ellipse_axes: np.ndarray  # (q, 2) A, B
+    ellipse_angle: np.ndarray  # (q,) ψ
+    ellipse_gamma: np.ndarray  # (q, n+1) γ per obstacle and body
+    rod_start: np.ndarray  # (z, 2)
+    rod_end: np.ndarray  # (z, 2)
+    rod_sigma: np.ndarray  # (z, n+1) σ per obstacle and body
+    alpha: np.ndarray  # (n+1, 4) per body: left, lower, right, upper wall
+    xi: np.ndarray  # (2n-1,) S_1..S_{2n-1}
+    beta: np.ndarray  # (n+2,) U_1..U_{n+2}
+    delta: np.ndarray  # (n+2,) δ for v0, ω0..ωn
+    sim: SimSettings = field(default_factory=SimSettings)
+    mujoco: MujocoSettings = field(default_factory=MujocoSettings)
+    random_seed: int | None = None  # the Table II seed these obstacles came from (informational)
+    params: ControlParams = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name, None)
+            if isinstance(value, np.ndarray):
+                array = np.array(value, dtype=float)
+                array.setflags(write=False)
+                object.__setattr__(self, f.name, array)
+        object.__setattr__(self, "params", self._control_params())
+
+    @property
+    def n(self) -> int:
+        """Number of arm links."""
+        return int(self.links.shape[0])
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(n+1,) ℓ0, ℓ1..ℓn [m]."""
+        return np.concatenate([[self.platform_length], self.links])
+
+    @property
+    def radii(self) -> np.ndarray:
+        """(n+1,) protective radii r0..rn [m] (paper Sec. III-B)."""
+        r = self.links / 2.0
+        r[-1] += self.eps3
+        r0 = 0.5 * math.hypot(
+            self.platform_length + 2 * self.eps1, self.platform_width + 2 * self.eps2
+        )
+        return np.concatenate([[r0], r])
+
+    @property
+    def omega0_max(self) -> float:
+        """ω0max = v_max/|ρ_min|, ρ_min = ℓ0/tan φ_max (paper Sec. III-C-1, as printed)."""
+        return self.v_max * math.tan(self.phi_max) / self.platform_length
+
+    @property
+    def nu_max(self) -> np.ndarray:
+        """(n+2,) velocity bounds for v0, ω0, ω1..ωn."""
+        return np.concatenate([[self.v_max, self.omega0_max], self.omega_max])
+
+    def _control_params(self) -> ControlParams:
+        def ro(a: np.ndarray) -> np.ndarray:
+            a = np.ascontiguousarray(a, dtype=float)
+            a.setflags(write=False)
+            return a
+
+        return ControlParams(
+            lengths=ro(self.lengths),
+            radii=ro(self.radii),
+            target=ro(self.target_center),
+            workspace=ro(self.workspace),
+            alpha=ro(self.alpha),
+            ell_center=ro(self.ellipse_center.reshape(-1, 2)),
+            ell_axes=ro(self.ellipse_axes.reshape(-1, 2)),
+            ell_angle=ro(self.ellipse_angle.reshape(-1)),
+            gamma=ro(self.ellipse_gamma.reshape(-1, self.n + 1).T),
+            rod_start=ro(self.rod_start.reshape(-1, 2)),
+            rod_end=ro(self.rod_end.reshape(-1, 2)),
+            sigma=ro(self.rod_sigma.reshape(-1, self.n + 1).T),
+            xi=ro(self.xi),
+            beta=ro(self.beta),
+            nu_max=ro(self.nu_max),
+            delta=ro(self.delta),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return scenario_to_dict(self) == scenario_to_dict(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _floats(a: np.ndarray) -> Any:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def _settings_dict(settings: Any) -> dict[str, Any]:
+    return {f.name: getattr(settings, f.name) for f in fields(settings)}
+
+
+def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
+    """The resolved YAML mapping: explicit obstacles, full gain lists, no ``random`` block."""
+    n = sc.n
+    x0 = sc.initial_state
+    out: dict[str, Any] = {
+        "robot": {
+            "links": _floats(sc.links),
+            "platform": {"length": float(sc.platform_length), "width": float(sc.platform_width)},
+            "clearance": {"eps1": float(sc.eps1), "eps2": float(sc.eps2), "eps3": float(sc.eps3)},
+            "limits": {
+                "v_max": float(sc.v_max),
+                "omega_max": _floats(sc.omega_max),
+                "phi_max": float(sc.phi_max),
+            },
+        },
+        "initial": {
+            "ee": _floats(x0[0:2]),
+            "theta": _floats(x0[2 : n + 3]),
+            "v0": float(x0[n + 3]),
+            "omega": _floats(x0[n + 4 :]),
+        },
+        "target": {"center": _floats(sc.target_center), "radius": float(sc.target_radius)},
+        "workspace": {"width": float(sc.workspace[0]), "height": float(sc.workspace[1])},
+        "obstacles": {
+            "ellipses": [
+                {
+                    "center": _floats(sc.ellipse_center[i]),
+                    "axes": _floats(sc.ellipse_axes[i]),
+                    "angle": float(sc.ellipse_angle[i]),
+                    "gamma": _floats(sc.ellipse_gamma[i]),
+                }
+                for i in range(sc.ellipse_center.shape[0])
+            ],
+            "rods": [
+                {
+                    "start": _floats(sc.rod_start[i]),
+                    "end": _floats(sc.rod_end[i]),
+                    "sigma": _floats(sc.rod_sigma[i]),
+                }
+                for i in range(sc.rod_start.shape[0])
+            ],
+        },
+        "gains": {
+            "alpha": _floats(sc.alpha),
+            "xi": _floats(sc.xi),
+            "beta": _floats(sc.beta),
+            "delta": _floats(sc.delta),
+        },
+        "sim": _settings_dict(sc.sim),
+        "mujoco": _settings_dict(sc.mujoco),
+    }
+    if sc.random_seed is not None:
+        out["source"] = {"random_seed": int(sc.random_seed)}
+    return out
