@@ -143,3 +143,20 @@ def _describe(outcome: str, scenario: Scenario, state, minima, t: float) -> str:
         fam = [FAMILIES[i] for i in range(5) if minima[i] <= 0]
         return f"avoidance function(s) {', '.join(fam)} ≤ 0 at t = {t:.3f} s"
     return f"non-finite state at t = {t:.3g} s"
+
+
+def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarray:
+    """Integrate the ideal closed loop from ``state`` for ``horizon`` seconds; the end state.
+
+    Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state.
+    """
+    params = scenario.params
+    sim = scenario.sim
+    result = integrate.solve_ivp(
+        lambda t, x: _rhs_kernel(x, *params), (0.0, horizon), np.asarray(state, dtype=float),
+        method=sim.method, rtol=sim.rtol, atol=sim.atol,
+        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+    )  # fmt: skip
+    if not result.success:
+        return np.full_like(np.asarray(state, dtype=float), np.nan)
+    return result.y[:, -1]

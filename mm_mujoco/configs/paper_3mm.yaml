@@ -8,6 +8,6 @@ initial: {ee: [5.0, 5.0], theta: [0.0, 1.0471975511965976, -0.7853981633974483, 
 target: {center: [49.0, 45.0], radius: 0.5}
 workspace: {width: 50.0, height: 50.0}
 obstacles:
-  random: {seed: 0, ellipses: 20, rods: 20}
+  random: {seed: 9, ellipses: 20, rods: 20}
 gains: {alpha: 1.0, xi: 0.5, beta: 2.5, delta: 500.0}
 sim: {t_max: 600.0}

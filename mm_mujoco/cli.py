@@ -1,0 +1,233 @@
+"""The ``mm-mujoco`` command: argument parsing only; every verb calls a library function."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from .errors import MmError
+
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _scenario_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "config", nargs="?", default=None,
+        help="scenario YAML (default: the bundled paper scenario, configs/paper_3mm.yaml)",
+    )  # fmt: skip
+    parser.add_argument("--seed", type=int, help="replace obstacles.random.seed")
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+        help="override one scenario value (YAML syntax), e.g. --set gains.delta=100; repeatable",
+    )  # fmt: skip
+
+
+def _video_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--camera", nargs="+", default=["overview"], metavar="NAME",
+        help="overview, track and/or chase (several give one file each)",
+    )  # fmt: skip
+    parser.add_argument("--size", default="1280x720", help="frame size WxH (default 1280x720)")
+    parser.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
+    parser.add_argument(
+        "--speed", type=float, default=None,
+        help="simulated seconds per video second (default: a 20-40 s video of the run)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--trail", action=argparse.BooleanOptionalAction, default=True,
+        help="draw the end-effector trail (default on)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--discs", action=argparse.BooleanOptionalAction, default=False,
+        help="draw every body's protective disc",
+    )  # fmt: skip
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mm-mujoco",
+        description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    run = verbs.add_parser("run", help="simulate one scenario into a run directory")
+    _scenario_args(run)
+    run.add_argument("--backend", choices=("ode", "mujoco"), default="ode")
+    run.add_argument("--platform", choices=("wheeled", "ideal"), default=None,
+                     help="MuJoCo platform variant (default: mujoco.platform of the scenario)")  # fmt: skip
+    run.add_argument("--out", type=Path, default=None, help="run directory (default runs/<config>-<backend>)")
+    run.add_argument("--video", action="store_true", help="render video.mp4 while simulating (mujoco)")
+    run.add_argument("--no-figures", dest="figures", action="store_false", help="skip the figures")
+    _video_args(run)
+
+    model = verbs.add_parser("model", help="write the scenario's MuJoCo model as one XML file")
+    _scenario_args(model)
+    model.add_argument("-o", "--output", type=Path, required=True, help="FILE.xml")
+    model.add_argument("--platform", choices=("wheeled", "ideal"), default=None)
+
+    render = verbs.add_parser("render", help="render a finished MuJoCo run from its recorded qpos")
+    render.add_argument("run_dir", type=Path)
+    _video_args(render)
+
+    compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
+    _scenario_args(compare)
+    compare.add_argument("--out", type=Path, default=None, help="output directory")
+    compare.add_argument("--platform", choices=("wheeled", "ideal", "both"), default="both")
+
+    batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
+    batch.add_argument("batch_file", type=Path)
+    batch.add_argument("--out", type=Path, required=True)
+    batch.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    batch.add_argument("--executor", choices=("process", "dask"), default="process")
+    batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
+    return parser
+
+
+def _load(args: argparse.Namespace):
+    from .config import load_scenario, parse_override
+
+    overrides = [parse_override(text) for text in args.overrides]
+    return load_scenario(args.config, seed=args.seed, overrides=overrides)
+
+
+def _default_out(args: argparse.Namespace, suffix: str) -> Path:
+    stem = Path(args.config).stem if args.config else "paper_3mm"
+    return Path("runs") / f"{stem}-{suffix}"
+
+
+def _progress_enabled() -> bool:
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+@contextmanager
+def _sim_progress(total: float, label: str):
+    """A tqdm bar over simulated time on a terminal; quiet otherwise."""
+    if not _progress_enabled():
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=round(total, 1), desc=label, unit="sim s", leave=False,
+              bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:  # fmt: skip
+        last = [0.0]
+
+        def update(t: float) -> None:
+            if t - last[0] >= 0.1:
+                bar.update(round(t - last[0], 1))
+                last[0] = t
+
+        yield update
+
+
+def _video_options(args: argparse.Namespace) -> dict[str, Any]:
+    from .render import parse_size
+
+    return {
+        "camera": tuple(args.camera), "size": parse_size(args.size), "fps": args.fps,
+        "speed": args.speed, "trail": args.trail, "discs": args.discs,
+    }  # fmt: skip
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .api import execute
+
+    scenario = _load(args)
+    if args.video and args.backend != "mujoco":
+        raise _usage("--video: needs --backend mujoco")
+    video = _video_options(args) if args.video else None
+    suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
+    out = args.out or _default_out(args, suffix)
+    with _sim_progress(scenario.sim.t_max, f"{args.backend}") as progress:
+        run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
+                      figures=args.figures, progress=progress)  # fmt: skip
+    print(
+        f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
+        f"wall {run.wall_time_s:.2f} s; results in {out}"
+    )
+    return EXIT_OK
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    from .mujoco_backend import write_model_xml
+
+    scenario = _load(args)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    write_model_xml(scenario, args.output, platform=args.platform)
+    print(f"wrote {args.output}")
+    return EXIT_OK
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render import render_run_dir
+
+    options = _video_options(args)
+    paths = render_run_dir(args.run_dir, progress=_progress_enabled(), **options)
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare
+
+    scenario = _load(args)
+    platforms = ("wheeled", "ideal") if args.platform == "both" else (args.platform,)
+    out = args.out or _default_out(args, "compare")
+    compare(scenario, out, platforms=platforms)
+    print(f"wrote {out / 'fidelity.md'} and {out / 'fidelity.json'}")
+    return EXIT_OK
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+
+    run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
+              address=args.address, progress=_progress_enabled())  # fmt: skip
+    print(f"batch results in {args.out}")
+    return EXIT_OK
+
+
+class _UsageError(MmError):
+    pass
+
+
+def _usage(message: str) -> _UsageError:
+    return _UsageError(message)
+
+
+_VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
+    "batch": _cmd_batch,
+}  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``mm-mujoco``; returns the exit status (0 ok, 1 internal error, 2 bad input)."""
+    args = build_parser().parse_args(argv)
+    start = time.perf_counter()
+    try:
+        return _VERBS[args.verb](args)
+    except MmError as exc:
+        print(f"mm-mujoco {args.verb}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"mm-mujoco {args.verb}: interrupted after {time.perf_counter() - start:.1f} s", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 — one line for users; --debug shows the traceback
+        if args.debug:
+            raise
+        print(
+            f"mm-mujoco {args.verb}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,437 @@
+"""The paper's figures (Figs 2–8) from a :class:`~mm_mujoco.results.Run`, for any n and any backend.
+
+``run_figures(run, out_dir)`` writes ``workspace.png`` (Fig. 2), ``lyapunov.png`` (Fig. 3),
+``platform_velocities.png`` (Fig. 4), ``link_rates.png`` (Fig. 5), ``orientations.png`` (Fig. 6),
+``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8).
+``draw_workspace`` and ``draw_robot`` are the building blocks other figures (batch, compare) reuse.
+
+Only ``matplotlib.figure.Figure`` + the Agg canvas are used, never pyplot: nothing registers a
+global figure or changes the backend, so calls do not leak into each other or into a user's session.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.legend_handler import HandlerPatch
+from matplotlib.patches import Circle, Ellipse, PathPatch, Polygon, Rectangle
+from matplotlib.path import Path as MplPath
+
+from .errors import RenderError
+from .kinematics import body_centres
+from .results import Run
+from .scenario import Scenario
+
+DPI = 120
+_LAYOUT = "constrained"
+OBSTACLE_GID = "obstacle"  # gid of every ellipse and rod patch drawn by draw_workspace
+BACKEND_NAMES = {"ode": "ODE", "mujoco": "MuJoCo"}
+TRANSIENT_S = 0.5  # [s] the δ-transient window shown full scale beside a clipped main panel
+TRANSIENT_RATIO = 4.0  # split a panel when the transient exceeds the later range this many times
+SNAPSHOTS = 6  # robot snapshots along the end-effector path in Fig. 2
+PATH_POINTS = 4000  # at most this many samples drawn per path in Fig. 2
+_RC = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True,
+       "grid.alpha": 0.3}  # fmt: skip
+
+FIGURE_FILES = (
+    "workspace.png",
+    "lyapunov.png",
+    "platform_velocities.png",
+    "link_rates.png",
+    "orientations.png",
+    "platform_controls.png",
+    "link_controls.png",
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# building blocks reused by other modules' figures
+# ---------------------------------------------------------------------------------------------
+
+
+def draw_workspace(ax: Axes, scenario: Scenario, *, target: bool = True) -> list[Artist]:
+    """Draw the workspace rectangle [0, η1] × [0, η2], the obstacles and the target disc.
+
+    Ellipses are rotated by ψ with semi-axes (A, B) (paper Sec. III-B, Table II); rods are the
+    segments from start to end. Every obstacle is one patch with gid ``OBSTACLE_GID``, so
+    q + z obstacles give q + z such patches. Sets equal aspect and the axes extent to the workspace.
+
+    Returns:
+        The artists added, walls first.
+    """
+    eta1, eta2 = (float(v) for v in scenario.workspace)
+    artists: list[Artist] = [
+        ax.add_patch(Rectangle((0, 0), eta1, eta2, fill=False, lw=2.0, ec="0.15", zorder=1))
+    ]
+    for i, ((cx, cy), (a, b), psi) in enumerate(
+        zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, strict=True)
+    ):
+        artists.append(ax.add_patch(Ellipse(
+            (cx, cy), 2 * a, 2 * b, angle=math.degrees(psi), fc="0.72", ec="0.35", lw=0.6,
+            gid=OBSTACLE_GID, zorder=2, label="ellipse obstacle" if i == 0 else None,
+        )))  # fmt: skip
+    for i, (start, end) in enumerate(zip(scenario.rod_start, scenario.rod_end, strict=True)):
+        path = MplPath(np.array([start, end]), [MplPath.MOVETO, MplPath.LINETO])
+        artists.append(ax.add_patch(PathPatch(
+            path, fill=False, ec="saddlebrown", lw=2.2, capstyle="round", gid=OBSTACLE_GID,
+            zorder=2, label="rod obstacle" if i == 0 else None,
+        )))  # fmt: skip
+    if target:
+        artists.append(ax.add_patch(Circle(
+            tuple(scenario.target_center), scenario.target_radius, fc="limegreen", ec="darkgreen",
+            lw=1.0, alpha=0.8, zorder=3, label="target",
+        )))  # fmt: skip
+    ax.set_xlim(0.0, eta1)
+    ax.set_ylim(0.0, eta2)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    return artists
+
+
+def workspace_legend(where: Axes | Figure, *args: object, **kwargs: object) -> Legend:
+    """``where.legend(*args, **kwargs)`` drawing rods (PathPatch segments) as segments, not boxes."""
+    handler = HandlerPatch(patch_func=_segment_legend_patch)
+    return where.legend(*args, handler_map={PathPatch: handler}, **kwargs)
+
+
+def _segment_legend_patch(
+    legend: Legend, orig_handle: Artist, xdescent: float, ydescent: float, width: float,
+    height: float, fontsize: float,
+) -> PathPatch:  # fmt: skip
+    y = height / 2 - ydescent
+    segment = MplPath([(-xdescent, y), (width - xdescent, y)], [MplPath.MOVETO, MplPath.LINETO])
+    return PathPatch(segment, fill=False)
+
+
+def joint_points(scenario: Scenario, state: np.ndarray) -> np.ndarray:
+    """(n+1, 2) arm base (mid front axle), joints 2..n and the end-effector [m].
+
+    From the link centres of eqs (3)–(4): joint k−1 = p_k − (ℓk/2) e(φk), the last point is (x, y).
+    """
+    state = np.asarray(state, dtype=float)
+    n = scenario.n
+    lengths = scenario.lengths
+    centres = body_centres(np.ascontiguousarray(state[: n + 3]), lengths)
+    phi = np.cumsum(state[2 : n + 3])[1:]
+    back = centres[1:] - 0.5 * lengths[1:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+    return np.vstack([back, state[:2]])
+
+
+def draw_robot(
+    ax: Axes,
+    scenario: Scenario,
+    state: np.ndarray,
+    discs: bool = True,
+    *,
+    color: str = "tab:blue",
+    alpha: float = 1.0,
+    zorder: float = 5.0,
+    label: str | None = None,
+) -> list[Artist]:
+    """Draw the nMM at one state: the ℓ0 × b0 platform, the links as segments, the end-effector.
+
+    With ``discs`` also the protective discs (radii r0..rn, Sec. III-B) centred at the body
+    reference points p_0..p_n of eqs (3)–(4). ``state`` is the paper's x (or just q, its first n+3).
+
+    Returns:
+        The artists added.
+    """
+    state = np.asarray(state, dtype=float)
+    n = scenario.n
+    centres = body_centres(np.ascontiguousarray(state[: n + 3]), scenario.lengths)
+    theta0 = state[2]
+    along = 0.5 * scenario.platform_length * np.array([math.cos(theta0), math.sin(theta0)])
+    across = 0.5 * scenario.platform_width * np.array([-math.sin(theta0), math.cos(theta0)])
+    corners = centres[0] + np.array([along + across, -along + across, -along - across,
+                                     along - across])  # fmt: skip
+    artists: list[Artist] = [ax.add_patch(Polygon(
+        corners, closed=True, fc=color, ec="black", lw=0.6, alpha=0.55 * alpha, zorder=zorder,
+        label=label,
+    ))]  # fmt: skip
+    joints = joint_points(scenario, state)
+    artists += ax.plot(joints[:, 0], joints[:, 1], "-", color=color, lw=1.6, alpha=alpha,
+                       zorder=zorder + 0.1, marker="o", ms=2.2, solid_capstyle="round")
+    if discs:
+        for centre, radius in zip(centres, scenario.radii, strict=True):
+            artists.append(ax.add_patch(Circle(
+                tuple(centre), radius, fill=False, ec=color, lw=0.6, ls="--", alpha=0.8 * alpha,
+                zorder=zorder - 0.1,
+            )))  # fmt: skip
+    return artists
+
+
+def describe_run(run: Run) -> str:
+    """A one-line title fragment: backend and outcome, e.g. "ODE · reached at t = 112.3 s"."""
+    backend = BACKEND_NAMES.get(run.backend, run.backend)
+    platform = run.extra_summary.get("platform")
+    if platform:
+        backend = f"{backend} ({platform})"
+    text = f"{backend} · {run.outcome} at t = {run.t_final:.1f} s"
+    if run.outcome != "reached" and np.all(np.isfinite(run.state[-1, :2])):
+        text += f", {run.final_distance:.2f} m from the target"
+    return text
+
+
+# ---------------------------------------------------------------------------------------------
+# the paper's figures
+# ---------------------------------------------------------------------------------------------
+
+
+def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
+    """Write the paper's Figs 2–8 for ``run`` into ``out_dir`` as PNGs; returns the paths written."""
+    _check_run(run)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    builders = (workspace_figure, lyapunov_figure, platform_velocities_figure, link_rates_figure,
+                orientations_figure, platform_controls_figure, link_controls_figure)  # fmt: skip
+    written = []
+    with matplotlib.rc_context(_RC):
+        for name, build in zip(FIGURE_FILES, builders, strict=True):
+            written.append(save_figure(build(run), out / name))
+    return written
+
+
+def save_figure(fig: Figure, path: str | Path) -> Path:
+    """Render ``fig`` to a PNG atomically (tmp file, then rename) and release it."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    FigureCanvasAgg(fig)
+    fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": 3})  # speed over bytes
+    fig.clear()
+    os.replace(tmp, path)
+    return path
+
+
+def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
+    """Fig. 2: obstacles, target, end-effector and platform-centre paths, robot snapshots."""
+    sc = run.scenario
+    fig = Figure(figsize=(7.0, 7.6), layout=_LAYOUT)
+    ax = fig.add_subplot()
+    draw_workspace(ax, sc)
+    keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
+    keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
+    states = run.state[keep]
+    if states.shape[0]:
+        q = np.ascontiguousarray(states[:, : sc.n + 3])
+        lengths = sc.lengths
+        platform = np.array([body_centres(qi, lengths)[0] for qi in q])
+        ax.plot(platform[:, 0], platform[:, 1], "--", color="tab:orange", lw=1.1, zorder=4,
+                label="platform-centre path")
+        ax.plot(states[:, 0], states[:, 1], "-", color="tab:blue", lw=1.4, zorder=4,
+                label="end-effector path")
+        times = run.t[keep]
+        cmap = matplotlib.colormaps["viridis"]
+        picks = snapshot_indices(states[:, :2], snapshots)
+        for j, i in enumerate(picks):
+            colour = cmap(0.85 * j / max(len(picks) - 1, 1))
+            draw_robot(ax, sc, states[i], color=colour, zorder=6,
+                       label="robot snapshots (protective discs dashed)" if j == 0 else None)
+            centre = platform[i]
+            ax.annotate(f"t = {times[i]:.0f} s", centre, xytext=(0, -14), textcoords="offset points",
+                        ha="center", fontsize=7, color="0.1", zorder=8)
+        ax.plot(*states[0, :2], "s", color="black", ms=6, zorder=9, label="start")
+        ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9,
+                label="end")
+    fig.suptitle(f"Fig. 2 — trajectory of the {sc.n}MM\n{describe_run(run)}")
+    workspace_legend(fig, *ax.get_legend_handles_labels(), loc="outside lower center", ncol=3,
+                     frameon=False)
+    return fig
+
+
+def snapshot_indices(path: np.ndarray, count: int) -> list[int]:
+    """Indices of ``count`` samples evenly spread along a path's arc length, first and last included."""
+    if path.shape[0] == 0:
+        return []
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    marks = np.linspace(0.0, arc[-1], max(count, 1))
+    picks = np.searchsorted(arc, marks).clip(0, path.shape[0] - 1)
+    picks[-1] = path.shape[0] - 1
+    return sorted(set(int(i) for i in picks))
+
+
+def _symlog_to_data(ax: Axes, values: np.ndarray) -> None:
+    """A symmetric log axis spanning the data (L̇ runs over decades and is ≤ 0 in theory), with
+    the linear band at the smallest magnitude reached, so no decade is spent on an empty sign."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    magnitude = np.abs(finite)
+    if not np.any(magnitude > 0):
+        return
+    top = float(magnitude.max())
+    smallest = max(float(magnitude[magnitude > 0].min()), top * 1e-6)
+    linthresh = 10.0 ** math.floor(math.log10(smallest))  # a decade, so band and ticks line up
+    ax.set_yscale("symlog", linthresh=linthresh)
+    lo, hi = float(finite.min()), float(finite.max())
+    ax.set_ylim(2.0 * lo if lo < 0 else -linthresh, 2.0 * hi if hi > 0 else linthresh)
+
+
+def _stride_indices(count: int, limit: int) -> np.ndarray:
+    """Every k-th of ``count`` indices so that at most ``limit`` remain, the last always kept."""
+    if count <= limit:
+        return np.arange(count)
+    picks = np.arange(0, count, math.ceil(count / limit))
+    return picks if picks[-1] == count - 1 else np.append(picks, count - 1)
+
+
+def lyapunov_figure(run: Run) -> Figure:
+    """Fig. 3: L(x(t)) (log axis) and L̇(x(t)) (symmetric log axis; Theorem 1 wants L̇ ≤ 0)."""
+    fig = Figure(figsize=(7.5, 5.5), layout=_LAYOUT)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    _line(top, run.t, run.L, color="tab:blue", label="$L$")
+    if np.any(np.isfinite(run.L) & (run.L > 0)):
+        top.set_yscale("log")
+    top.set_ylabel("$L$ [m²]")
+    fig.suptitle(f"Fig. 3 — Lyapunov function and its time derivative\n{describe_run(run)}")
+    _line(bottom, run.t, run.Ldot, color="tab:red", label=r"$\dot L$")
+    bottom.axhline(0.0, color="0.3", lw=0.6)
+    _symlog_to_data(bottom, run.Ldot)
+    bottom.set_ylabel(r"$\dot L$ [m²/s]")
+    bottom.set_xlabel("t [s]")
+    for ax in (top, bottom):
+        ax.legend(loc="upper right")
+    return fig
+
+
+def platform_velocities_figure(run: Run) -> Figure:
+    """Fig. 4: the platform's forward speed v0 and angular rate ω0."""
+    n = run.scenario.n
+    rows = [(run.state[:, n + 3], ["$v_0$"], "$v_0$ [m/s]"),
+            (run.state[:, n + 4], [r"$\omega_0$"], r"$\omega_0$ [rad/s]")]  # fmt: skip
+    return _series_figure(run, "Fig. 4 — velocities of the wheeled platform", rows)
+
+
+def link_rates_figure(run: Run) -> Figure:
+    """Fig. 5: the link rates ω1..ωn."""
+    n = run.scenario.n
+    labels = [rf"$\omega_{{{k}}}$" for k in range(1, n + 1)]
+    rows = [(run.state[:, n + 5 :], labels, r"$\omega_k$ [rad/s]")]
+    return _series_figure(run, f"Fig. 5 — rotational velocities of the {n} links", rows)
+
+
+def orientations_figure(run: Run) -> Figure:
+    """Fig. 6: the orientations θ0 (platform) and θ1..θn (links, each relative to the previous)."""
+    n = run.scenario.n
+    labels = [r"$\theta_0$ (platform)"] + [rf"$\theta_{{{k}}}$" for k in range(1, n + 1)]
+    rows = [(run.state[:, 2 : n + 3], labels, r"$\theta$ [rad]")]
+    return _series_figure(run, f"Fig. 6 — orientations of the bodies of the {n}MM", rows)
+
+
+def platform_controls_figure(run: Run) -> Figure:
+    """Fig. 7: the platform's controls u1 = v̇0 and u2 = ω̇0 (Theorem 1)."""
+    rows = [(run.u[:, 0], ["$u_1$"], "$u_1$ [m/s²]"), (run.u[:, 1], ["$u_2$"], "$u_2$ [rad/s²]")]
+    return _series_figure(run, "Fig. 7 — controllers of the wheeled platform", rows)
+
+
+def link_controls_figure(run: Run) -> Figure:
+    """Fig. 8: the link controls u3..u_{n+2} = ω̇1..ω̇n (Theorem 1)."""
+    n = run.scenario.n
+    labels = [f"$u_{{{k + 2}}}$" for k in range(1, n + 1)]
+    rows = [(run.u[:, 2:], labels, "$u_k$ [rad/s²]")]
+    return _series_figure(run, f"Fig. 8 — controllers of the {n} links", rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# time-series helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _series_figure(run: Run, title: str, rows: Sequence[tuple[np.ndarray, list[str], str]]) -> Figure:
+    """One row of panels per (values (T,) or (T, k), labels, y label), sharing the time axis.
+
+    A row whose first TRANSIENT_S seconds dwarf the rest (the δ = 500 start, Table II) has its main
+    panel clipped to the later range; then every row gets a narrow full-scale panel of that window
+    on its left, so the early spike and the later behaviour both stay readable and the axes align.
+    """
+    t = run.t
+    series = [np.asarray(v, dtype=float).reshape(t.size, -1) for v, _, _ in rows]
+    clipped = [_transient_dominates(t, v) for v in series]
+    split = any(clipped)
+    fig = Figure(figsize=(8.0, 2.4 + 2.1 * len(rows)), layout=_LAYOUT)
+    grid = fig.add_gridspec(len(rows), 2 if split else 1, width_ratios=[1, 4] if split else None)
+    first = None
+    for r, (values, (_, labels, ylabel), clip) in enumerate(zip(series, rows, clipped, strict=True)):
+        main = fig.add_subplot(grid[r, -1], sharex=first)
+        first = first or main
+        _series_panel(main, t, values, labels, ylabel)
+        if clip:
+            main.set_ylim(*_padded_range(values[t >= t[0] + TRANSIENT_S]))
+            main.set_title(f"whole run, y range of t ≥ {TRANSIENT_S:g} s", fontsize=8)
+        if split:
+            zoom = fig.add_subplot(grid[r, 0])
+            early = t <= t[0] + TRANSIENT_S
+            _series_panel(zoom, t[early], values[early], None, ylabel)
+            zoom.set_xlim(t[0], t[0] + TRANSIENT_S)
+            zoom.set_title(f"first {TRANSIENT_S:g} s", fontsize=8)
+            if r == len(rows) - 1:
+                zoom.set_xlabel("t [s]")
+        if r == len(rows) - 1:
+            main.set_xlabel("t [s]")
+    fig.suptitle(f"{title}\n{describe_run(run)}")
+    return fig
+
+
+def _series_panel(
+    ax: Axes, t: np.ndarray, values: np.ndarray, labels: list[str] | None, ylabel: str
+) -> None:
+    """Columns of ``values`` against t in colours C0, C1, … (a legend when labelled)."""
+    for k in range(values.shape[1]):
+        _line(ax, t, values[:, k], color=f"C{k}", label=labels[k] if labels else None)
+    ax.set_ylabel(ylabel)
+    if labels:
+        ax.legend(loc="upper right", ncol=min(len(labels), 6))
+
+
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: object) -> None:
+    """A line, with markers when there are too few samples for a line to show."""
+    if t.size < 3:
+        kwargs.setdefault("marker", "o")
+    ax.plot(t, y, lw=1.1, **kwargs)
+
+
+def _finite_abs(values: np.ndarray) -> np.ndarray:
+    values = np.abs(np.asarray(values, dtype=float))
+    return values[np.isfinite(values)]
+
+
+def _transient_dominates(t: np.ndarray, values: np.ndarray) -> bool:
+    """True when |values| in the first TRANSIENT_S exceeds the later range TRANSIENT_RATIO times."""
+    later = t >= t[0] + TRANSIENT_S
+    if np.count_nonzero(later) < 10 or np.count_nonzero(~later) == 0:
+        return False
+    early_max = _finite_abs(values[~later])
+    later_max = _finite_abs(values[later])
+    if not early_max.size or not later_max.size:
+        return False
+    return early_max.max() > TRANSIENT_RATIO * max(later_max.max(), 1e-12)
+
+
+def _padded_range(values: np.ndarray) -> tuple[float, float]:
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    lo, hi = float(finite.min()), float(finite.max())
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    return lo - pad, hi + pad
+
+
+def _check_run(run: Run) -> None:
+    """The arrays must fit the scenario's n; a mismatch is a RenderError naming the array."""
+    n, count = run.scenario.n, run.t.size
+    if count == 0:
+        raise RenderError("run.t: no samples to plot")
+    expected = {"state": (count, 2 * n + 5), "u": (count, n + 2), "L": (count,), "Ldot": (count,)}
+    for name, shape in expected.items():
+        actual = np.shape(getattr(run, name))
+        if actual != shape:
+            raise RenderError(f"run.{name}: shape {actual} does not fit n = {n} and {count} samples "
+                              f"(expected {shape})")  # fmt: skip

@@ -1,0 +1,47 @@
+import math
+
+import numpy as np
+import pytest
+
+import mm_mujoco as mm
+from mm_mujoco.config import domain_violations
+
+
+def chain_config(n: int, **extra):
+    """The Table II robot generalised to n links (the same initial pose pattern), no obstacles."""
+    theta = [0.0, math.pi / 3] + [-math.pi / 4] * (n - 1)
+    raw = {
+        "robot": {"links": [0.8] * n, "limits": {"omega_max": [1.0] * n}},
+        "initial": {"theta": theta, "omega": [0.05] * (n + 1)},
+    }
+    raw.update(extra)
+    return raw
+
+
+@pytest.fixture(scope="session")
+def paper_scenario():
+    return mm.load_scenario()
+
+
+@pytest.fixture(scope="session", params=[1, 3, 6], ids=lambda n: f"n{n}")
+def cluttered(request):
+    """n-link robots among Table II random obstacles."""
+    n = request.param
+    return mm.load_scenario(chain_config(n, obstacles={"random": {"seed": 3, "ellipses": 20, "rods": 20}}))
+
+
+def random_legal_states(scenario, count, seed=0):
+    """States drawn around the workspace and inside D(L) (every avoidance function > 0)."""
+    rng = np.random.default_rng(seed)
+    n = scenario.n
+    states = []
+    while len(states) < count:
+        x = np.empty(2 * n + 5)
+        x[:2] = rng.uniform(5, scenario.workspace - 5)
+        x[2] = rng.uniform(-math.pi, math.pi)
+        x[3] = rng.uniform(-1.4, 1.4)
+        x[4 : n + 3] = rng.choice([-1, 1], n - 1) * rng.uniform(0.2, 2.9, n - 1)
+        x[n + 3 :] = rng.uniform(-0.8, 0.8, n + 2) * scenario.nu_max
+        if not domain_violations(scenario, x):
+            states.append(x)
+    return states
