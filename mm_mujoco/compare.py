@@ -21,7 +21,8 @@ Metrics (the path metrics themselves are defined in :mod:`mm_mujoco.metrics`):
   whatever the two end times.
 - **lyapunov**: L at the start and end of each run, the fraction of time L increased between
   samples and the total increase (Theorem 1 forbids any in the ideal model).
-- **min_avoidance**: the minimum over the run of each avoidance family W, EO, RO, S, U (> 0 is safe).
+- **min_avoidance**: the minimum over the run of each avoidance family W, EO, RO, S, U
+  (> 0 is safe).
 - **steering_beyond_fraction**: fraction of time the commanded (v0, ω0) needed a steering angle
   beyond φ_max, |atan(ℓ0 ω0 / v0)| > φ_max, turning at v0 ≈ 0 counted as beyond
   (:func:`mm_mujoco.metrics.steering_beyond`); for the ODE the state's own (v0, ω0).
@@ -48,12 +49,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from . import metrics
 from .errors import ConfigError
 from .kinematics import body_centres
 from .ode import family_minima_kernel_args, propagate, state_minima
+from .plots import TRANSIENT_S, describe_run, draw_workspace, save_figure
 from .potentials import FAMILIES
 from .results import Run, load_run, prepare_run_dir, write_json
 from .scenario import Scenario
@@ -138,8 +143,11 @@ def compare_runs(
     resync = resynchronised_error(mj_run, resync_count, resync_horizon)
     signals = _signals(mj_run, other)
     result: dict[str, Any] = {
-        "outcome": {"ode": ode_run.outcome, "mujoco": mj_run.outcome,
-                    "agree": ode_run.outcome == mj_run.outcome},  # fmt: skip
+        "outcome": {
+            "ode": ode_run.outcome,
+            "mujoco": mj_run.outcome,
+            "agree": ode_run.outcome == mj_run.outcome,
+        },  # fmt: skip
         "timing": _timing(ode_run, ref, mj_run, other),
         "ee_error": _error_summary(ee),
         "platform_error": _error_summary(
@@ -158,7 +166,10 @@ def compare_runs(
         },
         "lyapunov": {"ode": _lyapunov_summary(ode_run), "mujoco": _lyapunov_summary(mj_run)},
         "min_avoidance": {
-            f: {"ode": _num(np.min(ode_run.minima[:, i])), "mujoco": _num(np.min(mj_run.minima[:, i]))}
+            f: {
+                "ode": _num(np.min(ode_run.minima[:, i])),
+                "mujoco": _num(np.min(mj_run.minima[:, i])),
+            }
             for i, f in enumerate(FAMILIES)
         },
         "steering_beyond_fraction": {
@@ -190,14 +201,17 @@ def _error_summary(err: metrics.AlignedError) -> dict[str, float]:
 
 def _heading_error(ref: _Track, other: _Track) -> dict[str, float]:
     grid = metrics.common_grid(ref.t, other.t)
-    diff = np.abs(_wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading)))
+    diff = np.abs(
+        _wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading))
+    )
     return {"rms": metrics.time_rms(grid, diff), "max": float(diff.max()), "end": float(diff[-1])}
 
 
-def _lag_summary(off_path: np.ndarray, lag: np.ndarray) -> dict[str, float]:
+def _lag_summary(off_path: np.ndarray, lag: np.ndarray) -> dict[str, float | None]:
+    moving = lag[np.isfinite(lag)]
     return {
-        "median_s": float(np.median(lag)),
-        "p90_abs_s": float(np.percentile(np.abs(lag), 90)),
+        "median_s": _median(moving),
+        "p90_abs_s": float(np.percentile(np.abs(moving), 90)) if moving.size else None,
         "off_path_median_m": float(np.median(off_path)),
         "off_path_max_m": float(off_path.max()),
     }
@@ -284,7 +298,9 @@ def resynchronised_error(
     track = _track(run)
     scenario = run.scenario
     usable = np.count_nonzero(track.t <= track.t[-1] - horizon + 1e-9)
-    picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
+    picks = (
+        np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
+    )
     avoid_args = family_minima_kernel_args(scenario.params)
     times, errors, skipped = [], [], 0
     for i in picks:
@@ -377,6 +393,8 @@ def _merge(spans: Sequence[tuple[int, int]], t: np.ndarray, gap: float) -> list[
 
 
 def _median(values: np.ndarray) -> float | None:
+    """Median of the finite values, None if there are none."""
+    values = values[np.isfinite(values)]
     return float(np.median(values)) if values.size else None
 
 
@@ -420,16 +438,24 @@ def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"lateral slip above {SLIP_LIMIT:g} m/s for {_pct(s['slip_fraction'])} of {window}, "
             f"up to {s['slip_max']:.2f} m/s")))  # fmt: skip
     if (s["saturation_fraction"] or 0.0) >= CAUSE_FRACTION:
-        found.append(("saturation", s["saturation_fraction"], (
-            f"an actuator saturated for {_pct(s['saturation_fraction'])} of {window}")))
+        found.append(
+            (
+                "saturation",
+                s["saturation_fraction"],
+                (f"an actuator saturated for {_pct(s['saturation_fraction'])} of {window}"),
+            )
+        )
     if s["contact_samples"]:
-        found.append(("contact", 1.0, f"contact with an obstacle in {s['contact_samples']} samples"))
+        found.append(
+            ("contact", 1.0, f"contact with an obstacle in {s['contact_samples']} samples")
+        )
     off, err = s["off_path_median"], s["median_error"]
-    if off is not None and err > 0 and off < LAG_RATIO * err:
+    lag = s["lag_median_s"]
+    if off is not None and lag is not None and err > 0 and off < LAG_RATIO * err:
         found.append(("time lag", 1.0 - off / err, (
             f"the MuJoCo end-effector stays {off:.2f} m (median) from the ODE path while the "
-            f"time-aligned error is {err:.2f} m: it runs {s['lag_median_s']:+.2f} s "
-            f"{'behind' if s['lag_median_s'] > 0 else 'ahead of'} the ODE")))  # fmt: skip
+            f"time-aligned error is {err:.2f} m: it runs {abs(lag):.2f} s "
+            f"{'behind' if lag > 0 else 'ahead of'} the ODE")))  # fmt: skip
     found.sort(key=lambda c: -c[1])
     return [{"cause": name, "score": float(score), "text": text} for name, score, text in found]
 
@@ -487,7 +513,9 @@ def compare(
 def recompare(out_dir: str | Path, **options: Any) -> dict[str, Any]:
     """Redo the comparison from the run directories a :func:`compare` call left in ``out_dir``."""
     out = Path(out_dir)
-    mj_runs = {p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()}
+    mj_runs = {
+        p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()
+    }
     return write_comparison(load_run(out / "ode"), mj_runs, out, **options)
 
 
@@ -495,9 +523,8 @@ def write_comparison(
     ode_run: Run, mj_runs: Mapping[str, Run], out_dir: str | Path, **options: Any
 ) -> dict[str, Any]:
     """Compare each MuJoCo run with the ODE run; write fidelity.json, fidelity.md, figures/."""
-    from .compare_report import fidelity_figures, fidelity_markdown
-
     out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     results = {p: compare_runs(ode_run, run, **options) for p, run in mj_runs.items()}
     sc = ode_run.scenario
     data = {
@@ -521,3 +548,320 @@ def _brief(run: Run) -> dict[str, Any]:
     return {"backend": run.backend, "outcome": run.outcome, "message": run.message,
             "t_final": run.t_final, "final_distance": _num(run.final_distance),
             "wall_time_s": float(run.wall_time_s)}  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------------
+
+_RC = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True,
+       "grid.alpha": 0.3}  # fmt: skip
+FIGURES = ("paths.png", "errors.png", "lyapunov.png", "speeds_controls.png")
+
+
+def fidelity_figures(
+    ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any], out_dir: str | Path
+) -> list[Path]:
+    """Write the comparison figures (FIGURES) into ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    builders = (paths_figure, errors_figure, lyapunov_figure, speeds_controls_figure)
+    with matplotlib.rc_context(_RC):
+        return [save_figure(build(ode_run, mj_runs, results), out / name)
+                for name, build in zip(FIGURES, builders, strict=True)]  # fmt: skip
+
+
+def _runs(ode_run: Run, mj_runs: Mapping[str, Run]) -> list[tuple[str, str, Run]]:
+    """(key, legend label, run) for the ODE run and each MuJoCo platform run."""
+    return [("ode", "ODE (ideal model)", ode_run)] + [
+        (p, f"MuJoCo {p}", run) for p, run in mj_runs.items()
+    ]
+
+
+def paths_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
+    """End-effector (solid) and platform-centre (dashed) paths of every run over the workspace,
+    with each large-deviation episode's peak marked."""
+    fig = Figure(figsize=(7.0, 7.6), layout="constrained")
+    ax = fig.add_subplot()
+    draw_workspace(ax, ode_run.scenario)
+    for key, label, run in _runs(ode_run, mj_runs):
+        tr = _track(run)
+        colour = COLOURS.get(key, "tab:green")
+        ax.plot(tr.ee[:, 0], tr.ee[:, 1], "-", color=colour, lw=1.2, zorder=4,
+                label=f"{label}: end-effector")  # fmt: skip
+        ax.plot(tr.centre[:, 0], tr.centre[:, 1], "--", color=colour, lw=0.8, alpha=0.7, zorder=4)
+        for j, ep in enumerate(results.get(key, {}).get("episodes", []), start=1):
+            ax.plot(*ep["where"], "o", mfc="none", mec=colour, ms=9, zorder=6)
+            ax.annotate(f"{key[0]}{j}", ep["where"], xytext=(5, 5), textcoords="offset points",
+                        color=colour, fontsize=8, zorder=7)  # fmt: skip
+    ax.plot(*ode_run.state[0, :2], "s", color="black", ms=6, zorder=8, label="start")
+    ax.set_title("End-effector (solid) and platform-centre (dashed) paths\n"
+                 "circles: peaks of large deviations (numbered as in fidelity.md)")  # fmt: skip
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
+    return fig
+
+
+def errors_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
+    """Top: time-aligned end-effector error and off-path distance against t, re-synchronised
+    errors as markers. Bottom: the distribution of the re-synchronised end-effector error."""
+    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    top, bottom = fig.subplots(2, 1)
+    ref = _track(ode_run)
+    floor = 1e-6  # log axes: exact agreement is drawn at the floor
+    for p, run in mj_runs.items():
+        other, colour, res = _track(run), COLOURS.get(p, "tab:green"), results[p]["resync"]
+        err = metrics.aligned_error(ref.t, ref.ee, other.t, other.ee)
+        spacing = results[p]["path"]["resample_spacing_m"]["ee"]
+        off, _ = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee, spacing)
+        top.plot(err.t, np.maximum(err.error, floor), "-", color=colour, lw=1.1,
+                 label=f"{p}: time-aligned error")  # fmt: skip
+        top.plot(other.t, np.maximum(off, floor), ":", color=colour, lw=1.0,
+                 label=f"{p}: distance to the ODE path")  # fmt: skip
+        values = np.maximum(np.asarray(res["ee_error"], dtype=float), floor)
+        top.plot(res["t"], values, "o", color=colour, ms=3.5, mfc="none",
+                 label=f"{p}: re-synchronised error (h = {res['horizon_s']:g} s)")  # fmt: skip
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            bins = np.geomspace(max(finite.min(), floor), max(finite.max(), floor * 10), 25)
+            bottom.hist(finite, bins=bins, color=colour, alpha=0.55, label=p)
+    top.axhline(
+        LARGE_ERROR, color="0.4", lw=0.7, ls="--", label=f"large deviation ({LARGE_ERROR:g} m)"
+    )
+    top.set_yscale("log")
+    top.set_xlabel("t [s]")
+    top.set_ylabel("end-effector error [m]")
+    top.set_title("MuJoCo against the ODE model: end-effector error")
+    top.legend(loc="lower right", ncol=2, fontsize=7)
+    bottom.set_xscale("log")
+    bottom.set_xlabel("re-synchronised end-effector error [m]")
+    bottom.set_ylabel("count")
+    bottom.legend(loc="upper right")
+    return fig
+
+
+def lyapunov_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
+    """L(t) of every run (log axis); Theorem 1 makes the ODE's non-increasing."""
+    fig = Figure(figsize=(7.5, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for key, label, run in _runs(ode_run, mj_runs):
+        ax.plot(run.t, run.L, color=COLOURS.get(key, "tab:green"), lw=1.1, label=label)
+    if all(np.any(np.isfinite(run.L) & (run.L > 0)) for _, _, run in _runs(ode_run, mj_runs)):
+        ax.set_yscale("log")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("L [m²]")
+    ax.set_title("Lyapunov function along each run")
+    ax.legend(loc="upper right")
+    return fig
+
+
+def speeds_controls_figure(
+    ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]
+) -> Figure:
+    """v0, ω0 and the controls u1..u_{n+2} of every run overlaid; control axes are clipped to
+    the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest)."""
+    n = ode_run.scenario.n
+    rows = [("$v_0$ [m/s]", lambda r: r.state[:, n + 3], False),
+            (r"$\omega_0$ [rad/s]", lambda r: r.state[:, n + 4], False),
+            (r"$u_1 = \dot v_0$ [m/s²]", lambda r: r.u[:, 0], True),
+            (r"$u_2 = \dot\omega_0$ [rad/s²]", lambda r: r.u[:, 1], True)]  # fmt: skip
+    rows += [(rf"$u_{{{k + 2}}} = \dot\omega_{{{k}}}$ [rad/s²]",
+              lambda r, k=k: r.u[:, k + 1], True) for k in range(1, n + 1)]  # fmt: skip
+    fig = Figure(figsize=(8.0, 1.7 * len(rows) + 1.0), layout="constrained")
+    axes = fig.subplots(len(rows), 1, sharex=True)
+    for ax, (ylabel, pick, clip) in zip(axes, rows, strict=True):
+        later = []
+        for key, label, run in _runs(ode_run, mj_runs):
+            values = pick(run)
+            ax.plot(run.t, values, color=COLOURS.get(key, "tab:green"), lw=0.9, label=label)
+            later.append(values[(run.t >= TRANSIENT_S) & np.isfinite(values)])
+        _clip_axis(ax, np.concatenate(later), clip)
+        ax.set_ylabel(ylabel)
+    axes[0].legend(loc="upper right", ncol=len(mj_runs) + 1)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("Speeds and controls: " + "; ".join(
+        describe_run(run) for _, _, run in _runs(ode_run, mj_runs)))  # fmt: skip
+    return fig
+
+
+def _clip_axis(ax: Axes, later: np.ndarray, clip: bool) -> None:
+    if not clip or not later.size:
+        return
+    lo, hi = float(later.min()), float(later.max())
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.text(0.005, 0.96, f"y clipped to t ≥ {TRANSIENT_S:g} s", transform=ax.transAxes,
+            va="top", fontsize=7, color="0.35")  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# fidelity.md
+# ---------------------------------------------------------------------------------------------
+
+
+def fidelity_markdown(data: Mapping[str, Any], figures: Sequence[Path]) -> str:
+    """The short report: a metric table per platform, then each platform's large deviations
+    with the causes their numbers point to, then the figures."""
+    ode = data["ode"]
+    sc = data["scenario"]
+    lines = [
+        "# Physics fidelity: MuJoCo against the ideal ODE model", "",
+        f"Scenario: n = {sc['n_links']}, obstacle seed {sc['random_seed']}, target "
+        f"{_xy(sc['target_center'])} (radius {sc['target_radius']:g} m). "
+        f"ODE: {ode['outcome']} at t = {ode['t_final']:.2f} s ({ode['message']}).", "",
+        _metric_table(data["platforms"]), "",
+    ]  # fmt: skip
+    for platform, res in data["platforms"].items():
+        lines += _platform_section(platform, res, data["settings"]) + [""]
+    lines += ["## Figures", ""] + [f"- `{f}`" for f in figures] + [""]
+    lines += ["Metric definitions: `mm_mujoco/compare.py` and `mm_mujoco/metrics.py` "
+              "(module docstrings); raw numbers in `fidelity.json`."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _xy(v: Sequence[float]) -> str:
+    return f"({v[0]:.2f}, {v[1]:.2f})"
+
+
+def _f(value: Any, digits: int = 3) -> str:
+    return "n/a" if value is None else f"{value:.{digits}g}"
+
+
+_TABLE_ROWS: tuple[tuple[str, Callable[[Mapping[str, Any]], str]], ...] = (
+    ("outcome (MuJoCo / agrees)", lambda r: f"{r['outcome']['mujoco']} / "
+     f"{'yes' if r['outcome']['agree'] else 'no'}"),
+    ("arrival time ODE / MuJoCo [s]", lambda r: f"{_f(r['timing']['arrival_time']['ode'], 4)} / "
+     f"{_f(r['timing']['arrival_time']['mujoco'], 4)}"),
+    ("arrival-time ratio", lambda r: _f(r["timing"]["arrival_time_ratio"], 4)),
+    ("ee error RMS / max / end [m]", lambda r: " / ".join(
+        _f(r["ee_error"][k]) for k in ("rms", "max", "end"))),
+    ("overlap compared [s]", lambda r: _f(r["ee_error"]["t_overlap"], 4)),
+    ("platform error RMS / max [m]", lambda r: f"{_f(r['platform_error']['rms'])} / "
+     f"{_f(r['platform_error']['max'])}"),
+    ("heading error RMS / max [rad]", lambda r: f"{_f(r['heading_error']['rms'])} / "
+     f"{_f(r['heading_error']['max'])}"),
+    ("ee path Fréchet / Hausdorff [m]", lambda r: f"{_f(r['path']['ee']['frechet'])} / "
+     f"{_f(r['path']['ee']['hausdorff'])}"),
+    ("platform path Fréchet / Hausdorff [m]", lambda r: f"{_f(r['path']['platform']['frechet'])}"
+     f" / {_f(r['path']['platform']['hausdorff'])}"),
+    ("final-position difference ee / platform [m]", lambda r: " / ".join(
+        _f(r["final_position_difference"][k]) for k in ("ee", "platform"))),
+    ("lag along the path, median [s]", lambda r: _f(r["lag"]["median_s"])),
+    ("distance to the ODE path median / max [m]", lambda r: f"{_f(r['lag']['off_path_median_m'])}"
+     f" / {_f(r['lag']['off_path_max_m'])}"),
+    ("re-synchronised ee error median / p90 / max [m]", lambda r: " / ".join(
+        _f(r["resync"]["stats"]["ee"][k]) for k in ("median", "p90", "max"))),
+    ("L initial / final, ODE", lambda r: f"{_f(r['lyapunov']['ode']['initial'])} / "
+     f"{_f(r['lyapunov']['ode']['final'])}"),
+    ("L initial / final, MuJoCo", lambda r: f"{_f(r['lyapunov']['mujoco']['initial'])} / "
+     f"{_f(r['lyapunov']['mujoco']['final'])}"),
+    ("time L rises, MuJoCo", lambda r: _pct(r["lyapunov"]["mujoco"]["rise_time_fraction"])),
+    *((f"min {fam} ODE / MuJoCo", lambda r, fam=fam: f"{_f(r['min_avoidance'][fam]['ode'])} / "
+       f"{_f(r['min_avoidance'][fam]['mujoco'])}") for fam in FAMILIES),
+    ("steering beyond φ_max: ODE / MuJoCo commanded", lambda r: " / ".join(
+        _pct(r["steering_beyond_fraction"][k]) for k in ("ode", "mujoco"))),
+    ("lateral slip max / RMS [m/s]", lambda r: f"{_f(r['physics']['lateral_slip_max'])} / "
+     f"{_f(r['physics']['lateral_slip_rms'])}"),
+    ("actuator saturation (time)", lambda r: _pct(r["physics"]["saturation_fraction"])),
+    ("samples with contact", lambda r: _f(r["physics"]["contact_samples"])),
+)  # fmt: skip
+
+
+def _metric_table(platforms: Mapping[str, Any]) -> str:
+    names = list(platforms)
+    rows = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for label, cell in _TABLE_ROWS:
+        rows.append(f"| {label} | " + " | ".join(cell(platforms[p]) for p in names) + " |")
+    return "\n".join(rows)
+
+
+def _platform_section(
+    platform: str, res: Mapping[str, Any], settings: Mapping[str, Any]
+) -> list[str]:
+    out = [f"## {platform}: where and why", ""]
+    out.append(_outcome_sentence(res))
+    out.append(_timing_sentence(res))
+    out.append(_resync_sentence(res))
+    episodes = res["episodes"]
+    if not episodes:
+        limit, peak = settings["large_error_m"], _f(res["ee_error"]["max"])
+        return out + ["", f"No large deviation: the time-aligned end-effector error stays below "
+                      f"{limit:g} m (max {peak} m)."]  # fmt: skip
+    out += [
+        "",
+        f"Large deviations (time-aligned end-effector error > {settings['large_error_m']:g} "
+        f"m; the {len(episodes)} largest, numbered {platform[0]}1… in `figures/paths.png`):",
+        "",
+    ]
+    for j, ep in enumerate(episodes, start=1):
+        out.append(_episode_line(platform[0], j, ep))
+    tally = _cause_tally(episodes)
+    if tally:
+        out += [
+            "",
+            "Causes by episode time: " + ", ".join(f"{c} {d:.1f} s" for c, d in tally) + ".",
+        ]
+    return out
+
+
+def _outcome_sentence(res: Mapping[str, Any]) -> str:
+    o = res["outcome"]
+    verdict = "agree" if o["agree"] else "DISAGREE"
+    return f"Outcomes {verdict}: ODE {o['ode']}, MuJoCo {o['mujoco']}."
+
+
+def _timing_sentence(res: Mapping[str, Any]) -> str:
+    """Is the time-aligned error a different path or the same path at a different time?"""
+    aligned, frechet = res["ee_error"]["max"], res["path"]["ee"]["frechet"]
+    lag = res["lag"]["median_s"]
+    lag_text = "n/a" if lag is None else f"{lag:+.2f} s"
+    text = (f"End-effector path Fréchet distance {_f(frechet)} m against a time-aligned max of "
+            f"{_f(aligned)} m (RMS {_f(res['ee_error']['rms'])} m)")  # fmt: skip
+    if max(aligned, frechet) <= LARGE_ERROR:
+        return text + f": both within {LARGE_ERROR:g} m, the runs agree in space and in time."
+    if frechet < LAG_RATIO * aligned:
+        return text + (f": the paths are closer than the timing, so much of the aligned error is "
+                       f"a time lag (median {lag_text} along the path).")  # fmt: skip
+    return text + f": the paths themselves differ (median lag along the path {lag_text})."
+
+
+def _resync_sentence(res: Mapping[str, Any]) -> str:
+    r = res["resync"]
+    stats = r["stats"]["ee"]
+    if stats["median"] is None:
+        return "No re-synchronised error (the MuJoCo run is shorter than the horizon)."
+    worst = int(np.nanargmax(r["ee_error"]))
+    text = (f"Re-synchronised over h = {r['horizon_s']:g} s from {r['count']} states: model error "
+            f"median {_f(stats['median'])} m, p90 {_f(stats['p90'])} m, max {_f(stats['max'])} m "
+            f"at t = {r['t'][worst]:.1f} s")  # fmt: skip
+    if r["skipped_outside_domain"]:
+        text += f" ({r['skipped_outside_domain']} states outside the model's domain skipped)"
+    ratio = res["ee_error"]["rms"] / stats["median"] if stats["median"] > 0 else math.inf
+    if ratio > ACCUMULATED_RATIO:
+        return text + (f"; the time-aligned RMS is {ratio:.3g}× the median, so the deviation "
+                       f"is accumulated divergence, not a large local model error.")  # fmt: skip
+    return text + "; the time-aligned error is of the order of the local model error."
+
+
+def _episode_line(prefix: str, j: int, ep: Mapping[str, Any]) -> str:
+    head = (
+        f"{j}. **{prefix}{j}** t = {ep['t_start']:.1f}–{ep['t_end']:.1f} s, peak "
+        f"{ep['peak_error']:.2f} m at t = {ep['t_peak']:.1f} s near {_xy(ep['where'])}"
+    )
+    if ep["causes"]:
+        return head + ": " + "; ".join(f"*{c['cause']}*: {c['text']}" for c in ep["causes"]) + "."
+    return head + (
+        f": no indicator crosses its threshold (steering beyond φ_max {_pct(ep['turn_fraction'])}, "
+        f"slip max {_f(ep['slip_max'])} m/s, saturation {_pct(ep['saturation_fraction'])}, "
+        f"off-path {_f(ep['off_path_median'])} m of {_f(ep['median_error'])} m); "
+        f"re-synchronised error here ≤ {_f(ep['resync_ee_max'])} m: divergence carried over "
+        "from earlier."
+    )  # fmt: skip
+
+
+def _cause_tally(episodes: Sequence[Mapping[str, Any]]) -> list[tuple[str, float]]:
+    """Total episode duration per named cause, largest first."""
+    total: dict[str, float] = {}
+    for ep in episodes:
+        for c in ep["causes"]:
+            total[c["cause"]] = total.get(c["cause"], 0.0) + ep["t_end"] - ep["t_start"]
+    return sorted(total.items(), key=lambda kv: -kv[1])

@@ -105,9 +105,7 @@ def common_grid(t_a: np.ndarray, t_b: np.ndarray) -> np.ndarray:
     return grid if grid[-1] >= end - 1e-12 else np.append(grid, end)
 
 
-def aligned_error(
-    t_a: np.ndarray, a: np.ndarray, t_b: np.ndarray, b: np.ndarray
-) -> AlignedError:
+def aligned_error(t_a: np.ndarray, a: np.ndarray, t_b: np.ndarray, b: np.ndarray) -> AlignedError:
     """Time-aligned error between point tracks a (T_a, d) and b (T_b, d) (see module doc)."""
     grid = common_grid(t_a, t_b)
     err = np.linalg.norm(interpolate(t_a, a, grid) - interpolate(t_b, b, grid), axis=1)
@@ -197,18 +195,40 @@ def path_distances(
 
 
 def lag_along_path(
-    t_ref: np.ndarray, ref: np.ndarray, t_other: np.ndarray, other: np.ndarray, spacing: float
+    t_ref: np.ndarray,
+    ref: np.ndarray,
+    t_other: np.ndarray,
+    other: np.ndarray,
+    spacing: float,
+    min_speed: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split the deviation of ``other`` from the reference path into off-path distance and lag.
 
-    For each sample b(t) of ``other`` (T, 2): off-path distance d(t) = min over the reference path
-    (resampled by arc length with ``spacing``) of |b(t) − a|, and lag(t) = t − τ, where τ is the
-    reference's time at that nearest point [s]; lag > 0 means ``other`` is behind. An aligned error
-    much larger than d(t) is a time lag along the same path, not a different path.
+    For each sample b(t) of ``other`` (T, 2): off-path distance d(t) = min |b(t) − a| over the
+    reference path a (its samples and its points at arc-length steps ≤ ``spacing``), and
+    lag(t) = t − τ, where τ is the reference's time at that nearest point [s]; lag > 0 means
+    ``other`` is behind. The lag is NaN where ``other`` moves slower than ``min_speed`` [m/s]
+    (at rest it has no position along the path to be late for). An aligned error much larger than
+    d(t) is a time lag along the same path, not a different path.
     """
-    pts, times = resample_by_arc_length(ref, spacing, values=t_ref)
-    dist, idx = cKDTree(pts).query(np.asarray(other, dtype=float))
-    return dist, np.asarray(t_other, dtype=float) - times[idx]
+    ref = np.asarray(ref, dtype=float)
+    other = np.asarray(other, dtype=float)
+    t_other = np.asarray(t_other, dtype=float)
+    dense, dense_t = resample_by_arc_length(ref, spacing, values=t_ref)
+    pts = np.concatenate([ref, dense])
+    times = np.concatenate([np.asarray(t_ref, dtype=float), dense_t])
+    dist, idx = cKDTree(pts).query(other)
+    lag = t_other - times[idx]
+    lag[_speed(t_other, other) < min_speed] = np.nan
+    return dist, lag
+
+
+def _speed(t: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(T,) speed along a sampled track by central differences (one-sided at the ends)."""
+    if t.size < 2:
+        return np.zeros(t.size)
+    velocity = np.gradient(points, t, axis=0)
+    return np.linalg.norm(velocity, axis=1)
 
 
 def steering_beyond(

@@ -1,0 +1,880 @@
+"""Config-driven scenario batches: sweep expansion, executors (process pool, Dask), resumable results.
+
+A batch YAML has these top-level keys and no others:
+
+- ``base``: a scenario file (relative to the batch file) or an inline scenario mapping;
+- ``sweep``: ``{dotted.key: [values...] | {range: [start, stop]} | {range: [start, stop, step]}}``,
+  list items addressed by index (``obstacles.ellipses.0.center``), combined as a grid (the last
+  key varies fastest);
+- ``zip`` (optional): ``[[key, key, ...], ...]``, groups of sweep keys whose lists move together
+  (each group is one grid axis);
+- ``run`` (optional): ``backend`` (ode | mujoco), ``platform`` (wheeled | ideal), ``video``
+  (false, true or a mapping of render options), ``wall_limit_s`` (a run's wall-clock limit [s])
+  and ``figures`` (per-run figures; default false: the batch draws its own).
+
+Every expanded scenario is validated before any run starts. The output directory holds
+``batch.json`` (the expanded batch; resuming into a directory of another batch is refused),
+``runs/<run_id>/`` (one run directory per run, as ``mm-mujoco run`` writes it, plus
+``batch_row.json``; written under ``runs/.tmp-<run_id>-*`` and renamed when complete),
+``results.jsonl`` (one row per finished run, appended as runs finish), ``results.csv`` (the rows in
+run order), ``summary.json``, ``summary.md`` and ``figures/``. Running the same command again skips
+every run that has a row or a complete run directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import csv
+import hashlib
+import itertools
+import json
+import math
+import multiprocessing as mp
+import os
+import pickle
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from collections import Counter, deque
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from multiprocessing.connection import wait as wait_connections
+from pathlib import Path
+from typing import Any
+
+from .config import load_scenario, load_yaml
+from .errors import ConfigError, UnknownKeyError
+from .potentials import FAMILIES
+from .results import write_json
+
+BATCH_KEYS = ("base", "sweep", "zip", "run")
+RUN_KEYS = ("backend", "platform", "video", "wall_limit_s", "figures")
+BACKENDS = ("ode", "mujoco")
+PLATFORMS = ("wheeled", "ideal")
+FAILED = ("error", "timeout_wall")  # outcomes of runs that did not finish a simulation
+RESULT_FIELDS = ("outcome", "t_final", "final_distance", *(f"min_{f}" for f in FAMILIES),
+                 "wall_time_s", "error")  # fmt: skip
+ROW_FILE = "batch_row.json"
+TMP_PREFIX = ".tmp-"
+_START_TIMEOUT_S = 120.0  # a child that is not warm by then is reported as an error
+_PARENT_POLL_S = 0.5  # how often a worker checks that its batch process is still alive
+
+Row = dict[str, Any]
+Runner = Callable[["Task"], Row]
+
+
+# ---------------------------------------------------------------------------------------------
+# the batch file
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The ``run:`` block: how every run of the batch is executed."""
+
+    backend: str = "ode"
+    platform: str | None = None
+    video: dict[str, Any] | None = None
+    wall_limit_s: float | None = None
+    figures: bool = False
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a sweep key, or a zip group of keys whose values move together.
+
+    ``values[i]`` holds one value per key of ``keys`` for grid step i.
+    """
+
+    keys: tuple[str, ...]
+    values: tuple[tuple[Any, ...], ...]
+
+
+@dataclass(frozen=True)
+class BatchSpec:
+    """A parsed batch file: the base scenario mapping, the grid axes and the run options."""
+
+    source: str
+    base: dict[str, Any]
+    axes: tuple[Axis, ...]
+    options: RunOptions
+    raw: dict[str, Any]
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Every swept key, in grid order."""
+        return tuple(k for axis in self.axes for k in axis.keys)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run of a batch, as sent to a worker (picklable)."""
+
+    run_id: str
+    values: dict[str, Any]
+    base: dict[str, Any]
+    options: RunOptions
+    runs_dir: str
+
+    @property
+    def overrides(self) -> list[tuple[str, Any]]:
+        return list(self.values.items())
+
+
+def load_batch(source: str | Path | Mapping[str, Any], base_dir: str | Path | None = None) -> BatchSpec:
+    """Read and check a batch file (or mapping) without building any scenario.
+
+    Args:
+        source: the batch YAML path, or an already-parsed mapping.
+        base_dir: where a relative ``base:`` path starts for a mapping (default: the current
+            folder); for a file it is the file's folder (symlinks resolved).
+
+    Raises:
+        ConfigError: one line naming the key (``sweep.gains.delta``, ``zip[0]``, ``run.backend``).
+    """
+    if isinstance(source, Mapping):
+        raw, where, folder = copy.deepcopy(dict(source)), "<mapping>", Path(base_dir or ".")
+    else:
+        path = Path(source)
+        raw, where, folder = load_yaml(path), str(path), path.resolve().parent
+    _check_known(raw, BATCH_KEYS, "")
+    if "base" not in raw:
+        raise ConfigError("base: missing; give a scenario file or an inline scenario mapping")
+    base = _read_base(raw["base"], folder)
+    axes = _read_axes(raw.get("sweep"), raw.get("zip"))
+    options = _read_options(raw.get("run"))
+    return BatchSpec(source=where, base=base, axes=axes, options=options, raw=raw)
+
+
+def _check_known(block: Mapping[str, Any], allowed: Sequence[str], path: str) -> None:
+    for key in block:
+        if key not in allowed:
+            where = f"{path}.{key}" if path else str(key)
+            raise UnknownKeyError(f"{where}: unknown key; allowed here: {', '.join(allowed)}")
+
+
+def _read_base(value: Any, folder: Path) -> dict[str, Any]:
+    if isinstance(value, Mapping):
+        return copy.deepcopy(dict(value))
+    if isinstance(value, str):
+        path = Path(value) if Path(value).is_absolute() else folder / value
+        if not path.is_file():
+            raise ConfigError(f"base: no scenario file {value!r} (looked for {path})")
+        return load_yaml(path)
+    raise ConfigError(f"base: expected a scenario file path or mapping, got {value!r}")
+
+
+def _read_axes(sweep: Any, zipped: Any) -> tuple[Axis, ...]:
+    if not isinstance(sweep, Mapping) or not sweep:
+        raise ConfigError("sweep: empty; give at least one key: [values] or key: {range: [start, stop]}")
+    lists = {str(key): _sweep_values(str(key), values) for key, values in sweep.items()}
+    groups = _read_zip(zipped, lists)
+    grouped = {key: group for group in groups for key in group}
+    axes, seen = [], set()
+    for key in lists:
+        group = grouped.get(key, (key,))
+        if group in seen:
+            continue
+        seen.add(group)
+        axes.append(Axis(group, tuple(zip(*(lists[k] for k in group), strict=True))))
+    return tuple(axes)
+
+
+def _sweep_values(key: str, values: Any) -> list[Any]:
+    where = f"sweep.{key}"
+    if isinstance(values, Mapping):
+        if set(values) != {"range"}:
+            raise ConfigError(f"{where}: expected a list of values or {{range: [start, stop]}}, got {values!r}")
+        values = _expand_range(values["range"], where)
+    if not isinstance(values, list):
+        raise ConfigError(f"{where}: expected a list of values or {{range: [start, stop]}}, got {values!r}")
+    if not values:
+        raise ConfigError(f"{where}: empty list of values")
+    return values
+
+
+def _expand_range(spec: Any, where: str) -> list[int]:
+    ok = isinstance(spec, list) and len(spec) in (2, 3)
+    ok = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in spec)
+    if not ok or (len(spec) == 3 and spec[2] == 0):
+        raise ConfigError(f"{where}.range: expected [start, stop] or [start, stop, step] integers, got {spec!r}")
+    return list(range(*spec))
+
+
+def _read_zip(zipped: Any, lists: Mapping[str, list[Any]]) -> list[tuple[str, ...]]:
+    if zipped is None:
+        return []
+    if not isinstance(zipped, list):
+        raise ConfigError(f"zip: expected a list of key groups like [[a, b]], got {zipped!r}")
+    groups: list[tuple[str, ...]] = []
+    used: set[str] = set()
+    for i, group in enumerate(zipped):
+        if not isinstance(group, list) or len(group) < 2 or not all(isinstance(k, str) for k in group):
+            raise ConfigError(f"zip[{i}]: expected a list of at least two sweep keys, got {group!r}")
+        for key in group:
+            if key not in lists:
+                raise ConfigError(f"zip[{i}]: {key!r} is not a sweep key; sweep keys: {', '.join(lists)}")
+            if key in used:
+                raise ConfigError(f"zip[{i}]: {key!r} is already in another zip group")
+            used.add(key)
+        lengths = {key: len(lists[key]) for key in group}
+        if len(set(lengths.values())) > 1:
+            shown = ", ".join(f"{k} has {n}" for k, n in lengths.items())
+            raise ConfigError(f"zip[{i}]: the zipped lists differ in length: {shown}")
+        groups.append(tuple(group))
+    return groups
+
+
+def _read_options(block: Any) -> RunOptions:
+    if block is None:
+        return RunOptions()
+    if not isinstance(block, Mapping):
+        raise ConfigError(f"run: expected a mapping of {', '.join(RUN_KEYS)}, got {block!r}")
+    _check_known(block, RUN_KEYS, "run")
+    backend = block.get("backend", "ode")
+    if backend not in BACKENDS:
+        raise ConfigError(f"run.backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+    platform = block.get("platform")
+    if platform is not None and platform not in PLATFORMS:
+        raise ConfigError(f"run.platform: {platform!r} is not one of {', '.join(PLATFORMS)}")
+    video = block.get("video")
+    video = {} if video is True else (None if video in (None, False) else video)
+    if video is not None and not isinstance(video, Mapping):
+        raise ConfigError(f"run.video: expected true, false or a mapping of render options, got {video!r}")
+    if video is not None and backend != "mujoco":
+        raise ConfigError("run.video: needs run.backend: mujoco")
+    limit = block.get("wall_limit_s")
+    bad_limit = isinstance(limit, bool) or not isinstance(limit, (int, float)) or not 0 < limit < math.inf
+    if limit is not None and bad_limit:
+        raise ConfigError(f"run.wall_limit_s: expected a number of seconds > 0, got {limit!r}")
+    figures = block.get("figures", False)
+    if not isinstance(figures, bool):
+        raise ConfigError(f"run.figures: expected true or false, got {figures!r}")
+    return RunOptions(
+        backend=backend, platform=platform, video=None if video is None else dict(video),
+        wall_limit_s=None if limit is None else float(limit), figures=figures,
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# expansion and validation
+# ---------------------------------------------------------------------------------------------
+
+
+def expand(spec: BatchSpec, runs_dir: str | Path = "runs") -> list[Task]:
+    """The grid of runs: the product of the axes in order (the last axis varies fastest)."""
+    steps = list(itertools.product(*(axis.values for axis in spec.axes)))
+    width = max(4, len(str(len(steps) - 1)))
+    tasks = []
+    for index, combo in enumerate(steps):
+        values = {k: v for axis, step in zip(spec.axes, combo, strict=True)
+                  for k, v in zip(axis.keys, step, strict=True)}  # fmt: skip
+        tasks.append(Task(f"run-{index:0{width}d}", values, spec.base, spec.options, str(runs_dir)))
+    return tasks
+
+
+def validate(spec: BatchSpec, tasks: Sequence[Task]) -> None:
+    """Build every expanded scenario once; the first failure names its sweep axis and value.
+
+    Raises:
+        ConfigError (the class load_scenario raised) naming ``sweep.<key>`` and the value.
+    """
+    for task in tasks:
+        try:
+            load_scenario(task.base, overrides=task.overrides)
+        except ConfigError as exc:
+            raise type(exc)(_blame(spec, task, exc)) from None
+
+
+def _blame(spec: BatchSpec, task: Task, exc: ConfigError) -> str:
+    """The axis whose value fails on its own over the base, else the whole combination."""
+    for axis in spec.axes:
+        step = tuple(task.values[k] for k in axis.keys)
+        try:
+            load_scenario(task.base, overrides=list(zip(axis.keys, step, strict=True)))
+        except ConfigError as alone:
+            if len(step) == 1:
+                return f"sweep.{axis.keys[0]}: value {step[0]!r}: {alone}"
+            shown = ", ".join(f"{k}={v!r}" for k, v in zip(axis.keys, step, strict=True))
+            return f"sweep (zip {', '.join(axis.keys)}): values {shown}: {alone}"
+    shown = ", ".join(f"{k}={v!r}" for k, v in task.values.items())
+    return f"sweep: {task.run_id} ({shown}): {exc}"
+
+
+def spec_hash(spec: BatchSpec) -> str:
+    """A digest of what the runs depend on (base, grid, backend, platform, video, figures)."""
+    options = asdict(spec.options)
+    options.pop("wall_limit_s")  # raising the limit on resume is allowed
+    payload = {"base": spec.base, "axes": [[list(a.keys), list(a.values)] for a in spec.axes],
+               "options": options}  # fmt: skip
+    text = json.dumps(payload, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------------
+# one run (what a worker executes)
+# ---------------------------------------------------------------------------------------------
+
+
+def run_task(task: Task) -> Row:
+    """Run one task into ``runs/<run_id>`` through :func:`mm_mujoco.api.execute`; its row.
+
+    The run is written into a temporary sibling directory, and renamed when complete, so a run
+    directory either is complete or does not exist. An exception becomes an ``error`` row.
+    """
+    from .api import execute
+
+    start = time.perf_counter()
+    runs = Path(task.runs_dir)
+    tmp = runs / f"{TMP_PREFIX}{task.run_id}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+    try:
+        scenario = load_scenario(task.base, overrides=task.overrides)
+        opts = task.options
+        run = execute(scenario, tmp, backend=opts.backend, platform=opts.platform,
+                      video=opts.video, figures=opts.figures)  # fmt: skip
+        row = result_row(task, run.summary(), time.perf_counter() - start)
+        write_json(tmp / ROW_FILE, row)
+        return _publish(tmp, runs / task.run_id, row)
+    except Exception as exc:  # noqa: BLE001 -- any failure of one run is recorded, the batch goes on
+        shutil.rmtree(tmp, ignore_errors=True)
+        return failed_row(task, "error", f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+
+
+def _publish(tmp: Path, final: Path, row: Row) -> Row:
+    try:
+        os.rename(tmp, final)
+    except OSError:
+        existing = final / ROW_FILE
+        if not existing.is_file():
+            raise
+        shutil.rmtree(tmp, ignore_errors=True)  # another process finished the same run first
+        return json.loads(existing.read_text())
+    return row
+
+
+def result_row(task: Task, summary: Mapping[str, Any], wall_time_s: float) -> Row:
+    """A results row from a run's summary.json mapping."""
+    minima = summary.get("min_avoidance") or {}
+    return {
+        "run_id": task.run_id, **task.values, "outcome": summary["outcome"],
+        "t_final": summary["t_final"], "final_distance": summary["final_distance"],
+        **{f"min_{f}": minima.get(f) for f in FAMILIES}, "wall_time_s": wall_time_s, "error": "",
+    }  # fmt: skip
+
+
+def failed_row(task: Task, outcome: str, message: str, wall_time_s: float) -> Row:
+    """A results row for a run that recorded no simulation outcome (``error``, ``timeout_wall``)."""
+    empty = dict.fromkeys(("t_final", "final_distance", *(f"min_{f}" for f in FAMILIES)))
+    return {"run_id": task.run_id, **task.values, "outcome": outcome, **empty,
+            "wall_time_s": wall_time_s, "error": " ".join(message.split())}  # fmt: skip
+
+
+def _remove_tmp(runs_dir: str | Path, run_id: str | None = None) -> None:
+    pattern = f"{TMP_PREFIX}{run_id}-*" if run_id else f"{TMP_PREFIX}*"
+    for path in Path(runs_dir).glob(pattern):
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def _timeout_row(task: Task, elapsed: float) -> Row:
+    _remove_tmp(task.runs_dir, task.run_id)
+    limit = task.options.wall_limit_s
+    return failed_row(task, "timeout_wall", f"wall-clock limit of {limit:g} s exceeded; run killed", elapsed)
+
+
+def _warm_up() -> None:
+    """Import the backends' modules and load the compiled kernels once per worker."""
+    from .api import simulate
+
+    tiny = {"obstacles": {"ellipses": [], "rods": []}, "sim": {"t_max": 0.05}}
+    simulate(load_scenario(tiny), "ode")
+
+
+# ---------------------------------------------------------------------------------------------
+# the process pool: spawned workers, one task at a time each, killed when over their limit
+# ---------------------------------------------------------------------------------------------
+
+
+def _worker_main(conn: Any, runner: Runner, parent_pid: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the batch process's to handle
+    threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True).start()
+    _warm_up()
+    conn.send(("ready", None))
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        conn.send(("row", runner(task)))
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """A killed batch process must not leave workers running (they would race a resumed batch)."""
+    while os.getppid() == parent_pid:
+        time.sleep(_PARENT_POLL_S)
+    os._exit(3)
+
+
+class _Worker:
+    """One spawned worker process and the task it is running."""
+
+    def __init__(self, ctx: Any, runner: Runner) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_main, args=(child, runner, os.getpid()),
+                                daemon=True, name="mm-batch-worker")  # fmt: skip
+        self.born = time.perf_counter()
+        self.proc.start()
+        child.close()
+        self.start_s: float | None = None  # spawn + import + warm-up [s], once ready
+        self.task: Task | None = None
+        self.since = 0.0
+
+    def dispatch(self, task: Task) -> None:
+        self.task, self.since = task, time.perf_counter()
+        self.conn.send(task)
+
+    def overdue(self, now: float) -> bool:
+        limit = self.task.options.wall_limit_s if self.task else None
+        return limit is not None and now - self.since > limit
+
+    def receive(self) -> tuple[str, Any] | None:
+        """A message if one is waiting; ("dead", exitcode) once the process is gone."""
+        try:
+            if self.conn.poll():
+                return self.conn.recv()
+        except (EOFError, OSError):
+            pass
+        else:
+            if self.proc.is_alive():
+                return None
+        self.proc.join()
+        return ("dead", self.proc.exitcode)
+
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.join()
+        self.conn.close()
+
+    def stop(self) -> None:
+        with contextlib.suppress(OSError):
+            self.conn.send(None)
+        self.proc.join(timeout=5)
+        if self.proc.is_alive():
+            self.kill()
+        self.conn.close()
+
+
+def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
+                      record: Callable[[Row], None]) -> list[float]:  # fmt: skip
+    """Run the tasks on ``workers`` spawned processes; returns each worker's start time [s]."""
+    ctx = mp.get_context("spawn")
+    queue = deque(tasks)
+    pool = [_Worker(ctx, runner) for _ in range(min(workers, len(tasks)))]
+    starts: list[float] = []
+    try:
+        while pool:
+            for w in pool:
+                if w.start_s is not None and w.task is None and queue:
+                    w.dispatch(queue.popleft())
+            wait_connections([w.conn for w in pool] + [w.proc.sentinel for w in pool],
+                             timeout=_poll_timeout(pool))  # fmt: skip
+            pool = [_serve(w, ctx, runner, queue, record, starts) for w in pool]
+            pool = [w for w in pool if w is not None]
+    finally:
+        for w in pool:
+            w.kill() if w.task is not None else w.stop()
+    return starts
+
+
+def _poll_timeout(pool: Sequence[_Worker]) -> float:
+    now = time.perf_counter()
+    waits = [w.task.options.wall_limit_s - (now - w.since) for w in pool
+             if w.task is not None and w.task.options.wall_limit_s is not None]  # fmt: skip
+    return max(0.01, min([1.0, *waits]))
+
+
+def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[[Row], None],
+           starts: list[float]) -> _Worker | None:  # fmt: skip
+    """Handle one worker's news; returns the worker to keep (maybe a fresh one) or None."""
+    message = w.receive()
+    if message is not None and message[0] == "ready":
+        w.start_s = time.perf_counter() - w.born
+        starts.append(w.start_s)
+    elif message is not None and message[0] == "row":
+        w.task = None
+        record(message[1])
+    elif message is not None:  # the process died
+        if w.task is not None:
+            _remove_tmp(w.task.runs_dir, w.task.run_id)
+            elapsed = time.perf_counter() - w.since
+            record(failed_row(w.task, "error", f"worker process died (exit code {message[1]})", elapsed))
+        elif w.start_s is None:
+            raise RuntimeError(f"a batch worker failed to start (exit code {message[1]})")
+        return _Worker(ctx, runner) if queue else None
+    elif w.overdue(time.perf_counter()):
+        task, elapsed = w.task, time.perf_counter() - w.since
+        w.kill()
+        record(_timeout_row(task, elapsed))
+        return _Worker(ctx, runner) if queue else None
+    if w.task is None and not queue and w.start_s is not None:
+        w.stop()
+        return None
+    return w
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask: the same tasks on a distributed cluster; a wall limit runs each in a killable child
+# ---------------------------------------------------------------------------------------------
+
+
+def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: Runner,
+              record: Callable[[Row], None]) -> list[float]:  # fmt: skip
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--executor dask: needs dask[distributed] (pip install 'mm_mujoco[batch]')") from None
+    with contextlib.ExitStack() as stack:
+        if address:
+            try:
+                client = stack.enter_context(Client(address, timeout="20s"))
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--address {address}: no Dask scheduler there ({exc})") from None
+        else:
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            ))  # fmt: skip
+            client = stack.enter_context(Client(cluster))
+        tag = uuid.uuid4().hex[:8]
+        futures = {client.submit(dask_task, t, runner, key=f"mm-batch-{tag}-{t.run_id}", pure=False): t
+                   for t in tasks}  # fmt: skip
+        for future in as_completed(list(futures)):
+            task = futures.pop(future)
+            try:
+                row = future.result()
+            except Exception as exc:  # noqa: BLE001 -- a lost worker loses one run, not the batch
+                row = failed_row(task, "error", f"dask: {type(exc).__name__}: {exc}", 0.0)
+            record(row)
+            future.release()
+    return []
+
+
+def dask_task(task: Task, runner: Runner = run_task) -> Row:
+    """A Dask task: the run itself, or, under a wall limit, the run in a child process."""
+    if task.options.wall_limit_s is None:
+        return runner(task)
+    return _run_in_child(task, runner)
+
+
+_CHILD_CODE = "from mm_mujoco.batch import child_main; child_main()"
+
+
+def child_main() -> None:
+    """Entry of a child process: read (task, runner) pickled on stdin, warm up, say 'R', run it,
+    write the pickled row on stdout."""
+    task, runner = pickle.loads(sys.stdin.buffer.read())
+    out = sys.stdout.buffer
+    _warm_up()
+    out.write(b"R")
+    out.flush()
+    out.write(pickle.dumps(runner(task)))
+    out.flush()
+
+
+def _run_in_child(task: Task, runner: Runner) -> Row:
+    """Run a task in a fresh interpreter; SIGKILL it when its wall limit passes (timer starts warm)."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    with tempfile.TemporaryFile() as errors:
+        proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=errors, env=env)  # fmt: skip
+        try:
+            proc.stdin.write(pickle.dumps((task, runner)))
+            proc.stdin.close()
+            ready = select.select([proc.stdout], [], [], _START_TIMEOUT_S)[0]
+            if not ready or os.read(proc.stdout.fileno(), 1) != b"R":
+                proc.kill()
+                proc.wait()
+                errors.seek(0)
+                tail = errors.read().decode(errors="replace").strip().splitlines()[-1:] or ["no output"]
+                return failed_row(task, "error", f"child process failed to start: {tail[0]}", 0.0)
+            since = time.perf_counter()
+            try:
+                payload, _ = proc.communicate(timeout=task.options.wall_limit_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+                return _timeout_row(task, time.perf_counter() - since)
+            if proc.returncode != 0:
+                message = f"child process died (exit code {proc.returncode})"
+                return failed_row(task, "error", message, time.perf_counter() - since)
+            return pickle.loads(payload)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+# ---------------------------------------------------------------------------------------------
+# the results files
+# ---------------------------------------------------------------------------------------------
+
+
+def read_rows(out_dir: str | Path) -> list[Row]:
+    """The rows of ``results.jsonl`` (the last one per run id), in run-id order.
+
+    A torn last line (a process killed mid-write) is ignored.
+    """
+    path = Path(out_dir) / "results.jsonl"
+    rows: dict[str, Row] = {}
+    if path.is_file():
+        for line in path.read_text(encoding="utf-8").splitlines():
+            with contextlib.suppress(json.JSONDecodeError):
+                row = json.loads(line)
+                if isinstance(row, dict) and "run_id" in row:
+                    rows[row["run_id"]] = row
+    return [rows[k] for k in sorted(rows)]
+
+
+def _append_row(path: Path, row: Row) -> None:
+    with path.open("a", encoding="utf-8") as fh:
+        fh.write(json.dumps(row, allow_nan=False) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _finished(out: Path, tasks: Sequence[Task]) -> dict[str, Row]:
+    """Rows of runs already finished: recorded in results.jsonl, or a complete run directory
+    whose row had not been appended yet (the batch was killed in between: append it now)."""
+    rows = {row["run_id"]: row for row in read_rows(out)}
+    for task in tasks:
+        row_file = Path(task.runs_dir) / task.run_id / ROW_FILE
+        if task.run_id not in rows and row_file.is_file():
+            rows[task.run_id] = json.loads(row_file.read_text())
+            _append_row(out / "results.jsonl", rows[task.run_id])
+    return {t.run_id: rows[t.run_id] for t in tasks if t.run_id in rows}
+
+
+def write_csv(path: Path, rows: Sequence[Row], keys: Sequence[str]) -> None:
+    """``results.csv``: run_id, the swept keys, the result fields (lists as JSON, None empty)."""
+    columns = ["run_id", *keys, *RESULT_FIELDS]
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([_csv_cell(row.get(c)) for c in columns])
+    os.replace(tmp, path)
+
+
+def _csv_cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    return value
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """One batch process per output directory (the lock dies with its process)."""
+    import fcntl
+
+    with (out / ".batch.lock").open("w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise ConfigError(f"--out {out}: another batch is running in this directory") from None
+        yield
+
+
+def _claim(out: Path, spec: BatchSpec, tasks: Sequence[Task]) -> None:
+    """Write batch.json, or check that the directory holds this same batch."""
+    digest = spec_hash(spec)
+    meta = out / "batch.json"
+    if meta.is_file():
+        previous = json.loads(meta.read_text()).get("hash")
+        if previous != digest:
+            raise ConfigError(
+                f"--out {out}: holds results of a different batch (batch.json hash {previous} ≠ "
+                f"{digest}); use another --out"
+            )
+    write_json(meta, {
+        "hash": digest, "source": spec.source, "runs": len(tasks), "keys": list(spec.keys),
+        "axes": [list(a.keys) for a in spec.axes], "options": asdict(spec.options), "base": spec.base,
+        "sweep": spec.raw.get("sweep"), "zip": spec.raw.get("zip"),
+    })  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# the entry point
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class BatchResult:
+    """What :func:`run_batch` did: counts over the whole batch and this call's share."""
+
+    out_dir: Path
+    total: int
+    executed: int  # runs executed by this call
+    skipped: int  # runs already finished before this call
+    outcomes: dict[str, int]
+    success_rate: float  # reached / total
+    wilson95: tuple[float, float]
+    wall_time_s: float
+    worker_start_s: list[float] = field(default_factory=list)  # process pool: spawn+import+warm-up
+
+    @property
+    def failed(self) -> int:
+        """Runs recorded as error or timeout_wall."""
+        return sum(self.outcomes.get(o, 0) for o in FAILED)
+
+
+class _Recorder:
+    """Appends each row to results.jsonl as it arrives and drives the progress bar."""
+
+    def __init__(self, out: Path, total: int, done: Mapping[str, Row], progress: bool) -> None:
+        from tqdm import tqdm
+
+        self.path = out / "results.jsonl"
+        self.failed = sum(row["outcome"] in FAILED for row in done.values())
+        self.executed = 0
+        self.bar = tqdm(total=total, initial=len(done), unit="run", desc="batch",
+                        disable=None if progress else True, dynamic_ncols=True)  # fmt: skip
+        self.bar.set_postfix(failed=self.failed)
+
+    def __call__(self, row: Row) -> None:
+        _append_row(self.path, row)
+        self.executed += 1
+        self.failed += row["outcome"] in FAILED
+        self.bar.set_postfix(failed=self.failed, refresh=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def execute_tasks(
+    tasks: Sequence[Task],
+    out_dir: str | Path,
+    *,
+    workers: int = 1,
+    executor: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+    runner: Runner = run_task,
+) -> tuple[int, list[float]]:
+    """Run the tasks not yet finished in ``out_dir`` and append their rows to results.jsonl.
+
+    ``runner`` is the function a worker calls per task (a module-level function, so that it can
+    be pickled to spawned processes); tests substitute one.
+
+    Returns:
+        (runs executed by this call, the process-pool workers' start times [s]).
+    """
+    out = Path(out_dir)
+    done = _finished(out, tasks)
+    todo = [t for t in tasks if t.run_id not in done]
+    recorder = _Recorder(out, len(tasks), done, progress)
+    try:
+        if executor == "process":
+            starts = _run_process_pool(todo, workers, runner, recorder) if todo else []
+        elif executor == "dask":
+            starts = _run_dask(todo, workers, address, runner, recorder) if todo else []
+        else:
+            raise ConfigError(f"--executor: {executor!r} is not one of process, dask")
+    finally:
+        recorder.close()
+    return recorder.executed, starts
+
+
+def default_workers() -> int:
+    """The CPUs this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def run_batch(
+    batch_path: str | Path | Mapping[str, Any],
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    executor: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+    runner: Runner = run_task,
+) -> BatchResult:
+    """Run (or resume) a batch into ``out_dir``: ``mm-mujoco batch BATCH.yaml --out DIR``.
+
+    Every scenario is validated first; then each missing run executes on a process pool (spawn)
+    or a Dask cluster (``address`` of a running scheduler, or a local cluster). Finally
+    results.csv, summary.json, summary.md and figures/ are written from all recorded rows.
+
+    Args:
+        batch_path: the batch YAML (or a mapping, whose relative ``base`` starts at the current
+            folder).
+        out_dir: the batch directory (created; re-use it to resume).
+        workers: worker processes (default: the CPUs available).
+        executor: ``process`` or ``dask``.
+        address: a Dask scheduler address (``tcp://host:8786``); None starts a local cluster.
+        progress: show a progress bar (only on a terminal).
+        runner: the per-task function (tests substitute one).
+
+    Raises:
+        ConfigError: bad batch input, before any run starts (one line naming the axis and value).
+    """
+    start = time.perf_counter()
+    if executor not in ("process", "dask"):
+        raise ConfigError(f"--executor: {executor!r} is not one of process, dask")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"--workers: expected a positive integer, got {workers!r}")
+    spec = load_batch(batch_path)
+    out = Path(out_dir)
+    tasks = expand(spec, out / "runs")
+    validate(spec, tasks)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    with _locked(out):
+        _claim(out, spec, tasks)
+        _remove_tmp(out / "runs")  # left by a killed batch: never counted as done
+        try:
+            executed, starts = execute_tasks(
+                tasks, out, workers=workers or default_workers(), executor=executor,
+                address=address, progress=progress, runner=runner,
+            )  # fmt: skip
+        finally:
+            rows = [r for r in read_rows(out) if r["run_id"] in {t.run_id for t in tasks}]
+            write_csv(out / "results.csv", rows, spec.keys)
+        from .batch_report import write_report
+
+        summary = write_report(out, spec, tasks, rows)
+    return BatchResult(
+        out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
+        outcomes=dict(Counter(r["outcome"] for r in rows)), success_rate=summary["success"]["rate"],
+        wilson95=tuple(summary["success"]["wilson95"]), wall_time_s=time.perf_counter() - start,
+        worker_start_s=starts,
+    )  # fmt: skip
+
+
+__all__ = [
+    "Axis",
+    "BatchResult",
+    "BatchSpec",
+    "RunOptions",
+    "Task",
+    "execute_tasks",
+    "expand",
+    "load_batch",
+    "read_rows",
+    "run_batch",
+    "run_task",
+    "validate",
+]

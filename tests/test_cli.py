@@ -1,0 +1,67 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mm_mujoco.cli import main
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "mm_mujoco", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.mark.e2e
+def test_run_writes_the_run_directory_contract(tmp_path):
+    out = tmp_path / "run"
+    status = main(["run", "configs/obstacle_free.yaml", "--backend", "ode", "--out", str(out), "--set", "sim.t_max=30"])
+    assert status == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["backend"] == "ode" and summary["outcome"] == "timeout"
+    assert set(summary["min_avoidance"]) == {"W", "EO", "RO", "S", "U"}
+    for key in ("t_final", "final_distance", "wall_time_s"):
+        assert isinstance(summary[key], float)
+    with np.load(out / "trajectory.npz") as data:
+        assert {"t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min_S", "min_U"} <= set(data.files)
+        assert data["state"].shape == (data["t"].size, 11) and data["u"].shape == (data["t"].size, 5)
+    assert (out / "scenario.yaml").exists()
+    assert len(list((out / "figures").glob("*.png"))) >= 7
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+def test_running_the_resolved_scenario_reproduces_the_run_bit_for_bit(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert main(["run", "--out", str(first), "--no-figures", "--set", "sim.t_max=20"]) == 0
+    assert main(["run", str(first / "scenario.yaml"), "--out", str(second), "--no-figures"]) == 0
+    with np.load(first / "trajectory.npz") as a, np.load(second / "trajectory.npz") as b:
+        np.testing.assert_array_equal(a["state"], b["state"])
+    assert (first / "scenario.yaml").read_text() == (second / "scenario.yaml").read_text()
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["run", "missing.yaml"], "no such config file"),
+        (["run", "--set", "gains.deltaa=3"], "did you mean 'delta'"),
+        (["run", "configs/obstacle_free.yaml", "--seed", "3"], "no obstacles.random block"),
+        (["run", "--set", "initial.v0=9"], "|v0| must be < 5"),
+        (["run", "--video"], "--video: needs --backend mujoco"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, fragment):
+    out = tmp_path / "never"
+    result = _cli(*args, "--out", str(out))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.e2e
+def test_bundled_config_works_from_any_folder(tmp_path):
+    result = _cli("run", "--out", "here", "--no-figures", "--set", "sim.t_max=1", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "here" / "summary.json").exists()
