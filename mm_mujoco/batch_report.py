@@ -217,7 +217,7 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
             spine.set_linewidth(1.5)
     seen = dict.fromkeys(outcome for _, outcome, _, _ in items)
     handles = [Patch(color=OUTCOME_COLOURS.get(o, "tab:cyan"), label=o) for o in seen]
-    fig.legend(handles=handles, loc="outside upper center", ncols=max(1, len(handles)), fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncols=max(1, len(handles)), fontsize=8)
     shown = f"first {len(items)} of {total} runs" if len(items) < total else f"{total} runs"
     fig.suptitle(f"Final layouts ({shown}), coloured by outcome", fontsize=10)
     return fig

@@ -77,7 +77,7 @@ _SCHEMA: dict[str, Any] = {
     "gains": {"alpha": None, "xi": None, "beta": None, "delta": None},
     "sim": {f.name: None for f in fields(SimSettings)},
     "mujoco": {f.name: None for f in fields(MujocoSettings)},
-    "source": {"random_seed": None, "config": None},
+    "source": {"random_seed": None},
 }
 
 
@@ -456,9 +456,6 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         else:
             values[f.name] = value
     return MujocoSettings(**values)
-
-
-_BODY_NAMES = ("platform",)
 
 
 def body_name(m: int) -> str:

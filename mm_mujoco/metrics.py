@@ -190,7 +190,7 @@ def path_distances(
     ra, _ = resample_by_arc_length(a, spacing)
     rb, _ = resample_by_arc_length(b, spacing)
     return PathDistances(
-        frechet=float(discrete_frechet(ra, rb)), hausdorff=hausdorff(ra, rb), spacing=spacing
+        frechet=float(discrete_frechet(ra, rb)), hausdorff=hausdorff(ra, rb), spacing=float(spacing)
     )
 
 

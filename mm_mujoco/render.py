@@ -236,6 +236,7 @@ class FrameRenderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self.scene = mujoco.MjvScene(self.model, maxgeom=2 * self.model.ngeom + extra_geoms + 16)
         self.option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -267,8 +268,8 @@ class FrameRenderer:
         """Append the robot's geoms at the current pose, translucent (keyframe snapshots)."""
         mj = self._mj
         first = self.scene.ngeom
-        mj.mjv_addGeoms(self.model, self.data, self.option, None, int(mj.mjtCatBit.mjCAT_DYNAMIC),
-                        self.scene)  # fmt: skip
+        mj.mjv_addGeoms(self.model, self.data, self.option, self._perturb,
+                        int(mj.mjtCatBit.mjCAT_DYNAMIC), self.scene)  # fmt: skip
         for j in range(first, self.scene.ngeom):
             self.scene.geoms[j].rgba[3] *= alpha
 

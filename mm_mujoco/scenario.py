@@ -63,10 +63,16 @@ class MujocoSettings:
     link_density: float = 300.0  # [kg/m^3] of the arm capsules
     link_radius: float = 0.05  # [m] arm capsule radius
     wheel_radius: float = 0.3  # [m]
+    wheel_mass: float = 2.0  # [kg] per wheel
     friction: float = 1.0  # wheel-ground sliding friction μ
+    contact_timeconst: float = 0.004  # [s] wheel-ground contact stiffness (solref time constant)
     wheel_torque_max: float = 200.0  # [N m] per rear wheel
+    drive_time_constant: float = 0.05  # [s] rear-wheel speed feedback
+    steer_rate: float = 4.0  # [rad/s] steering-angle rate limit
     arm_torque_max: float = 2000.0  # [N m] per arm joint
-    height: float = 0.6  # [m] arm plane height above the ground
+    arm_kv: float = 20000.0  # [N m s/rad] arm joint velocity servos (wheeled)
+    height: float = 0.8  # [m] arm plane height above the ground
+    rod_radius: float = 0.1  # [m] rod capsule radius
 
 
 @dataclass(frozen=True, slots=True)

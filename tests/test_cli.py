@@ -65,3 +65,17 @@ def test_bundled_config_works_from_any_folder(tmp_path):
     result = _cli("run", "--out", "here", "--no-figures", "--set", "sim.t_max=1", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "here" / "summary.json").exists()
+
+
+def test_internal_error_exits_1_with_one_line_and_debug_shows_the_traceback(tmp_path, monkeypatch, capsys):
+    import mm_mujoco.ode
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr(mm_mujoco.ode, "simulate", broken)
+    assert main(["run", "--out", str(tmp_path / "x"), "--set", "sim.t_max=1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "RuntimeError: solver exploded" in err[0] and "--debug" in err[0]
+    with pytest.raises(RuntimeError, match="solver exploded"):
+        main(["--debug", "run", "--out", str(tmp_path / "y"), "--set", "sim.t_max=1"])

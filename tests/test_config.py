@@ -7,7 +7,7 @@ import yaml
 import mm_mujoco as mm
 from mm_mujoco import config
 from mm_mujoco.errors import ConfigError, DomainError, PlacementError, UnknownKeyError
-from mm_mujoco.kinematics import body_centres
+from mm_mujoco.potentials import avoidance
 
 from conftest import chain_config
 
@@ -41,13 +41,17 @@ def test_random_layout_is_seeded_and_keeps_the_start_and_target_clear():
     c = mm.load_scenario(seed=12)
     np.testing.assert_array_equal(a.rod_end, b.rod_end)
     assert not np.array_equal(a.rod_end, c.rod_end)
-    p = body_centres(a.initial_state[:6].copy(), a.lengths)
-    values = mm.potentials.avoidance(a.params, a.initial_state) if hasattr(mm, "potentials") else None
-    from mm_mujoco.potentials import avoidance
-
     values = avoidance(a.params, a.initial_state)
     assert values["EO"].min() > 0 and values["RO"].min() > 0
-    assert p.shape == (4, 2)
+    # the target stays clear for link n in any pose: end-effector anywhere in the disc, any heading
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        state = a.initial_state.copy()
+        radius, angle = a.target_radius * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+        state[:2] = a.target_center + radius * np.array([np.cos(angle), np.sin(angle)])
+        state[2], state[3:6] = rng.uniform(-np.pi, np.pi), 0.0  # link n along θ0
+        values = avoidance(a.params, state)
+        assert values["EO"][-1].min() > 0 and values["RO"][-1].min() > 0
 
 
 def test_explicit_and_random_obstacles_mix():

@@ -184,7 +184,8 @@ def test_titles_name_the_backend_and_the_outcome(paper_run):
 
 def test_control_transient_is_shown_full_scale_beside_a_clipped_main_panel(paper_run):
     fig = plots.platform_controls_figure(paper_run)
-    zoom, main = fig.axes[2], fig.axes[3]  # the u2 row: transient panel, then the whole run
+    zoom, main = sorted((ax for ax in fig.axes if ax.get_ylabel().startswith("$u_2$")),
+                        key=lambda ax: ax.get_position().width)  # the u2 row: narrow, then wide
     t, u2 = paper_run.t, paper_run.u[:, 1]
     later = u2[t >= plots.TRANSIENT_S]
     lo, hi = main.get_ylim()

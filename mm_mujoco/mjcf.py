@@ -1,0 +1,514 @@
+"""The MuJoCo model of a scenario, composed with ``dm_control.mjcf`` (no XML templates).
+
+World frame = the paper's plane: x, y in the workspace (0, η1) × (0, η2), z up. One tree holds
+
+* the ground (a plane over the workspace), four boundary walls and a visual target disc;
+* the obstacles, as geoms of the static body ``environment``: ellipses as 48-sided elliptic prisms
+  (inscribed convex meshes, cross-section within 0.3 % of the ellipse) and rods as capsules lying
+  at the arm plane;
+* the platform ``chassis`` (box ℓ0 × b0 centred on the platform reference point p_0, eqs 3–4):
+  ``wheeled`` — a free body on two driven rear wheels and two steered (Ackermann) front wheels,
+  sphere wheels in frictional contact with the ground; ``ideal`` — the same chassis on joints
+  x, y (the rear axle) and yaw about the rear axle, with wheels drawn but not simulated;
+* the arm: link k is a capsule on a hinge about the vertical, link 1 mounted at the mid front
+  axle, the site ``ee`` at the tip of link n.
+
+Collision filtering (contype/conaffinity) computes only wheel–ground and robot–environment
+contacts. Robot collision geoms lie inside their protective discs by at least ``rod_radius``, so a
+physical contact always means that some protective disc overlaps an obstacle or crosses a wall.
+(The converse fails, and so does "contact ⇒ EO ≤ 0": the paper's inflated ellipse with semi-axes
+(A + r, B + r) does not contain the r-neighbourhood of an elongated ellipse.)
+
+Names other modules rely on: bodies ``chassis``, ``link1..n``; site ``ee``; cameras ``overview``
+(fixed, whole workspace), ``track`` (top-down, following the chassis), ``chase`` (behind the
+chassis); the keyframe ``initial`` (the scenario's initial state). Protective discs are visual
+geoms in group :data:`DISC_GROUP` (hidden by default) unless ``discs=True`` puts them in the
+visible :data:`VISIBLE_DISC_GROUP`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+from numba import njit
+
+from .errors import ConfigError
+from .kinematics import body_centres
+from .scenario import Scenario
+
+PLATFORMS = ("wheeled", "ideal")
+DISC_GROUP = 4  # MuJoCo shows geom groups 0–2 by default: 4 is hidden until a viewer enables it
+VISIBLE_DISC_GROUP = 2
+COLLISION_GROUP = 3  # hidden collision proxies (the sphere wheels)
+ELLIPSE_SIDES = 48
+WHEEL_NAMES = ("rear_left", "rear_right", "front_left", "front_right")
+
+# (contype, conaffinity): a pair collides when contype_a & conaffinity_b or contype_b & conaffinity_a.
+_GROUND = (1, 0)
+_WHEEL = (0, 1)
+_ENVIRONMENT = (2, 0)
+_ROBOT = (0, 2)
+_VISUAL = (0, 0)
+
+_CLEARANCE = 0.02  # [m] vertical gap between the chassis top and the arm capsules
+_WALL_THICKNESS = 0.3  # [m]
+_TYRE_HALF_WIDTH = 0.08  # [m] drawn tyre
+_KNUCKLE_MASS = 0.5  # [kg] steering knuckle
+_STEER_KP = 400.0  # [N m/rad] steering position servo
+_STEER_KV = 20.0  # [N m s/rad]
+_ARMATURE = 0.01  # [kg m^2] on every hinge: regularises the small link and wheel inertias
+_IMPRATIO = 10.0  # friction-to-normal impedance ratio: stiffer lateral grip at the wheels
+
+_COLORS = {
+    "chassis": (0.2, 0.4, 0.8, 1.0),
+    "link": (0.95, 0.55, 0.1, 1.0),
+    "hub": (0.3, 0.3, 0.3, 1.0),
+    "tyre": (0.1, 0.1, 0.1, 1.0),
+    "ellipse": (0.7, 0.3, 0.3, 1.0),
+    "rod": (0.35, 0.35, 0.45, 1.0),
+    "wall": (0.6, 0.6, 0.55, 1.0),
+    "target": (0.1, 0.8, 0.2, 0.6),
+    "disc": (0.2, 0.7, 1.0, 0.25),
+    "ee": (1.0, 0.1, 0.1, 1.0),
+}
+
+
+class Heights(NamedTuple):
+    """Vertical layout [m] above the ground: wheel centres, chassis box, arm plane, obstacles."""
+
+    wheel: float  # the chassis origin at rest
+    chassis_bottom: float
+    chassis_top: float
+    arm: float
+    obstacle: float  # top of walls and elliptic prisms
+
+
+def heights(scenario: Scenario) -> Heights:
+    """The vertical layout; a ConfigError names the setting when it leaves no room for the chassis."""
+    s = scenario.mujoco
+    bottom = 0.5 * s.wheel_radius
+    top = s.height - s.link_radius - _CLEARANCE
+    if top <= bottom + 0.05:
+        raise ConfigError(
+            f"mujoco.height: {s.height:g} leaves no room for the chassis between "
+            f"{bottom:g} m (half the wheel radius) and the arm capsules; use > {bottom + 0.05 + s.link_radius + _CLEARANCE:g}"
+        )
+    if s.rod_radius <= s.link_radius + _CLEARANCE:
+        raise ConfigError(
+            f"mujoco.rod_radius: {s.rod_radius:g} must exceed link_radius + {_CLEARANCE:g} "
+            f"= {s.link_radius + _CLEARANCE:g} so that rods reach the chassis as well as the arm"
+        )
+    return Heights(s.wheel_radius, bottom, top, s.height, s.height + 0.5)
+
+
+def check_platform(platform: str) -> str:
+    """The platform name, or a ConfigError listing the valid ones."""
+    if platform not in PLATFORMS:
+        raise ConfigError(f"mujoco.platform: {platform!r} is not one of {', '.join(PLATFORMS)}")
+    return platform
+
+
+def max_curvature(scenario: Scenario) -> float:
+    """κ_max = tan φ_max / ℓ0 [1/m]: the tightest turn of the bicycle model (ρ_min = ℓ0/tan φ_max)."""
+    return math.tan(scenario.phi_max) / scenario.platform_length
+
+
+@njit(cache=True)
+def ackermann(curvature: float, wheelbase: float, track: float) -> tuple[float, float]:
+    """Front-wheel steering angles (left, right) [rad] for a path curvature κ of the rear axle.
+
+    Each front wheel points perpendicular to the line from the turning centre:
+    tan φ_left = ℓ0 κ / (1 − κ b0/2), tan φ_right = ℓ0 κ / (1 + κ b0/2).
+    """
+    half = 0.5 * track * curvature
+    return (
+        math.atan2(wheelbase * curvature, 1.0 - half),
+        math.atan2(wheelbase * curvature, 1.0 + half),
+    )
+
+
+def steer_limit(scenario: Scenario) -> float:
+    """Largest wheel steering angle [rad]: the inner wheel at the tightest turn (φ_max, bicycle)."""
+    kappa = max_curvature(scenario)
+    return max(abs(a) for a in ackermann(kappa, scenario.platform_length, scenario.platform_width))
+
+
+def initial_curvature(scenario: Scenario) -> float:
+    """Rear-axle path curvature ω0/v0 of the initial state, limited to ±κ_max (0 at rest)."""
+    n = scenario.n
+    v0, w0 = scenario.initial_state[n + 3], scenario.initial_state[n + 4]
+    if abs(v0) < 1e-9:
+        return 0.0
+    kappa_max = max_curvature(scenario)
+    return float(np.clip(w0 / v0, -kappa_max, kappa_max))
+
+
+def _wheel_offsets(scenario: Scenario) -> dict[str, np.ndarray]:
+    """Wheel centres in the chassis frame (origin at p_0) [m]: axles at ∓ℓ0/2, track b0."""
+    half_l, half_b = scenario.platform_length / 2, scenario.platform_width / 2
+    return {
+        "rear_left": np.array([-half_l, half_b, 0.0]),
+        "rear_right": np.array([-half_l, -half_b, 0.0]),
+        "front_left": np.array([half_l, half_b, 0.0]),
+        "front_right": np.array([half_l, -half_b, 0.0]),
+    }
+
+
+def capsule_half_length(scenario: Scenario, k: int) -> float:
+    """Half length of link k's capsule axis [m] (k = 1..n).
+
+    Shortened so that capsule + ``rod_radius`` stays inside the protective disc r_k about the link
+    centre, and link n's capsule ends at the end-effector.
+    """
+    s = scenario.mujoco
+    ell = scenario.links[k - 1]
+    radius = scenario.radii[k]
+    half = min(ell / 2 - s.link_radius, radius - s.link_radius - s.rod_radius)
+    return max(half, 0.01 * ell)
+
+
+def _xyaxes(position: np.ndarray, target: np.ndarray) -> list[float]:
+    """MJCF camera ``xyaxes`` for a camera at ``position`` looking at ``target`` (z up)."""
+    forward = np.asarray(target, float) - np.asarray(position, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-9:  # straight down: keep the world x axis to the right
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(-forward, right)
+    return [*right.tolist(), *up.tolist()]
+
+
+def _yaw_quat(angle: float) -> list[float]:
+    return [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
+
+
+class _Builder:
+    """Grows one RootElement; records joints and actuators in model order for the keyframe."""
+
+    def __init__(self, scenario: Scenario, platform: str, discs: bool) -> None:
+        self.sc = scenario
+        self.platform = check_platform(platform)
+        self.disc_group = VISIBLE_DISC_GROUP if discs else DISC_GROUP
+        self.h = heights(scenario)
+        self.root = mjcf.RootElement(model=f"mm_{platform}_n{scenario.n}")
+        self.qpos: list[float] = []
+        self.qvel: list[float] = []
+        self.ctrl: list[float] = []
+        self.init = _InitialMotion(scenario)
+
+    # ------------------------------------------------------------------ top level
+    def build(self) -> mjcf.RootElement:
+        self._options()
+        self._assets()
+        self._world()
+        self._environment()
+        chassis = self._chassis()
+        self._arm(chassis)
+        self._wheels(chassis)
+        self._sensors()
+        self.root.keyframe.add("key", name="initial", qpos=self.qpos, qvel=self.qvel, ctrl=self.ctrl)
+        return self.root
+
+    def _options(self) -> None:
+        r, s = self.root, self.sc.mujoco
+        r.compiler.angle = "radian"
+        r.option.timestep = s.timestep
+        r.option.integrator = "implicitfast"
+        r.option.cone = "elliptic"
+        r.option.impratio = _IMPRATIO
+        width, height = self.sc.workspace
+        r.statistic.center = [width / 2, height / 2, 0.0]
+        r.statistic.extent = float(max(width, height))
+        getattr(r.visual, "global").offwidth = 1920
+        getattr(r.visual, "global").offheight = 1080
+        r.visual.map.znear = 0.01
+        r.visual.map.zfar = 50.0
+        r.visual.headlight.ambient = [0.4, 0.4, 0.4]
+        r.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+
+    def _assets(self) -> None:
+        a = self.root.asset
+        a.add("texture", name="sky", type="skybox", builtin="gradient", rgb1=[0.6, 0.75, 0.9],
+              rgb2=[0.1, 0.15, 0.25], width=256, height=256)  # fmt: skip
+        a.add("texture", name="grid", type="2d", builtin="checker", rgb1=[0.85, 0.85, 0.82],
+              rgb2=[0.75, 0.75, 0.72], width=256, height=256, mark="edge",
+              markrgb=[0.6, 0.6, 0.6])  # fmt: skip
+        a.add("material", name="ground", texture="grid", texrepeat=[0.5, 0.5], texuniform=True)
+        for key, rgba in _COLORS.items():
+            a.add("material", name=key, rgba=list(rgba))
+
+    # ------------------------------------------------------------------ world
+    def _world(self) -> None:
+        w = self.root.worldbody
+        width, height = self.sc.workspace
+        margin = _WALL_THICKNESS + 2.0
+        w.add("light", name="sun", directional=True, pos=[width / 2, height / 2, 60.0],
+              dir=[0.2, 0.3, -1.0], diffuse=[0.6, 0.6, 0.6], castshadow=False)  # fmt: skip
+        mu = self.sc.mujoco.friction
+        w.add("geom", name="ground", type="plane", pos=[width / 2, height / 2, 0.0],
+              size=[width / 2 + margin, height / 2 + margin, 0.1], material="ground",
+              friction=[mu, 0.005, 0.0001], solref=[self.sc.mujoco.contact_timeconst, 1.0],
+              contype=_GROUND[0], conaffinity=_GROUND[1])  # fmt: skip
+        w.add("geom", name="target", type="cylinder", pos=[*self.sc.target_center, 0.005],
+              size=[self.sc.target_radius, 0.005], material="target", contype=0, conaffinity=0,
+              group=1)  # fmt: skip
+        look = np.array([width / 2, 0.45 * height, 0.0])
+        span = max(width, height)
+        eye = np.array([width / 2, -0.35 * span, 1.05 * span])
+        w.add("camera", name="overview", mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
+              fovy=45.0)  # fmt: skip
+
+    def _environment(self) -> None:
+        """Walls (left, lower, right, upper: the paper's W order) and obstacles, one static body."""
+        env = self.root.worldbody.add("body", name="environment")
+        width, height = self.sc.workspace
+        top, t = self.h.obstacle, _WALL_THICKNESS
+        walls = {
+            "left": ([-t / 2, height / 2], [t / 2, height / 2 + t]),
+            "lower": ([width / 2, -t / 2], [width / 2 + t, t / 2]),
+            "right": ([width + t / 2, height / 2], [t / 2, height / 2 + t]),
+            "upper": ([width / 2, height + t / 2], [width / 2 + t, t / 2]),
+        }
+        for name, (centre, half) in walls.items():
+            env.add("geom", name=f"wall_{name}", type="box", pos=[*centre, top / 2],
+                    size=[*half, top / 2], material="wall", contype=_ENVIRONMENT[0],
+                    conaffinity=_ENVIRONMENT[1])  # fmt: skip
+        angles = 2 * math.pi * np.arange(ELLIPSE_SIDES) / ELLIPSE_SIDES
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        unit_prism = np.concatenate(
+            [np.c_[ring, np.zeros(ELLIPSE_SIDES)], np.c_[ring, np.ones(ELLIPSE_SIDES)]]
+        ).ravel()
+        for i, (centre, axes, angle) in enumerate(
+            zip(self.sc.ellipse_center, self.sc.ellipse_axes, self.sc.ellipse_angle, strict=True)
+        ):
+            mesh = self.root.asset.add("mesh", name=f"ellipse{i}", vertex=unit_prism.tolist(),
+                                       scale=[axes[0], axes[1], top])  # fmt: skip
+            env.add("geom", name=f"ellipse{i}", type="mesh", mesh=mesh, pos=[*centre, 0.0],
+                    quat=_yaw_quat(float(angle)), material="ellipse",
+                    contype=_ENVIRONMENT[0], conaffinity=_ENVIRONMENT[1])  # fmt: skip
+        z = self.h.arm
+        for i, (start, end) in enumerate(zip(self.sc.rod_start, self.sc.rod_end, strict=True)):
+            env.add("geom", name=f"rod{i}", type="capsule", fromto=[*start, z, *end, z],
+                    size=[self.sc.mujoco.rod_radius], material="rod",
+                    contype=_ENVIRONMENT[0], conaffinity=_ENVIRONMENT[1])  # fmt: skip
+
+    # ------------------------------------------------------------------ robot
+    def _chassis(self) -> Any:
+        sc, h = self.sc, self.h
+        half_l, half_b = sc.platform_length / 2, sc.platform_width / 2
+        q0 = self.init
+        if self.platform == "wheeled":
+            body = self.root.worldbody.add("body", name="chassis", pos=[0.0, 0.0, h.wheel])
+            body.add("freejoint", name="chassis_free")
+            self.qpos += [*q0.centre, h.wheel, *_yaw_quat(q0.theta0)]
+            self.qvel += [*q0.centre_velocity, 0.0, 0.0, 0.0, q0.omega0]
+        else:
+            # slides move the rear axle (the hinge anchor), so qpos x, y = rear-axle position
+            body = self.root.worldbody.add("body", name="chassis", pos=[half_l, 0.0, h.wheel])
+            for axis, name in (([1, 0, 0], "platform_x"), ([0, 1, 0], "platform_y")):
+                body.add("joint", name=name, type="slide", axis=axis)
+            body.add("joint", name="platform_yaw", type="hinge", axis=[0, 0, 1], pos=[-half_l, 0, 0])
+            self.qpos += [*q0.rear, q0.theta0]
+            self.qvel += [*q0.rear_velocity, q0.omega0]
+        box_centre = 0.5 * (h.chassis_bottom + h.chassis_top) - h.wheel
+        box_half = 0.5 * (h.chassis_top - h.chassis_bottom)
+        body.add("geom", name="chassis_box", type="box", pos=[0, 0, box_centre],
+                 size=[half_l, half_b, box_half], mass=sc.mujoco.chassis_mass, material="chassis",
+                 contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
+        body.add("site", name="rear_axle", pos=[-half_l, 0, 0], size=[0.05], rgba=[1, 1, 0, 1])
+        body.add("site", name="arm_base", pos=[half_l, 0, h.arm - h.wheel], size=[0.05],
+                 rgba=[1, 1, 0, 1])  # fmt: skip
+        self._disc(body, 0, [0.0, 0.0, h.chassis_top - h.wheel + 0.01])
+        body.add("camera", name="track", mode="track", pos=[0, 0, 14.0], xyaxes=[1, 0, 0, 0, 1, 0],
+                 fovy=45.0)  # fmt: skip
+        eye, look = np.array([-8.0, 0.0, 5.0]), np.array([3.0, 0.0, 0.5])
+        body.add("camera", name="chase", mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
+                 fovy=50.0)  # fmt: skip
+        return body
+
+    def _disc(self, body: Any, m: int, pos: list[float]) -> None:
+        body.add("geom", name=f"disc{m}", type="cylinder", pos=pos, size=[self.sc.radii[m], 0.004],
+                 material="disc", group=self.disc_group, mass=0, contype=_VISUAL[0],
+                 conaffinity=_VISUAL[1])  # fmt: skip
+
+    def _arm(self, chassis: Any) -> None:
+        sc, s, h = self.sc, self.sc.mujoco, self.h
+        n = sc.n
+        limits = [(-math.pi / 2, math.pi / 2)] + [(-math.pi, math.pi)] * (n - 1)  # S_{2n−1}; S_{2m−2}
+        parent, pos = chassis, [sc.platform_length / 2, 0.0, h.arm - h.wheel]
+        for k in range(1, n + 1):
+            ell = float(sc.links[k - 1])
+            body = parent.add("body", name=f"link{k}", pos=pos)
+            joint = body.add("joint", name=f"joint{k}", type="hinge", axis=[0, 0, 1],
+                             range=list(limits[k - 1]), armature=_ARMATURE)  # fmt: skip
+            self.qpos.append(float(sc.initial_state[2 + k]))
+            self.qvel.append(float(sc.initial_state[n + 4 + k]))
+            half = capsule_half_length(sc, k)
+            body.add("geom", name=f"link{k}", type="capsule", size=[s.link_radius],
+                     fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0], density=s.link_density,
+                     material="link", contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
+            body.add("geom", name=f"hub{k}", type="cylinder", size=[1.4 * s.link_radius, 1.2 * s.link_radius],
+                     material="hub", mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
+            self._disc(body, k, [ell / 2, 0.0, -s.link_radius - 0.01])
+            if self.platform == "wheeled":
+                self.root.actuator.add("velocity", name=f"arm{k}", joint=joint, kv=s.arm_kv,
+                                       forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
+                self.ctrl.append(float(sc.initial_state[n + 4 + k]))
+            else:
+                self.root.actuator.add("motor", name=f"arm{k}", joint=joint,
+                                       ctrlrange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
+                self.ctrl.append(0.0)
+            parent, pos = body, [ell, 0.0, 0.0]
+        parent.add("site", name="ee", pos=[float(sc.links[-1]), 0, 0], size=[0.06], material="ee",
+                   group=1)  # fmt: skip
+
+    def _wheels(self, chassis: Any) -> None:
+        if self.platform == "ideal":
+            for name, offset in _wheel_offsets(self.sc).items():
+                self._tyre(chassis, f"tyre_{name}", offset)
+            for axis, name in ((0, "force_x"), (1, "force_y")):
+                self.root.actuator.add("motor", name=name, joint=f"platform_{'xy'[axis]}")
+            self.root.actuator.add("motor", name="torque_yaw", joint="platform_yaw")
+            self.ctrl += [0.0, 0.0, 0.0]
+            return
+        s = self.sc.mujoco
+        limit = steer_limit(self.sc)
+        steer = ackermann(initial_curvature(self.sc), self.sc.platform_length,
+                          self.sc.platform_width)  # fmt: skip
+        spins = self.init.wheel_spins(steer)
+        for name, offset in _wheel_offsets(self.sc).items():
+            parent = chassis
+            if name.startswith("front"):
+                side = name.split("_")[1]
+                parent = chassis.add("body", name=f"knuckle_{side}", pos=offset.tolist())
+                parent.add("inertial", pos=[0, 0, 0], mass=_KNUCKLE_MASS, diaginertia=[0.01] * 3)
+                parent.add("joint", name=f"steer_{side}", type="hinge", axis=[0, 0, 1],
+                           range=[-limit, limit], armature=_ARMATURE)  # fmt: skip
+                self.qpos.append(steer[0] if side == "left" else steer[1])
+                self.qvel.append(0.0)
+                offset = np.zeros(3)
+            wheel = parent.add("body", name=f"wheel_{name}", pos=offset.tolist())
+            wheel.add("joint", name=f"spin_{name}", type="hinge", axis=[0, 1, 0], armature=_ARMATURE)
+            self.qpos.append(0.0)
+            self.qvel.append(spins[name])
+            wheel.add("geom", name=f"wheel_{name}", type="sphere", size=[s.wheel_radius],
+                      mass=s.wheel_mass, friction=[s.friction, 0.005, 0.0001],
+                      solref=[s.contact_timeconst, 1.0], condim=3, group=COLLISION_GROUP,
+                      contype=_WHEEL[0], conaffinity=_WHEEL[1])  # fmt: skip
+            self._tyre(wheel, f"tyre_{name}", np.zeros(3))
+        for side in ("left", "right"):
+            self.root.actuator.add("motor", name=f"drive_{side}", joint=f"spin_rear_{side}",
+                                   ctrlrange=[-s.wheel_torque_max, s.wheel_torque_max])  # fmt: skip
+            self.ctrl.append(0.0)
+        for side, angle in zip(("left", "right"), steer, strict=True):
+            self.root.actuator.add("position", name=f"steer_{side}", joint=f"steer_{side}",
+                                   kp=_STEER_KP, kv=_STEER_KV, ctrlrange=[-limit, limit])  # fmt: skip
+            self.ctrl.append(float(angle))
+
+    def _tyre(self, body: Any, name: str, pos: np.ndarray) -> None:
+        w = _TYRE_HALF_WIDTH
+        body.add("geom", name=name, type="cylinder", size=[self.sc.mujoco.wheel_radius],
+                 fromto=[pos[0], pos[1] - w, pos[2], pos[0], pos[1] + w, pos[2]], material="tyre",
+                 mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
+
+    def _sensors(self) -> None:
+        sensor = self.root.sensor
+        sensor.add("velocimeter", name="rear_axle_vel", site="rear_axle")
+        sensor.add("frameangvel", name="chassis_angvel", objtype="body", objname="chassis")
+        sensor.add("contact", name="robot_contacts", subtree1="chassis", body2="environment",
+                   data="found", reduce="none", num=1)  # fmt: skip
+
+
+class _InitialMotion:
+    """The initial state as rigid-body positions and velocities of chassis and wheels."""
+
+    def __init__(self, sc: Scenario) -> None:
+        n = sc.n
+        x0 = sc.initial_state
+        self.sc = sc
+        self.theta0 = float(x0[2])
+        self.v0 = float(x0[n + 3])
+        self.omega0 = float(x0[n + 4])
+        heading = np.array([math.cos(self.theta0), math.sin(self.theta0)])
+        normal = np.array([-heading[1], heading[0]])
+        self.centre = body_centres(np.ascontiguousarray(x0[: n + 3]), sc.params.lengths)[0]
+        self.rear = self.centre - 0.5 * sc.platform_length * heading
+        self.rear_velocity = self.v0 * heading
+        self.centre_velocity = self.rear_velocity + self.omega0 * 0.5 * sc.platform_length * normal
+
+    def wheel_spins(self, steer: tuple[float, float]) -> dict[str, float]:
+        """Rolling rates [rad/s] of each wheel about its axle for the initial platform motion."""
+        out = {}
+        radius = self.sc.mujoco.wheel_radius
+        half_l = self.sc.platform_length / 2
+        for name, offset in _wheel_offsets(self.sc).items():
+            rel = offset[:2] + [half_l, 0.0]  # from the rear axle, chassis frame
+            velocity = np.array([self.v0 - self.omega0 * rel[1], self.omega0 * rel[0]])
+            angle = 0.0 if name.startswith("rear") else steer[0 if name.endswith("left") else 1]
+            out[name] = float(velocity @ [math.cos(angle), math.sin(angle)]) / radius
+        return out
+
+
+def build_model(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> mjcf.RootElement:
+    """The MJCF tree of a scenario's robot, workspace and obstacles (see the module doc).
+
+    Args:
+        scenario: a resolved scenario (geometry, obstacles, ``scenario.mujoco`` settings).
+        platform: ``wheeled`` (car on wheel contacts) or ``ideal`` (planar joints, no slip).
+        discs: show the protective discs (group :data:`VISIBLE_DISC_GROUP`); otherwise they are
+            present but hidden (group :data:`DISC_GROUP`).
+
+    Raises:
+        ConfigError: unknown platform, or mujoco settings that leave no room for the chassis.
+    """
+    return _Builder(scenario, platform, discs).build()
+
+
+def model_xml(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> str:
+    """One self-contained MJCF document (meshes inline, builtin textures only)."""
+    root = build_model(scenario, platform, discs)
+    if root.get_assets():
+        raise RuntimeError("the model refers to asset files; it must be self-contained")
+    return root.to_xml_string()
+
+
+def compile_model(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> mujoco.MjModel:
+    """The compiled MjModel (the one place a generated tree becomes a model)."""
+    return mujoco.MjModel.from_xml_string(model_xml(scenario, platform, discs))
+
+
+def bundled_model_files() -> dict[str, tuple[str, str]]:
+    """``models/`` file name → (bundled config name, platform), for every bundled config."""
+    from importlib import resources
+
+    configs = sorted(p.name for p in resources.files("mm_mujoco").joinpath("configs").iterdir()
+                     if p.name.endswith(".yaml"))  # fmt: skip
+    return {
+        f"{Path(name).stem}_{platform}.xml": (name, platform)
+        for name in configs
+        for platform in PLATFORMS
+    }
+
+
+def regenerate_models(directory: str | Path | None = None) -> list[Path]:
+    """Write the generated model of every bundled config and platform into ``directory``.
+
+    Defaults to the source checkout's ``models/``; returns the written paths.
+    """
+    from .config import bundled_config_path, load_scenario
+
+    out = Path(directory) if directory is not None else Path(__file__).resolve().parents[1] / "models"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for filename, (config, platform) in bundled_model_files().items():
+        scenario = load_scenario(bundled_config_path(config))
+        path = out / filename
+        path.write_text(model_xml(scenario, platform))
+        written.append(path)
+    return written
