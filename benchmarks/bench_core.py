@@ -2,7 +2,7 @@
 
 1. One controller evaluation (n = 3, 20 ellipses, 20 rods) against one mj_step of a MuJoCo model
    holding the same robot and obstacles (target: controller ≤ mj_step), and against a
-   straightforward numpy version of the same math (for the record).
+   plain-numpy evaluation of L alone (tests/reference.py; for the record).
 2. Wall time of the bundled paper scenario's ODE integration (target: well under 5 s).
 """
 
@@ -27,7 +27,7 @@ def _per_call(fn, repeats: int) -> float:
 
 
 def _numpy_controller(sc):
-    """The same u written as plain vectorised numpy (bodies × obstacles), for comparison."""
+    """L alone from tests/reference.py (plain numpy, a loop over obstacles), for the record."""
     import sys
     from pathlib import Path
 
@@ -63,9 +63,9 @@ def main() -> None:
 
     print(f"controller evaluation (numba):      {t_ctrl * 1e6:8.2f} µs")
     print(f"mj_step, same robot + 40 obstacles: {t_step * 1e6:8.2f} µs")
-    print(f"one numpy L evaluation (no grad):   {t_numpy * 1e6:8.2f} µs")
+    print(f"numpy reference L, no gradient:     {t_numpy * 1e6:8.2f} µs")
     print(f"ratio controller / mj_step:         {t_ctrl / t_step:8.3f}   (target ≤ 1)")
-    print(f"ratio numpy L / controller:         {t_numpy / t_ctrl:8.1f}")
+    print(f"ratio numpy-reference L / numba u:  {t_numpy / t_ctrl:8.1f}")
 
     walls = []
     for _ in range(3):

@@ -49,6 +49,7 @@ from multiprocessing.connection import wait as wait_connections
 from pathlib import Path
 from typing import Any
 
+from .api import BACKENDS
 from .config import load_scenario, load_yaml
 from .errors import ConfigError, UnknownKeyError
 from .potentials import FAMILIES
@@ -56,7 +57,6 @@ from .results import write_json
 
 BATCH_KEYS = ("base", "sweep", "zip", "run")
 RUN_KEYS = ("backend", "platform", "video", "wall_limit_s", "figures")
-BACKENDS = ("ode", "mujoco")
 PLATFORMS = ("wheeled", "ideal")
 FAILED = ("error", "timeout_wall")  # outcomes of runs that did not finish a simulation
 RESULT_FIELDS = ("outcome", "t_final", "final_distance", *(f"min_{f}" for f in FAMILIES),
@@ -189,9 +189,7 @@ def _read_axes(sweep: Any, zipped: Any) -> tuple[Axis, ...]:
 
 def _sweep_values(key: str, values: Any) -> list[Any]:
     where = f"sweep.{key}"
-    if isinstance(values, Mapping):
-        if set(values) != {"range"}:
-            raise ConfigError(f"{where}: expected a list of values or {{range: [start, stop]}}, got {values!r}")
+    if isinstance(values, Mapping) and set(values) == {"range"}:
         values = _expand_range(values["range"], where)
     if not isinstance(values, list):
         raise ConfigError(f"{where}: expected a list of values or {{range: [start, stop]}}, got {values!r}")
@@ -204,7 +202,9 @@ def _expand_range(spec: Any, where: str) -> list[int]:
     ok = isinstance(spec, list) and len(spec) in (2, 3)
     ok = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in spec)
     if not ok or (len(spec) == 3 and spec[2] == 0):
-        raise ConfigError(f"{where}.range: expected [start, stop] or [start, stop, step] integers, got {spec!r}")
+        raise ConfigError(
+            f"{where}.range: expected [start, stop] or [start, stop, step] integers, got {spec!r}"
+        )
     return list(range(*spec))
 
 
@@ -437,9 +437,14 @@ class _Worker:
         self.task: Task | None = None
         self.since = 0.0
 
-    def dispatch(self, task: Task) -> None:
+    def dispatch(self, task: Task) -> bool:
+        """Send a task; False when the worker is already gone (its death is handled next)."""
+        try:
+            self.conn.send(task)
+        except OSError:
+            return False
         self.task, self.since = task, time.perf_counter()
-        self.conn.send(task)
+        return True
 
     def overdue(self, now: float) -> bool:
         limit = self.task.options.wall_limit_s if self.task else None
@@ -482,15 +487,20 @@ def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
     try:
         while pool:
             for w in pool:
-                if w.start_s is not None and w.task is None and queue:
-                    w.dispatch(queue.popleft())
+                if w.start_s is not None and w.task is None and queue and w.dispatch(queue[0]):
+                    queue.popleft()
             wait_connections([w.conn for w in pool] + [w.proc.sentinel for w in pool],
                              timeout=_poll_timeout(pool))  # fmt: skip
-            pool = [_serve(w, ctx, runner, queue, record, starts) for w in pool]
+            for i, w in enumerate(pool):
+                pool[i] = _serve(w, ctx, runner, queue, record, starts)
             pool = [w for w in pool if w is not None]
     finally:
         for w in pool:
-            w.kill() if w.task is not None else w.stop()
+            if w is not None and w.task is not None:  # interrupted mid-run: drop its partial dir
+                w.kill()
+                _remove_tmp(w.task.runs_dir, w.task.run_id)
+            elif w is not None:
+                w.stop()
     return starts
 
 
@@ -540,7 +550,9 @@ def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: 
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise ConfigError("--executor dask: needs dask[distributed] (pip install 'mm_mujoco[batch]')") from None
+        raise ConfigError(
+            "--executor dask: needs dask[distributed] (pip install 'mm_mujoco[batch]')"
+        ) from None
     with contextlib.ExitStack() as stack:
         if address:
             try:
@@ -597,6 +609,7 @@ def _run_in_child(task: Task, runner: Runner) -> Row:
         try:
             proc.stdin.write(pickle.dumps((task, runner)))
             proc.stdin.close()
+            proc.stdin = None  # communicate() would flush the closed pipe
             ready = select.select([proc.stdout], [], [], _START_TIMEOUT_S)[0]
             if not ready or os.read(proc.stdout.fileno(), 1) != b"R":
                 proc.kill()
@@ -745,16 +758,18 @@ class _Recorder:
 
         self.path = out / "results.jsonl"
         self.failed = sum(row["outcome"] in FAILED for row in done.values())
+        self.reached = sum(row["outcome"] == "reached" for row in done.values())
         self.executed = 0
         self.bar = tqdm(total=total, initial=len(done), unit="run", desc="batch",
                         disable=None if progress else True, dynamic_ncols=True)  # fmt: skip
-        self.bar.set_postfix(failed=self.failed)
+        self.bar.set_postfix(reached=self.reached, failed=self.failed)
 
     def __call__(self, row: Row) -> None:
         _append_row(self.path, row)
         self.executed += 1
         self.failed += row["outcome"] in FAILED
-        self.bar.set_postfix(failed=self.failed, refresh=False)
+        self.reached += row["outcome"] == "reached"
+        self.bar.set_postfix(reached=self.reached, failed=self.failed, refresh=False)
         self.bar.update(1)
 
     def close(self) -> None:

@@ -43,7 +43,9 @@ def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float,
     scale = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / scale
     half = z / scale * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends the rounding misses
+    hi = 1.0 if successes == trials else min(1.0, centre + half)
+    return lo, hi
 
 
 def is_replicate(axis: Axis) -> bool:
@@ -76,7 +78,9 @@ def _rate(rows: Sequence[Row]) -> dict[str, Any]:
 
 def _outcome_counts(rows: Sequence[Row]) -> dict[str, int]:
     counts = Counter(row["outcome"] for row in rows)
-    return {o: counts.get(o, 0) for o in ALL_OUTCOMES} | {o: c for o, c in counts.items() if o not in ALL_OUTCOMES}
+    return {o: counts.get(o, 0) for o in ALL_OUTCOMES} | {
+        o: c for o, c in counts.items() if o not in ALL_OUTCOMES
+    }
 
 
 def distribution(values: Sequence[float]) -> dict[str, float | int | None]:
@@ -200,7 +204,7 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
     rows = max(1, math.ceil(len(items) / cols))
     fig = Figure(figsize=(1.9 * cols, 1.9 * rows + 0.6), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
-    for ax in axes.flat[len(items):]:
+    for ax in axes.flat[len(items) :]:
         ax.set_axis_off()
     for ax, (run_id, outcome, scenario, states) in zip(axes.flat, items, strict=False):
         colour = OUTCOME_COLOURS.get(outcome, "tab:cyan")

@@ -187,9 +187,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
 
-    run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
-              address=args.address, progress=_progress_enabled())  # fmt: skip
-    print(f"batch results in {args.out}")
+    try:
+        result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
+                           address=args.address, progress=_progress_enabled())  # fmt: skip
+    except KeyboardInterrupt:
+        print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    low, high = result.wilson95
+    counts = ", ".join(f"{name} {count}" for name, count in sorted(result.outcomes.items()) if count)
+    print(
+        f"batch: {result.total} runs ({result.executed} run now, {result.skipped} resumed); "
+        f"reached {result.success_rate:.1%} (95% CI {low:.1%}-{high:.1%}); {counts}; "
+        f"results in {args.out}"
+    )
     return EXIT_OK
 
 

@@ -23,22 +23,27 @@ Metrics (the path metrics themselves are defined in :mod:`mm_mujoco.metrics`):
   samples and the total increase (Theorem 1 forbids any in the ideal model).
 - **min_avoidance**: the minimum over the run of each avoidance family W, EO, RO, S, U
   (> 0 is safe).
-- **steering_beyond_fraction**: fraction of time the commanded (v0, ω0) needed a steering angle
-  beyond φ_max, |atan(ℓ0 ω0 / v0)| > φ_max, turning at v0 ≈ 0 counted as beyond
-  (:func:`mm_mujoco.metrics.steering_beyond`); for the ODE the state's own (v0, ω0).
+- **steering_beyond_fraction**: fraction of time the commanded platform speeds needed a steering
+  angle beyond φ_max, |atan(ℓ0 ω0 / v0)| > φ_max, turning at v0 ≈ 0 counted as beyond
+  (:func:`mm_mujoco.metrics.steering_beyond`). "Commanded" is (v0, ω0) = −G/δ at each sampled
+  state, the speeds Theorem 1's controller drives towards (:func:`commanded_speeds`), for both runs.
 - **physics** (MuJoCo only): max and RMS (over time) rear-axle lateral slip speed, fraction of time
-  any actuator was saturated, the number of samples with robot–obstacle contact.
+  any actuator was saturated (and per actuator), the number of samples with robot–obstacle contact,
+  and the backend's own fraction of physics steps in which the wheeled reference model clamped
+  ω_ref to the turn limit.
 - **resync**: the re-synchronised error. From K states x_mj(t_k) evenly spread along the MuJoCo run
   (t_k ≤ T − h), integrate the ideal model for h seconds with the same controller
   (:func:`mm_mujoco.ode.propagate`) and compare its end state with x_mj(t_k + h): end-effector,
   platform-centre and heading errors against t_k, and their distribution (median, 90th percentile,
   max). It measures the model error over a short horizon, free of the divergence accumulated
   before t_k. States outside the model's domain (some avoidance function ≤ 0, e.g. a speed beyond
-  its bound) are skipped and counted.
+  its bound) are skipped and counted; a failed solve is recorded as null and counted.
 - **episodes**: large deviations, the intervals where the time-aligned end-effector error exceeds
-  LARGE_ERROR, each with the indicators measured over it and the LOOKBACK seconds before it
-  (steering beyond φ_max, standstill, slip, saturation, contact, off-path distance against lag,
-  re-synchronised error), and the causes those numbers point to.
+  LARGE_ERROR (closer than MERGE_GAP merged; the MAX_EPISODES largest), each with the indicators
+  measured over its build-up, from LOOKBACK seconds before the threshold crossing to the peak
+  (steering beyond φ_max, standstill, slip, saturation per actuator, contact, re-synchronised
+  error), the off-path distance against the lag over the whole interval, and the causes those
+  numbers point to (:func:`_causes`).
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from . import metrics
+from .controller import _control_kernel
 from .errors import ConfigError
 from .kinematics import body_centres
 from .ode import family_minima_kernel_args, propagate, state_minima
@@ -68,7 +74,7 @@ RESYNC_COUNT = 50  # K
 RESYNC_HORIZON = 0.5  # h [s]
 LARGE_ERROR = 0.1  # [m] time-aligned end-effector error that makes a large deviation
 MERGE_GAP = 1.0  # [s] large-deviation intervals closer than this are one episode
-LOOKBACK = 2.0  # [s] window before an episode searched for its cause
+LOOKBACK = 2.0  # [s] before an episode's threshold crossing, searched for its cause
 MAX_EPISODES = 6  # the largest episodes reported, by peak error
 STANDSTILL_SPEED = 0.05  # [m/s] |v0| below this counts as v0 ≈ 0
 SLIP_LIMIT = 0.05  # [m/s] lateral slip speed counted as slipping
@@ -96,7 +102,7 @@ def _track(run: Run) -> _Track:
     state = run.state[:count]
     return _Track(
         t=run.t[:count], state=state, ee=state[:, :2], centre=platform_centres(run.scenario, state),
-        heading=state[:, 2],
+        heading=np.unwrap(state[:, 2]),  # a backend may report θ0 wrapped to (−π, π]
     )  # fmt: skip
 
 
@@ -112,6 +118,11 @@ def _num(value: Any) -> float | None:
         return None
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def _nums(values: np.ndarray) -> list[float | None]:
+    """A JSON-safe list: NaN (a failed solve) as None."""
+    return [_num(v) for v in values]
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -142,6 +153,7 @@ def compare_runs(
     off_path, lag = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee, ee_path.spacing)
     resync = resynchronised_error(mj_run, resync_count, resync_horizon)
     signals = _signals(mj_run, other)
+    ode_signals = _signals(ode_run, ref)
     result: dict[str, Any] = {
         "outcome": {
             "ode": ode_run.outcome,
@@ -150,16 +162,14 @@ def compare_runs(
         },  # fmt: skip
         "timing": _timing(ode_run, ref, mj_run, other),
         "ee_error": _error_summary(ee),
-        "platform_error": _error_summary(
-            metrics.aligned_error(ref.t, ref.centre, other.t, other.centre)
-        ),
+        "platform_error": _error_summary(metrics.aligned_error(ref.t, ref.centre, other.t, other.centre)),
         "heading_error": _heading_error(ref, other),
         "path": {
             "ee": {"frechet": ee_path.frechet, "hausdorff": ee_path.hausdorff},
             "platform": {"frechet": centre_path.frechet, "hausdorff": centre_path.hausdorff},
             "resample_spacing_m": {"ee": ee_path.spacing, "platform": centre_path.spacing},
         },
-        "lag": _lag_summary(off_path, lag),
+        "lag": _lag_summary(off_path, lag, other),
         "final_position_difference": {
             "ee": float(np.linalg.norm(other.ee[-1] - ref.ee[-1])),
             "platform": float(np.linalg.norm(other.centre[-1] - ref.centre[-1])),
@@ -173,13 +183,13 @@ def compare_runs(
             for i, f in enumerate(FAMILIES)
         },
         "steering_beyond_fraction": {
-            "ode": metrics.time_fraction(ref.t, _beyond(ode_run.scenario, *_speeds(ode_run, ref))),
+            "ode": metrics.time_fraction(ref.t, ode_signals["turn"]),
             "mujoco": metrics.time_fraction(other.t, signals["turn"]),
         },
         "physics": _physics_summary(mj_run, other, signals),
         "resync": resync,
     }
-    result["episodes"] = _episodes(ee, ref, other, off_path, lag, signals, resync, ode_run)
+    result["episodes"] = _episodes(ee, ref, other, off_path, lag, signals, ode_signals["turn"], resync)
     return result
 
 
@@ -201,19 +211,20 @@ def _error_summary(err: metrics.AlignedError) -> dict[str, float]:
 
 def _heading_error(ref: _Track, other: _Track) -> dict[str, float]:
     grid = metrics.common_grid(ref.t, other.t)
-    diff = np.abs(
-        _wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading))
-    )
+    diff = np.abs(_wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading)))
     return {"rms": metrics.time_rms(grid, diff), "max": float(diff.max()), "end": float(diff[-1])}
 
 
-def _lag_summary(off_path: np.ndarray, lag: np.ndarray) -> dict[str, float | None]:
+def _lag_summary(off_path: np.ndarray, lag: np.ndarray, other: _Track) -> dict[str, Any]:
     moving = lag[np.isfinite(lag)]
+    worst = int(np.argmax(off_path))
     return {
         "median_s": _median(moving),
         "p90_abs_s": float(np.percentile(np.abs(moving), 90)) if moving.size else None,
         "off_path_median_m": float(np.median(off_path)),
-        "off_path_max_m": float(off_path.max()),
+        "off_path_max_m": float(off_path[worst]),
+        "off_path_max_t": float(other.t[worst]),
+        "off_path_max_xy": other.ee[worst].tolist(),
     }
 
 
@@ -240,17 +251,18 @@ def _lyapunov_summary(run: Run) -> dict[str, float | None]:
 # ---------------------------------------------------------------------------------------------
 
 
-def _speeds(run: Run, track: _Track) -> tuple[np.ndarray, np.ndarray]:
-    """The commanded (v0, ω0) per sample: the backend's speed references if it recorded them
-    (``nu_ref``), else the state's own speeds (the ideal model follows its commands exactly)."""
-    count = track.t.size
-    ref = run.extra_arrays.get("nu_ref")
-    source = ref[:count] if ref is not None else track.state[:, run.scenario.n + 3 :]
-    return source[:, 0], source[:, 1]
+def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
+    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ.
 
-
-def _beyond(scenario: Scenario, v0: np.ndarray, omega0: np.ndarray) -> np.ndarray:
-    return metrics.steering_beyond(v0, omega0, scenario.platform_length, scenario.phi_max)
+    ν̇ = −(δ∘ν + G)/g (Theorem 1) relaxes ν to −G/δ; the wheeled backend's reference model
+    filters towards the same value before clamping ω_ref to the turn limit, so this is the
+    commanded yaw rate the steering would have to realise.
+    """
+    params = scenario.params
+    out = np.empty((states.shape[0], 2))
+    for i, state in enumerate(states):
+        out[i] = -_control_kernel(state, *params)[1][:2] / params.delta[:2]
+    return out
 
 
 def _extra(run: Run, name: str, count: int) -> np.ndarray | None:
@@ -258,32 +270,50 @@ def _extra(run: Run, name: str, count: int) -> np.ndarray | None:
     return None if values is None else np.asarray(values)[:count]
 
 
-def _signals(run: Run, track: _Track) -> dict[str, np.ndarray | None]:
+def _signals(run: Run, track: _Track) -> dict[str, Any]:
     """Per-sample indicators on the run's samples (None where the backend does not record one)."""
-    count = track.t.size
-    v0, omega0 = _speeds(run, track)
+    sc, count = run.scenario, track.t.size
+    commanded = commanded_speeds(sc, track.state)
     slip = _extra(run, "lateral_slip", count)
     saturated = _extra(run, "saturated", count)
     contacts = _extra(run, "contacts", count)
+    by_actuator = None if saturated is None else saturated.reshape(count, -1).astype(bool)
     return {
-        "turn": _beyond(run.scenario, v0, omega0),
-        "standstill": np.abs(v0) < STANDSTILL_SPEED,
+        "turn": metrics.steering_beyond(commanded[:, 0], commanded[:, 1], sc.platform_length, sc.phi_max),
+        "standstill": np.abs(track.state[:, sc.n + 3]) < STANDSTILL_SPEED,
         "slip": None if slip is None else np.abs(slip.astype(float)),
-        "saturated": None if saturated is None else saturated.reshape(count, -1).any(axis=1),
+        "saturated_by": by_actuator,
+        "saturated": None if by_actuator is None else by_actuator.any(axis=1),
+        "actuators": _actuator_names(run, None if by_actuator is None else by_actuator.shape[1]),
         "contact": None if contacts is None else contacts.astype(float) > 0,
     }
 
 
+def _actuator_names(run: Run, count: int | None) -> list[str]:
+    """Actuator names in index order (from the backend's per-actuator saturation summary)."""
+    names = list(run.extra_summary.get("saturation_by_actuator") or {})
+    if count is None:
+        return []
+    return names if len(names) == count else [f"actuator {a}" for a in range(count)]
+
+
 def _physics_summary(run: Run, track: _Track, signals: Mapping[str, Any]) -> dict[str, Any]:
+    """Slip, saturation and contact of a MuJoCo run; the backend's per-physics-step counts
+    (``turn_limited_fraction``: the wheeled reference model clamped ω_ref) passed through."""
     t = track.t
     slip, sat, contact = signals["slip"], signals["saturated"], signals["contact"]
+    extra = run.extra_summary
     return {
         "lateral_slip_max": None if slip is None else float(slip.max()),
         "lateral_slip_rms": None if slip is None else metrics.time_rms(t, slip),
         "saturation_fraction": None if sat is None else metrics.time_fraction(t, sat),
+        "saturation_by_actuator": (None if sat is None else {
+            name: metrics.time_fraction(t, signals["saturated_by"][:, a])
+            for a, name in enumerate(signals["actuators"])}),
+        "turn_limited_fraction": _num(extra.get("turn_limited_fraction")),
         "contact_samples": None if contact is None else int(np.count_nonzero(contact)),
-        "platform": run.extra_summary.get("platform"),
-    }
+        "platform": extra.get("platform"),
+    }  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
@@ -298,9 +328,7 @@ def resynchronised_error(
     track = _track(run)
     scenario = run.scenario
     usable = np.count_nonzero(track.t <= track.t[-1] - horizon + 1e-9)
-    picks = (
-        np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
-    )
+    picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
     avoid_args = family_minima_kernel_args(scenario.params)
     times, errors, skipped = [], [], 0
     for i in picks:
@@ -315,8 +343,9 @@ def resynchronised_error(
     errs = np.array(errors).reshape(-1, 3)
     return {
         "count": len(times), "horizon_s": horizon, "skipped_outside_domain": skipped,
-        "t": times, "ee_error": errs[:, 0].tolist(), "platform_error": errs[:, 1].tolist(),
-        "heading_error": errs[:, 2].tolist(),
+        "solver_failures": int(np.count_nonzero(~np.isfinite(errs[:, 0]))), "t": times,
+        "ee_error": _nums(errs[:, 0]), "platform_error": _nums(errs[:, 1]),
+        "heading_error": _nums(errs[:, 2]),
         "stats": {name: _distribution(errs[:, j])
                   for j, name in enumerate(("ee", "platform", "heading"))},
     }  # fmt: skip
@@ -349,21 +378,23 @@ def _distribution(values: np.ndarray) -> dict[str, float | None]:
 
 def _episodes(
     ee: metrics.AlignedError, ref: _Track, other: _Track, off_path: np.ndarray, lag: np.ndarray,
-    signals: Mapping[str, Any], resync: Mapping[str, Any], ode_run: Run,
+    signals: Mapping[str, Any], ode_turn: np.ndarray, resync: Mapping[str, Any],
 ) -> list[dict[str, Any]]:  # fmt: skip
     """The largest intervals where the aligned ee error exceeds LARGE_ERROR, with their causes."""
     spans = _merge(metrics.intervals(ee.error > LARGE_ERROR), ee.t, MERGE_GAP)
     spans = sorted(spans, key=lambda s: -ee.error[s[0] : s[1]].max())[:MAX_EPISODES]
-    ode_turn = _beyond(ode_run.scenario, *_speeds(ode_run, ref))
     out = []
     for i0, i1 in sorted(spans):
         start, end = float(ee.t[i0]), float(ee.t[i1 - 1])
         peak = i0 + int(np.argmax(ee.error[i0:i1]))
+        t_peak = float(ee.t[peak])
+        # the build-up: from LOOKBACK before the threshold crossing to the peak
+        build = (max(start - LOOKBACK, float(ee.t[0])), t_peak)
         inside = (other.t >= start) & (other.t <= end)
-        window = (other.t >= start - LOOKBACK) & (other.t <= end)
-        ode_window = (ref.t >= start - LOOKBACK) & (ref.t <= end)
+        window = (other.t >= build[0]) & (other.t <= build[1])
+        ode_window = (ref.t >= build[0]) & (ref.t <= build[1])
         stats = {
-            "t_start": start, "t_end": end, "t_peak": float(ee.t[peak]),
+            "t_start": start, "t_end": end, "t_peak": t_peak, "build_up": list(build),
             "peak_error": float(ee.error[peak]), "median_error": float(np.median(ee.error[i0:i1])),
             "where": metrics.interpolate(other.t, other.ee, ee.t[peak : peak + 1])[0].tolist(),
             "off_path_median": _median(off_path[inside]), "lag_median_s": _median(lag[inside]),
@@ -373,9 +404,10 @@ def _episodes(
             "slip_max": _peak(signals["slip"], window),
             "slip_fraction": _share(other.t, _above(signals["slip"], SLIP_LIMIT), window),
             "saturation_fraction": _share(other.t, signals["saturated"], window),
+            "saturated_actuators": _saturated_actuators(other.t, signals, window),
             "contact_samples": (None if signals["contact"] is None
                                 else int(np.count_nonzero(signals["contact"][window]))),
-            "resync_ee_max": _resync_max(resync, start - LOOKBACK, end),
+            "resync_ee_max": _resync_max(resync, *build),
         }  # fmt: skip
         stats["causes"] = _causes(stats)
         out.append(stats)
@@ -390,6 +422,16 @@ def _merge(spans: Sequence[tuple[int, int]], t: np.ndarray, gap: float) -> list[
         else:
             merged.append((a, b))
     return merged
+
+
+def _saturated_actuators(t: np.ndarray, signals: Mapping[str, Any], window: np.ndarray) -> dict:
+    """Actuators saturated at least CAUSE_FRACTION of the window, with their time fractions."""
+    by = signals["saturated_by"]
+    if by is None or not window.any():
+        return {}
+    shares = {name: metrics.time_fraction(t[window], by[window, a])
+              for a, name in enumerate(signals["actuators"])}  # fmt: skip
+    return {k: v for k, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= CAUSE_FRACTION}
 
 
 def _median(values: np.ndarray) -> float | None:
@@ -415,23 +457,27 @@ def _above(values: np.ndarray | None, limit: float) -> np.ndarray | None:
 
 def _resync_max(resync: Mapping[str, Any], start: float, end: float) -> float | None:
     picked = [e for t, e in zip(resync["t"], resync["ee_error"], strict=True)
-              if start <= t <= end and math.isfinite(e)]  # fmt: skip
+              if start <= t <= end and e is not None]  # fmt: skip
     return max(picked) if picked else None
 
 
 def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The indicators of one episode that cross their thresholds, strongest first.
 
-    Each cause has a name, a score in [0, 1] (the share of the window it was active, or for the
+    turn limit: the commanded speeds (MuJoCo's or the ODE's) needed steering beyond φ_max for at
+    least CAUSE_FRACTION of the build-up; slip: |lateral slip| > SLIP_LIMIT for that share;
+    saturation: any actuator saturated for that share; contact: any robot contact; time lag: over
+    the interval the median off-path distance is below LAG_RATIO × the median aligned error.
+    Each cause has a name, a score in [0, 1] (the share of the build-up it was active, for the
     time lag 1 − off-path/aligned error) and a sentence built from the measured numbers.
     """
-    window = f"t = {s['t_start'] - LOOKBACK:.1f}–{s['t_end']:.1f} s"
+    window = f"the build-up t = {s['build_up'][0]:.1f}–{s['build_up'][1]:.1f} s"
     found = []
     turn = max(s["turn_fraction"] or 0.0, s["ode_turn_fraction"] or 0.0)
     if turn >= CAUSE_FRACTION:
         found.append(("turn limit", turn, (
             f"the commanded yaw rate needed steering beyond φ_max for {_pct(s['turn_fraction'])} "
-            f"of {window} (the ODE's own motion for {_pct(s['ode_turn_fraction'])}), with "
+            f"of {window} (the ODE model's for {_pct(s['ode_turn_fraction'])}), with "
             f"v0 ≈ 0 for {_pct(s['standstill_fraction'])}")))  # fmt: skip
     if (s["slip_fraction"] or 0.0) >= CAUSE_FRACTION:
         found.append(("slip", s["slip_fraction"], (
@@ -442,13 +488,12 @@ def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
             (
                 "saturation",
                 s["saturation_fraction"],
-                (f"an actuator saturated for {_pct(s['saturation_fraction'])} of {window}"),
+                f"an actuator saturated for {_pct(s['saturation_fraction'])} of {window}"
+                + _actuator_list(s["saturated_actuators"]),
             )
         )
     if s["contact_samples"]:
-        found.append(
-            ("contact", 1.0, f"contact with an obstacle in {s['contact_samples']} samples")
-        )
+        found.append(("contact", 1.0, f"contact with an obstacle in {s['contact_samples']} samples"))
     off, err = s["off_path_median"], s["median_error"]
     lag = s["lag_median_s"]
     if off is not None and lag is not None and err > 0 and off < LAG_RATIO * err:
@@ -458,6 +503,12 @@ def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{'behind' if lag > 0 else 'ahead of'} the ODE")))  # fmt: skip
     found.sort(key=lambda c: -c[1])
     return [{"cause": name, "score": float(score), "text": text} for name, score, text in found]
+
+
+def _actuator_list(shares: Mapping[str, float]) -> str:
+    if not shares:
+        return ""
+    return " (" + ", ".join(f"{name} {_pct(v)}" for name, v in shares.items()) + ")"
 
 
 def _pct(value: float | None) -> str:
@@ -474,9 +525,7 @@ def check_platforms(platforms: Sequence[str]) -> tuple[str, ...]:
     chosen = tuple(platforms)
     bad = [p for p in chosen if p not in PLATFORMS]
     if bad or not chosen:
-        raise ConfigError(
-            f"platform: {bad[0] if bad else 'none'!r} is not one of {', '.join(PLATFORMS)}"
-        )
+        raise ConfigError(f"platform: {bad[0] if bad else 'none'!r} is not one of {', '.join(PLATFORMS)}")
     return tuple(dict.fromkeys(chosen))
 
 
@@ -513,9 +562,7 @@ def compare(
 def recompare(out_dir: str | Path, **options: Any) -> dict[str, Any]:
     """Redo the comparison from the run directories a :func:`compare` call left in ``out_dir``."""
     out = Path(out_dir)
-    mj_runs = {
-        p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()
-    }
+    mj_runs = {p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()}
     return write_comparison(load_run(out / "ode"), mj_runs, out, **options)
 
 
@@ -573,32 +620,48 @@ def fidelity_figures(
 
 def _runs(ode_run: Run, mj_runs: Mapping[str, Run]) -> list[tuple[str, str, Run]]:
     """(key, legend label, run) for the ODE run and each MuJoCo platform run."""
-    return [("ode", "ODE (ideal model)", ode_run)] + [
-        (p, f"MuJoCo {p}", run) for p, run in mj_runs.items()
-    ]
+    return [("ode", "ODE (ideal model)", ode_run)] + [(p, f"MuJoCo {p}", run) for p, run in mj_runs.items()]
 
 
 def paths_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
     """End-effector (solid) and platform-centre (dashed) paths of every run over the workspace,
-    with each large-deviation episode's peak marked."""
-    fig = Figure(figsize=(7.0, 7.6), layout="constrained")
-    ax = fig.add_subplot()
-    draw_workspace(ax, ode_run.scenario)
-    for key, label, run in _runs(ode_run, mj_runs):
+    each large-deviation episode's peak marked; on the right a zoom on the point where a MuJoCo
+    end-effector path is furthest from the ODE path."""
+    fig = Figure(figsize=(12.0, 7.4), layout="constrained")
+    whole, zoom = fig.subplots(1, 2, width_ratios=[1.6, 1])
+    for ax in (whole, zoom):
+        draw_workspace(ax, ode_run.scenario)
+        _draw_paths(ax, ode_run, mj_runs, results)
+    if results:
+        key = max(results, key=lambda p: results[p]["lag"]["off_path_max_m"])
+        lag = results[key]["lag"]
+        half = max(1.5, 4.0 * lag["off_path_max_m"])
+        (x, y) = lag["off_path_max_xy"]
+        zoom.set_xlim(x - half, x + half)
+        zoom.set_ylim(y - half, y + half)
+        zoom.set_title(f"zoom: {key} furthest from the ODE path,\n{lag['off_path_max_m']:.3f} m at "
+                       f"t = {lag['off_path_max_t']:.1f} s")  # fmt: skip
+    fig.suptitle("End-effector (solid) and platform-centre (dashed) paths; "
+                 "circles: peaks of large deviations (numbered as in fidelity.md)")  # fmt: skip
+    whole.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
+    return fig
+
+
+def _draw_paths(ax: Axes, ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> None:
+    """The MuJoCo paths wide and translucent under the thin ODE path, so both stay visible."""
+    for key, label, run in reversed(_runs(ode_run, mj_runs)):
         tr = _track(run)
         colour = COLOURS.get(key, "tab:green")
-        ax.plot(tr.ee[:, 0], tr.ee[:, 1], "-", color=colour, lw=1.2, zorder=4,
+        lw, alpha = (1.0, 1.0) if key == "ode" else (2.4, 0.6)
+        ax.plot(tr.ee[:, 0], tr.ee[:, 1], "-", color=colour, lw=lw, alpha=alpha, zorder=4,
                 label=f"{label}: end-effector")  # fmt: skip
-        ax.plot(tr.centre[:, 0], tr.centre[:, 1], "--", color=colour, lw=0.8, alpha=0.7, zorder=4)
+        ax.plot(tr.centre[:, 0], tr.centre[:, 1], "--", color=colour, lw=0.8 * lw, alpha=alpha,
+                zorder=4)  # fmt: skip
         for j, ep in enumerate(results.get(key, {}).get("episodes", []), start=1):
             ax.plot(*ep["where"], "o", mfc="none", mec=colour, ms=9, zorder=6)
             ax.annotate(f"{key[0]}{j}", ep["where"], xytext=(5, 5), textcoords="offset points",
                         color=colour, fontsize=8, zorder=7)  # fmt: skip
     ax.plot(*ode_run.state[0, :2], "s", color="black", ms=6, zorder=8, label="start")
-    ax.set_title("End-effector (solid) and platform-centre (dashed) paths\n"
-                 "circles: peaks of large deviations (numbered as in fidelity.md)")  # fmt: skip
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
-    return fig
 
 
 def errors_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
@@ -624,14 +687,12 @@ def errors_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str
         if finite.size:
             bins = np.geomspace(max(finite.min(), floor), max(finite.max(), floor * 10), 25)
             bottom.hist(finite, bins=bins, color=colour, alpha=0.55, label=p)
-    top.axhline(
-        LARGE_ERROR, color="0.4", lw=0.7, ls="--", label=f"large deviation ({LARGE_ERROR:g} m)"
-    )
+    top.axhline(LARGE_ERROR, color="0.4", lw=0.7, ls="--", label=f"large deviation ({LARGE_ERROR:g} m)")
     top.set_yscale("log")
     top.set_xlabel("t [s]")
     top.set_ylabel("end-effector error [m]")
     top.set_title("MuJoCo against the ODE model: end-effector error")
-    top.legend(loc="lower right", ncol=2, fontsize=7)
+    top.legend(loc="best", ncol=2, fontsize=7)
     bottom.set_xscale("log")
     bottom.set_xlabel("re-synchronised end-effector error [m]")
     bottom.set_ylabel("count")
@@ -654,9 +715,7 @@ def lyapunov_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[s
     return fig
 
 
-def speeds_controls_figure(
-    ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]
-) -> Figure:
+def speeds_controls_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str, Any]) -> Figure:
     """v0, ω0 and the controls u1..u_{n+2} of every run overlaid; control axes are clipped to
     the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest)."""
     n = ode_run.scenario.n
@@ -774,9 +833,7 @@ def _metric_table(platforms: Mapping[str, Any]) -> str:
     return "\n".join(rows)
 
 
-def _platform_section(
-    platform: str, res: Mapping[str, Any], settings: Mapping[str, Any]
-) -> list[str]:
+def _platform_section(platform: str, res: Mapping[str, Any], settings: Mapping[str, Any]) -> list[str]:
     out = [f"## {platform}: where and why", ""]
     out.append(_outcome_sentence(res))
     out.append(_timing_sentence(res))
@@ -798,7 +855,9 @@ def _platform_section(
     if tally:
         out += [
             "",
-            "Causes by episode time: " + ", ".join(f"{c} {d:.1f} s" for c, d in tally) + ".",
+            "Causes, by the total duration of the episodes they explain: "
+            + ", ".join(f"{c} {d:.1f} s" for c, d in tally)
+            + ".",
         ]
     return out
 
@@ -806,7 +865,9 @@ def _platform_section(
 def _outcome_sentence(res: Mapping[str, Any]) -> str:
     o = res["outcome"]
     verdict = "agree" if o["agree"] else "DISAGREE"
-    return f"Outcomes {verdict}: ODE {o['ode']}, MuJoCo {o['mujoco']}."
+    message = res.get("run", {}).get("message")
+    detail = f" ({message})" if message else ""
+    return f"Outcomes {verdict}: ODE {o['ode']}, MuJoCo {o['mujoco']}{detail}."
 
 
 def _timing_sentence(res: Mapping[str, Any]) -> str:
@@ -814,8 +875,11 @@ def _timing_sentence(res: Mapping[str, Any]) -> str:
     aligned, frechet = res["ee_error"]["max"], res["path"]["ee"]["frechet"]
     lag = res["lag"]["median_s"]
     lag_text = "n/a" if lag is None else f"{lag:+.2f} s"
-    text = (f"End-effector path Fréchet distance {_f(frechet)} m against a time-aligned max of "
-            f"{_f(aligned)} m (RMS {_f(res['ee_error']['rms'])} m)")  # fmt: skip
+    worst = res["lag"]
+    text = (f"End-effector path Fréchet distance {_f(frechet)} m (furthest from the ODE path, "
+            f"{_f(worst['off_path_max_m'])} m, at t = {worst['off_path_max_t']:.1f} s near "
+            f"{_xy(worst['off_path_max_xy'])}) against a time-aligned max of {_f(aligned)} m "
+            f"(RMS {_f(res['ee_error']['rms'])} m)")  # fmt: skip
     if max(aligned, frechet) <= LARGE_ERROR:
         return text + f": both within {LARGE_ERROR:g} m, the runs agree in space and in time."
     if frechet < LAG_RATIO * aligned:
@@ -825,21 +889,28 @@ def _timing_sentence(res: Mapping[str, Any]) -> str:
 
 
 def _resync_sentence(res: Mapping[str, Any]) -> str:
+    """Where the local model error is large, and whether the aligned error is accumulated."""
     r = res["resync"]
     stats = r["stats"]["ee"]
     if stats["median"] is None:
         return "No re-synchronised error (the MuJoCo run is shorter than the horizon)."
-    worst = int(np.nanargmax(r["ee_error"]))
-    text = (f"Re-synchronised over h = {r['horizon_s']:g} s from {r['count']} states: model error "
-            f"median {_f(stats['median'])} m, p90 {_f(stats['p90'])} m, max {_f(stats['max'])} m "
-            f"at t = {r['t'][worst]:.1f} s")  # fmt: skip
+    text = (
+        f"Re-synchronised over h = {r['horizon_s']:g} s from {r['count']} states: model error "
+        f"median {_f(stats['median'])} m, p90 {_f(stats['p90'])} m, max {_f(stats['max'])} m"
+    )
     if r["skipped_outside_domain"]:
         text += f" ({r['skipped_outside_domain']} states outside the model's domain skipped)"
+    large = [t for t, e in zip(r["t"], r["ee_error"], strict=True) if e is not None and e > LARGE_ERROR]
+    if large:
+        shown = ", ".join(f"{t:.1f}" for t in large[:5]) + (" …" if len(large) > 5 else "")
+        text += f"; above {LARGE_ERROR:g} m from t = {shown} s ({len(large)} of {r['count']})"
     ratio = res["ee_error"]["rms"] / stats["median"] if stats["median"] > 0 else math.inf
-    if ratio > ACCUMULATED_RATIO:
-        return text + (f"; the time-aligned RMS is {ratio:.3g}× the median, so the deviation "
-                       f"is accumulated divergence, not a large local model error.")  # fmt: skip
-    return text + "; the time-aligned error is of the order of the local model error."
+    if ratio > ACCUMULATED_RATIO and res["ee_error"]["rms"] > LARGE_ERROR:
+        return text + (
+            f". The time-aligned RMS is {ratio:.3g}× the median: the deviation is "
+            f"mostly carried over from where it arose, not produced all along."
+        )
+    return text + "."
 
 
 def _episode_line(prefix: str, j: int, ep: Mapping[str, Any]) -> str:
@@ -847,14 +918,15 @@ def _episode_line(prefix: str, j: int, ep: Mapping[str, Any]) -> str:
         f"{j}. **{prefix}{j}** t = {ep['t_start']:.1f}–{ep['t_end']:.1f} s, peak "
         f"{ep['peak_error']:.2f} m at t = {ep['t_peak']:.1f} s near {_xy(ep['where'])}"
     )
+    resync = f"re-synchronised error in the build-up up to {_f(ep['resync_ee_max'])} m"
     if ep["causes"]:
-        return head + ": " + "; ".join(f"*{c['cause']}*: {c['text']}" for c in ep["causes"]) + "."
+        causes = "; ".join(f"*{c['cause']}*: {c['text']}" for c in ep["causes"])
+        return f"{head}: {causes} ({resync})."
     return head + (
         f": no indicator crosses its threshold (steering beyond φ_max {_pct(ep['turn_fraction'])}, "
         f"slip max {_f(ep['slip_max'])} m/s, saturation {_pct(ep['saturation_fraction'])}, "
-        f"off-path {_f(ep['off_path_median'])} m of {_f(ep['median_error'])} m); "
-        f"re-synchronised error here ≤ {_f(ep['resync_ee_max'])} m: divergence carried over "
-        "from earlier."
+        f"off-path {_f(ep['off_path_median'])} m of {_f(ep['median_error'])} m; {resync}): "
+        "divergence carried over from earlier."
     )  # fmt: skip
 
 

@@ -180,9 +180,7 @@ def hausdorff(p: np.ndarray, q: np.ndarray) -> float:
     return float(max(forward, backward))
 
 
-def path_distances(
-    a: np.ndarray, b: np.ndarray, max_points: int = DEFAULT_MAX_POINTS
-) -> PathDistances:
+def path_distances(a: np.ndarray, b: np.ndarray, max_points: int = DEFAULT_MAX_POINTS) -> PathDistances:
     """Discrete Fréchet and Hausdorff distances between planar paths a and b after resampling
     both by arc length with one spacing (at most ``max_points`` points each; module doc)."""
     length = max(arc_length(a)[-1], arc_length(b)[-1])
@@ -246,9 +244,7 @@ def steering_beyond(
     return needed & (np.abs(omega0) > omega_tol)
 
 
-def first_entry_time(
-    t: np.ndarray, points: np.ndarray, centre: np.ndarray, radius: float
-) -> float | None:
+def first_entry_time(t: np.ndarray, points: np.ndarray, centre: np.ndarray, radius: float) -> float | None:
     """First sample time at which ``points`` (T, 2) lie within ``radius`` of ``centre``, or None."""
     inside = np.hypot(*(np.asarray(points) - np.asarray(centre)).T) <= radius
     hits = np.flatnonzero(inside)

@@ -94,9 +94,10 @@ def heights(scenario: Scenario) -> Heights:
     bottom = 0.5 * s.wheel_radius
     top = s.height - s.link_radius - _CLEARANCE
     if top <= bottom + 0.05:
+        least = bottom + 0.05 + s.link_radius + _CLEARANCE
         raise ConfigError(
-            f"mujoco.height: {s.height:g} leaves no room for the chassis between "
-            f"{bottom:g} m (half the wheel radius) and the arm capsules; use > {bottom + 0.05 + s.link_radius + _CLEARANCE:g}"
+            f"mujoco.height: {s.height:g} leaves no room for the chassis between {bottom:g} m "
+            f"(half the wheel radius) and the arm capsules; use > {least:g}"
         )
     if s.rod_radius <= s.link_radius + _CLEARANCE:
         raise ConfigError(
@@ -281,9 +282,11 @@ class _Builder:
                     conaffinity=_ENVIRONMENT[1])  # fmt: skip
         angles = 2 * math.pi * np.arange(ELLIPSE_SIDES) / ELLIPSE_SIDES
         ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        unit_prism = np.concatenate(
-            [np.c_[ring, np.zeros(ELLIPSE_SIDES)], np.c_[ring, np.ones(ELLIPSE_SIDES)]]
-        ).ravel()
+        unit_prism = (
+            np.concatenate([np.c_[ring, np.zeros(ELLIPSE_SIDES)], np.c_[ring, np.ones(ELLIPSE_SIDES)]])
+            .ravel()
+            .round(12)
+        )  # short, reproducible text in the XML
         for i, (centre, axes, angle) in enumerate(
             zip(self.sc.ellipse_center, self.sc.ellipse_axes, self.sc.ellipse_angle, strict=True)
         ):
@@ -490,9 +493,7 @@ def bundled_model_files() -> dict[str, tuple[str, str]]:
     configs = sorted(p.name for p in resources.files("mm_mujoco").joinpath("configs").iterdir()
                      if p.name.endswith(".yaml"))  # fmt: skip
     return {
-        f"{Path(name).stem}_{platform}.xml": (name, platform)
-        for name in configs
-        for platform in PLATFORMS
+        f"{Path(name).stem}_{platform}.xml": (name, platform) for name in configs for platform in PLATFORMS
     }
 
 

@@ -22,6 +22,7 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.gridspec import GridSpec
 from matplotlib.legend import Legend
 from matplotlib.legend_handler import HandlerPatch
 from matplotlib.patches import Circle, Ellipse, PathPatch, Polygon, Rectangle
@@ -33,15 +34,16 @@ from .results import Run
 from .scenario import Scenario
 
 DPI = 120
-_LAYOUT = "constrained"
 OBSTACLE_GID = "obstacle"  # gid of every ellipse and rod patch drawn by draw_workspace
 BACKEND_NAMES = {"ode": "ODE", "mujoco": "MuJoCo"}
 TRANSIENT_S = 0.5  # [s] the δ-transient window shown full scale beside a clipped main panel
 TRANSIENT_RATIO = 4.0  # split a panel when the transient exceeds the later range this many times
 SNAPSHOTS = 6  # robot snapshots along the end-effector path in Fig. 2
 PATH_POINTS = 4000  # at most this many samples drawn per path in Fig. 2
-_RC = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True,
-       "grid.alpha": 0.3}  # fmt: skip
+# rcParams applied (via rc_context, never globally) while these figures are built and saved
+STYLE = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3}
+
+_SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
 FIGURE_FILES = (
     "workspace.png",
@@ -160,8 +162,18 @@ def draw_robot(
         label=label,
     ))]  # fmt: skip
     joints = joint_points(scenario, state)
-    artists += ax.plot(joints[:, 0], joints[:, 1], "-", color=color, lw=1.6, alpha=alpha,
-                       zorder=zorder + 0.1, marker="o", ms=2.2, solid_capstyle="round")
+    artists += ax.plot(
+        joints[:, 0],
+        joints[:, 1],
+        "-",
+        color=color,
+        lw=1.6,
+        alpha=alpha,
+        zorder=zorder + 0.1,
+        marker="o",
+        ms=2.2,
+        solid_capstyle="round",
+    )
     if discs:
         for centre, radius in zip(centres, scenario.radii, strict=True):
             artists.append(ax.add_patch(Circle(
@@ -177,7 +189,7 @@ def describe_run(run: Run) -> str:
     platform = run.extra_summary.get("platform")
     if platform:
         backend = f"{backend} ({platform})"
-    text = f"{backend} · {run.outcome} at t = {run.t_final:.1f} s"
+    text = f"{backend} · {run.outcome} at t = {_seconds(run.t_final)} s"
     if run.outcome != "reached" and np.all(np.isfinite(run.state[-1, :2])):
         text += f", {run.final_distance:.2f} m from the target"
     return text
@@ -196,7 +208,7 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
     builders = (workspace_figure, lyapunov_figure, platform_velocities_figure, link_rates_figure,
                 orientations_figure, platform_controls_figure, link_controls_figure)  # fmt: skip
     written = []
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(STYLE):
         for name, build in zip(FIGURE_FILES, builders, strict=True):
             written.append(save_figure(build(run), out / name))
     return written
@@ -207,7 +219,7 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     FigureCanvasAgg(fig)
-    fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": 3})  # speed over bytes
+    fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": 1})  # speed over bytes
     fig.clear()
     os.replace(tmp, path)
     return path
@@ -216,37 +228,52 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
 def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     """Fig. 2: obstacles, target, end-effector and platform-centre paths, robot snapshots."""
     sc = run.scenario
-    fig = Figure(figsize=(7.0, 7.6), layout=_LAYOUT)
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(7.0, 7.6))
+    ax = fig.add_subplot(_grid(fig, 1, top=0.65, bottom=1.25)[0, 0])
     draw_workspace(ax, sc)
     keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
     keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
-    states = run.state[keep]
-    if states.shape[0]:
-        q = np.ascontiguousarray(states[:, : sc.n + 3])
+    if keep.size:
+        states, times = run.state[keep], run.t[keep]
         lengths = sc.lengths
-        platform = np.array([body_centres(qi, lengths)[0] for qi in q])
-        ax.plot(platform[:, 0], platform[:, 1], "--", color="tab:orange", lw=1.1, zorder=4,
-                label="platform-centre path")
-        ax.plot(states[:, 0], states[:, 1], "-", color="tab:blue", lw=1.4, zorder=4,
-                label="end-effector path")
-        times = run.t[keep]
-        cmap = matplotlib.colormaps["viridis"]
-        picks = snapshot_indices(states[:, :2], snapshots)
-        for j, i in enumerate(picks):
-            colour = cmap(0.85 * j / max(len(picks) - 1, 1))
-            draw_robot(ax, sc, states[i], color=colour, zorder=6,
-                       label="robot snapshots (protective discs dashed)" if j == 0 else None)
-            centre = platform[i]
-            ax.annotate(f"t = {times[i]:.0f} s", centre, xytext=(0, -14), textcoords="offset points",
-                        ha="center", fontsize=7, color="0.1", zorder=8)
+        platform = np.array([body_centres(np.ascontiguousarray(x[: sc.n + 3]), lengths)[0] for x in states])
+        ax.plot(*platform.T, "--", color="tab:orange", lw=1.1, zorder=4, label="platform-centre path")
+        ax.plot(*states[:, :2].T, "-", color="tab:blue", lw=1.4, zorder=4, label="end-effector path")
+        _draw_snapshots(ax, sc, states, times, platform, snapshot_indices(states[:, :2], snapshots))
         ax.plot(*states[0, :2], "s", color="black", ms=6, zorder=9, label="start")
-        ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9,
-                label="end")
+        ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9, label="end")
     fig.suptitle(f"Fig. 2 — trajectory of the {sc.n}MM\n{describe_run(run)}")
-    workspace_legend(fig, *ax.get_legend_handles_labels(), loc="outside lower center", ncol=3,
-                     frameon=False)
+    workspace_legend(fig, *ax.get_legend_handles_labels(), loc="lower center", ncol=3, frameon=False)
     return fig
+
+
+def _draw_snapshots(
+    ax: Axes, scenario: Scenario, states: np.ndarray, times: np.ndarray, platform: np.ndarray,
+    picks: Sequence[int],
+) -> None:  # fmt: skip
+    """The robot at the picked samples, coloured early→late, each labelled with its time."""
+    cmap = matplotlib.colormaps["viridis"]
+    digits = 0 if times[-1] >= 10 else 2
+    for j, i in enumerate(picks):
+        colour = cmap(0.85 * j / max(len(picks) - 1, 1))
+        draw_robot(
+            ax,
+            scenario,
+            states[i],
+            color=colour,
+            zorder=6,
+            label="robot snapshots (protective discs dashed)" if j == 0 else None,
+        )
+        ax.annotate(
+            f"t = {_seconds(times[i], digits)} s",
+            platform[i],
+            xytext=(0, -14),
+            textcoords="offset points",
+            ha="center",
+            fontsize=7,
+            color="0.1",
+            zorder=8,
+        )
 
 
 def snapshot_indices(path: np.ndarray, count: int) -> list[int]:
@@ -286,17 +313,17 @@ def _stride_indices(count: int, limit: int) -> np.ndarray:
 
 def lyapunov_figure(run: Run) -> Figure:
     """Fig. 3: L(x(t)) (log axis) and L̇(x(t)) (symmetric log axis; Theorem 1 wants L̇ ≤ 0)."""
-    fig = Figure(figsize=(7.5, 5.5), layout=_LAYOUT)
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    _line(top, run.t, run.L, color="tab:blue", label="$L$")
+    fig = Figure(figsize=(7.5, 5.5))
+    top, bottom = _grid(fig, 2, hgap=0.15).subplots(sharex=True)
+    _line(top, run.t, run.L, color="tab:blue", label="L")
     if np.any(np.isfinite(run.L) & (run.L > 0)):
         top.set_yscale("log")
-    top.set_ylabel("$L$ [m²]")
+    top.set_ylabel("L [m²]")
     fig.suptitle(f"Fig. 3 — Lyapunov function and its time derivative\n{describe_run(run)}")
-    _line(bottom, run.t, run.Ldot, color="tab:red", label=r"$\dot L$")
+    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt")
     bottom.axhline(0.0, color="0.3", lw=0.6)
     _symlog_to_data(bottom, run.Ldot)
-    bottom.set_ylabel(r"$\dot L$ [m²/s]")
+    bottom.set_ylabel("dL/dt [m²/s]")
     bottom.set_xlabel("t [s]")
     for ax in (top, bottom):
         ax.legend(loc="upper right")
@@ -306,38 +333,37 @@ def lyapunov_figure(run: Run) -> Figure:
 def platform_velocities_figure(run: Run) -> Figure:
     """Fig. 4: the platform's forward speed v0 and angular rate ω0."""
     n = run.scenario.n
-    rows = [(run.state[:, n + 3], ["$v_0$"], "$v_0$ [m/s]"),
-            (run.state[:, n + 4], [r"$\omega_0$"], r"$\omega_0$ [rad/s]")]  # fmt: skip
+    rows = [(run.state[:, n + 3], ["v₀"], "v₀ [m/s]"), (run.state[:, n + 4], ["ω₀"], "ω₀ [rad/s]")]
     return _series_figure(run, "Fig. 4 — velocities of the wheeled platform", rows)
 
 
 def link_rates_figure(run: Run) -> Figure:
     """Fig. 5: the link rates ω1..ωn."""
     n = run.scenario.n
-    labels = [rf"$\omega_{{{k}}}$" for k in range(1, n + 1)]
-    rows = [(run.state[:, n + 5 :], labels, r"$\omega_k$ [rad/s]")]
+    labels = [f"ω{_sub(k)}" for k in range(1, n + 1)]
+    rows = [(run.state[:, n + 5 :], labels, "ωₖ [rad/s]")]
     return _series_figure(run, f"Fig. 5 — rotational velocities of the {n} links", rows)
 
 
 def orientations_figure(run: Run) -> Figure:
     """Fig. 6: the orientations θ0 (platform) and θ1..θn (links, each relative to the previous)."""
     n = run.scenario.n
-    labels = [r"$\theta_0$ (platform)"] + [rf"$\theta_{{{k}}}$" for k in range(1, n + 1)]
-    rows = [(run.state[:, 2 : n + 3], labels, r"$\theta$ [rad]")]
+    labels = ["θ₀ (platform)"] + [f"θ{_sub(k)}" for k in range(1, n + 1)]
+    rows = [(run.state[:, 2 : n + 3], labels, "θ [rad]")]
     return _series_figure(run, f"Fig. 6 — orientations of the bodies of the {n}MM", rows)
 
 
 def platform_controls_figure(run: Run) -> Figure:
     """Fig. 7: the platform's controls u1 = v̇0 and u2 = ω̇0 (Theorem 1)."""
-    rows = [(run.u[:, 0], ["$u_1$"], "$u_1$ [m/s²]"), (run.u[:, 1], ["$u_2$"], "$u_2$ [rad/s²]")]
+    rows = [(run.u[:, 0], ["u₁"], "u₁ [m/s²]"), (run.u[:, 1], ["u₂"], "u₂ [rad/s²]")]
     return _series_figure(run, "Fig. 7 — controllers of the wheeled platform", rows)
 
 
 def link_controls_figure(run: Run) -> Figure:
     """Fig. 8: the link controls u3..u_{n+2} = ω̇1..ω̇n (Theorem 1)."""
     n = run.scenario.n
-    labels = [f"$u_{{{k + 2}}}$" for k in range(1, n + 1)]
-    rows = [(run.u[:, 2:], labels, "$u_k$ [rad/s²]")]
+    labels = [f"u{_sub(k + 2)}" for k in range(1, n + 1)]
+    rows = [(run.u[:, 2:], labels, "uₖ [rad/s²]")]
     return _series_figure(run, f"Fig. 8 — controllers of the {n} links", rows)
 
 
@@ -357,8 +383,10 @@ def _series_figure(run: Run, title: str, rows: Sequence[tuple[np.ndarray, list[s
     series = [np.asarray(v, dtype=float).reshape(t.size, -1) for v, _, _ in rows]
     clipped = [_transient_dominates(t, v) for v in series]
     split = any(clipped)
-    fig = Figure(figsize=(8.0, 2.4 + 2.1 * len(rows)), layout=_LAYOUT)
-    grid = fig.add_gridspec(len(rows), 2 if split else 1, width_ratios=[1, 4] if split else None)
+    fig = Figure(figsize=(8.0, 1.2 + 2.8 * len(rows)))
+    grid = _grid(
+        fig, len(rows), [1, 4] if split else [1], top=0.85 if split else 0.7, hgap=0.7 if split else 0.55
+    )
     first = None
     for r, (values, (_, labels, ylabel), clip) in enumerate(zip(series, rows, clipped, strict=True)):
         main = fig.add_subplot(grid[r, -1], sharex=first)
@@ -381,15 +409,40 @@ def _series_figure(run: Run, title: str, rows: Sequence[tuple[np.ndarray, list[s
     return fig
 
 
-def _series_panel(
-    ax: Axes, t: np.ndarray, values: np.ndarray, labels: list[str] | None, ylabel: str
-) -> None:
+def _grid(
+    fig: Figure, rows: int, width_ratios: Sequence[float] = (1,), *, left: float = 0.75,
+    right: float = 0.2, top: float = 0.7, bottom: float = 0.5, hgap: float = 0.55,
+    wgap: float = 0.8,
+) -> GridSpec:  # fmt: skip
+    """A grid with margins and gaps in inches: a fixed layout is ~35 % cheaper to render than
+    matplotlib's constrained layout, and these figures' label sizes are known in advance."""
+    width, height = fig.get_size_inches()
+    cols = len(width_ratios)
+    mean_w = (width - left - right - wgap * (cols - 1)) / cols
+    mean_h = (height - top - bottom - hgap * (rows - 1)) / rows
+    return fig.add_gridspec(
+        rows, cols, width_ratios=list(width_ratios), left=left / width, right=1 - right / width,
+        bottom=bottom / height, top=1 - top / height, wspace=wgap / mean_w, hspace=hgap / mean_h,
+    )  # fmt: skip
+
+
+def _series_panel(ax: Axes, t: np.ndarray, values: np.ndarray, labels: list[str] | None, ylabel: str) -> None:
     """Columns of ``values`` against t in colours C0, C1, … (a legend when labelled)."""
     for k in range(values.shape[1]):
         _line(ax, t, values[:, k], color=f"C{k}", label=labels[k] if labels else None)
     ax.set_ylabel(ylabel)
     if labels:
         ax.legend(loc="upper right", ncol=min(len(labels), 6))
+
+
+def _seconds(t: float, digits: int = 1) -> str:
+    """A time with ``digits`` decimals, or three significant digits below 1 s (short runs)."""
+    return f"{t:.{digits}f}" if abs(t) >= 1 or t == 0 else f"{t:.3g}"
+
+
+def _sub(k: int) -> str:
+    """k in Unicode subscript digits (plain text renders much faster than mathtext)."""
+    return str(k).translate(_SUBSCRIPTS)
 
 
 def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: object) -> None:

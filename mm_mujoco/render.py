@@ -6,11 +6,13 @@ its recorded ``qpos``. Either way each frame is drawn from a private ``MjData`` 
 from the sample and whose kinematics are recomputed, so rendering never touches the simulation's data.
 
 Frame k shows the first sample at or after simulated time k·speed/fps (duplicated when samples are
-sparser than frames), plus one last frame at the final sample. Overlays are geoms added to the
-``mjvScene`` (target disc, end-effector trail, protective discs of eqs (3)–(4) and Sec. III-B) and a
-text overlay drawn by ``mjr_overlay`` into the same framebuffer before read-back: nothing is painted
-over pixels. Pixels go bottom-up straight to ffmpeg (``-vf vflip``) through a writer thread, so
-encoding overlaps rendering.
+sparser than frames), plus one last frame at the final sample. Overlays are drawn in the 3D scene,
+nothing is painted over pixels: the model's target disc (a user geom when the model has none), the
+end-effector trail as line geoms appended to the ``mjvScene``, the protective discs (Sec. III-B,
+centred on the body points of eqs (3)–(4)) by showing the model's hidden disc geom group, and a
+text overlay (t, distance to target, v0) drawn by ``mjr_overlay`` into the same framebuffer
+before read-back. Pixels go bottom-up straight to ffmpeg (``-vf vflip``) through a writer thread,
+so H.264 encoding runs beside rendering.
 
 Outputs in the run directory: ``video.mp4`` (first camera; ``video-<camera>.mp4`` for each further
 camera), ``poster.png`` (the first camera's last frame) and ``keyframes.png`` (the whole path with
@@ -35,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from .errors import RenderError
-from .kinematics import body_centres
 from .results import Run, load_run
 from .scenario import Scenario
 
@@ -46,15 +47,17 @@ DEFAULT_FPS = 30
 # [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
 DEFAULT_SPEED = 4.0
 MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
-KEYFRAME_SNAPSHOTS = 6
+KEYFRAME_CAMERA = "overview"
+V0_SENSOR = "rear_axle_vel"  # the velocimeter the MuJoCo backend reads v0 from (x component)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
 X264 = ["-preset", "veryfast", "-crf", "20", "-movflags", "+faststart"]
 _TRAIL_CAP = 4000  # at most this many trail segments (user geoms) per frame
+_TRAIL_STEP = 0.002  # trail point spacing, × the workspace's larger side
+_TRAIL_WIDTH = 1 / 240  # trail line width [px] per pixel of frame height
 _QUEUE_FRAMES = 8  # frames buffered between the renderer and each encoder
 
 _TARGET_RGBA = np.array([0.2, 0.85, 0.25, 0.55], np.float32)
-_TRAIL_RGBA = np.array([0.1, 0.35, 1.0, 1.0], np.float32)
-_DISC_RGBA = np.array([1.0, 0.55, 0.0, 0.25], np.float32)
+_TRAIL_RGBA = np.array([0.85, 0.1, 0.75, 1.0], np.float32)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -95,9 +98,7 @@ def parse_size(text: str | Sequence[int]) -> tuple[int, int]:
             raise RenderError(f"--size: {text!r} is not a (width, height) pair") from None
     for side in (w, h):
         if not 16 <= side <= MAX_SIZE or side % 2:
-            raise RenderError(
-                f"--size: {w}x{h} needs even sides from 16 to {MAX_SIZE} px (H.264 yuv420p)"
-            )
+            raise RenderError(f"--size: {w}x{h} needs even sides from 16 to {MAX_SIZE} px (H.264 yuv420p)")
     return w, h
 
 
@@ -167,9 +168,7 @@ def _gl_order(gl: str | None) -> list[str]:
         return [gl]
     chosen = os.environ.get("MUJOCO_GL", "egl").strip().lower()
     if chosen not in GL_BACKENDS:
-        raise RenderError(
-            f"MUJOCO_GL: {chosen!r} cannot render headless; choose MUJOCO_GL=egl|osmesa"
-        )
+        raise RenderError(f"MUJOCO_GL: {chosen!r} cannot render headless; choose MUJOCO_GL=egl|osmesa")
     return [chosen] + [b for b in GL_BACKENDS if b != chosen]
 
 
@@ -205,12 +204,13 @@ def make_gl_context(width: int, height: int, gl: str | None = None) -> tuple[Any
 def _font_scale(height: int) -> int:
     import mujoco
 
-    scales = [(360, mujoco.mjtFontScale.mjFONTSCALE_100), (800, mujoco.mjtFontScale.mjFONTSCALE_150),
-              (1200, mujoco.mjtFontScale.mjFONTSCALE_200)]  # fmt: skip
-    for limit, scale in scales:
+    """Text size for a frame height: 50 % of MuJoCo's base font up to 240 px, then larger."""
+    scale = mujoco.mjtFontScale
+    for limit, value in ((240, scale.mjFONTSCALE_50), (360, scale.mjFONTSCALE_100),
+                         (800, scale.mjFONTSCALE_150), (1200, scale.mjFONTSCALE_200)):  # fmt: skip
         if height <= limit:
-            return int(scale)
-    return int(mujoco.mjtFontScale.mjFONTSCALE_250)
+            return int(value)
+    return int(scale.mjFONTSCALE_250)
 
 
 class FrameRenderer:
@@ -240,6 +240,7 @@ class FrameRenderer:
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.set_qpos(self.model.qpos0)
 
     def camera_id(self, name: str) -> int:
         cam = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, name)
@@ -288,16 +289,20 @@ class FrameRenderer:
         mj.mjv_initGeom(self._next_geom(), mj.mjtGeom.mjGEOM_CYLINDER, size, pos,
                         np.eye(3).ravel(), rgba)  # fmt: skip
 
-    def add_polyline(self, points: np.ndarray, radius: float, rgba: np.ndarray) -> None:
-        """Capsules joining consecutive (x, y, z) points."""
+    def add_polyline(self, points: np.ndarray, width: float, rgba: np.ndarray) -> None:
+        """Line segments ``width`` pixels wide joining consecutive (x, y, z) points [m].
+
+        Lines rather than capsules: a capsule is ~10³ triangles, and 700 of them tripled the
+        frame time on llvmpipe.
+        """
         mj = self._mj
+        line = mj.mjtGeom.mjGEOM_LINE
         for a, b in zip(points[:-1], points[1:], strict=True):
             geom = self._next_geom()
-            mj.mjv_initGeom(geom, mj.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), rgba)  # fmt: skip
-            mj.mjv_connector(geom, mj.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
+            mj.mjv_initGeom(geom, line, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+            mj.mjv_connector(geom, line, width, a, b)
 
-    def draw(self, overlay: tuple[str, str] | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    def draw(self, overlay: tuple[str, str] | None = None) -> np.ndarray:
         """Render the scene (and the text overlay) and read the pixels back, bottom row first."""
         mj = self._mj
         self._gl.make_current()
@@ -305,7 +310,7 @@ class FrameRenderer:
         if overlay is not None:
             mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT, self._rect,
                            overlay[0], overlay[1], self._context)  # fmt: skip
-        pixels = np.empty((self.height, self.width, 3), np.uint8) if out is None else out
+        pixels = np.empty((self.height, self.width, 3), np.uint8)
         mj.mjr_readPixels(pixels, None, self._rect, self._context)
         return pixels
 
@@ -320,13 +325,13 @@ class FrameRenderer:
             pixels = self.draw().astype(np.int64)
         finally:
             flags[:] = saved
-        segid = pixels[..., 0] + 256 * pixels[..., 1] + 65536 * pixels[..., 2] - 1
-        ids = np.full(self.scene.ngeom + 1, -1, np.int64)
+        colour_id = pixels[..., 0] + 256 * pixels[..., 1] + 65536 * pixels[..., 2]
+        lookup = np.full(self.scene.ngeom + 1, -1, np.int64)  # colour id = segid + 1, 0 = none
         for j in range(self.scene.ngeom):
             geom = self.scene.geoms[j]
             if geom.segid >= 0 and geom.objtype == mj.mjtObj.mjOBJ_GEOM:
-                ids[geom.segid] = geom.objid
-        return np.flipud(ids[segid.clip(-1, self.scene.ngeom)])
+                lookup[geom.segid + 1] = geom.objid
+        return np.flipud(lookup[colour_id.clip(0, self.scene.ngeom)])
 
     def close(self) -> None:
         if self._context is not None:
@@ -366,6 +371,7 @@ class Mp4Writer:
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._drain, name=f"mp4:{path.name}", daemon=True)
         self._thread.start()
+        self._closed = False
         self.frames = 0
 
     def _drain(self) -> None:
@@ -384,6 +390,10 @@ class Mp4Writer:
         self.frames += repeat
 
     def close(self) -> None:
+        """Flush the queue and finish the file; raises RenderError if ffmpeg failed."""
+        if self._closed:
+            return
+        self._closed = True
         self._queue.put(None)
         self._thread.join()
         try:
@@ -409,175 +419,351 @@ def _write_png(path: Path, image: np.ndarray) -> Path:
 
 
 class VideoRecorder:
-    """Turns a sequence of samples (i, t, qpos, state) into the videos, poster and keyframes.
+    """Turns a sequence of samples (t, qpos, v0) into the videos, the poster and the keyframes.
 
     Fed identically during a run and from a run directory, which is what makes the frames equal.
-    ``state`` is the paper's x (for v0 in the text and the protective discs); may be None.
     """
 
     def __init__(
-        self, scenario: Scenario, out_dir: Path, options: VideoOptions, *,
+        self, scenario: Scenario, out_dir: str | Path, options: VideoOptions, *,
         total_frames: int | None = None, progress: bool = False,
     ) -> None:  # fmt: skip
         self.scenario = scenario
         self.out_dir = Path(out_dir)
         self.options = options
         self.paths = video_paths(self.out_dir, options.cameras)
-        self._renderer: FrameRenderer | None = None
+        self.renderer: FrameRenderer | None = None
         self._writers: list[Mp4Writer] = []
         self._cams: list[int] = []
         self._ee_site = -1
+        self._has_target = False
         self.qpos: list[np.ndarray] = []
-        self.states: list[np.ndarray | None] = []
         self.times: list[float] = []
+        self.v0: list[float | None] = []
         self.ee: list[np.ndarray] = []  # end-effector (x, y, z) per sample [m]
         self._trail: list[np.ndarray] = []
-        self._trail_step = 0.002 * float(np.max(scenario.workspace))  # [m] between trail points
+        self._trail_step = _TRAIL_STEP * float(np.max(scenario.workspace))  # [m]
         self._rendered_index = -1
-        self._last_frames: list[np.ndarray] = []
+        self._last_frame: np.ndarray | None = None
         self.frames = 0
+        # wall time [s] per phase: GL + encoder start, per-sample rendering, encoder flush, stills
+        self.timings = {"setup_s": 0.0, "frames_s": 0.0, "flush_s": 0.0, "stills_s": 0.0}
+        self.written: list[Path] = []
         self._bar = None
         if progress and progress_enabled():
             from tqdm import tqdm
 
             self._bar = tqdm(total=total_frames, unit="frame", desc="render", leave=False)
 
-    # ---- setup -----------------------------------------------------------------------------
-
     def open(self, model: Any) -> None:
+        """Make the GL context for ``model``, check its names, start one encoder per camera."""
         import mujoco
 
+        start = time.perf_counter()
         w, h = self.options.size
         trail = _TRAIL_CAP if self.options.trail else 0
-        self._renderer = FrameRenderer(model, (w, h), gl=self.options.gl,
-                                       extra_geoms=trail + self.scenario.n + 4)  # fmt: skip
-        self._cams = [self._renderer.camera_id(name) for name in self.options.cameras]
-        self._renderer.camera_id("overview")  # keyframes.png needs it
+        self.renderer = FrameRenderer(model, (w, h), gl=self.options.gl, extra_geoms=trail + 1)
+        self._cams = [self.renderer.camera_id(name) for name in self.options.cameras]
+        self.renderer.camera_id(KEYFRAME_CAMERA)
         self._ee_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
         if self._ee_site < 0:
             raise RenderError("model: no site 'ee' (the end-effector) to draw the trail from")
+        self._has_target = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "target") >= 0
+        if self.options.discs:
+            from .mjcf import DISC_GROUP
+
+            self.renderer.option.geomgroup[DISC_GROUP] = 1
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self._writers = [Mp4Writer(p, (w, h), self.options.fps) for p in self.paths]
+        self.timings["setup_s"] += time.perf_counter() - start
 
-    # ---- per sample --------------------------------------------------------------------------
+    # ---- per sample ------------------------------------------------------------------------
 
-    def sample(self, i: int, t: float, qpos: np.ndarray, state: np.ndarray | None) -> None:
-        """Record sample i and render every frame that is due at its time ``t`` [s]."""
-        renderer = self._renderer
-        assert renderer is not None, "open() first"
+    def sample(self, t: float, qpos: np.ndarray, v0: float | None = None) -> None:
+        """Record one sample (time [s], qpos, rear-axle speed [m/s]) and render the frames due."""
+        start = time.perf_counter()
+        renderer = self.renderer
+        if renderer is None:
+            raise RuntimeError("VideoRecorder.open(model) comes before the first sample")
         qpos = np.array(qpos, dtype=float)
         renderer.set_qpos(qpos)
         ee = renderer.data.site_xpos[self._ee_site].copy()
         self.qpos.append(qpos)
-        self.states.append(None if state is None else np.array(state, dtype=float))
         self.times.append(float(t))
+        self.v0.append(None if v0 is None else float(v0))
         self.ee.append(ee)
-        self._extend_trail(ee)
-        due = frames_due(t, self.frames, self.options.frame_dt)
-        if due:
-            self._render(len(self.qpos) - 1, due)
-
-    def _extend_trail(self, ee: np.ndarray) -> None:
         if not self._trail or np.hypot(*(ee[:2] - self._trail[-1][:2])) >= self._trail_step:
             self._trail.append(ee)
             if len(self._trail) > _TRAIL_CAP:
-                self._trail = self._trail[::2]  # thin deterministically, keep the span
+                self._trail = self._trail[::2]  # thin deterministically, keep the whole span
+        due = frames_due(t, self.frames, self.options.frame_dt)
+        if due:
+            self._render(len(self.qpos) - 1, due)
+        self.timings["frames_s"] += time.perf_counter() - start
 
     def _render(self, index: int, repeat: int) -> None:
-        renderer = self._renderer
+        renderer = self.renderer
         assert renderer is not None
-        self._last_frames = []
-        for cam, writer in zip(self._cams, self._writers, strict=True):
+        for k, (cam, writer) in enumerate(zip(self._cams, self._writers, strict=True)):
             renderer.update_scene(cam)
             self._add_overlays(index)
             frame = renderer.draw(self._text(index))
             writer.write(frame, repeat)
-            self._last_frames.append(frame)
+            if k == 0:
+                self._last_frame = frame
         self._rendered_index = index
         self.frames += repeat
         if self._bar is not None:
             self._bar.update(repeat)
 
-    def _add_overlays(self, index: int, trail: Sequence[np.ndarray] | None = None) -> None:
-        renderer = self._renderer
+    def _add_overlays(self, index: int) -> None:
+        """Scene geoms: the target disc (when the model has none), the end-effector trail."""
+        renderer = self.renderer
         assert renderer is not None
         sc = self.scenario
-        renderer.add_disc(sc.target_center, sc.target_radius, 0.01, _TARGET_RGBA)
-        points = self._trail if trail is None else trail
-        if self.options.trail:
-            path = [*points, self.ee[index]] if points else [self.ee[index]]
-            if len(path) > 1:
-                renderer.add_polyline(np.array(path), self._trail_radius(), _TRAIL_RGBA)
-        state = self.states[index]
-        if self.options.discs and state is not None:
-            centres = body_centres(np.ascontiguousarray(state[: sc.n + 3]), sc.lengths)
-            z = float(sc.mujoco.height)
-            for centre, radius in zip(centres, sc.radii, strict=True):
-                renderer.add_disc(centre, float(radius), z, _DISC_RGBA)
-
-    def _trail_radius(self) -> float:
-        return 0.004 * float(np.max(self.scenario.workspace)) / 2
+        if not self._has_target:
+            renderer.add_disc(sc.target_center, sc.target_radius, 0.01, _TARGET_RGBA)
+        if self.options.trail and self._trail:
+            path = np.array([*self._trail, self.ee[index]])
+            width = max(2.0, _TRAIL_WIDTH * renderer.height)
+            renderer.add_polyline(path, width, _TRAIL_RGBA)
 
     def _text(self, index: int) -> tuple[str, str]:
-        """The text overlay: t, distance of the end-effector to the target centre, v0."""
+        """The text overlay: t, end-effector distance to the target centre, v0."""
         distance = float(np.hypot(*(self.ee[index][:2] - self.scenario.target_center)))
-        labels, values = ["t", "distance to target"], [f"{self.times[index]:7.2f} s",
-                                                        f"{distance:7.2f} m"]  # fmt: skip
-        state = self.states[index]
-        if state is not None:
+        labels = ["t", "distance to target"]
+        values = [f"{self.times[index]:.2f} s", f"{distance:.2f} m"]
+        v0 = self.v0[index]
+        if v0 is not None:
             labels.append("v0")
-            values.append(f"{state[self.scenario.n + 3]:7.2f} m/s")
+            values.append(f"{v0:.2f} m/s")
         return "\n".join(labels), "\n".join(values)
 
     # ---- end -------------------------------------------------------------------------------
 
     def finish(self) -> list[Path]:
-        """The final frame (if the last sample fell between frames), the poster and keyframes."""
+        """Render the last sample (if it fell between frames), close the videos, write the poster
+        and the keyframes. Returns the files written (also kept in ``written``)."""
         try:
-            if self._renderer is None:
+            if self.renderer is None or not self.qpos:
                 raise RenderError("video: the run produced no samples to render")
+            start = time.perf_counter()
             last = len(self.qpos) - 1
             if self._rendered_index != last:
-                self._renderer.set_qpos(self.qpos[last])
+                self.renderer.set_qpos(self.qpos[last])
                 self._render(last, 1)
             for writer in self._writers:
                 writer.close()
             self._writers = []
-            paths = list(self.paths)
-            paths.append(_write_png(self.out_dir / "poster.png", np.flipud(self._last_frames[0])))
-            paths.append(_write_png(self.out_dir / "keyframes.png", self._keyframes()))
-            return paths
+            mark = time.perf_counter()
+            self.timings["flush_s"] += mark - start
+            assert self._last_frame is not None
+            poster = _write_png(self.out_dir / "poster.png", np.flipud(self._last_frame))
+            keyframes = _write_png(self.out_dir / "keyframes.png", self._keyframes())
+            self.timings["stills_s"] += time.perf_counter() - mark
+            self.written = [*self.paths, poster, keyframes]
+            return self.written
         finally:
             self.close()
 
     def _keyframes(self) -> np.ndarray:
         """The overview camera: the final pose, translucent earlier snapshots, the whole trail."""
-        from .plots import snapshot_indices
+        from .plots import SNAPSHOTS, snapshot_indices
 
-        renderer = self._renderer
+        renderer = self.renderer
         assert renderer is not None
-        picks = snapshot_indices(np.array(self.ee)[:, :2], KEYFRAME_SNAPSHOTS)
+        picks = snapshot_indices(np.array(self.ee)[:, :2], SNAPSHOTS)
         last = len(self.qpos) - 1
         renderer.set_qpos(self.qpos[last])
-        renderer.update_scene(renderer.camera_id("overview"))
+        renderer.update_scene(renderer.camera_id(KEYFRAME_CAMERA))
         for i in picks:
             if i != last:
                 renderer.set_qpos(self.qpos[i])
                 renderer.add_ghost(GHOST_ALPHA)
+        renderer.set_qpos(self.qpos[last])
         self._add_overlays(last)
-        times = ", ".join(f"{self.times[i]:.0f}" for i in picks)
+        digits = 0 if self.times[last] >= 20 else 1
+        times = ", ".join(f"{self.times[i]:.{digits}f}" for i in picks)
         return np.flipud(renderer.draw(("snapshots at t [s]", times)))
 
     def close(self) -> None:
-        """Release GL and ffmpeg (also on error)."""
+        """Release ffmpeg and GL (also after an error)."""
         for writer in self._writers:
             try:
                 writer.close()
             except RenderError:
                 pass
         self._writers = []
-        if self._renderer is not None:
-            self._renderer.close()
+        if self.renderer is not None:
+            self.renderer.close()
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+    def describe(self, gl_backend: str | None = None) -> dict[str, Any]:
+        """What was rendered, for ``summary.json`` (``video``)."""
+        o = self.options
+        return {
+            "files": [p.name for p in self.paths], "cameras": list(o.cameras),
+            "size": list(o.size), "fps": o.fps, "speed": o.speed, "frames": self.frames,
+            "trail": o.trail, "discs": o.discs, "gl": gl_backend,
+            "render_wall_s": sum(self.timings.values()), **self.timings,
+        }  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# entry points
+# ---------------------------------------------------------------------------------------------
+
+
+def _v0_reader(model: Any) -> Callable[[Any], float | None]:
+    """v0 as the backend records it: the rear-axle velocimeter's forward component."""
+    import mujoco
+
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, V0_SENSOR)
+    if sensor < 0:
+        return lambda data: None
+    address = int(model.sensor_adr[sensor])
+    return lambda data: float(data.sensordata[address])
+
+
+def simulate_with_video(
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    platform: str | None = None,
+    progress: Callable[[float], None] | None = None,
+    camera: str | Sequence[str] = ("overview",),
+    size: str | Sequence[int] = DEFAULT_SIZE,
+    fps: int = DEFAULT_FPS,
+    speed: float | None = None,
+    trail: bool = True,
+    discs: bool = False,
+    gl: str | None = None,
+) -> Run:
+    """Run the MuJoCo backend and render ``video.mp4``, ``poster.png``, ``keyframes.png`` into
+    ``out_dir`` as it goes. The trajectory is the one :func:`mujoco_backend.simulate` gives without
+    video, bit for bit: frames are drawn from a private copy of the model and data.
+
+    Args:
+        camera: one or more of :data:`CAMERAS` (one video file each); size: (w, h) or "WxH";
+            fps: frames per second; speed: simulated seconds per video second (None:
+            :data:`DEFAULT_SPEED`); trail: draw the end-effector trail; discs: show the protective
+            discs; gl: ``egl`` or ``osmesa`` (None: ``MUJOCO_GL``, else EGL).
+
+    Returns:
+        The Run, with ``extra_summary["video"]`` describing what was rendered.
+
+    Raises:
+        RenderError: a bad option (named), no GL context, or ffmpeg failing.
+    """
+    from .mujoco_backend import simulate
+
+    options = video_options(camera=camera, size=size, fps=fps, speed=speed, trail=trail,
+                            discs=discs, gl=gl)  # fmt: skip
+    recorder = VideoRecorder(scenario, out_dir, options)
+    read_v0: list[Callable[[Any], float | None]] = []
+
+    def on_sample(i: int, t: float, model: Any, data: Any) -> None:
+        if recorder.renderer is None:
+            recorder.open(model)
+            read_v0.append(_v0_reader(model))
+        recorder.sample(t, data.qpos, read_v0[0](data))
+
+    try:
+        run = simulate(scenario, platform, progress=progress, on_sample=on_sample)
+        recorder.finish()
+    finally:
+        recorder.close()
+    run.extra_summary["video"] = recorder.describe(_backend_name(recorder))
+    return run
+
+
+def _backend_name(recorder: VideoRecorder) -> str | None:
+    return None if recorder.renderer is None else recorder.renderer.gl_backend
+
+
+def _run_model(run_dir: Path, run: Run) -> Any:
+    """The model that ran: the run directory's ``model.xml``, else rebuilt from its scenario."""
+    import mujoco
+
+    xml = run_dir / "model.xml"
+    if xml.is_file():
+        return mujoco.MjModel.from_xml_path(str(xml))
+    from .mjcf import compile_model
+
+    platform = run.extra_summary.get("platform", run.scenario.mujoco.platform)
+    return compile_model(run.scenario, platform)
+
+
+def count_frames(times: Sequence[float], frame_dt: float) -> int:
+    """Frames a video of samples at ``times`` [s] gets: the schedule of :func:`frames_due` plus
+    the final sample when it fell between frames."""
+    frames, last = 0, -1
+    for i, t in enumerate(times):
+        due = frames_due(t, frames, frame_dt)
+        if due:
+            frames, last = frames + due, i
+    return frames + (len(times) > 0 and last != len(times) - 1)
+
+
+def render_run_dir(
+    run_dir: str | Path,
+    *,
+    camera: str | Sequence[str] = ("overview",),
+    size: str | Sequence[int] = DEFAULT_SIZE,
+    fps: int = DEFAULT_FPS,
+    speed: float | None = None,
+    trail: bool = True,
+    discs: bool = False,
+    progress: bool = True,
+    gl: str | None = None,
+    out_dir: str | Path | None = None,
+) -> list[Path]:
+    """Render a finished MuJoCo run directory from its recorded ``qpos`` (no simulation).
+
+    Same options as :func:`simulate_with_video`, and the same frames for the same options.
+    ``progress`` shows a frame bar on a terminal (never in CI); ``out_dir`` defaults to the run
+    directory. Returns the files written (videos, ``poster.png``, ``keyframes.png``).
+
+    Raises:
+        RenderError: a bad option, not a MuJoCo run directory, no GL context, ffmpeg failing.
+    """
+    options = video_options(camera=camera, size=size, fps=fps, speed=speed, trail=trail,
+                            discs=discs, gl=gl)  # fmt: skip
+    run_dir = Path(run_dir)
+    missing = [f for f in ("scenario.yaml", "summary.json", "trajectory.npz")
+               if not (run_dir / f).is_file()]  # fmt: skip
+    if missing:
+        raise RenderError(f"run_dir: {run_dir} is not a run directory (no {', '.join(missing)})")
+    run = load_run(run_dir)
+    if "qpos" not in run.extra_arrays:
+        raise RenderError(
+            f"run_dir: {run_dir} has no recorded qpos ({run.backend} run); render needs a MuJoCo run"
+        )
+    recorder = render_run(run, _run_model(run_dir, run), out_dir or run_dir, options,
+                          progress=progress)  # fmt: skip
+    return recorder.written
+
+
+def render_run(
+    run: Run, model: Any, out_dir: str | Path, options: VideoOptions, *, progress: bool = False
+) -> VideoRecorder:
+    """Render an in-memory MuJoCo Run (``extra_arrays["qpos"]``) of ``model`` into ``out_dir``.
+
+    The work of :func:`render_run_dir`; returns the finished recorder (``written``, ``timings``).
+    """
+    qpos = run.extra_arrays["qpos"]
+    if qpos.shape[1:] != (model.nq,):
+        raise RenderError(f"run_dir: qpos has {qpos.shape[1]} columns, the model nq = {model.nq}")
+    v0 = run.state[:, run.scenario.n + 3]
+    total = count_frames(run.t, options.frame_dt)
+    recorder = VideoRecorder(run.scenario, out_dir, options, total_frames=total, progress=progress)
+    try:
+        recorder.open(model)
+        for t, q, v in zip(run.t, qpos, v0, strict=True):
+            recorder.sample(t, q, v)
+        recorder.finish()
+        return recorder
+    finally:
+        recorder.close()

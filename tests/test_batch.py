@@ -306,7 +306,9 @@ def test_a_run_over_its_wall_limit_is_killed_as_timeout_wall(tmp_path):
     rows = {r["run_id"]: r for r in read_rows(tmp_path)}
     assert rows["run-0002"]["outcome"] == "timeout_wall"
     assert "wall-clock limit of 2 s" in rows["run-0002"]["error"]
-    assert all(rows[k]["outcome"] not in ("error", "timeout_wall") for k in ("run-0000", "run-0001", "run-0003"))
+    assert all(
+        rows[k]["outcome"] not in ("error", "timeout_wall") for k in ("run-0000", "run-0001", "run-0003")
+    )
     assert time.perf_counter() - start < 120  # not the 600 s the run would hang
     assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(TMP_PREFIX)]
 
@@ -327,7 +329,8 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
     # per-run figures make each run spend seconds between its first file and its rename
     path = write_batch(tmp_path / "b.yaml", {**SMALL, "run": {"backend": "ode", "figures": True}})
     out = tmp_path / "out"
-    code = f"from mm_mujoco.batch import run_batch; run_batch({str(path)!r}, {str(out)!r}, workers=1, progress=False)"
+    call = f"run_batch({str(path)!r}, {str(out)!r}, workers=1, progress=False)"
+    code = f"from mm_mujoco.batch import run_batch; {call}"
     proc = subprocess.Popen([sys.executable, "-c", code])
     runs = out / "runs"
 
@@ -360,7 +363,9 @@ def test_dask_executor_gives_the_same_rows_as_the_process_pool(reference, tmp_pa
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:  # fmt: skip
-        run_batch(SMALL, tmp_path, executor="dask", address=cluster.scheduler_address, progress=False)
+        # no wall limit: the runs execute in the Dask workers themselves
+        batch = {**SMALL, "run": {"backend": "ode"}}
+        run_batch(batch, tmp_path, executor="dask", address=cluster.scheduler_address, progress=False)
     assert timing_free(read_rows(tmp_path)) == timing_free(reference[1])
 
 
@@ -373,9 +378,9 @@ def test_dask_executor_kills_a_run_over_its_wall_limit(tmp_path):
                                   dashboard_address=None) as cluster:  # fmt: skip
         run_batch(batch, tmp_path, executor="dask", address=cluster.scheduler_address,
                   progress=False, runner=hanging)  # fmt: skip
-    outcomes = [r["outcome"] for r in read_rows(tmp_path)]
-    assert outcomes[2] == "timeout_wall"
-    assert all(o not in ("error", "timeout_wall") for o in outcomes[:2])
+    rows = read_rows(tmp_path)  # the runs that finish went through a child process each
+    assert rows[2]["outcome"] == "timeout_wall"
+    assert all(r["outcome"] not in ("error", "timeout_wall") and r["t_final"] == 1.0 for r in rows[:2])
 
 
 @pytest.mark.slow

@@ -3,13 +3,15 @@ derived explanations, the written files, and the ideal MuJoCo platform against t
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
 
 import mm_mujoco as mm
 from mm_mujoco import compare, ode
-from mm_mujoco.results import load_run, write_run
+from mm_mujoco.controller import evaluate
+from mm_mujoco.results import write_run
 
 OFFSET = np.array([0.0, 0.3])  # [m]
 DELAY = 1.0  # [s]
@@ -17,7 +19,8 @@ DELAY = 1.0  # [s]
 
 @pytest.fixture(scope="module")
 def ode_run():
-    return ode.simulate(mm.load_scenario())
+    """The obstacle-free default scenario: reaches the target (paper-notes)."""
+    return ode.simulate(mm.load_scenario({}))
 
 
 def _fake(run, *, state=None, t=None, extra=None, hold=0):
@@ -86,37 +89,58 @@ def test_a_delay_is_explained_as_a_time_lag(ode_run):
     assert all(ep["causes"][0]["cause"] == "time lag" for ep in r["episodes"])
 
 
-def _window_extra(run, name, value, start, stop):
-    """An extra array that is zero except ``value`` on samples with start ≤ t < stop."""
+def _sideways(scenario):
+    """A state at rest in mid-workspace with the target straight to the platform's side: the
+    controller asks for a yaw rate at v0 ≈ 0 there (a turn on the spot)."""
+    x = scenario.initial_state.copy()
+    x[:2] = 25.0
+    d = scenario.target_center - x[:2]
+    x[2] = math.atan2(d[1], d[0]) + math.pi / 2
+    x[scenario.n + 3 :] = 0.0
+    return x
+
+
+def test_commanded_speeds_are_minus_g_over_delta(ode_run):
+    sc = ode_run.scenario
+    states = ode_run.state[::500]
+    expected = [-evaluate(sc.params, x).G[:2] / sc.delta[:2] for x in states]
+    np.testing.assert_allclose(compare.commanded_speeds(sc, states), expected, rtol=1e-12)
+
+
+def _window(run, start, stop, name):
+    """A run that leaves the ODE path by 0.5 m on [start, stop) while indicator ``name`` holds."""
     inside = (run.t >= start) & (run.t < stop)
-    if name == "nu_ref":
-        nu = run.state[:, run.scenario.n + 3 :].copy()
-        nu[inside, 0], nu[inside, 1] = 0.0, value  # turning on the spot
-        return nu
-    return np.where(inside, value, 0.0)
+    state = run.state.copy()
+    if name == "turn":
+        state[inside] = _sideways(run.scenario)
+        return _fake(run, state=state)
+    state[inside, 1] += 0.5  # across the path, not a delay
+    values = {"lateral_slip": 0.3, "saturated": 1.0, "contacts": 2.0}[name]
+    return _fake(run, state=state, extra={name: np.where(inside, values, 0.0)})
 
 
 @pytest.mark.parametrize(
-    ("name", "value", "cause"),
-    [("nu_ref", 0.5, "turn limit"), ("lateral_slip", 0.3, "slip"),
-     ("saturated", 1.0, "saturation"), ("contacts", 2.0, "contact")],
+    ("name", "cause"),
+    [("turn", "turn limit"), ("lateral_slip", "slip"), ("saturated", "saturation"),
+     ("contacts", "contact")],
 )  # fmt: skip
-def test_an_indicator_during_a_deviation_is_named_its_cause(ode_run, name, value, cause):
+def test_an_indicator_during_a_deviation_is_named_its_cause(ode_run, name, cause):
     start, stop = 20.0, 30.0
-    state = ode_run.state.copy()
-    during = (ode_run.t >= start) & (ode_run.t < stop)
-    state[during, 1] += 0.5  # a deviation across the path, not a delay
-    extra = {name: _window_extra(ode_run, name, value, start, stop)}
-    r = compare.compare_runs(ode_run, _fake(ode_run, state=state, extra=extra), resync_count=0)
+    r = compare.compare_runs(ode_run, _window(ode_run, start, stop, name), resync_count=0)
     (episode,) = r["episodes"]
     assert episode["t_start"] == pytest.approx(start, abs=0.05)
     assert cause in [c["cause"] for c in episode["causes"]]
 
 
 def test_steering_beyond_fraction_counts_turning_at_standstill(ode_run):
-    nu = _window_extra(ode_run, "nu_ref", 0.5, 0.0, ode_run.t_final / 2)
-    r = compare.compare_runs(ode_run, _fake(ode_run, extra={"nu_ref": nu}), resync_count=0)
-    assert r["steering_beyond_fraction"]["mujoco"] == pytest.approx(0.5, abs=0.01)
+    sc = ode_run.scenario
+    states = np.array([_sideways(sc), ode_run.state[-1]])  # a turn on the spot, then at rest
+    fake = _fake(ode_run, state=states, t=np.array([0.0, 1.0]))
+    fake = dataclasses.replace(fake, u=fake.u[:2], L=fake.L[:2], Ldot=fake.Ldot[:2],
+                               minima=fake.minima[:2])  # fmt: skip
+    r = compare.compare_runs(ode_run, fake, resync_count=0)
+    assert r["steering_beyond_fraction"]["mujoco"] == pytest.approx(0.5)
+    assert r["steering_beyond_fraction"]["ode"] < 0.05
 
 
 def test_physics_summary_reads_slip_saturation_and_contacts(ode_run):
@@ -145,8 +169,8 @@ def test_comparison_files_can_be_redone_from_the_run_dirs(ode_run, tmp_path):
     data = compare.recompare(tmp_path, resync_count=3)
     stored = json.loads((tmp_path / "fidelity.json").read_text())
     direct = compare.compare_runs(ode_run, fake, resync_count=3)
-    assert stored["platforms"]["wheeled"]["lag"] == pytest.approx(direct["lag"])
-    assert data["platforms"]["wheeled"]["ee_error"] == pytest.approx(direct["ee_error"])
+    assert stored["platforms"]["wheeled"]["ee_error"] == pytest.approx(direct["ee_error"])
+    assert data["platforms"]["wheeled"]["timing"] == direct["timing"]
     assert "## wheeled: where and why" in (tmp_path / "fidelity.md").read_text()
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(compare.FIGURES)
 
@@ -154,3 +178,18 @@ def test_comparison_files_can_be_redone_from_the_run_dirs(ode_run, tmp_path):
 def test_unknown_platform_is_a_config_error(tmp_path):
     with pytest.raises(mm.ConfigError, match="platform: 'tracked'"):
         compare.compare(mm.load_scenario({}), tmp_path, platforms=("wheeled", "tracked"))
+
+
+IDEAL_FRECHET_BOUND = 0.03  # [m] ideal MuJoCo platform against the ODE, no obstacles
+IDEAL_ARRIVAL_BOUND = 0.01  # relative arrival-time difference
+
+
+@pytest.mark.slow
+def test_ideal_platform_agrees_with_the_ode_without_obstacles(ode_run):
+    from mm_mujoco.mujoco_backend import simulate
+
+    mj_run = simulate(ode_run.scenario, platform="ideal")
+    r = compare.compare_runs(ode_run, mj_run, resync_count=10)
+    assert r["outcome"] == {"ode": "reached", "mujoco": "reached", "agree": True}
+    assert r["path"]["ee"]["frechet"] <= IDEAL_FRECHET_BOUND
+    assert abs(r["timing"]["arrival_time_ratio"] - 1.0) <= IDEAL_ARRIVAL_BOUND

@@ -4,6 +4,7 @@ import math
 import matplotlib
 import numpy as np
 import pytest
+from conftest import chain_config
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.patches import Circle
@@ -13,8 +14,7 @@ from mm_mujoco import ode, plots
 from mm_mujoco.errors import RenderError
 from mm_mujoco.kinematics import arm_base, body_centres
 
-from conftest import chain_config
-
+SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 TABLE_II = {"random": {"seed": 4, "ellipses": 20, "rods": 20}}
 
 
@@ -28,19 +28,27 @@ def paper_run():
     return short_run()
 
 
+@pytest.fixture(scope="module")
+def paper_figures(paper_run, tmp_path_factory):
+    """run_figures on the paper run once: the paths written and rcParams before and after."""
+    before = dict(matplotlib.rcParams)
+    paths = plots.run_figures(paper_run, tmp_path_factory.mktemp("figures"))
+    return paths, before, dict(matplotlib.rcParams)
+
+
 def assert_figures_written(paths, out):
     assert [p.name for p in paths] == list(plots.FIGURE_FILES)
     for path in paths:
-        assert path.parent == out
+        assert path.parent == out and path.is_file()
         image = imread(path)[..., :3]
         drawn = np.mean(np.any(image < 0.9, axis=-1))  # share of non-white pixels
         assert drawn > 0.02, path.name
     assert not list(out.glob("*.tmp"))
 
 
-def test_run_figures_writes_every_figure_non_blank(paper_run, tmp_path):
-    out = tmp_path / "figures"
-    assert_figures_written(plots.run_figures(paper_run, out), out)
+def test_run_figures_writes_every_figure_non_blank(paper_figures):
+    paths, _, _ = paper_figures
+    assert_figures_written(paths, paths[0].parent)
 
 
 @pytest.mark.parametrize("n", [1, 5])
@@ -52,11 +60,12 @@ def test_run_figures_work_for_other_arm_lengths(n, tmp_path):
 @pytest.mark.parametrize("n", [1, 5])
 def test_link_figures_have_one_labelled_line_per_link(n):
     run = short_run(chain_config(n), t_max=1.0)
-    rates = plots.link_rates_figure(run).axes[-1].get_legend_handles_labels()[1]
-    controls = plots.link_controls_figure(run).axes[-1].get_legend_handles_labels()[1]
-    angles = plots.orientations_figure(run).axes[-1].get_legend_handles_labels()[1]
-    assert rates == [rf"$\omega_{{{k}}}$" for k in range(1, n + 1)]
-    assert controls == [f"$u_{{{k}}}$" for k in range(3, n + 3)]
+    rates, controls, angles = (
+        [line.get_label() for line in labelled_lines(build(run))]
+        for build in (plots.link_rates_figure, plots.link_controls_figure, plots.orientations_figure)
+    )
+    assert rates == [f"ω{k}".translate(SUBSCRIPTS) for k in range(1, n + 1)]
+    assert controls == [f"u{k}".translate(SUBSCRIPTS) for k in range(3, n + 3)]
     assert len(angles) == n + 1
 
 
@@ -66,12 +75,38 @@ def test_a_run_of_a_few_samples_still_plots(tmp_path):
     assert_figures_written(plots.run_figures(run, tmp_path), tmp_path)
 
 
-def test_a_single_sample_run_still_plots(paper_run, tmp_path):
-    one = dataclasses.replace(
-        paper_run, t=paper_run.t[:1], state=paper_run.state[:1], u=paper_run.u[:1],
-        L=paper_run.L[:1], Ldot=paper_run.Ldot[:1], minima=paper_run.minima[:1],
-    )  # fmt: skip
-    assert_figures_written(plots.run_figures(one, tmp_path), tmp_path)
+def labelled_lines(fig):
+    return [line for ax in fig.axes for line in ax.get_lines() if not line.get_label().startswith("_")]
+
+
+@pytest.mark.parametrize(
+    "build, columns",
+    [
+        (plots.lyapunov_figure, lambda r, n: np.column_stack([r.L, r.Ldot])),
+        (plots.platform_velocities_figure, lambda r, n: r.state[:, n + 3 : n + 5]),
+        (plots.link_rates_figure, lambda r, n: r.state[:, n + 5 :]),
+        (plots.orientations_figure, lambda r, n: r.state[:, 2 : n + 3]),
+        (plots.platform_controls_figure, lambda r, n: r.u[:, :2]),
+        (plots.link_controls_figure, lambda r, n: r.u[:, 2:]),
+    ],
+    ids=lambda v: getattr(v, "__name__", ""),
+)
+def test_time_series_figures_plot_the_runs_signals_against_t(paper_run, build, columns):
+    lines = labelled_lines(build(paper_run))
+    expected = columns(paper_run, paper_run.scenario.n)
+    assert len(lines) == expected.shape[1]
+    for k, line in enumerate(lines):
+        np.testing.assert_array_equal(line.get_xdata(), paper_run.t)
+        np.testing.assert_array_equal(line.get_ydata(), expected[:, k])
+
+
+def test_workspace_figure_draws_the_end_effector_path(paper_run):
+    (path,) = [
+        line
+        for line in labelled_lines(plots.workspace_figure(paper_run))
+        if line.get_label() == "end-effector path"
+    ]
+    np.testing.assert_array_equal(path.get_xydata(), paper_run.state[:, :2])
 
 
 def test_workspace_axes_extent_equals_the_workspace():
@@ -184,8 +219,9 @@ def test_titles_name_the_backend_and_the_outcome(paper_run):
 
 def test_control_transient_is_shown_full_scale_beside_a_clipped_main_panel(paper_run):
     fig = plots.platform_controls_figure(paper_run)
-    zoom, main = sorted((ax for ax in fig.axes if ax.get_ylabel().startswith("$u_2$")),
-                        key=lambda ax: ax.get_position().width)  # the u2 row: narrow, then wide
+    zoom, main = sorted(
+        (ax for ax in fig.axes if ax.get_ylabel().startswith("u₂")), key=lambda ax: ax.get_position().width
+    )  # the u2 row: narrow, then wide
     t, u2 = paper_run.t, paper_run.u[:, 1]
     later = u2[t >= plots.TRANSIENT_S]
     lo, hi = main.get_ylim()
@@ -201,13 +237,20 @@ def test_lyapunov_axes_are_log_for_L_and_symlog_for_Ldot(paper_run):
     assert lo <= paper_run.Ldot.min() and paper_run.Ldot.max() <= hi
 
 
-def test_figures_leave_matplotlib_global_state_alone(paper_run, tmp_path):
-    before = dict(matplotlib.rcParams)
-    plots.run_figures(paper_run, tmp_path)
-    assert dict(matplotlib.rcParams) == before
+def test_figures_leave_matplotlib_global_state_alone(paper_figures):
+    _, rc_before, rc_after = paper_figures
+    assert rc_after == rc_before
 
 
 def test_arrays_that_do_not_fit_n_raise_a_render_error(paper_run, tmp_path):
     bad = dataclasses.replace(paper_run, u=paper_run.u[:, :2])
     with pytest.raises(RenderError, match="run.u"):
         plots.run_figures(bad, tmp_path)
+
+
+def test_a_run_ending_in_non_finite_samples_still_plots(paper_run, tmp_path):
+    state, lyap = paper_run.state.copy(), paper_run.L.copy()
+    state[-3:] = np.nan
+    lyap[-3:] = np.inf
+    diverged = dataclasses.replace(paper_run, outcome="diverged", state=state, L=lyap)
+    assert_figures_written(plots.run_figures(diverged, tmp_path), tmp_path)

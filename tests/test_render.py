@@ -1,0 +1,340 @@
+"""Headless video (issue 4): options, the frame schedule, the mp4 and its frames, render RUN_DIR.
+
+Videos are tiny (160x120 / 320x240) and runs short (sim.t_max = 2 s) to keep the suite fast.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import imageio
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+import mm_mujoco as mm
+from mm_mujoco import render
+from mm_mujoco.errors import RenderError
+
+T_MAX = 2.0
+SIZE = (320, 240)
+FPS = 30
+SPEED = 1.0  # 1 sim s per video s: 2 s of run → 61 frames
+
+
+def decode(path):
+    """(frames (T, h, w, 3), metadata) of an mp4, read back through imageio's ffmpeg plugin."""
+    with imageio.get_reader(path, format="FFMPEG") as reader:
+        meta = reader.get_meta_data()
+        frames = np.array([frame for frame in reader])
+    return frames, meta
+
+
+@pytest.fixture(scope="module")
+def short_scenario():
+    return mm.load_scenario(overrides=[("sim.t_max", T_MAX)])
+
+
+@pytest.fixture(scope="module")
+def plain_run(short_scenario):
+    from mm_mujoco.mujoco_backend import simulate
+
+    return simulate(short_scenario)
+
+
+@pytest.fixture(scope="module")
+def video_run(short_scenario, tmp_path_factory):
+    """(Run, run directory) of a short wheeled run rendered while simulating, written to disk."""
+    from mm_mujoco.mujoco_backend import write_model_xml
+    from mm_mujoco.results import prepare_run_dir, write_run
+
+    out = prepare_run_dir(tmp_path_factory.mktemp("video_run"), short_scenario)
+    run = render.simulate_with_video(short_scenario, out, size=SIZE, fps=FPS, speed=SPEED)
+    write_model_xml(short_scenario, out / "model.xml")
+    write_run(run, out, figures=False)
+    return run, out
+
+
+# ---------------------------------------------------------------------------------------------
+# options (no GL needed)
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text, expected", [("1280x720", (1280, 720)), ("160X120", (160, 120)),
+                                            ((64, 48), (64, 48))])  # fmt: skip
+def test_parse_size_reads_width_by_height(text, expected):
+    assert render.parse_size(text) == expected
+
+
+@pytest.mark.parametrize("text", ["1280", "wide x tall", "1281x720", "1280x8", "9000x720", "0x0"])
+def test_parse_size_rejects_bad_sizes_naming_the_option(text):
+    with pytest.raises(RenderError, match="--size"):
+        render.parse_size(text)
+
+
+def test_unknown_camera_lists_the_valid_names():
+    with pytest.raises(RenderError, match="--camera: 'top' is not one of overview, track, chase"):
+        render.check_cameras(["overview", "top"])
+
+
+@pytest.mark.parametrize("option, value", [("fps", 0), ("fps", 2.5), ("speed", -1.0),
+                                           ("speed", math.inf), ("gl", "glx")])  # fmt: skip
+def test_bad_video_options_name_the_option(option, value):
+    with pytest.raises(RenderError, match=f"{option}"):
+        render.video_options(**{option: value})
+
+
+def test_bad_options_fail_before_simulating(short_scenario, tmp_path):
+    with pytest.raises(RenderError, match="--size"):
+        render.simulate_with_video(short_scenario, tmp_path, size="1280x")
+    assert not any(tmp_path.iterdir())
+
+
+def test_default_speed_makes_the_paper_run_a_20_to_40_s_video():
+    # the bundled paper run reaches the target at t ≈ 80–130 s (paper-notes)
+    assert 20 <= 80 / render.DEFAULT_SPEED and 130 / render.DEFAULT_SPEED <= 40
+
+
+def test_frame_k_shows_the_first_sample_at_or_after_its_time():
+    dt, frame_dt = 0.02, 4.0 / 30  # default speed and fps: frames every 6.67 samples
+    times = np.arange(500) * dt
+    shown = []
+    frames = 0
+    for i, t in enumerate(times):
+        due = render.frames_due(t, frames, frame_dt)
+        shown += [i] * due
+        frames += due
+    expected = [math.ceil(k * frame_dt / dt - 1e-9) for k in range(len(shown))]
+    assert shown == expected
+    assert len(shown) == math.floor(times[-1] / frame_dt) + 1
+
+
+def test_sparse_samples_repeat_frames():
+    # 0.1 s between samples, 30 frames per sim second: each later sample stands for 3 frames
+    counts, frames = [], 0
+    for i in range(4):
+        counts.append(render.frames_due(0.1 * i, frames, 1 / 30))
+        frames += counts[-1]
+    assert counts == [1, 3, 3, 3]
+
+
+# ---------------------------------------------------------------------------------------------
+# the in-run video
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_video_does_not_change_the_trajectory(plain_run, video_run):
+    run, _ = video_run
+    plain = plain_run.arrays()
+    rendered = run.arrays()
+    assert plain.keys() == rendered.keys()
+    for key in plain:
+        np.testing.assert_array_equal(rendered[key], plain[key], err_msg=key)
+    assert run.outcome == plain_run.outcome
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_video_decodes_with_the_expected_frames_size_and_fps(video_run):
+    run, out = video_run
+    frames, meta = decode(out / "video.mp4")
+    assert run.t[-1] == pytest.approx(T_MAX)
+    expected = math.floor(T_MAX * FPS / SPEED + 1e-9) + 1  # frame k at k/30 s, the last at 2 s
+    assert frames.shape == (expected, SIZE[1], SIZE[0], 3)
+    assert meta["fps"] == FPS
+    assert meta["codec"] == "h264"
+    assert meta["pix_fmt"].startswith("yuv420p")
+    assert run.extra_summary["video"]["frames"] == expected
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_frames_are_not_blank_and_the_robot_moves(video_run):
+    _, out = video_run
+    frames, _ = decode(out / "video.mp4")
+    assert frames.reshape(len(frames), -1).std(axis=1).min() > 10.0
+    moved = np.abs(frames[-1].astype(int) - frames[0].astype(int)).max(axis=2)
+    assert (moved > 40).sum() > 20  # the robot (and the text) changed between first and last
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_poster_is_the_last_frame_and_keyframes_exist(video_run):
+    _, out = video_run
+    frames, _ = decode(out / "video.mp4")
+    poster = iio.imread(out / "poster.png")
+    assert poster.shape == frames[-1].shape
+    assert np.abs(poster.astype(int) - frames[-1].astype(int)).mean() < 4.0  # H.264 loss only
+    assert np.abs(poster.astype(int) - frames[0].astype(int)).mean() > 1.0
+    assert iio.imread(out / "keyframes.png").shape == (SIZE[1], SIZE[0], 3)
+
+
+def project(model, data, camera: int, point, size):
+    """Pixel (column, row from the top) of a world point in a fixed camera (pinhole, fovy)."""
+    w, h = size
+    rotation = data.cam_xmat[camera].reshape(3, 3)  # columns: right, up, backwards
+    local = rotation.T @ (np.asarray(point) - data.cam_xpos[camera])
+    focal = 0.5 * h / math.tan(math.radians(model.cam_fovy[camera]) / 2)
+    return w / 2 + focal * local[0] / -local[2], h / 2 - focal * local[1] / -local[2]
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_run):
+    run, out = video_run
+    from mm_mujoco.mjcf import compile_model
+
+    model = compile_model(run.scenario)
+    with render.FrameRenderer(model, SIZE) as renderer:
+        renderer.set_qpos(run.extra_arrays["qpos"][0])
+        cam = renderer.camera_id("overview")
+        renderer.update_scene(cam)
+        ids = renderer.segmentation()
+        box = model.geom("chassis_box").id
+        u, v = project(renderer.model, renderer.data, cam, renderer.data.geom_xpos[box], SIZE)
+    rows, cols = np.nonzero(ids == box)
+    assert rows.size >= 4
+    assert abs(cols.mean() - u) < 1.5 and abs(rows.mean() - v) < 1.5
+    # the video shows the chassis colour (blue) there
+    first = decode(out / "video.mp4")[0][0].astype(int)
+    chassis = first[rows, cols].mean(axis=0)
+    assert chassis[2] > chassis[0] + 40
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_render_run_dir_reproduces_the_in_run_frames(video_run, tmp_path):
+    _, out = video_run
+    paths = render.render_run_dir(out, size=SIZE, fps=FPS, speed=SPEED, progress=False,
+                                  out_dir=tmp_path)  # fmt: skip
+    assert [p.name for p in paths] == ["video.mp4", "poster.png", "keyframes.png"]
+    np.testing.assert_array_equal(decode(tmp_path / "video.mp4")[0], decode(out / "video.mp4")[0])
+    for name in ("poster.png", "keyframes.png"):
+        np.testing.assert_array_equal(iio.imread(tmp_path / name), iio.imread(out / name))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_several_cameras_give_one_video_each(video_run, tmp_path):
+    _, out = video_run
+    paths = render.render_run_dir(out, camera=("track", "chase"), size=(160, 120), speed=7.0,
+                                  progress=False, out_dir=tmp_path)  # fmt: skip
+    assert [p.name for p in paths[:2]] == ["video.mp4", "video-chase.mp4"]
+    track, chase = (decode(p)[0] for p in paths[:2])
+    expected = math.floor(T_MAX * FPS / 7.0) + 2  # + the last sample, between frames
+    assert track.shape == chase.shape == (expected, 120, 160, 3)
+    assert np.abs(track[0].astype(int) - chase[0].astype(int)).mean() > 5.0
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_protective_discs_add_pixels_when_asked(video_run, tmp_path):
+    _, out = video_run
+    posters = []
+    for discs in (False, True):
+        paths = render.render_run_dir(out, camera="track", size=SIZE, speed=8.0, discs=discs,
+                                      progress=False, out_dir=tmp_path / str(discs))  # fmt: skip
+        posters.append(iio.imread(paths[1]).astype(int))
+    changed = np.abs(posters[1] - posters[0]).max(axis=2) > 10
+    assert changed.sum() > 500  # translucent discs r0..rn of a few metres around the robot
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_trail_is_drawn_in_its_colour_when_asked(video_run, tmp_path):
+    _, out = video_run
+    posters = []
+    for trail in (False, True):
+        paths = render.render_run_dir(out, camera="track", size=SIZE, speed=8.0, trail=trail,
+                                      progress=False, out_dir=tmp_path / str(trail))  # fmt: skip
+        posters.append(iio.imread(paths[1]).astype(int))
+    changed = np.abs(posters[1] - posters[0]).max(axis=2) > 40
+    assert changed.sum() > 50
+    r, g, b = posters[1][changed].mean(axis=0)  # magenta: red and blue over green
+    assert min(r, b) > g + 60
+
+
+@pytest.mark.render
+def test_text_overlay_is_drawn_top_left():
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><light pos="0 0 3"/><geom type="plane" size="3 3 .1"/>'
+        '<camera name="overview" pos="0 0 4"/></worldbody></mujoco>'
+    )
+    with render.FrameRenderer(model, SIZE) as renderer:
+        renderer.update_scene(renderer.camera_id("overview"))
+        plain = renderer.draw().astype(int)
+        text = renderer.draw(("t", "12.34 s")).astype(int)
+    rows, cols = np.nonzero(np.abs(text - plain).max(axis=2) > 30)
+    assert rows.size > 50
+    h, w = SIZE[1], SIZE[0]
+    assert cols.max() < w / 2 and rows.min() > h / 2  # pixels come bottom row first
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_render_refuses_a_run_without_qpos(video_run, tmp_path):
+    run, out = video_run
+    from mm_mujoco.results import write_run
+
+    run_dir = tmp_path / "no_qpos"
+    shutil.copytree(out, run_dir)
+    stripped = type(run)(**{**run.__dict__, "extra_arrays": {}})
+    write_run(stripped, run_dir, figures=False)
+    with pytest.raises(RenderError, match="no recorded qpos"):
+        render.render_run_dir(run_dir, progress=False)
+
+
+def test_render_refuses_a_directory_that_is_not_a_run(tmp_path):
+    with pytest.raises(RenderError, match="run_dir: .* is not a run directory"):
+        render.render_run_dir(tmp_path, progress=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# GL backends (fresh processes: MUJOCO_GL is read at mujoco's first import)
+# ---------------------------------------------------------------------------------------------
+
+_FRAME_SCRIPT = """
+import mm_mujoco, mujoco, numpy as np
+from mm_mujoco.render import FrameRenderer, RenderError
+model = mujoco.MjModel.from_xml_string(
+    '<mujoco><worldbody><light pos="0 0 3"/><geom type="plane" size="2 2 .1"/>'
+    '<camera name="overview" pos="0 0 4"/><geom type="box" size=".5 .5 .5" rgba="1 0 0 1"/>'
+    '</worldbody></mujoco>')
+try:
+    with FrameRenderer(model, (64, 48)) as r:
+        r.update_scene(r.camera_id("overview"))
+        print(r.gl_backend, float(r.draw().std()))
+except RenderError as exc:
+    print("RenderError:", exc)
+"""
+
+
+def run_frame_script(**env):
+    """The script's last line in a fresh interpreter (this one's PyOpenGL platform not inherited)."""
+    base = {k: v for k, v in os.environ.items() if k not in ("PYOPENGL_PLATFORM", "MUJOCO_GL")}
+    result = subprocess.run([sys.executable, "-c", _FRAME_SCRIPT], capture_output=True, text=True,
+                            env={**base, **env}, timeout=120, check=True)  # fmt: skip
+    return result.stdout.strip().splitlines()[-1]
+
+
+@pytest.mark.render
+@pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None, reason="libosmesa6 not installed")
+def test_osmesa_renders_when_asked():
+    backend, std = run_frame_script(MUJOCO_GL="osmesa").split()
+    assert backend == "osmesa" and float(std) > 10
+
+
+@pytest.mark.render
+def test_no_gl_context_gives_one_line_naming_the_backends_tried():
+    line = run_frame_script(MUJOCO_GL="egl", MUJOCO_EGL_DEVICE_ID="99")
+    assert line.startswith("RenderError: no OpenGL context: tried egl (")
+    assert "; osmesa (" in line and "MUJOCO_GL=egl|osmesa" in line
