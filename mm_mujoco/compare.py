@@ -15,8 +15,10 @@ Metrics (the path metrics themselves are defined in :mod:`mm_mujoco.metrics`):
   **heading_error** the same for the wrapped difference of θ0 [rad].
 - **path**: discrete Fréchet and Hausdorff distances between the end-effector paths and between the
   platform-centre paths, on arc-length resampled paths (spacing reported).
-- **lag**: for every MuJoCo sample, the distance to the nearest point of the ODE end-effector path
-  (off-path) and the time difference to the ODE's passage there (lag > 0: MuJoCo behind).
+- **lag**: for every MuJoCo sample, the distance to the ODE end-effector path (off-path: to the
+  polyline through its samples) and the time difference to the ODE's passage at the nearest
+  point (lag > 0: MuJoCo behind; undefined while the MuJoCo end-effector is at rest); median lag,
+  90th percentile of |lag|, median and max off-path distance with where and when the max is.
 - **final_position_difference**: |end − end| of the end-effectors and of the platform centres,
   whatever the two end times.
 - **lyapunov**: L at the start and end of each run, the fraction of time L increased between
@@ -150,7 +152,7 @@ def compare_runs(
     ee = metrics.aligned_error(ref.t, ref.ee, other.t, other.ee)
     ee_path = metrics.path_distances(ref.ee, other.ee, max_path_points)
     centre_path = metrics.path_distances(ref.centre, other.centre, max_path_points)
-    off_path, lag = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee, ee_path.spacing)
+    off_path, lag = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee)
     resync = resynchronised_error(mj_run, resync_count, resync_horizon)
     signals = _signals(mj_run, other)
     ode_signals = _signals(ode_run, ref)
@@ -190,6 +192,7 @@ def compare_runs(
         "resync": resync,
     }
     result["episodes"] = _episodes(ee, ref, other, off_path, lag, signals, ode_signals["turn"], resync)
+    resync["origins"] = _model_error_origins(ref, other, signals, ode_signals["turn"], resync)
     return result
 
 
@@ -391,27 +394,75 @@ def _episodes(
         # the build-up: from LOOKBACK before the threshold crossing to the peak
         build = (max(start - LOOKBACK, float(ee.t[0])), t_peak)
         inside = (other.t >= start) & (other.t <= end)
-        window = (other.t >= build[0]) & (other.t <= build[1])
-        ode_window = (ref.t >= build[0]) & (ref.t <= build[1])
         stats = {
-            "t_start": start, "t_end": end, "t_peak": t_peak, "build_up": list(build),
+            "t_start": start, "t_end": end, "t_peak": t_peak,
             "peak_error": float(ee.error[peak]), "median_error": float(np.median(ee.error[i0:i1])),
             "where": metrics.interpolate(other.t, other.ee, ee.t[peak : peak + 1])[0].tolist(),
             "off_path_median": _median(off_path[inside]), "lag_median_s": _median(lag[inside]),
-            "turn_fraction": _share(other.t, signals["turn"], window),
-            "ode_turn_fraction": _share(ref.t, ode_turn, ode_window),
-            "standstill_fraction": _share(other.t, signals["standstill"], window),
-            "slip_max": _peak(signals["slip"], window),
-            "slip_fraction": _share(other.t, _above(signals["slip"], SLIP_LIMIT), window),
-            "saturation_fraction": _share(other.t, signals["saturated"], window),
-            "saturated_actuators": _saturated_actuators(other.t, signals, window),
-            "contact_samples": (None if signals["contact"] is None
-                                else int(np.count_nonzero(signals["contact"][window]))),
+            **_window_stats(ref, other, signals, ode_turn, [build],
+                            f"the build-up t = {build[0]:.1f}–{build[1]:.1f} s"),
             "resync_ee_max": _resync_max(resync, *build),
         }  # fmt: skip
         stats["causes"] = _causes(stats)
         out.append(stats)
     return out
+
+
+def _model_error_origins(
+    ref: _Track, other: _Track, signals: Mapping[str, Any], ode_turn: np.ndarray,
+    resync: Mapping[str, Any],
+) -> list[dict[str, Any]]:  # fmt: skip
+    """Where the local model error is large: runs of consecutive re-synchronisation points whose
+    end-effector error exceeds LARGE_ERROR, with the indicators over their windows [t_k, t_k + h]
+    (the time between two points is not looked at: nothing is known there)."""
+    h = resync["horizon_s"]
+    above = [e is not None and e > LARGE_ERROR for e in resync["ee_error"]]
+    out = []
+    for i0, i1 in metrics.intervals(above):
+        starts = resync["t"][i0:i1]
+        spans = [(t, t + h) for t in starts]
+        where = (
+            f"t = {starts[0]:.1f}–{starts[0] + h:.1f} s"
+            if len(starts) == 1
+            else f"the {len(starts)} windows of {h:g} s from t = {starts[0]:.1f} to {starts[-1]:.1f} s"
+        )
+        stats = {"t_start": starts[0], "t_end": starts[-1] + h, "points": len(starts),
+                 "resync_ee_max": max(resync["ee_error"][i0:i1]), "off_path_median": None,
+                 "median_error": 0.0, "lag_median_s": None,
+                 **_window_stats(ref, other, signals, ode_turn, spans, where)}  # fmt: skip
+        stats["causes"] = _causes(stats)
+        out.append(stats)
+    return out
+
+
+def _window_stats(
+    ref: _Track, other: _Track, signals: Mapping[str, Any], ode_turn: np.ndarray,
+    spans: Sequence[tuple[float, float]], where: str,
+) -> dict[str, Any]:  # fmt: skip
+    """The cause indicators over the union of time spans [a, b] of the MuJoCo run (and the ODE's
+    turn demand over the same spans); ``where`` names the spans in sentences."""
+    window = _in_spans(other.t, spans)
+    ode_window = _in_spans(ref.t, spans)
+    contact = signals["contact"]
+    return {
+        "spans": [list(span) for span in spans] if len(spans) > 1 else list(spans[0]),
+        "where_text": where,
+        "turn_fraction": _share(other.t, signals["turn"], window),
+        "ode_turn_fraction": _share(ref.t, ode_turn, ode_window),
+        "standstill_fraction": _share(other.t, signals["standstill"], window),
+        "slip_max": _peak(signals["slip"], window),
+        "slip_fraction": _share(other.t, _above(signals["slip"], SLIP_LIMIT), window),
+        "saturation_fraction": _share(other.t, signals["saturated"], window),
+        "saturated_actuators": _saturated_actuators(other.t, signals, window),
+        "contact_samples": None if contact is None else int(np.count_nonzero(contact[window])),
+    }
+
+
+def _in_spans(t: np.ndarray, spans: Sequence[tuple[float, float]]) -> np.ndarray:
+    mask = np.zeros(t.size, dtype=bool)
+    for a, b in spans:
+        mask |= (t >= a) & (t <= b)
+    return mask
 
 
 def _merge(spans: Sequence[tuple[int, int]], t: np.ndarray, gap: float) -> list[tuple[int, int]]:
@@ -429,7 +480,7 @@ def _saturated_actuators(t: np.ndarray, signals: Mapping[str, Any], window: np.n
     by = signals["saturated_by"]
     if by is None or not window.any():
         return {}
-    shares = {name: metrics.time_fraction(t[window], by[window, a])
+    shares = {name: _share(t, by[:, a], window) or 0.0
               for a, name in enumerate(signals["actuators"])}  # fmt: skip
     return {k: v for k, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= CAUSE_FRACTION}
 
@@ -441,10 +492,12 @@ def _median(values: np.ndarray) -> float | None:
 
 
 def _share(t: np.ndarray, mask: np.ndarray | None, window: np.ndarray) -> float | None:
-    """Time fraction of ``window`` (a sample mask) during which ``mask`` holds."""
+    """Time fraction of ``window`` (a sample mask, maybe several spans) during which ``mask``
+    holds, with each sample weighted by the time it spans in the whole run."""
     if mask is None or not window.any():
         return None
-    return metrics.time_fraction(t[window], mask[window])
+    w = metrics.time_weights(t) * window
+    return float(np.sum(w * np.asarray(mask, dtype=bool)) / np.sum(w)) if np.sum(w) > 0 else None
 
 
 def _peak(values: np.ndarray | None, window: np.ndarray) -> float | None:
@@ -464,20 +517,21 @@ def _resync_max(resync: Mapping[str, Any], start: float, end: float) -> float | 
 def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The indicators of one episode that cross their thresholds, strongest first.
 
+    The window is an episode's build-up or a model-error origin's re-synchronisation windows.
     turn limit: the commanded speeds (MuJoCo's or the ODE's) needed steering beyond φ_max for at
-    least CAUSE_FRACTION of the build-up; slip: |lateral slip| > SLIP_LIMIT for that share;
+    least CAUSE_FRACTION of the window; slip: |lateral slip| > SLIP_LIMIT for that share;
     saturation: any actuator saturated for that share; contact: any robot contact; time lag: over
     the interval the median off-path distance is below LAG_RATIO × the median aligned error.
-    Each cause has a name, a score in [0, 1] (the share of the build-up it was active, for the
+    Each cause has a name, a score in [0, 1] (the share of the window it was active, for the
     time lag 1 − off-path/aligned error) and a sentence built from the measured numbers.
     """
-    window = f"the build-up t = {s['build_up'][0]:.1f}–{s['build_up'][1]:.1f} s"
+    window = s["where_text"]
     found = []
     turn = max(s["turn_fraction"] or 0.0, s["ode_turn_fraction"] or 0.0)
     if turn >= CAUSE_FRACTION:
         found.append(("turn limit", turn, (
             f"the commanded yaw rate needed steering beyond φ_max for {_pct(s['turn_fraction'])} "
-            f"of {window} (the ODE model's for {_pct(s['ode_turn_fraction'])}), with "
+            f"of {window}{_ode_turn_note(s['ode_turn_fraction'])}, with "
             f"v0 ≈ 0 for {_pct(s['standstill_fraction'])}")))  # fmt: skip
     if (s["slip_fraction"] or 0.0) >= CAUSE_FRACTION:
         found.append(("slip", s["slip_fraction"], (
@@ -498,11 +552,16 @@ def _causes(s: Mapping[str, Any]) -> list[dict[str, Any]]:
     lag = s["lag_median_s"]
     if off is not None and lag is not None and err > 0 and off < LAG_RATIO * err:
         found.append(("time lag", 1.0 - off / err, (
-            f"the MuJoCo end-effector stays {off:.2f} m (median) from the ODE path while the "
+            f"the MuJoCo end-effector stays {_f(off)} m (median) from the ODE path while the "
             f"time-aligned error is {err:.2f} m: it runs {abs(lag):.2f} s "
             f"{'behind' if lag > 0 else 'ahead of'} the ODE")))  # fmt: skip
     found.sort(key=lambda c: -c[1])
     return [{"cause": name, "score": float(score), "text": text} for name, score, text in found]
+
+
+def _ode_turn_note(fraction: float | None) -> str:
+    """The ODE's own turn demand over the same time, when the ODE run covers it."""
+    return "" if fraction is None else f" (the ODE model's for {_pct(fraction)})"
 
 
 def _actuator_list(shares: Mapping[str, float]) -> str:
@@ -674,8 +733,7 @@ def errors_figure(ode_run: Run, mj_runs: Mapping[str, Run], results: Mapping[str
     for p, run in mj_runs.items():
         other, colour, res = _track(run), COLOURS.get(p, "tab:green"), results[p]["resync"]
         err = metrics.aligned_error(ref.t, ref.ee, other.t, other.ee)
-        spacing = results[p]["path"]["resample_spacing_m"]["ee"]
-        off, _ = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee, spacing)
+        off, _ = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee)
         top.plot(err.t, np.maximum(err.error, floor), "-", color=colour, lw=1.1,
                  label=f"{p}: time-aligned error")  # fmt: skip
         top.plot(other.t, np.maximum(off, floor), ":", color=colour, lw=1.0,
@@ -838,6 +896,7 @@ def _platform_section(platform: str, res: Mapping[str, Any], settings: Mapping[s
     out.append(_outcome_sentence(res))
     out.append(_timing_sentence(res))
     out.append(_resync_sentence(res))
+    out += _origin_lines(res["resync"].get("origins", []))
     episodes = res["episodes"]
     if not episodes:
         limit, peak = settings["large_error_m"], _f(res["ee_error"]["max"])
@@ -913,12 +972,31 @@ def _resync_sentence(res: Mapping[str, Any]) -> str:
     return text + "."
 
 
+def _origin_lines(origins: Sequence[Mapping[str, Any]]) -> list[str]:
+    """One bullet per run of re-synchronisation points with large local model error, with the
+    causes found in their windows."""
+    if not origins:
+        return []
+    out = ["", f"Where the local model error exceeds {LARGE_ERROR:g} m:", ""]
+    for o in origins:
+        points = f"{o['points']} point{'s' if o['points'] > 1 else ''}"
+        head = (f"- t = {o['t_start']:.1f}–{o['t_end']:.1f} s ({points}, re-synchronised error up "
+                f"to {_f(o['resync_ee_max'])} m)")  # fmt: skip
+        causes = "; ".join(f"*{c['cause']}*: {c['text']}" for c in o["causes"])
+        out.append(f"{head}: {causes}." if causes else f"{head}: no indicator crosses its threshold.")
+    return out
+
+
 def _episode_line(prefix: str, j: int, ep: Mapping[str, Any]) -> str:
     head = (
         f"{j}. **{prefix}{j}** t = {ep['t_start']:.1f}–{ep['t_end']:.1f} s, peak "
         f"{ep['peak_error']:.2f} m at t = {ep['t_peak']:.1f} s near {_xy(ep['where'])}"
     )
-    resync = f"re-synchronised error in the build-up up to {_f(ep['resync_ee_max'])} m"
+    resync = (
+        "no re-synchronisation point in the build-up"
+        if ep["resync_ee_max"] is None
+        else f"re-synchronised error in the build-up up to {_f(ep['resync_ee_max'])} m"
+    )
     if ep["causes"]:
         causes = "; ".join(f"*{c['cause']}*: {c['text']}" for c in ep["causes"])
         return f"{head}: {causes} ({resync})."

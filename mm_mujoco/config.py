@@ -347,6 +347,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
 
     sim = _sim_settings(cfg["sim"])
     mujoco_settings = _mujoco_settings(cfg["mujoco"])
+    _check_sampling(sim, mujoco_settings)
     ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
     rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
     random_seed = None
@@ -456,6 +457,16 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         else:
             values[f.name] = value
     return MujocoSettings(**values)
+
+
+def _check_sampling(sim: SimSettings, settings: MujocoSettings) -> None:
+    """The MuJoCo backend records every k-th physics step: output_dt must be k timesteps."""
+    ratio = sim.output_dt / settings.timestep
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"sim.output_dt: {sim.output_dt:g} must be a whole multiple of mujoco.timestep = "
+            f"{settings.timestep:g}"
+        )
 
 
 def body_name(m: int) -> str:

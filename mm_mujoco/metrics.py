@@ -197,28 +197,51 @@ def lag_along_path(
     ref: np.ndarray,
     t_other: np.ndarray,
     other: np.ndarray,
-    spacing: float,
     min_speed: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split the deviation of ``other`` from the reference path into off-path distance and lag.
 
-    For each sample b(t) of ``other`` (T, 2): off-path distance d(t) = min |b(t) − a| over the
-    reference path a (its samples and its points at arc-length steps ≤ ``spacing``), and
-    lag(t) = t − τ, where τ is the reference's time at that nearest point [s]; lag > 0 means
-    ``other`` is behind. The lag is NaN where ``other`` moves slower than ``min_speed`` [m/s]
-    (at rest it has no position along the path to be late for). An aligned error much larger than
-    d(t) is a time lag along the same path, not a different path.
+    For each sample b(t) of ``other`` (T, 2): off-path distance d(t) = the distance from b(t) to the
+    reference polyline (its samples joined by segments), and lag(t) = t − τ, where τ is the
+    reference's time at the nearest point (linear along the segment) [s]; lag > 0 means ``other``
+    is behind. The lag is NaN where ``other`` moves slower than ``min_speed`` [m/s] (at rest it
+    has no position along the path to be late for). An aligned error much larger than d(t) is a
+    time lag along the same path, not a different path.
     """
-    ref = np.asarray(ref, dtype=float)
-    other = np.asarray(other, dtype=float)
     t_other = np.asarray(t_other, dtype=float)
-    dense, dense_t = resample_by_arc_length(ref, spacing, values=t_ref)
-    pts = np.concatenate([ref, dense])
-    times = np.concatenate([np.asarray(t_ref, dtype=float), dense_t])
-    dist, idx = cKDTree(pts).query(other)
-    lag = t_other - times[idx]
+    other = np.asarray(other, dtype=float)
+    dist, tau = project_on_polyline(np.asarray(ref, dtype=float), np.asarray(t_ref, float), other)
+    lag = t_other - tau
     lag[_speed(t_other, other) < min_speed] = np.nan
     return dist, lag
+
+
+def project_on_polyline(
+    path: np.ndarray, values: np.ndarray, query: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from each query point (Q, 2) to the polyline ``path`` (N, 2), and ``values`` (N,)
+    interpolated at the nearest point.
+
+    The nearest point is sought on the (up to two) segments next to the nearest vertex: exact where
+    the segments are short against the path's radius of curvature, as for sampled trajectories.
+    """
+    keep = np.concatenate([[True], np.any(np.diff(path, axis=0) != 0, axis=1)])
+    path, values = path[keep], values[keep]
+    _, nearest = cKDTree(path).query(query)
+    if path.shape[0] == 1:
+        return np.linalg.norm(query - path[0], axis=1), np.full(query.shape[0], values[0])
+    best = np.full(query.shape[0], np.inf)
+    value = np.empty(query.shape[0])
+    for start in (nearest - 1, nearest):
+        start = np.clip(start, 0, path.shape[0] - 2)
+        a, b = path[start], path[start + 1]
+        ab = b - a
+        lam = np.clip(np.einsum("ij,ij->i", query - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+        d = np.linalg.norm(query - (a + lam[:, None] * ab), axis=1)
+        better = d < best
+        best[better] = d[better]
+        value[better] = (values[start] + lam * (values[start + 1] - values[start]))[better]
+    return best, value
 
 
 def _speed(t: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -228,6 +228,8 @@ class _Builder:
         r.statistic.extent = float(max(width, height))
         getattr(r.visual, "global").offwidth = 1920
         getattr(r.visual, "global").offheight = 1080
+        # no multisampling: on CPU rendering (Mesa llvmpipe) 4× MSAA makes frames ~2.7× slower
+        r.visual.quality.offsamples = 0
         r.visual.map.znear = 0.01
         r.visual.map.zfar = 50.0
         r.visual.headlight.ambient = [0.4, 0.4, 0.4]

@@ -29,8 +29,10 @@ physical robot–obstacle or robot–wall contact and ``diverged`` on a MuJoCo w
 non-finite state; each is recorded with its time, never raised.
 
 The loop runs inside one numba function that calls ``mj_step1``/``mj_step2`` of the very
-libmujoco the Python bindings loaded (by symbol, on the bindings' model and data pointers), so a
-physics step costs no Python at all; Python only records the samples every ``sim.output_dt``.
+libmujoco the Python bindings loaded (by symbol, on the bindings' model and data pointers) and
+records the samples every ``sim.output_dt`` into preallocated arrays, so a physics step costs no
+Python at all. Python takes over only for a possible outcome (``classify``), a callback
+(``on_sample`` at every sample, ``progress`` every 50 samples) or the end.
 """
 
 from __future__ import annotations
@@ -83,10 +85,10 @@ _mj_fullM = types.ExternalFunction("mj_fullM", types.void(*[types.uint64] * 3))
  I_ARM) = range(20)  # fmt: skip
 # reals: constants
 (R_H, R_L0, R_B0, R_KMAX, R_VFLOOR, R_STEER_RATE, R_MEFF, R_WR, R_TLIM, R_TAU, R_SPEED_TOL,
- R_ARM_TMAX, R_ARM_KV, R_ALAT, R_SIZE) = range(15)  # fmt: skip
-# mem: persistent loop state, then u held between control evaluations (n+2), then the arm
-# joints' velocity references (n)
-(M_THETA0, M_VREF, M_WREF, M_STEER, M_KAPPA, M_MAXSLIP, M_MAXRATIO, M_U) = range(8)
+ R_ARM_TMAX, R_ARM_KV, R_ALAT, R_TX, R_TY, R_TR, R_STALL, R_SIZE) = range(19)  # fmt: skip
+# mem: persistent loop state (M_GMAX: max |G_r/δ_r| at the last evaluation), then u held
+# between control evaluations (n+2), then the arm joints' velocity references (n)
+(M_THETA0, M_VREF, M_WREF, M_STEER, M_KAPPA, M_MAXSLIP, M_MAXRATIO, M_GMAX, M_U) = range(9)
 # counters
 C_STEPS, C_ANYSAT, C_TURNLIM, C_EVALS, C_LAST, C_SIZE = range(6)
 # return codes of the kernel
@@ -237,17 +239,20 @@ def _velocity_flow(start, scratch, horizon, params):
     one Euler step of the large accelerations at the start can throw a speed past its bound
     ν_max. Explicit sub-steps never move a speed more than half its margin to the bound it heads
     for, so no U barrier is crossed within a step; once u is moderate a step is one evaluation.
-    Returns (u_mean (n+2,), number of controller evaluations).
+    Returns (u_mean (n+2,), number of controller evaluations, max |G_r/δ_r| at ``start``).
     """
-    nu_max = params[14]  # ControlParams.nu_max
+    nu_max, delta = params[14], params[15]  # ControlParams.nu_max, .delta
     n_nu = nu_max.shape[0]
     n3 = start.shape[0] - n_nu
     scratch[:] = start
     remaining = horizon
     floor = horizon / 64.0
     evals = 0
+    stall = 0.0
     while remaining > 1e-12 * horizon:
-        u = _control_kernel(scratch, *params)[0]
+        u, big_g = _control_kernel(scratch, *params)[:2]
+        if evals == 0:
+            stall = np.max(np.abs(big_g / delta))
         evals += 1
         tau = remaining
         for r in range(n_nu):
@@ -260,7 +265,7 @@ def _velocity_flow(start, scratch, horizon, params):
         for r in range(n_nu):
             scratch[n3 + r] += tau * u[r]
         remaining -= tau
-    return (scratch[n3:] - start[n3:]) / horizon, evals
+    return (scratch[n3:] - start[n3:]) / horizon, evals, stall
 
 
 @njit(cache=True)
@@ -353,7 +358,8 @@ def _control_step(m_addr, d_addr, k, ints, reals, views, mem, counters, sat_coun
             start[n + 3] = mem[M_VREF]
             start[n + 4] = mem[M_WREF]
             start[n + 5 :] = mem[M_U + n + 2 : M_U + 2 * n + 2]
-        u_mean, evals = _velocity_flow(start, scratch, reals[R_H] * ints[I_EVERY], params)
+        u_mean, evals, stall = _velocity_flow(start, scratch, reals[R_H] * ints[I_EVERY], params)
+        mem[M_GMAX] = stall
         mem[M_U : M_U + n + 2] = u_mean
         counters[C_EVALS] += evals
     u[:] = mem[M_U : M_U + n + 2]
@@ -376,13 +382,31 @@ def _control_step(m_addr, d_addr, k, ints, reals, views, mem, counters, sat_coun
     counters[C_STEPS] += 1
     if views[0][ints[I_CONTACT]] > 0:
         return CONTACT
-    slow = True
-    for r in range(n + 2):
-        if abs(state[n + 3 + r]) >= reals[R_SPEED_TOL]:
-            slow = False
-    if slow or _any_avoidance_violated(state, avoid_args):
+    if _any_avoidance_violated(state, avoid_args) or (
+        _slow(ints, reals, state) and _may_end(reals, state, mem)
+    ):
         return CHECK
     return SAMPLE
+
+
+@njit(cache=True)
+def _slow(ints, reals, state):
+    n = ints[I_N]
+    for r in range(n + 2):
+        if abs(state[n + 3 + r]) >= reals[R_SPEED_TOL]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _may_end(reals, state, mem):
+    """A slow state classify could end: inside the target, or G/δ near its stall tolerance.
+
+    (A prefilter with a 100× margin on G, evaluated at the controller's start state; the
+    decision is :func:`mm_mujoco.ode.classify`'s.)
+    """
+    inside = math.hypot(state[0] - reals[R_TX], state[1] - reals[R_TY]) <= reals[R_TR]
+    return inside or mem[M_GMAX] < 100.0 * reals[R_STALL]
 
 
 @njit(cache=True)
@@ -526,6 +550,9 @@ def _reals(model, data, scenario: Scenario, wheeled: bool) -> np.ndarray:
     reals[R_SPEED_TOL] = scenario.sim.speed_tol
     reals[R_ARM_TMAX] = s.arm_torque_max
     reals[R_ARM_KV] = s.arm_kv
+    reals[R_TX], reals[R_TY] = scenario.target_center
+    reals[R_TR] = scenario.target_radius
+    reals[R_STALL] = scenario.sim.stall_tol
     if wheeled:
         reals[R_MEFF] = _effective_mass(model)
         reals[R_TLIM] = _rear_wheel_torque_limit(model, data, scenario)
@@ -799,9 +826,9 @@ def _finish(scenario, loop, outcome, message, loop_wall, start_wall) -> Run:
     states = rec.state[:count].copy()
     u, lyap, ldot, minima = sample_signals(scenario.params, states)
     if not message:
-        from .ode import _describe
+        from .ode import describe_outcome
 
-        message = _describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
+        message = describe_outcome(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = int(loop.counters[C_STEPS])
     h = scenario.mujoco.timestep
     names = [loop.model.actuator(a).name for a in range(loop.model.nu)]

@@ -121,7 +121,7 @@ def simulate(
     state_arr = np.asarray(states)
     u, lyap, ldot, minima = sample_signals(params, state_arr)
     if not message:
-        message = _describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
+        message = describe_outcome(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
@@ -129,7 +129,8 @@ def simulate(
     )  # fmt: skip
 
 
-def _describe(outcome: str, scenario: Scenario, state, minima, t: float) -> str:
+def describe_outcome(outcome: str, scenario: Scenario, state, minima, t: float) -> str:
+    """A one-line description of how a run ended (shared by both backends)."""
     dist = math.hypot(*(state[:2] - scenario.target_center))
     if outcome == "reached":
         return f"end-effector in the target at t = {t:.2f} s"

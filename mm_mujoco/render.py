@@ -50,7 +50,8 @@ MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within ll
 KEYFRAME_CAMERA = "overview"
 V0_SENSOR = "rear_axle_vel"  # the velocimeter the MuJoCo backend reads v0 from (x component)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
-X264 = ["-preset", "veryfast", "-crf", "20", "-movflags", "+faststart"]
+# ultrafast: the cheapest H.264 encoding leaves the CPU to llvmpipe (paper video: 2 MB, 24 s of 720p)
+X264 = ["-preset", "ultrafast", "-crf", "20", "-movflags", "+faststart"]
 _TRAIL_CAP = 4000  # at most this many trail segments (user geoms) per frame
 _TRAIL_STEP = 0.002  # trail point spacing, × the workspace's larger side
 _TRAIL_WIDTH = 1 / 240  # trail line width [px] per pixel of frame height

@@ -69,7 +69,8 @@ class MujocoSettings:
     wheel_torque_max: float = 200.0  # [N m] per rear wheel
     drive_time_constant: float = 0.05  # [s] rear-wheel speed feedback
     steer_rate: float = 4.0  # [rad/s] steering-angle rate limit
-    arm_torque_max: float = 2000.0  # [N m] per arm joint
+    # [N m] per arm joint: the start of a Table II run demands up to ~3e4 (δ = 500), < 10 after 0.5 s
+    arm_torque_max: float = 50000.0
     arm_kv: float = 20000.0  # [N m s/rad] arm joint velocity servos (wheeled)
     height: float = 0.8  # [m] arm plane height above the ground
     rod_radius: float = 0.1  # [m] rod capsule radius

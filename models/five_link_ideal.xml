@@ -4,6 +4,7 @@
   <statistic extent="50" center="25 25 0"/>
   <visual>
     <global offwidth="1920" offheight="1080"/>
+    <quality offsamples="0"/>
     <headlight ambient="0.40000000000000002 0.40000000000000002 0.40000000000000002" diffuse="0.5 0.5 0.5"/>
     <map znear="0.01" zfar="50"/>
   </visual>
@@ -120,11 +121,11 @@
     </body>
   </worldbody>
   <actuator>
-    <motor name="arm1" class="/" ctrlrange="-2000 2000" joint="joint1"/>
-    <motor name="arm2" class="/" ctrlrange="-2000 2000" joint="joint2"/>
-    <motor name="arm3" class="/" ctrlrange="-2000 2000" joint="joint3"/>
-    <motor name="arm4" class="/" ctrlrange="-2000 2000" joint="joint4"/>
-    <motor name="arm5" class="/" ctrlrange="-2000 2000" joint="joint5"/>
+    <motor name="arm1" class="/" ctrlrange="-50000 50000" joint="joint1"/>
+    <motor name="arm2" class="/" ctrlrange="-50000 50000" joint="joint2"/>
+    <motor name="arm3" class="/" ctrlrange="-50000 50000" joint="joint3"/>
+    <motor name="arm4" class="/" ctrlrange="-50000 50000" joint="joint4"/>
+    <motor name="arm5" class="/" ctrlrange="-50000 50000" joint="joint5"/>
     <motor name="force_x" class="/" joint="platform_x"/>
     <motor name="force_y" class="/" joint="platform_y"/>
     <motor name="torque_yaw" class="/" joint="platform_yaw"/>

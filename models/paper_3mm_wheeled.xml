@@ -4,6 +4,7 @@
   <statistic extent="50" center="25 25 0"/>
   <visual>
     <global offwidth="1920" offheight="1080"/>
+    <quality offsamples="0"/>
     <headlight ambient="0.40000000000000002 0.40000000000000002 0.40000000000000002" diffuse="0.5 0.5 0.5"/>
     <map znear="0.01" zfar="50"/>
   </visual>
@@ -154,9 +155,9 @@
     </body>
   </worldbody>
   <actuator>
-    <velocity name="arm1" class="/" forcerange="-2000 2000" joint="joint1" kv="20000"/>
-    <velocity name="arm2" class="/" forcerange="-2000 2000" joint="joint2" kv="20000"/>
-    <velocity name="arm3" class="/" forcerange="-2000 2000" joint="joint3" kv="20000"/>
+    <velocity name="arm1" class="/" forcerange="-50000 50000" joint="joint1" kv="20000"/>
+    <velocity name="arm2" class="/" forcerange="-50000 50000" joint="joint2" kv="20000"/>
+    <velocity name="arm3" class="/" forcerange="-50000 50000" joint="joint3" kv="20000"/>
     <motor name="drive_left" class="/" ctrlrange="-200 200" joint="spin_rear_left"/>
     <motor name="drive_right" class="/" ctrlrange="-200 200" joint="spin_rear_right"/>
     <position name="steer_left" class="/" ctrlrange="-1.4299863887650675 1.4299863887650675" joint="steer_left" kp="400" kv="20"/>

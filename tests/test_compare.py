@@ -132,6 +132,18 @@ def test_an_indicator_during_a_deviation_is_named_its_cause(ode_run, name, cause
     assert cause in [c["cause"] for c in episode["causes"]]
 
 
+def test_a_jump_is_located_as_local_model_error_with_its_cause(ode_run):
+    t = ode_run.t
+    state = ode_run.state.copy()
+    state[(t >= 20.0) & (t < 20.3), 1] += 0.5  # the robot jumps away for 0.3 s
+    saturated = (t >= 19.0) & (t < 21.0)
+    fake = _fake(ode_run, state=state, extra={"saturated": saturated})
+    origins = compare.compare_runs(ode_run, fake, resync_count=300)["resync"]["origins"]
+    (origin,) = origins
+    assert 19.5 <= origin["t_start"] < 20.0 and 20.3 < origin["t_end"] <= 20.8
+    assert [c["cause"] for c in origin["causes"]] == ["saturation"]
+
+
 def test_steering_beyond_fraction_counts_turning_at_standstill(ode_run):
     sc = ode_run.scenario
     states = np.array([_sideways(sc), ode_run.state[-1]])  # a turn on the spot, then at rest

@@ -137,3 +137,8 @@ def test_scenario_arrays_are_read_only(paper_scenario):
     with pytest.raises(ValueError):
         paper_scenario.initial_state[0] = 1.0
     assert yaml.safe_load(yaml.safe_dump({"a": float(paper_scenario.phi_max)}))["a"] == paper_scenario.phi_max
+
+
+def test_output_dt_must_be_a_whole_number_of_physics_steps():
+    with pytest.raises(ConfigError, match="sim.output_dt: 0.003 must be a whole multiple of mujoco.timestep"):
+        mm.load_scenario({"sim": {"output_dt": 0.003}})

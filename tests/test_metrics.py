@@ -147,8 +147,23 @@ def test_steering_beyond_matches_the_steering_angle(v0, omega0, beyond):
 def test_lag_along_path_measures_a_delay_on_the_same_path():
     t = np.arange(0.0, 10.0 + 1e-9, 0.02)
     delayed = _line(np.clip(t - 0.5, 0.0, None))
-    dist, lag = metrics.lag_along_path(t, _line(t), t, delayed, spacing=0.01)
-    assert dist.max() < 1e-9 and np.median(lag[t > 1.0]) == pytest.approx(0.5, abs=0.01)
+    dist, lag = metrics.lag_along_path(t, _line(t), t, delayed)
+    assert dist.max() < 1e-12 and np.nanmax(np.abs(lag[t > 0.6] - 0.5)) < 1e-9
+
+
+def test_lag_is_undefined_at_rest():
+    t = np.linspace(0.0, 2.0, 101)
+    _, lag = metrics.lag_along_path(t, _line(t), t, np.zeros((101, 2)))
+    assert np.all(np.isnan(lag))
+
+
+def test_projection_on_a_polyline_is_perpendicular_and_interpolates():
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    dist, value = metrics.project_on_polyline(
+        path, np.array([0.0, 2.0, 4.0]), np.array([[0.5, -0.3], [2.4, 1.5], [3.0, 3.0]])
+    )
+    np.testing.assert_allclose(dist, [0.3, 0.4, math.hypot(1.0, 1.0)])
+    np.testing.assert_allclose(value, [0.5, 3.5, 4.0])
 
 
 def test_first_entry_time_and_never():

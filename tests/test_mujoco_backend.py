@@ -206,6 +206,17 @@ def test_a_run_round_trips_through_its_run_directory(tmp_path):
         np.testing.assert_array_equal(back.arrays()[name], array)
 
 
+@pytest.mark.parametrize("every", [1, 2, 5])
+def test_the_controller_runs_every_control_every_steps(every):
+    loop = ClosedLoop(short(None, 1.0, **{"mujoco.control_every": every}), "ideal")
+    commanded = []
+    for k in range(40):
+        loop.advance(k)
+        commanded.append(loop.u.copy())
+    changed = np.any(np.diff(commanded, axis=0) != 0, axis=1)  # at step k + 1
+    assert changed.tolist() == [(k + 1) % every == 0 for k in range(39)]
+
+
 def test_actuator_saturation_is_recorded():
     run = simulate(short(None, 0.2, **{"mujoco.arm_torque_max": 1.0}), "ideal")
     arm = [mjcf.compile_model(run.scenario, "ideal").actuator(f"arm{k}").id for k in (1, 2, 3)]
