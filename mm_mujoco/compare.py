@@ -191,7 +191,9 @@ def compare_runs(
         "physics": _physics_summary(mj_run, other, signals),
         "resync": resync,
     }
-    result["episodes"] = _episodes(ee, ref, other, off_path, lag, signals, ode_signals["turn"], resync)
+    result["episodes"], result["episode_count"] = _episodes(
+        ee, ref, other, off_path, lag, signals, ode_signals["turn"], resync
+    )
     resync["origins"] = _model_error_origins(ref, other, signals, ode_signals["turn"], resync)
     return result
 
@@ -382,10 +384,12 @@ def _distribution(values: np.ndarray) -> dict[str, float | None]:
 def _episodes(
     ee: metrics.AlignedError, ref: _Track, other: _Track, off_path: np.ndarray, lag: np.ndarray,
     signals: Mapping[str, Any], ode_turn: np.ndarray, resync: Mapping[str, Any],
-) -> list[dict[str, Any]]:  # fmt: skip
-    """The largest intervals where the aligned ee error exceeds LARGE_ERROR, with their causes."""
+) -> tuple[list[dict[str, Any]], int]:  # fmt: skip
+    """The MAX_EPISODES largest intervals where the aligned ee error exceeds LARGE_ERROR, with
+    their causes, and how many such intervals there are in all."""
     spans = _merge(metrics.intervals(ee.error > LARGE_ERROR), ee.t, MERGE_GAP)
-    spans = sorted(spans, key=lambda s: -ee.error[s[0] : s[1]].max())[:MAX_EPISODES]
+    spans = sorted(spans, key=lambda s: -ee.error[s[0] : s[1]].max())
+    total, spans = len(spans), spans[:MAX_EPISODES]
     out = []
     for i0, i1 in sorted(spans):
         start, end = float(ee.t[i0]), float(ee.t[i1 - 1])
@@ -405,7 +409,7 @@ def _episodes(
         }  # fmt: skip
         stats["causes"] = _causes(stats)
         out.append(stats)
-    return out
+    return out, total
 
 
 def _model_error_origins(
@@ -905,7 +909,8 @@ def _platform_section(platform: str, res: Mapping[str, Any], settings: Mapping[s
     out += [
         "",
         f"Large deviations (time-aligned end-effector error > {settings['large_error_m']:g} "
-        f"m; the {len(episodes)} largest, numbered {platform[0]}1… in `figures/paths.png`):",
+        f"m; {_shown(len(episodes), res['episode_count'])}, numbered {platform[0]}1… in "
+        "`figures/paths.png`):",
         "",
     ]
     for j, ep in enumerate(episodes, start=1):
@@ -919,6 +924,12 @@ def _platform_section(platform: str, res: Mapping[str, Any], settings: Mapping[s
             + ".",
         ]
     return out
+
+
+def _shown(shown: int, total: int) -> str:
+    if shown == total:
+        return "the only one" if total == 1 else f"all {total}"
+    return f"the {shown} largest of {total}"
 
 
 def _outcome_sentence(res: Mapping[str, Any]) -> str:
@@ -962,7 +973,7 @@ def _resync_sentence(res: Mapping[str, Any]) -> str:
     large = [t for t, e in zip(r["t"], r["ee_error"], strict=True) if e is not None and e > LARGE_ERROR]
     if large:
         shown = ", ".join(f"{t:.1f}" for t in large[:5]) + (" …" if len(large) > 5 else "")
-        text += f"; above {LARGE_ERROR:g} m from t = {shown} s ({len(large)} of {r['count']})"
+        text += f"; above {LARGE_ERROR:g} m at t = {shown} s ({len(large)} of {r['count']} points)"
     ratio = res["ee_error"]["rms"] / stats["median"] if stats["median"] > 0 else math.inf
     if ratio > ACCUMULATED_RATIO and res["ee_error"]["rms"] > LARGE_ERROR:
         return text + (
