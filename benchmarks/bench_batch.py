@@ -47,6 +47,32 @@ def simulated_wall(out: Path) -> float:
                for r in read_rows(out))  # fmt: skip
 
 
+def _cpu_work(_: int) -> float:
+    """A fixed CPU-bound job (one ODE paper run) and its own duration [s]."""
+    from mm_mujoco import load_scenario, ode
+
+    scenario = load_scenario(bundled_config_path("paper_3mm.yaml"))
+    start = time.perf_counter()
+    for _ in range(3):
+        ode.simulate(scenario)
+    return time.perf_counter() - start
+
+
+def machine_ceiling() -> float:
+    """How much faster 2 processes do 2 identical jobs than 1 process does one after the other:
+    the ceiling this machine puts on any 2-worker speed-up (2.0 on two independent cores)."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_cpu_work, [0, 1])  # warm: imports and compiled kernels
+        alone = min(pool.map(_cpu_work, [0]))
+        together = max(pool.map(_cpu_work, [0, 1]))
+    ceiling = 2 * alone / together
+    print(f"machine ceiling: one job {alone:.2f} s alone, {together:.2f} s with a second beside it -> "
+          f"2-process speed-up at most {ceiling:.2f}x")
+    return ceiling
+
+
 def speedup(root: Path, runs: int) -> None:
     times, results = {}, {}
     for workers in (1, 2):
@@ -57,6 +83,8 @@ def speedup(root: Path, runs: int) -> None:
         starts = ", ".join(f"{s:.2f}" for s in results[workers].worker_start_s)
         print(f"{runs} ODE paper runs, {workers} worker(s): {times[workers]:.2f} s (worker start {starts} s)")
     print(f"speed-up 2 vs 1 workers: {times[1] / times[2]:.2f}x (target >= 1.7x)")
+    ceiling = machine_ceiling()
+    print(f"batch speed-up / machine ceiling: {times[1] / times[2] / ceiling:.2f}")
     one = results[1]
     out = root / "paper-1"
     task_wall = sum(r["wall_time_s"] for r in read_rows(out))

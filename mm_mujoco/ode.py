@@ -29,7 +29,7 @@ def family_minima_kernel_args(params: ControlParams) -> tuple:
     """The subset of ControlParams the avoidance kernel takes, in its order."""
     return (
         params.lengths, params.radii, params.workspace, params.ell_center, params.ell_axes,
-        params.ell_angle, params.rod_start, params.rod_end, params.nu_max,
+        params.ell_rotation, params.rod_start, params.rod_end, params.nu_max,
     )  # fmt: skip
 
 

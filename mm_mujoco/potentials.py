@@ -29,9 +29,38 @@ class Lyapunov(NamedTuple):
     g: np.ndarray
 
 
+@njit(cache=True, inline="always")
+def _ellipse(px, py, r, center, axes, rotation):
+    """EO_ml = ½(Â + B̂ − 1) for a body of radius r at (px, py), and ∂EO/∂p (paper Sec. III-B-2,
+    with (B_l + r_m) for the paper's misprinted (B_l + r_l)). rotation = (cos ψ, sin ψ)."""
+    c = rotation[0]
+    s = rotation[1]
+    dx = px - center[0]
+    dy = py - center[1]
+    du = dx * c + dy * s
+    dv = -dx * s + dy * c
+    ia = 1.0 / ((axes[0] + r) * (axes[0] + r))
+    ib = 1.0 / ((axes[1] + r) * (axes[1] + r))
+    eo = 0.5 * (du * du * ia + dv * dv * ib - 1.0)
+    return eo, du * ia * c - dv * ib * s, du * ia * s + dv * ib * c
+
+
+@njit(cache=True, inline="always")
+def _rod(px, py, r, start, end):
+    """RO_mk = ½(|p − c|² − r²) with c the closest point of the segment (λ clipped to [0, 1]),
+    and its exact gradient p − c (paper-notes: the printed rod terms are garbled)."""
+    sx = end[0] - start[0]
+    sy = end[1] - start[1]
+    lam = ((px - start[0]) * sx + (py - start[1]) * sy) / (sx * sx + sy * sy)
+    lam = min(1.0, max(0.0, lam))
+    ex = px - (start[0] + lam * sx)
+    ey = py - (start[1] + lam * sy)
+    return 0.5 * (ex * ex + ey * ey - r * r), ex, ey
+
+
 @njit(cache=True, fastmath=False)
 def _lyapunov_kernel(
-    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_angle, gamma,
+    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma,
     rod_start, rod_end, sigma, xi, beta, nu_max, delta,
 ):  # fmt: skip
     n1 = lengths.shape[0]
@@ -60,29 +89,13 @@ def _lyapunov_kernel(
         phi_sum += alpha[m, 3] / w
         h[m, 1] += alpha[m, 3] / (w * w)
         for l in range(ell_center.shape[0]):
-            cpsi = math.cos(ell_angle[l])
-            spsi = math.sin(ell_angle[l])
-            dx = px - ell_center[l, 0]
-            dy = py - ell_center[l, 1]
-            du = dx * cpsi + dy * spsi
-            dv = -dx * spsi + dy * cpsi
-            ia = 1.0 / ((ell_axes[l, 0] + r) * (ell_axes[l, 0] + r))
-            ib = 1.0 / ((ell_axes[l, 1] + r) * (ell_axes[l, 1] + r))
-            eo = 0.5 * (du * du * ia + dv * dv * ib - 1.0)
+            eo, gx, gy = _ellipse(px, py, r, ell_center[l], ell_axes[l], ell_rotation[l])
             phi_sum += gamma[m, l] / eo
             coef = -gamma[m, l] / (eo * eo)
-            h[m, 0] += coef * (du * ia * cpsi - dv * ib * spsi)
-            h[m, 1] += coef * (du * ia * spsi + dv * ib * cpsi)
+            h[m, 0] += coef * gx
+            h[m, 1] += coef * gy
         for k in range(rod_start.shape[0]):
-            ax = rod_start[k, 0]
-            ay = rod_start[k, 1]
-            sx = rod_end[k, 0] - ax
-            sy = rod_end[k, 1] - ay
-            lam = ((px - ax) * sx + (py - ay) * sy) / (sx * sx + sy * sy)
-            lam = min(1.0, max(0.0, lam))
-            ex = px - (ax + lam * sx)
-            ey = py - (ay + lam * sy)
-            ro = 0.5 * (ex * ex + ey * ey - r * r)
+            ro, ex, ey = _rod(px, py, r, rod_start[k], rod_end[k])
             phi_sum += sigma[m, k] / ro
             coef = -sigma[m, k] / (ro * ro)
             h[m, 0] += coef * ex
@@ -150,7 +163,7 @@ def _lyapunov_kernel(
 
 @njit(cache=True)
 def _avoidance_kernel(
-    state, lengths, radii, workspace, ell_center, ell_axes, ell_angle, rod_start, rod_end, nu_max,
+    state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
 ):  # fmt: skip
     """Every avoidance function's value: W (n+1, 4), EO (n+1, q), RO (n+1, z), S (2n-1,), U (n+2,)."""
     n1 = lengths.shape[0]
@@ -170,23 +183,9 @@ def _avoidance_kernel(
         walls[m, 2] = workspace[0] - r - px
         walls[m, 3] = workspace[1] - r - py
         for l in range(ell_center.shape[0]):
-            cpsi = math.cos(ell_angle[l])
-            spsi = math.sin(ell_angle[l])
-            dx = px - ell_center[l, 0]
-            dy = py - ell_center[l, 1]
-            du = (dx * cpsi + dy * spsi) / (ell_axes[l, 0] + r)
-            dv = (-dx * spsi + dy * cpsi) / (ell_axes[l, 1] + r)
-            eo[m, l] = 0.5 * (du * du + dv * dv - 1.0)
+            eo[m, l] = _ellipse(px, py, r, ell_center[l], ell_axes[l], ell_rotation[l])[0]
         for k in range(rod_start.shape[0]):
-            ax = rod_start[k, 0]
-            ay = rod_start[k, 1]
-            sx = rod_end[k, 0] - ax
-            sy = rod_end[k, 1] - ay
-            lam = ((px - ax) * sx + (py - ay) * sy) / (sx * sx + sy * sy)
-            lam = min(1.0, max(0.0, lam))
-            ex = px - (ax + lam * sx)
-            ey = py - (ay + lam * sy)
-            ro[m, k] = 0.5 * (ex * ex + ey * ey - r * r)
+            ro[m, k] = _rod(px, py, r, rod_start[k], rod_end[k])[0]
     sing = np.empty(2 * n - 1)
     for m in range(2, n1):
         sing[2 * m - 4] = abs(q[2 + m])
@@ -215,7 +214,7 @@ def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]
     S (2n−1,) and U (n+2,). The state is in the Lyapunov domain iff all are > 0."""
     values = _avoidance_kernel(
         np.asarray(state, dtype=float), params.lengths, params.radii, params.workspace,
-        params.ell_center, params.ell_axes, params.ell_angle, params.rod_start, params.rod_end,
+        params.ell_center, params.ell_axes, params.ell_rotation, params.rod_start, params.rod_end,
         params.nu_max,
     )  # fmt: skip
     return dict(zip(FAMILIES, values, strict=True))

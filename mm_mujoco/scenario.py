@@ -17,7 +17,8 @@ class ControlParams(NamedTuple):
     """Arrays the math kernels take, in the shapes they expect (n = number of links).
 
     lengths: (n+1,) ℓ0..ℓn [m]; radii: (n+1,) r0..rn [m]; target: (2,) [m]; workspace: (2,) η1, η2 [m];
-    alpha: (n+1, 4); ell_center (q, 2), ell_axes (q, 2), ell_angle (q,), gamma (n+1, q);
+    alpha: (n+1, 4); ell_center (q, 2), ell_axes (q, 2), ell_rotation (q, 2) = (cos ψ, sin ψ)
+    (precomputed: the kernels would otherwise take 2(n+1)q trigonometric calls), gamma (n+1, q);
     rod_start (z, 2), rod_end (z, 2), sigma (n+1, z); xi (2n-1,); beta, nu_max, delta: (n+2,).
     """
 
@@ -28,7 +29,7 @@ class ControlParams(NamedTuple):
     alpha: np.ndarray
     ell_center: np.ndarray
     ell_axes: np.ndarray
-    ell_angle: np.ndarray
+    ell_rotation: np.ndarray
     gamma: np.ndarray
     rod_start: np.ndarray
     rod_end: np.ndarray
@@ -166,7 +167,9 @@ class Scenario:
             alpha=ro(self.alpha),
             ell_center=ro(self.ellipse_center.reshape(-1, 2)),
             ell_axes=ro(self.ellipse_axes.reshape(-1, 2)),
-            ell_angle=ro(self.ellipse_angle.reshape(-1)),
+            ell_rotation=ro(
+                np.stack([np.cos(self.ellipse_angle), np.sin(self.ellipse_angle)], axis=-1).reshape(-1, 2)
+            ),
             gamma=ro(self.ellipse_gamma.reshape(-1, self.n + 1).T),
             rod_start=ro(self.rod_start.reshape(-1, 2)),
             rod_end=ro(self.rod_end.reshape(-1, 2)),

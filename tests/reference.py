@@ -34,7 +34,7 @@ def lyapunov(sc, state):
     ], axis=1)  # fmt: skip
     phi = np.sum(P.alpha / walls)
     for l in range(P.ell_center.shape[0]):
-        c, s = np.cos(dt.type(P.ell_angle[l])), np.sin(dt.type(P.ell_angle[l]))
+        c, s = np.cos(dt.type(sc.ellipse_angle[l])), np.sin(dt.type(sc.ellipse_angle[l]))
         d = p - P.ell_center[l].astype(dt)
         a_hat = (d[:, 0] * c + d[:, 1] * s) ** 2 / (P.ell_axes[l, 0] + radii) ** 2
         b_hat = (-d[:, 0] * s + d[:, 1] * c) ** 2 / (P.ell_axes[l, 1] + radii) ** 2
