@@ -23,7 +23,7 @@ def test_lyapunov_rate_is_minus_sum_delta_nu_squared(cluttered):
         h = np.longdouble(min(1e-9, 1e-5 / float(np.abs(xdot).max())))
         step = h * xdot.astype(np.longdouble)
 
-        def along(s):
+        def along(s, xl=xl, step=step):
             return reference_lyapunov(cluttered, xl + s * step)
 
         fd = (-along(2) + 8 * along(1) - 8 * along(-1) + along(-2)) / 12

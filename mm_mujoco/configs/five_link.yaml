@@ -1,5 +1,5 @@
 # A 5-link mobile manipulator (links of 0.6 m) among 12 random ellipses and 12 random rods.
-# Seed 1 arrives in the ODE model (entering the target at t ≈ 70 s).
+# Seed 1 arrives in the ODE model (at rest in the target at t = 72.1 s).
 robot:
   links: [0.6, 0.6, 0.6, 0.6, 0.6]
   platform: {length: 1.8, width: 0.8}
