@@ -127,12 +127,15 @@ def _sim_progress(total: float, label: str):
 
 
 def _video_options(args: argparse.Namespace) -> dict[str, Any]:
-    from .render import parse_size
+    """The render options, every one checked now: a bad one fails before anything is written."""
+    from .render import parse_size, video_options
 
-    return {
+    options = {
         "camera": tuple(args.camera), "size": parse_size(args.size), "fps": args.fps,
         "speed": args.speed, "trail": args.trail, "discs": args.discs,
     }  # fmt: skip
+    video_options(**options)
+    return options
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

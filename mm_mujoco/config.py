@@ -298,67 +298,19 @@ def load_scenario(
 def resolve(raw: Mapping[str, Any]) -> Scenario:
     """Validate a raw mapping (already key-checked) over the defaults and build the Scenario."""
     cfg = _merge(default_scenario_dict(), raw)
-    robot = cfg["robot"]
-    links = _vector(robot["links"], "robot.links", None, _positive)
-    if links.size == 0:
-        raise ConfigError("robot.links: need at least one link")
-    n = links.size
-    plat = robot["platform"]
-    length = _positive(plat["length"], "robot.platform.length")
-    width = _positive(plat["width"], "robot.platform.width")
-    clear = robot["clearance"]
-    eps = [_non_negative(clear[k], f"robot.clearance.{k}") for k in ("eps1", "eps2", "eps3")]
-    lim = robot["limits"]
-    v_max = _positive(lim["v_max"], "robot.limits.v_max")
-    omega_max = _vector(lim["omega_max"], "robot.limits.omega_max", n, _positive, f" (n = {n})")
-    phi_max = _positive(lim["phi_max"], "robot.limits.phi_max")
-    if phi_max >= math.pi / 2:
-        raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
-
-    init = cfg["initial"]
-    ee = _vector(init["ee"], "initial.ee", 2)
-    theta = _vector(init["theta"], "initial.theta", n + 1, what=f" (θ0..θ{n})")
-    v0 = _number(init["v0"], "initial.v0")
-    omega = _vector(init["omega"], "initial.omega", n + 1, what=f" (ω0..ω{n})")
-    state = np.concatenate([ee, theta, [v0], omega])
-
-    target = _vector(cfg["target"]["center"], "target.center", 2)
-    target_radius = _positive(cfg["target"]["radius"], "target.radius")
-    ws = np.array([
-        _positive(cfg["workspace"]["width"], "workspace.width"),
-        _positive(cfg["workspace"]["height"], "workspace.height"),
-    ])  # fmt: skip
-    if not (0 < target[0] < ws[0] and 0 < target[1] < ws[1]):
-        raise ConfigError(
-            f"target.center: {target.tolist()} is outside the workspace (0, {ws[0]:g}) × (0, {ws[1]:g})"
-        )
-    radii = _radii(length, width, links, eps)
-    if min(ws) <= 2 * radii.sum():
-        raise ConfigError(
-            f"workspace: {ws[0]:g} × {ws[1]:g} is too small for the robot; both sides must exceed "
-            f"2Σr_m = {2 * radii.sum():.3f} m (paper Sec. III-B-1)"
-        )
-
-    gains = cfg["gains"]
-    alpha = _gain(gains["alpha"], "gains.alpha", (n + 1, 4), f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper")
-    xi = _gain(gains["xi"], "gains.xi", (2 * n - 1,), f"2n−1 = {2 * n - 1}, S_1..S_{2 * n - 1}")
-    beta = _gain(gains["beta"], "gains.beta", (n + 2,), f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}")
-    delta = _gain(gains["delta"], "gains.delta", (n + 2,), f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}")
-
-    sim = _sim_settings(cfg["sim"])
-    mujoco_settings = _mujoco_settings(cfg["mujoco"])
-    _check_sampling(sim, mujoco_settings)
+    base = _robot_fields(cfg["robot"])
+    n = base["links"].size
+    base["initial_state"] = _initial_state(cfg["initial"], n)
+    base.update(_target_and_workspace(cfg, base))
+    base.update(_gains(cfg["gains"], n))
+    base["sim"] = _sim_settings(cfg["sim"])
+    base["mujoco"] = _mujoco_settings(cfg["mujoco"])
+    _check_sampling(base["sim"], base["mujoco"])
     ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
     rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
-    random_seed = None
     random_block = cfg["obstacles"].get("random")
     source_block = cfg.get("source") or {}
-    base = dict(
-        links=links, platform_length=length, platform_width=width, eps1=eps[0], eps2=eps[1],
-        eps3=eps[2], v_max=v_max, omega_max=omega_max, phi_max=phi_max, initial_state=state,
-        target_center=target, target_radius=target_radius, workspace=ws, alpha=alpha, xi=xi,
-        beta=beta, delta=delta, sim=sim, mujoco=mujoco_settings,
-    )  # fmt: skip
+    random_seed = None
     if random_block is not None:
         from .random_layout import draw_layout
 
@@ -374,18 +326,83 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     return scenario
 
 
+def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
+    """``robot:``: links, platform size, clearances and limits."""
+    links = _vector(robot["links"], "robot.links", None, _positive)
+    if links.size == 0:
+        raise ConfigError("robot.links: need at least one link")
+    n = links.size
+    clear = robot["clearance"]
+    eps = {k: _non_negative(clear[k], f"robot.clearance.{k}") for k in ("eps1", "eps2", "eps3")}
+    lim = robot["limits"]
+    phi_max = _positive(lim["phi_max"], "robot.limits.phi_max")
+    if phi_max >= math.pi / 2:
+        raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
+    return dict(
+        links=links,
+        platform_length=_positive(robot["platform"]["length"], "robot.platform.length"),
+        platform_width=_positive(robot["platform"]["width"], "robot.platform.width"),
+        v_max=_positive(lim["v_max"], "robot.limits.v_max"),
+        omega_max=_vector(lim["omega_max"], "robot.limits.omega_max", n, _positive, f" (n = {n})"),
+        phi_max=phi_max,
+        **eps,
+    )
+
+
+def _initial_state(init: Mapping[str, Any], n: int) -> np.ndarray:
+    """``initial:`` as the paper's state x = (x, y, θ0..θn, v0, ω0..ωn)."""
+    return np.concatenate([
+        _vector(init["ee"], "initial.ee", 2),
+        _vector(init["theta"], "initial.theta", n + 1, what=f" (θ0..θ{n})"),
+        [_number(init["v0"], "initial.v0")],
+        _vector(init["omega"], "initial.omega", n + 1, what=f" (ω0..ω{n})"),
+    ])  # fmt: skip
+
+
+def _target_and_workspace(cfg: Mapping[str, Any], robot: Mapping[str, Any]) -> dict[str, Any]:
+    """``target:`` inside ``workspace:``, which must exceed 2Σr_m per side (paper Sec. III-B-1)."""
+    target = _vector(cfg["target"]["center"], "target.center", 2)
+    ws = np.array([
+        _positive(cfg["workspace"]["width"], "workspace.width"),
+        _positive(cfg["workspace"]["height"], "workspace.height"),
+    ])  # fmt: skip
+    if not (0 < target[0] < ws[0] and 0 < target[1] < ws[1]):
+        raise ConfigError(
+            f"target.center: {target.tolist()} is outside the workspace (0, {ws[0]:g}) × (0, {ws[1]:g})"
+        )
+    lengths = np.concatenate([[robot["platform_length"]], robot["links"]])
+    from .kinematics import protective_radii
+
+    radii = protective_radii(lengths, robot["platform_width"], robot["eps1"], robot["eps2"], robot["eps3"])
+    if min(ws) <= 2 * radii.sum():
+        raise ConfigError(
+            f"workspace: {ws[0]:g} × {ws[1]:g} is too small for the robot; both sides must exceed "
+            f"2Σr_m = {2 * radii.sum():.3f} m (paper Sec. III-B-1)"
+        )
+    return dict(
+        target_center=target,
+        target_radius=_positive(cfg["target"]["radius"], "target.radius"),
+        workspace=ws,
+    )
+
+
+def _gains(gains: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
+    """``gains:``, each a positive scalar or the full list in the paper's order."""
+    speeds = f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}"
+    return dict(
+        alpha=_gain(gains["alpha"], "gains.alpha", (n + 1, 4), f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper"),
+        xi=_gain(gains["xi"], "gains.xi", (2 * n - 1,), f"2n−1 = {2 * n - 1}, S_1..S_{2 * n - 1}"),
+        beta=_gain(gains["beta"], "gains.beta", (n + 2,), speeds),
+        delta=_gain(gains["delta"], "gains.delta", (n + 2,), speeds),
+    )
+
+
 def _scenario(base: dict[str, Any], ellipses, rods, seed: int | None) -> Scenario:
     return Scenario(
         **base, ellipse_center=ellipses[0], ellipse_axes=ellipses[1], ellipse_angle=ellipses[2],
         ellipse_gamma=ellipses[3], rod_start=rods[0], rod_end=rods[1], rod_sigma=rods[2],
         random_seed=seed,
     )  # fmt: skip
-
-
-def _radii(length: float, width: float, links: np.ndarray, eps: list[float]) -> np.ndarray:
-    from .kinematics import protective_radii
-
-    return protective_radii(np.concatenate([[length], links]), width, *eps)
 
 
 def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:

@@ -58,50 +58,46 @@ def _rod(px, py, r, start, end):
     return 0.5 * (ex * ex + ey * ey - r * r), ex, ey
 
 
-@njit(cache=True, fastmath=False)
-def _lyapunov_kernel(
-    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma,
-    rod_start, rod_end, sigma, xi, beta, nu_max, delta,
+@njit(cache=True)
+def _body_terms(
+    p, radii, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma, rod_start, rod_end, sigma,
 ):  # fmt: skip
-    n1 = lengths.shape[0]
-    n = n1 - 1
-    q = state[: n + 3]
-    nu = state[n + 3 :]
-    p = body_centres(q, lengths)
-    # h[m] = ∇_{p_m} Φ (the body-dependent part), phi_sum = Φ
-    h = np.zeros((n1, 2))
-    phi_sum = 0.0
-    for m in range(n1):
+    """Σ_m (Σα/W + Σγ/EO + Σσ/RO) over bodies m = 0..n, and h (n+1, 2): its gradient in each p_m."""
+    h = np.zeros(p.shape)
+    total = 0.0
+    for m in range(p.shape[0]):
         px = p[m, 0]
         py = p[m, 1]
         r = radii[m]
-        # walls: left, lower, right, upper
-        w = px - r
-        phi_sum += alpha[m, 0] / w
-        h[m, 0] -= alpha[m, 0] / (w * w)
-        w = py - r
-        phi_sum += alpha[m, 1] / w
-        h[m, 1] -= alpha[m, 1] / (w * w)
-        w = workspace[0] - r - px
-        phi_sum += alpha[m, 2] / w
-        h[m, 0] += alpha[m, 2] / (w * w)
-        w = workspace[1] - r - py
-        phi_sum += alpha[m, 3] / w
-        h[m, 1] += alpha[m, 3] / (w * w)
+        # walls left, lower, right, upper: W = x − r, y − r, η1 − r − x, η2 − r − y
+        walls = (px - r, py - r, workspace[0] - r - px, workspace[1] - r - py)
+        signs = (1.0, 1.0, -1.0, -1.0)
+        for k in range(4):
+            total += alpha[m, k] / walls[k]
+            h[m, k % 2] -= signs[k] * alpha[m, k] / (walls[k] * walls[k])
         for l in range(ell_center.shape[0]):
             eo, gx, gy = _ellipse(px, py, r, ell_center[l], ell_axes[l], ell_rotation[l])
-            phi_sum += gamma[m, l] / eo
+            total += gamma[m, l] / eo
             coef = -gamma[m, l] / (eo * eo)
             h[m, 0] += coef * gx
             h[m, 1] += coef * gy
         for k in range(rod_start.shape[0]):
             ro, ex, ey = _rod(px, py, r, rod_start[k], rod_end[k])
-            phi_sum += sigma[m, k] / ro
+            total += sigma[m, k] / ro
             coef = -sigma[m, k] / (ro * ro)
             h[m, 0] += coef * ex
             h[m, 1] += coef * ey
-    # singularities: explicit θ-dependence
-    dphi_dtheta = np.zeros(n1)
+    return total, h
+
+
+@njit(cache=True)
+def _singularity_terms(q, xi):
+    """Σ ξ/S (paper Sec. III-C-2: S_{2m−3} = |θm|, S_{2m−2} = π − |θm|, S_{2n−1} = ½(π/2 − θ1)(π/2 + θ1))
+    and its explicit gradient in θ0..θn."""
+    n1 = q.shape[0] - 2
+    n = n1 - 1
+    total = 0.0
+    grad = np.zeros(n1)
     for m in range(2, n1):
         th = q[2 + m]
         sgn = 1.0 if th > 0 else -1.0
@@ -109,36 +105,20 @@ def _lyapunov_kernel(
         sb = math.pi - abs(th)
         xa = xi[2 * m - 4]
         xb = xi[2 * m - 3]
-        phi_sum += xa / sa + xb / sb
-        dphi_dtheta[m] += (-xa / (sa * sa) + xb / (sb * sb)) * sgn
+        total += xa / sa + xb / sb
+        grad[m] = (-xa / (sa * sa) + xb / (sb * sb)) * sgn
     th1 = q[3]
     s1 = 0.5 * (0.25 * math.pi * math.pi - th1 * th1)
-    x1 = xi[2 * n - 2]
-    phi_sum += x1 / s1
-    dphi_dtheta[1] += x1 * th1 / (s1 * s1)
-    # velocity bounds
-    n_nu = nu.shape[0]
-    u_terms = np.empty(n_nu)
-    for r_ in range(n_nu):
-        u_r = 0.5 * (nu_max[r_] * nu_max[r_] - nu[r_] * nu[r_])
-        u_terms[r_] = u_r
-        phi_sum += beta[r_] / u_r
-    ex = q[0] - target[0]
-    ey = q[1] - target[1]
-    f = 0.5 * (ex * ex + ey * ey)
-    kinetic = 0.0
-    for r_ in range(n_nu):
-        kinetic += 0.5 * nu[r_] * nu[r_]
-    value = f * (1.0 + phi_sum) + kinetic
-    grad_q = np.zeros(n + 3)
-    hx = 0.0
-    hy = 0.0
-    for m in range(n1):
-        hx += h[m, 0]
-        hy += h[m, 1]
-    grad_q[0] = (1.0 + phi_sum) * ex + f * hx
-    grad_q[1] = (1.0 + phi_sum) * ey + f * hy
-    # ∂p_m/∂θj = Σ_{k ≥ max(j, m)} d_mk (sin φk, −cos φk), d_mm = ℓm/2, d_mk = ℓk (k > m)
+    total += xi[2 * n - 2] / s1
+    grad[1] += xi[2 * n - 2] * th1 / (s1 * s1)
+    return total, grad
+
+
+@njit(cache=True)
+def _theta_gradient(q, lengths, h):
+    """Σ_m h_m · ∂p_m/∂θj for j = 0..n, the chain rule through eqs (3)–(4):
+    ∂p_m/∂θj = Σ_{k ≥ max(j, m)} d_mk (sin φk, −cos φk), d_mm = ℓm/2, d_mk = ℓk (k > m)."""
+    n1 = lengths.shape[0]
     cos_phi = np.empty(n1)
     sin_phi = np.empty(n1)
     acc = 0.0
@@ -151,13 +131,39 @@ def _lyapunov_kernel(
         for k in range(m, n1):
             d = 0.5 * lengths[m] if k == m else lengths[k]
             per_k[k] += d * (h[m, 0] * sin_phi[k] - h[m, 1] * cos_phi[k])
+    grad = np.empty(n1)
     suffix = 0.0
     for j in range(n1 - 1, -1, -1):
         suffix += per_k[j]
-        grad_q[2 + j] = f * (suffix + dphi_dtheta[j])
-    g = np.empty(n_nu)
-    for r_ in range(n_nu):
-        g[r_] = 1.0 + beta[r_] * f / (u_terms[r_] * u_terms[r_])
+        grad[j] = suffix
+    return grad
+
+
+@njit(cache=True)
+def _lyapunov_kernel(
+    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma,
+    rod_start, rod_end, sigma, xi, beta, nu_max, delta,
+):  # fmt: skip
+    """L = F(1 + Φ) + ½|ν|², ∂L/∂q and g (Theorem 1; paper-notes "Lyapunov function")."""
+    n3 = lengths.shape[0] + 2
+    q = state[:n3]
+    nu = state[n3:]
+    p = body_centres(q, lengths)
+    phi_bodies, h = _body_terms(
+        p, radii, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma, rod_start, rod_end, sigma
+    )
+    phi_sing, dphi_dtheta = _singularity_terms(q, xi)
+    u_bounds = 0.5 * (nu_max * nu_max - nu * nu)
+    phi_sum = phi_bodies + phi_sing + np.sum(beta / u_bounds)
+    ex = q[0] - target[0]
+    ey = q[1] - target[1]
+    f = 0.5 * (ex * ex + ey * ey)
+    value = f * (1.0 + phi_sum) + 0.5 * np.sum(nu * nu)
+    grad_q = np.empty(n3)
+    grad_q[0] = (1.0 + phi_sum) * ex + f * np.sum(h[:, 0])
+    grad_q[1] = (1.0 + phi_sum) * ey + f * np.sum(h[:, 1])
+    grad_q[2:] = f * (_theta_gradient(q, lengths, h) + dphi_dtheta)
+    g = 1.0 + beta * f / (u_bounds * u_bounds)
     return value, grad_q, g
 
 

@@ -136,12 +136,9 @@ class Scenario:
     @property
     def radii(self) -> np.ndarray:
         """(n+1,) protective radii r0..rn [m] (paper Sec. III-B)."""
-        r = self.links / 2.0
-        r[-1] += self.eps3
-        r0 = 0.5 * math.hypot(
-            self.platform_length + 2 * self.eps1, self.platform_width + 2 * self.eps2
-        )
-        return np.concatenate([[r0], r])
+        from .kinematics import protective_radii
+
+        return protective_radii(self.lengths, self.platform_width, self.eps1, self.eps2, self.eps3)
 
     @property
     def omega0_max(self) -> float:

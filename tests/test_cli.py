@@ -49,6 +49,8 @@ def test_running_the_resolved_scenario_reproduces_the_run_bit_for_bit(tmp_path):
         (["run", "configs/obstacle_free.yaml", "--seed", "3"], "no obstacles.random block"),
         (["run", "--set", "initial.v0=9"], "|v0| must be < 5"),
         (["run", "--video"], "--video: needs --backend mujoco"),
+        (["run", "--backend", "mujoco", "--video", "--camera", "top"], "--camera: 'top' is not one of"),
+        (["run", "--backend", "mujoco", "--video", "--size", "12x7"], "--size"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, fragment):
