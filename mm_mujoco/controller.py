@@ -14,7 +14,7 @@ from numba import njit
 
 from .kinematics import input_matrix
 from .potentials import _lyapunov_kernel
-from .scenario import ControlParams
+from .scenario import DELTA_AT, LENGTHS_AT, ControlParams
 
 
 class ControlOutput(NamedTuple):
@@ -29,12 +29,11 @@ class ControlOutput(NamedTuple):
 
 @njit(cache=True)
 def _control_kernel(state, *params):
-    n_nu = params[-1].shape[0]
-    n3 = state.shape[0] - n_nu
+    delta = params[DELTA_AT]
+    n3 = state.shape[0] - delta.shape[0]
     value, grad_q, g = _lyapunov_kernel(state, *params)
-    b = input_matrix(state[:n3], params[0])
+    b = input_matrix(state[:n3], params[LENGTHS_AT])
     big_g = b.T @ grad_q
-    delta = params[-1]
     nu = state[n3:]
     u = -(delta * nu + big_g) / g
     ldot = np.dot(big_g, nu) + np.sum(g * nu * u)
@@ -43,11 +42,10 @@ def _control_kernel(state, *params):
 
 @njit(cache=True)
 def _rhs_kernel(state, *params):
-    n_nu = params[-1].shape[0]
-    n3 = state.shape[0] - n_nu
+    n3 = state.shape[0] - params[DELTA_AT].shape[0]
     u, big_g, g, value, ldot = _control_kernel(state, *params)
     out = np.empty(state.shape[0])
-    out[:n3] = input_matrix(state[:n3], params[0]) @ state[n3:]
+    out[:n3] = input_matrix(state[:n3], params[LENGTHS_AT]) @ state[n3:]
     out[n3:] = u
     return out
 

@@ -54,7 +54,7 @@ from .errors import ConfigError
 from .ode import classify, family_minima_kernel_args, sample_signals, state_minima
 from .potentials import _avoidance_kernel
 from .results import Run
-from .scenario import Scenario
+from .scenario import DELTA_AT, NU_MAX_AT, Scenario
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature
 FRICTION_MARGIN = 0.9  # rear-wheel torque clipped at this fraction of μ N r
@@ -241,7 +241,7 @@ def _velocity_flow(start, scratch, horizon, params):
     for, so no U barrier is crossed within a step; once u is moderate a step is one evaluation.
     Returns (u_mean (n+2,), number of controller evaluations, max |G_r/δ_r| at ``start``).
     """
-    nu_max, delta = params[14], params[15]  # ControlParams.nu_max, .delta
+    nu_max, delta = params[NU_MAX_AT], params[DELTA_AT]
     n_nu = nu_max.shape[0]
     n3 = start.shape[0] - n_nu
     scratch[:] = start

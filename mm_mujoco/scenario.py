@@ -40,6 +40,12 @@ class ControlParams(NamedTuple):
     delta: np.ndarray
 
 
+# Positions in ControlParams, for numba kernels that take its fields as a plain tuple (*params).
+LENGTHS_AT = ControlParams._fields.index("lengths")
+NU_MAX_AT = ControlParams._fields.index("nu_max")
+DELTA_AT = ControlParams._fields.index("delta")
+
+
 @dataclass(frozen=True, slots=True)
 class SimSettings:
     """Integration and outcome-detection settings (``sim:`` in YAML)."""
