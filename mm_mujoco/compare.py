@@ -66,7 +66,7 @@ from .controller import _control_kernel
 from .errors import ConfigError
 from .kinematics import body_centres
 from .ode import family_minima_kernel_args, propagate, state_minima
-from .plots import TRANSIENT_S, describe_run, draw_workspace, save_figure
+from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
 from .potentials import FAMILIES
 from .results import Run, load_run, prepare_run_dir, write_json
 from .scenario import Scenario
@@ -664,8 +664,6 @@ def _brief(run: Run) -> dict[str, Any]:
 # figures
 # ---------------------------------------------------------------------------------------------
 
-_RC = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True,
-       "grid.alpha": 0.3}  # fmt: skip
 FIGURES = ("paths.png", "errors.png", "lyapunov.png", "speeds_controls.png")
 
 
@@ -676,7 +674,7 @@ def fidelity_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     builders = (paths_figure, errors_figure, lyapunov_figure, speeds_controls_figure)
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(STYLE):
         return [save_figure(build(ode_run, mj_runs, results), out / name)
                 for name, build in zip(FIGURES, builders, strict=True)]  # fmt: skip
 
