@@ -65,9 +65,9 @@ from . import metrics
 from .controller import _control_kernel
 from .errors import ConfigError
 from .kinematics import body_centres
-from .ode import family_minima_kernel_args, propagate, state_minima
+from .ode import propagate
 from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
-from .potentials import FAMILIES
+from .potentials import FAMILIES, family_minima_kernel_args, state_minima
 from .results import Run, load_run, prepare_run_dir, write_json
 from .scenario import Scenario
 

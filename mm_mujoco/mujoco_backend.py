@@ -51,8 +51,8 @@ from numba import njit, types
 from . import mjcf
 from .controller import _control_kernel
 from .errors import ConfigError
-from .ode import classify, family_minima_kernel_args, sample_signals, state_minima
-from .potentials import _avoidance_kernel
+from .ode import classify, sample_signals
+from .potentials import _avoidance_kernel, family_minima_kernel_args, state_minima
 from .results import Run
 from .scenario import DELTA_AT, NU_MAX_AT, Scenario
 

@@ -17,27 +17,12 @@ import numpy as np
 from scipy import integrate
 
 from .controller import _control_kernel, _rhs_jacobian_kernel, _rhs_kernel
-from .potentials import _avoidance_kernel
+from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
 from .scenario import ControlParams, Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
 _COLLISION_FAMILIES = (0, 1, 2)  # W, EO, RO
-
-
-def family_minima_kernel_args(params: ControlParams) -> tuple:
-    """The subset of ControlParams the avoidance kernel takes, in its order."""
-    return (
-        params.lengths, params.radii, params.workspace, params.ell_center, params.ell_axes,
-        params.ell_rotation, params.rod_start, params.rod_end, params.nu_max,
-    )  # fmt: skip
-
-
-def state_minima(avoid_args: tuple, state: np.ndarray) -> np.ndarray:
-    """(5,) minimum of each avoidance family at a state (+inf for an empty family)."""
-    return np.array(
-        [v.min() if v.size else math.inf for v in _avoidance_kernel(state, *avoid_args)]
-    )
 
 
 def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> str | None:

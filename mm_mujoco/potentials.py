@@ -215,19 +215,29 @@ def gradient(params: ControlParams, state: np.ndarray) -> np.ndarray:
     return np.concatenate([lyap.grad_q, lyap.g * nu])
 
 
+def family_minima_kernel_args(params: ControlParams) -> tuple:
+    """The subset of ControlParams the avoidance kernel takes, in its order (bind once per run)."""
+    return (
+        params.lengths, params.radii, params.workspace, params.ell_center, params.ell_axes,
+        params.ell_rotation, params.rod_start, params.rod_end, params.nu_max,
+    )  # fmt: skip
+
+
 def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]:
     """Every avoidance function at a state, by family: W (n+1, 4), EO (n+1, q), RO (n+1, z),
     S (2n−1,) and U (n+2,). The state is in the Lyapunov domain iff all are > 0."""
-    values = _avoidance_kernel(
-        np.asarray(state, dtype=float), params.lengths, params.radii, params.workspace,
-        params.ell_center, params.ell_axes, params.ell_rotation, params.rod_start, params.rod_end,
-        params.nu_max,
-    )  # fmt: skip
+    values = _avoidance_kernel(np.asarray(state, dtype=float), *family_minima_kernel_args(params))
     return dict(zip(FAMILIES, values, strict=True))
+
+
+def state_minima(avoid_args: tuple, state: np.ndarray) -> np.ndarray:
+    """(5,) minimum of each avoidance family at a state (+inf for an empty family), from the
+    bound :func:`family_minima_kernel_args`."""
+    return np.array(
+        [v.min() if v.size else math.inf for v in _avoidance_kernel(state, *avoid_args)]
+    )
 
 
 def family_minima(params: ControlParams, state: np.ndarray) -> np.ndarray:
     """(5,) minimum of each avoidance family W, EO, RO, S, U (+inf for an empty family)."""
-    return np.array(
-        [float(np.min(v)) if v.size else math.inf for v in avoidance(params, state).values()]
-    )
+    return state_minima(family_minima_kernel_args(params), np.asarray(state, dtype=float))
