@@ -21,7 +21,7 @@ import yaml
 
 from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
 from .potentials import FAMILIES, avoidance
-from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict
+from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
@@ -47,13 +47,9 @@ def default_scenario_dict() -> dict[str, Any]:
         "workspace": {"width": 50.0, "height": 50.0},
         "obstacles": {"ellipses": [], "rods": []},
         "gains": {"alpha": 1.0, "xi": 0.5, "beta": 2.5, "delta": 500.0},
-        "sim": _settings_dict(SimSettings()),
-        "mujoco": _settings_dict(MujocoSettings()),
+        "sim": settings_dict(SimSettings()),
+        "mujoco": settings_dict(MujocoSettings()),
     }
-
-
-def _settings_dict(settings: Any) -> dict[str, Any]:
-    return {f.name: getattr(settings, f.name) for f in fields(settings)}
 
 
 # ---------------------------------------------------------------- schema of allowed keys

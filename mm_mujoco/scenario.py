@@ -195,7 +195,8 @@ def _floats(a: np.ndarray) -> Any:
     return np.asarray(a, dtype=float).tolist()
 
 
-def _settings_dict(settings: Any) -> dict[str, Any]:
+def settings_dict(settings: Any) -> dict[str, Any]:
+    """A settings dataclass (SimSettings, MujocoSettings) as its YAML mapping."""
     return {f.name: getattr(settings, f.name) for f in fields(settings)}
 
 
@@ -247,8 +248,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
             "beta": _floats(sc.beta),
             "delta": _floats(sc.delta),
         },
-        "sim": _settings_dict(sc.sim),
-        "mujoco": _settings_dict(sc.mujoco),
+        "sim": settings_dict(sc.sim),
+        "mujoco": settings_dict(sc.mujoco),
     }
     if sc.random_seed is not None:
         out["source"] = {"random_seed": int(sc.random_seed)}
