@@ -53,7 +53,7 @@ from .api import BACKENDS
 from .config import load_scenario, load_yaml
 from .errors import ConfigError, UnknownKeyError
 from .potentials import FAMILIES
-from .results import write_json
+from .results import jsonable, write_json
 
 BATCH_KEYS = ("base", "sweep", "zip", "run")
 RUN_KEYS = ("backend", "platform", "video", "wall_limit_s", "figures")
@@ -657,7 +657,7 @@ def read_rows(out_dir: str | Path) -> list[Row]:
 
 def _append_row(path: Path, row: Row) -> None:
     with path.open("a", encoding="utf-8") as fh:
-        fh.write(json.dumps(row, allow_nan=False) + "\n")
+        fh.write(json.dumps(jsonable(row), allow_nan=False) + "\n")
         fh.flush()
         os.fsync(fh.fileno())
 

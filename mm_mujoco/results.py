@@ -83,14 +83,14 @@ def _finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """Plain JSON values: numpy scalars and arrays unwrapped, NaN and ±inf as null."""
     if isinstance(value, dict):
-        return {key: _jsonable(item) for key, item in value.items()}
+        return {key: jsonable(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(item) for item in value]
+        return [jsonable(item) for item in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -101,7 +101,7 @@ def _jsonable(value: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """Write JSON atomically (tmp file, then rename), NaN and ±inf written as null."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
+    tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
     os.replace(tmp, path)
 
 

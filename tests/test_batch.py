@@ -390,3 +390,11 @@ def test_bundled_ci_batch_runs_end_to_end(tmp_path):
     assert result.total == 6 and result.failed == 0
     assert sum(result.outcomes.values()) == 6
     assert math.isfinite(result.success_rate)
+
+
+def test_a_row_with_non_finite_numbers_is_recorded_with_nulls(tmp_path):
+    """A diverged run's NaN distance must not stop the batch from recording its row."""
+    from mm_mujoco.batch import _append_row
+
+    _append_row(tmp_path / "results.jsonl", {"run_id": "run-0000", "outcome": "diverged", "final_distance": float("nan")})
+    assert read_rows(tmp_path) == [{"run_id": "run-0000", "outcome": "diverged", "final_distance": None}]
