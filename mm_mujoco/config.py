@@ -21,11 +21,15 @@ import yaml
 
 from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
 from .potentials import FAMILIES, avoidance
-from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
+from .scenario import (
+    GuidanceSettings, MujocoSettings, Scenario, SimSettings, guidance_dict, scenario_to_dict,
+    settings_dict,
+)  # fmt: skip
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
 _PLATFORMS = ("wheeled", "ideal")
+_ON_STALL = ("skip", "stop")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -49,6 +53,7 @@ def default_scenario_dict() -> dict[str, Any]:
         "gains": {"alpha": 1.0, "xi": 0.5, "beta": 2.5, "delta": 500.0},
         "sim": settings_dict(SimSettings()),
         "mujoco": settings_dict(MujocoSettings()),
+        "guidance": guidance_dict(GuidanceSettings()),
     }
 
 
@@ -73,6 +78,7 @@ _SCHEMA: dict[str, Any] = {
     "gains": {"alpha": None, "xi": None, "beta": None, "delta": None},
     "sim": {f.name: None for f in fields(SimSettings)},
     "mujoco": {f.name: None for f in fields(MujocoSettings)},
+    "guidance": dict.fromkeys(guidance_dict(GuidanceSettings())),
     "source": {"random_seed": None},
 }
 
@@ -319,7 +325,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
         random_seed = _integer(source_block["random_seed"], "source.random_seed")
     scenario = _scenario(base, ellipses, rods, random_seed)
     check_initial_domain(scenario)
-    return scenario
+    return _with_guidance(scenario, cfg["guidance"])
 
 
 def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
@@ -470,6 +476,52 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         else:
             values[f.name] = value
     return MujocoSettings(**values)
+
+
+def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> GuidanceSettings:
+    """``guidance:``: the mode, its planner settings and (in a resolved scenario) the waypoints."""
+    from .guidance import mode_names
+
+    mode, on_stall = block["mode"], block["on_stall"]
+    if mode not in mode_names():
+        raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
+    if on_stall not in _ON_STALL:
+        raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
+    values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    if values["grid"] > min(scenario.workspace) / 4:
+        raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
+    waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
+    margin = _non_negative(block["margin"], "guidance.margin")
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, **values)
+
+
+def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
+    """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
+    if not isinstance(items, list):
+        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+    points = np.array([_vector(p, f"guidance.waypoints[{i}]", 2) for i, p in enumerate(items)])
+    if not len(points):
+        return np.empty((0, 2))
+    if mode == "none":
+        raise ConfigError("guidance.waypoints: only with guidance.mode: route")
+    if not np.allclose(points[-1], scenario.target_center, rtol=0.0, atol=1e-9):
+        raise ConfigError(f"guidance.waypoints: the last one {points[-1].tolist()} must be target.center")
+    inside = (points > 0).all(axis=1) & (points < scenario.workspace).all(axis=1)
+    if not inside.all():
+        i = int(np.argmin(inside))
+        raise ConfigError(f"guidance.waypoints[{i}]: {points[i].tolist()} is outside the workspace")
+    return points
+
+
+def _with_guidance(scenario: Scenario, block: Mapping[str, Any]) -> Scenario:
+    """The scenario with its guidance validated and planned (mode none: unchanged)."""
+    from dataclasses import replace
+
+    from .guidance import get_mode
+
+    settings = _guidance_settings(block, scenario)
+    scenario = replace(scenario, guidance=settings)
+    return replace(scenario, guidance=get_mode(settings.mode).plan(scenario))
 
 
 def _check_sampling(sim: SimSettings, settings: MujocoSettings) -> None:

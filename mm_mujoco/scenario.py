@@ -83,6 +83,34 @@ class MujocoSettings:
     rod_radius: float = 0.1  # [m] rod capsule radius
 
 
+def _no_waypoints() -> np.ndarray:
+    return np.empty((0, 2))
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceSettings:
+    """Route guidance (``guidance:`` in YAML): which mode, its planner settings, the planned route.
+
+    ``waypoints`` (K, 2) is the recorded route, the last one the target (empty for mode none), so a
+    rerun from the resolved scenario never replans. ``planning_time_s`` is known only to the process
+    that planned (None after a reload); it is not part of the scenario.
+    """
+
+    mode: str = "none"  # none | route (mm_mujoco.guidance.MODES)
+    grid: float = 0.25  # [m] cell of the planning grid
+    margin: float = 0.75  # [m] obstacles inflated by r0 plus this
+    spacing: float = 3.0  # [m] a waypoint every this much arc length
+    switch_radius: float = 1.5  # [m] hand-over when |ee − p_j| is below this
+    on_stall: str = "skip"  # skip | stop
+    waypoints: np.ndarray = field(default_factory=_no_waypoints)
+    planning_time_s: float | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        array = np.array(self.waypoints, dtype=float).reshape(-1, 2)
+        array.setflags(write=False)
+        object.__setattr__(self, "waypoints", array)
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     """A resolved scenario: robot, initial state, target, workspace, obstacles, gains, settings.
@@ -117,6 +145,7 @@ class Scenario:
     delta: np.ndarray  # (n+2,) δ for v0, ω0..ωn
     sim: SimSettings = field(default_factory=SimSettings)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
+    guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
     random_seed: int | None = None  # the Table II seed these obstacles came from (informational)
     params: ControlParams = field(init=False, repr=False, compare=False)
 
@@ -200,6 +229,14 @@ def settings_dict(settings: Any) -> dict[str, Any]:
     return {f.name: getattr(settings, f.name) for f in fields(settings)}
 
 
+def guidance_dict(guidance: GuidanceSettings) -> dict[str, Any]:
+    """``guidance:`` as written to the resolved YAML (the route as a list of [x, y])."""
+    out = settings_dict(guidance)
+    out.pop("planning_time_s")
+    out["waypoints"] = _floats(guidance.waypoints)
+    return out
+
+
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The resolved YAML mapping: explicit obstacles, full gain lists, no ``random`` block."""
     n = sc.n
@@ -250,6 +287,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         },
         "sim": settings_dict(sc.sim),
         "mujoco": settings_dict(sc.mujoco),
+        "guidance": guidance_dict(sc.guidance),
     }
     if sc.random_seed is not None:
         out["source"] = {"random_seed": int(sc.random_seed)}

@@ -1,0 +1,95 @@
+"""Legs of a guided run, shared by both backends: the active target, the hand-over rule, the log.
+
+Leg j is the paper's LbCS problem with the target p replaced by the waypoint p_j (Theorem 1
+holds within each leg, so L never rises within a leg). An intermediate leg hands over when
+|ee − p_j| < switch_radius (several at once if the next ones are that close too); a stalled
+intermediate leg hands over (``on_stall: skip``) or ends the run as ``stalled`` (``stop``).
+The final leg keeps the paper's target disc and at-rest rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..scenario import Scenario
+from . import get_mode
+
+
+@dataclass
+class Legs:
+    """The legs of one run and what happened at their ends (mutable, one per run)."""
+
+    scenario: Scenario
+    targets: np.ndarray  # (K, 2), the last one the target
+    active: int = 0
+    switch_times: list[float] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+    _leg_scenarios: dict[int, Scenario] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> Legs:
+        return cls(scenario, get_mode(scenario.guidance.mode).leg_targets(scenario))
+
+    @property
+    def is_final(self) -> bool:
+        return self.active == len(self.targets) - 1
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.targets[self.active]
+
+    def leg_scenario(self, j: int | None = None) -> Scenario:
+        """The scenario of leg j (default: the active one): the target moved to p_j."""
+        j = self.active if j is None else j
+        if j == len(self.targets) - 1:
+            return self.scenario  # the final leg is the paper's problem itself
+        if j not in self._leg_scenarios:
+            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.targets[j])
+        return self._leg_scenarios[j]
+
+    def hand_over(self, ee: np.ndarray, t: float) -> bool:
+        """Advance past every intermediate waypoint within switch_radius of ``ee``; True if any."""
+        radius = self.scenario.guidance.switch_radius
+        moved = False
+        while not self.is_final and math.dist(ee, self.target) < radius:
+            self._advance(t)
+            moved = True
+        return moved
+
+    def on_stall(self, t: float) -> bool:
+        """An intermediate leg stalled: True if the run goes on with the next leg (``skip``)."""
+        if self.is_final or self.scenario.guidance.on_stall != "skip":
+            return False
+        self.skipped.append(self.active)
+        self._advance(t)
+        return True
+
+    def _advance(self, t: float) -> None:
+        self.switch_times.append(float(t))
+        self.active += 1
+
+    def summary(self, route_start: np.ndarray) -> dict[str, Any]:
+        """``summary.json`` keys of a guided run (empty for mode none)."""
+        guidance = self.scenario.guidance
+        if guidance.mode == "none":
+            return {}
+        polyline = np.vstack([np.asarray(route_start, dtype=float).reshape(1, 2), self.targets])
+        return {
+            "guidance": guidance.mode,
+            "legs": int(len(self.targets)),
+            "legs_completed": int(self.active),
+            "switch_times": list(self.switch_times),
+            "skipped_legs": list(self.skipped),
+            "route_length": float(np.sum(np.hypot(*np.diff(polyline, axis=0).T))),
+            "planning_time_s": guidance.planning_time_s,
+        }
+
+
+def targets_per_sample(targets: np.ndarray, leg_of_sample: np.ndarray) -> np.ndarray:
+    """``trajectory.npz`` key ``target`` (T, 2): the active target at each sample."""
+    return np.asarray(targets, dtype=float)[np.asarray(leg_of_sample, dtype=int)]

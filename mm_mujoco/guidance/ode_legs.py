@@ -1,0 +1,96 @@
+"""PROTOTYPE (until ode.py is free): the ODE backend integrating a guided run leg by leg."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..controller import _rhs_jacobian_kernel, _rhs_kernel
+from ..ode import _SOLVERS, classify, describe_outcome, sample_signals
+from ..potentials import family_minima_kernel_args, state_minima
+from ..results import Run
+from ..scenario import Scenario
+from .legs import Legs, targets_per_sample
+
+
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray):
+    params, sim = scenario.params, scenario.sim
+    return _SOLVERS[sim.method](
+        lambda t, x: _rhs_kernel(x, *params), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
+        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+    )  # fmt: skip
+
+
+def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
+    start_wall = time.perf_counter()
+    sim = scenario.sim
+    legs = Legs.of(scenario)
+    avoid_args = family_minima_kernel_args(scenario.params)
+    times, states, leg_of = [0.0], [scenario.initial_state.copy()], [0]
+    next_sample = sim.output_dt
+    outcome, message, nfev = None, "", 0
+    t, x = 0.0, scenario.initial_state.copy()
+    while outcome is None:
+        leg_sc = legs.leg_scenario()
+        solver = _solver(leg_sc, t, x)
+        while True:
+            step_message = solver.step()
+            t, x = solver.t, solver.y
+            if solver.status == "failed":
+                outcome, message = "diverged", f"solver failed at t = {t:.4g}: {step_message}"
+                break
+            if next_sample <= t:
+                dense = solver.dense_output()
+                while next_sample <= t:
+                    times.append(next_sample)
+                    states.append(dense(next_sample))
+                    leg_of.append(legs.active)
+                    next_sample = sim.output_dt * (len(times))
+            if progress is not None:
+                progress(t)
+            if legs.hand_over(x[:2], t):
+                break
+            outcome = classify(leg_sc, x, state_minima(avoid_args, x))
+            if outcome in ("reached", "stalled") and not legs.is_final:
+                outcome = None if (outcome == "reached" or legs.on_stall(t)) else "stalled"
+                if outcome is None:
+                    if legs.switch_times[-1:] != [t]:
+                        legs._advance(t)
+                    break
+            if outcome is None and solver.status == "finished":
+                outcome = "timeout"
+            if outcome is not None:
+                break
+        nfev += int(getattr(solver, "nfev", 0))
+        x = x.copy()
+    if times[-1] < t:
+        times.append(t)
+        states.append(x.copy())
+        leg_of.append(legs.active)
+    t_arr, state_arr, leg_arr = np.asarray(times), np.asarray(states), np.asarray(leg_of)
+    u, lyap, ldot, minima = _leg_signals(legs, state_arr, leg_arr)
+    if not message:
+        message = describe_outcome(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
+    extra_arrays = {}
+    if scenario.guidance.mode != "none":
+        extra_arrays = {"target": targets_per_sample(legs.targets, leg_arr)}
+    return Run(
+        scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
+        Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
+        extra_arrays=extra_arrays,
+        extra_summary={"solver": sim.method, "solver_steps": nfev,
+                       **legs.summary(scenario.initial_state[:2])},
+    )  # fmt: skip
+
+
+def _leg_signals(legs: Legs, states: np.ndarray, leg_of: np.ndarray):
+    """u, L, L̇, minima per sample, each under the controller of the sample's leg."""
+    u = np.empty((states.shape[0], legs.scenario.delta.shape[0]))
+    lyap, ldot = np.empty(states.shape[0]), np.empty(states.shape[0])
+    minima = np.empty((states.shape[0], 5))
+    for j in np.unique(leg_of):
+        rows = leg_of == j
+        u[rows], lyap[rows], ldot[rows], minima[rows] = sample_signals(legs.leg_scenario(j).params, states[rows])
+    return u, lyap, ldot, minima

@@ -1,0 +1,188 @@
+"""A clearance-aware route for the end-effector: the global half of guided LbCS.
+
+A pure function of the scenario (:func:`plan_route`): the workspace is rasterised on a square
+grid; clearance is the distance of every cell centre to the nearest ellipse, rod or wall
+(``scipy.ndimage.distance_transform_edt``); an 8-connected Dijkstra (``scipy.sparse.csgraph``)
+finds the cheapest cell path, each step costing its length times the mean cell cost of its two
+ends. The cost rises as clearance shrinks; cells inside the inflation (clearance below r0 +
+margin, r0 the platform's protective radius) are very expensive rather than forbidden, so a start
+or target inside an inflation still gets a route; only cells inside an obstacle are forbidden.
+Waypoints are taken every ``spacing`` of arc length along the path, the last one the target:
+each leg then is a plain LbCS problem (paper Theorem 1 with p = the waypoint).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from ..errors import ConfigError
+from ..scenario import GuidanceSettings, Scenario
+
+# Cost of a cell: 1 + CLEAR_WEIGHT (R/d)² outside the inflation radius R (so a route keeps
+# clear of obstacles when the detour is short), INFLATION_COST and more inside it.
+CLEAR_WEIGHT = 4.0
+INFLATION_COST = 1000.0
+_STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8 neighbours; edges are symmetric
+
+
+class NoRouteError(ConfigError):
+    """The start and the target are not connected through free space."""
+
+
+@dataclass(frozen=True)
+class Route:
+    """A planned route: the cell path (P, 2) with exact end points, its waypoints (K, 2; the
+    last one the target), the path length [m] and the planning wall time [s]."""
+
+    path: np.ndarray
+    waypoints: np.ndarray
+    length: float
+    planning_time_s: float
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """Clearance [m] per cell ((ny, nx), cell (i, j) centred at ((j+½)h, (i+½)h)) and the cells
+    inside an obstacle."""
+
+    distance: np.ndarray
+    blocked: np.ndarray
+    cell: float
+
+
+def cell_centres(workspace: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """x (nx,) and y (ny,) of the cell centres covering the workspace [0, η1] × [0, η2]."""
+    nx = max(1, int(math.floor(workspace[0] / cell)))
+    ny = max(1, int(math.floor(workspace[1] / cell)))
+    return (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
+
+
+def obstacle_mask(scenario: Scenario, cell: float) -> np.ndarray:
+    """Cells (ny, nx) whose centre lies inside an ellipse or within half a cell diagonal of a rod
+    (so every rod is a 4-connected chain of cells that an 8-connected path cannot slip through)."""
+    xs, ys = cell_centres(scenario.workspace, cell)
+    px, py = np.meshgrid(xs, ys)
+    mask = np.zeros(px.shape, dtype=bool)
+    for c, (a, b), psi in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, strict=True):
+        dx, dy = px - c[0], py - c[1]
+        du = dx * math.cos(psi) + dy * math.sin(psi)
+        dv = -dx * math.sin(psi) + dy * math.cos(psi)
+        mask |= (du / a) ** 2 + (dv / b) ** 2 <= 1.0
+    for s, e in zip(scenario.rod_start, scenario.rod_end, strict=True):
+        mask |= _segment_distance(px, py, s, e) <= cell / math.sqrt(2.0)
+    return mask
+
+
+def _segment_distance(px: np.ndarray, py: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Distance of points to the segment start–end (λ clipped to [0, 1], as the RO functions)."""
+    d = end - start
+    lam = np.clip(((px - start[0]) * d[0] + (py - start[1]) * d[1]) / float(d @ d), 0.0, 1.0)
+    return np.hypot(px - start[0] - lam * d[0], py - start[1] - lam * d[1])
+
+
+def clearance(scenario: Scenario, cell: float) -> Clearance:
+    """Distance of each cell centre to the nearest obstacle cell or wall [m]."""
+    blocked = obstacle_mask(scenario, cell)
+    xs, ys = cell_centres(scenario.workspace, cell)
+    to_walls = np.minimum.outer(
+        np.minimum(ys, scenario.workspace[1] - ys), np.minimum(xs, scenario.workspace[0] - xs)
+    )
+    if blocked.any():
+        to_obstacles = ndimage.distance_transform_edt(~blocked) * cell
+    else:
+        to_obstacles = np.full(blocked.shape, np.inf)
+    return Clearance(np.minimum(to_walls, to_obstacles), blocked, cell)
+
+
+def cell_cost(distance: np.ndarray, inflation: float) -> np.ndarray:
+    """Cost per unit length of each cell: rising as clearance shrinks, very high inside the
+    inflation radius (and higher the deeper), so the cheapest path leaves an inflation at once."""
+    d = np.maximum(distance, 1e-9)
+    outside = 1.0 + CLEAR_WEIGHT * (inflation / np.maximum(d, inflation)) ** 2
+    inside = INFLATION_COST * (2.0 - d / inflation)
+    return np.where(d >= inflation, outside, inside)
+
+
+def _grid_graph(cost: np.ndarray, blocked: np.ndarray, cell: float) -> coo_matrix:
+    """The 8-connected graph over free cells, edge weight = length × mean cost of its ends."""
+    ny, nx = cost.shape
+    index = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, weights = [], [], []
+    for di, dj in _STEPS:
+        i0, i1 = max(0, -di), ny - max(0, di)
+        j0, j1 = max(0, -dj), nx - max(0, dj)
+        a = (slice(i0, i1), slice(j0, j1))
+        b = (slice(i0 + di, i1 + di), slice(j0 + dj, j1 + dj))
+        free = ~blocked[a] & ~blocked[b]
+        w = cell * math.hypot(di, dj) * 0.5 * (cost[a] + cost[b])
+        rows.append(index[a][free])
+        cols.append(index[b][free])
+        weights.append(w[free])
+    r, c, w = (np.concatenate(v) for v in (rows, cols, weights))
+    return coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                      shape=(ny * nx, ny * nx))  # fmt: skip
+
+
+def _cell_of(point: np.ndarray, shape: tuple[int, int], cell: float) -> tuple[int, int]:
+    i = min(shape[0] - 1, max(0, int(point[1] // cell)))
+    j = min(shape[1] - 1, max(0, int(point[0] // cell)))
+    return i, j
+
+
+def cell_path(scenario: Scenario, settings: GuidanceSettings) -> np.ndarray:
+    """Cheapest cell-centre path (P, 2) from the end-effector's start to the target, with the
+    exact start and target as its ends. Raises NoRouteError when they are not connected."""
+    clear = clearance(scenario, settings.grid)
+    inflation = float(scenario.radii[0]) + settings.margin
+    cost = cell_cost(clear.distance, inflation)
+    start, goal = scenario.initial_state[:2], scenario.target_center
+    shape = cost.shape
+    si, gi = _cell_of(start, shape, clear.cell), _cell_of(goal, shape, clear.cell)
+    blocked = clear.blocked.copy()
+    blocked[si] = blocked[gi] = False  # the ends themselves are always allowed
+    graph = _grid_graph(cost, blocked, clear.cell).tocsr()
+    s_index, g_index = np.ravel_multi_index(si, shape), np.ravel_multi_index(gi, shape)
+    dist, pred = dijkstra(graph, indices=s_index, return_predecessors=True)
+    if not math.isfinite(dist[g_index]):
+        raise NoRouteError(
+            f"guidance: no route from initial.ee {start.tolist()} to target.center {goal.tolist()} "
+            "through free space"
+        )
+    chain = [g_index]
+    while chain[-1] != s_index:
+        chain.append(int(pred[chain[-1]]))
+    ii, jj = np.unravel_index(np.array(chain[::-1]), shape)
+    path = np.stack([(jj + 0.5) * clear.cell, (ii + 0.5) * clear.cell], axis=1)
+    path[0], path[-1] = start, goal
+    return path
+
+
+def resample(path: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` of arc length along a polyline, ending at its last point; an
+    intermediate point closer than spacing/2 to the end is dropped (it would be a stub leg)."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    total = float(arc[-1])
+    marks = np.arange(spacing, total - 0.5 * spacing, spacing)
+    inner = np.stack([np.interp(marks, arc, path[:, 0]), np.interp(marks, arc, path[:, 1])], axis=1)
+    return np.vstack([inner.reshape(-1, 2), path[-1:]])
+
+
+def polyline_length(points: np.ndarray) -> float:
+    """Total length of a polyline (P, 2) [m]."""
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T))) if len(points) > 1 else 0.0
+
+
+def plan_route(scenario: Scenario, settings: GuidanceSettings) -> Route:
+    """The route of ``settings`` (grid, margin, spacing) for this scenario (see module doc)."""
+    start_wall = time.perf_counter()
+    path = cell_path(scenario, settings)
+    waypoints = resample(path, settings.spacing)
+    return Route(path, waypoints, polyline_length(path), time.perf_counter() - start_wall)
