@@ -78,3 +78,93 @@ def test_a_scenario_with_no_route_is_a_config_error():
                        guidance={"mode": "route"})  # fmt: skip
     with pytest.raises(planner.NoRouteError, match="guidance: no route"):
         mm.load_scenario(raw)
+
+
+# ---------------------------------------------------------------- guided legs in the ODE backend
+def wall_scene(mode, **guidance):
+    """A rod wall between start and target: the faithful controller stalls against it."""
+    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
+                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+                       guidance={"mode": mode, **guidance}, sim={"t_max": 400.0})  # fmt: skip
+    return mm.load_scenario(raw)
+
+
+@pytest.fixture(scope="module")
+def guided_run():
+    return simulate_ode(wall_scene("route"))
+
+
+def simulate_ode(scenario):
+    from mm_mujoco.guidance.ode_legs import simulate
+
+    return simulate(scenario)
+
+
+def leg_index(run):
+    return np.searchsorted(np.asarray(run.extra_summary["switch_times"]), run.t, side="left")
+
+
+def test_guided_run_reaches_the_target_through_its_legs(guided_run):
+    run = guided_run
+    waypoints = run.scenario.guidance.waypoints
+    assert run.outcome == "reached"
+    assert run.extra_summary["legs"] == len(waypoints) > 2
+    assert run.extra_summary["legs_completed"] == len(waypoints) - 1
+    assert run.extra_summary["skipped_legs"] == []
+    assert np.all(np.diff(run.extra_summary["switch_times"]) >= 0)
+    assert run.extra_summary["route_length"] > 16.0
+
+
+def test_target_per_sample_is_the_active_waypoint(guided_run):
+    run = guided_run
+    target = run.extra_arrays["target"]
+    assert target.shape == (run.t.size, 2)
+    np.testing.assert_array_equal(target, run.scenario.guidance.waypoints[leg_index(run)])
+    np.testing.assert_array_equal(target[-1], run.scenario.target_center)
+
+
+def test_hand_over_happens_at_the_switch_radius(guided_run):
+    run = guided_run
+    legs, radius = leg_index(run), run.scenario.guidance.switch_radius
+    dist = np.hypot(*(run.state[:, :2] - run.extra_arrays["target"]).T)
+    for j in range(legs.max()):
+        assert dist[legs == j].min() >= radius - 0.05  # still approaching p_j
+        first_next = np.argmax(legs == j + 1)
+        assert np.hypot(*(run.state[first_next, :2] - run.scenario.guidance.waypoints[j])) < radius + 0.05
+
+
+def test_lyapunov_never_rises_within_a_leg(guided_run):
+    """L of the active leg recomputed from the states (Theorem 1 holds leg by leg)."""
+    from mm_mujoco.controller import evaluate
+
+    run = guided_run
+    params = run.scenario.params
+    lyap = np.array([evaluate(params._replace(target=p), x).L
+                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
+    np.testing.assert_allclose(lyap, run.L, rtol=1e-12)
+    legs = leg_index(run)
+    for j in np.unique(legs):
+        values = lyap[legs == j]
+        assert np.all(np.diff(values) <= 1e-9 * np.maximum(1.0, np.abs(values[:-1])))
+
+
+@pytest.mark.slow
+def test_faithful_stalls_where_guided_arrives(guided_run):
+    assert simulate_ode(wall_scene("none")).outcome == "stalled"
+    assert guided_run.outcome == "reached"
+
+
+@pytest.mark.parametrize(("on_stall", "outcome"), [("skip", "reached"), ("stop", "stalled")])
+def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome):
+    # the first waypoint sits inside an ellipse: that leg can only stall
+    raw = chain_config(3, target={"center": [20.0, 8.0], "radius": 0.5},
+                       obstacles={"ellipses": [{"center": [12.0, 9.0], "axes": [1.0, 1.0], "angle": 0.0}]},
+                       guidance={"mode": "route", "waypoints": [[12.0, 9.0], [20.0, 8.0]],
+                                 "switch_radius": 0.5, "on_stall": on_stall},
+                       sim={"t_max": 300.0, "stall_tol": 1e-2, "speed_tol": 0.05})  # fmt: skip
+    run = simulate_ode(mm.load_scenario(raw))
+    assert run.outcome == outcome
+    if on_stall == "skip":
+        assert run.extra_summary["skipped_legs"] == [0] and len(run.extra_summary["switch_times"]) == 1
+    else:
+        assert run.extra_summary["legs_completed"] == 0 and "leg 1 of 2" in run.message

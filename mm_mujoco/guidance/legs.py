@@ -18,6 +18,7 @@ import numpy as np
 
 from ..scenario import Scenario
 from . import get_mode
+from .planner import polyline_length
 
 
 @dataclass
@@ -57,7 +58,7 @@ class Legs:
         radius = self.scenario.guidance.switch_radius
         moved = False
         while not self.is_final and math.dist(ee, self.target) < radius:
-            self._advance(t)
+            self.advance(t)
             moved = True
         return moved
 
@@ -66,10 +67,11 @@ class Legs:
         if self.is_final or self.scenario.guidance.on_stall != "skip":
             return False
         self.skipped.append(self.active)
-        self._advance(t)
+        self.advance(t)
         return True
 
-    def _advance(self, t: float) -> None:
+    def advance(self, t: float) -> None:
+        """Hand over to the next leg at time t."""
         self.switch_times.append(float(t))
         self.active += 1
 
@@ -79,13 +81,14 @@ class Legs:
         if guidance.mode == "none":
             return {}
         polyline = np.vstack([np.asarray(route_start, dtype=float).reshape(1, 2), self.targets])
+        # the route as the controller follows it: start, then waypoint to waypoint
         return {
             "guidance": guidance.mode,
             "legs": int(len(self.targets)),
             "legs_completed": int(self.active),
             "switch_times": list(self.switch_times),
             "skipped_legs": list(self.skipped),
-            "route_length": float(np.sum(np.hypot(*np.diff(polyline, axis=0).T))),
+            "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
 

@@ -50,15 +50,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                     next_sample = sim.output_dt * (len(times))
             if progress is not None:
                 progress(t)
-            if legs.hand_over(x[:2], t):
+            outcome, message, next_leg = leg_end(legs, x, t, state_minima(avoid_args, x))
+            if next_leg and solver.status != "finished":
                 break
-            outcome = classify(leg_sc, x, state_minima(avoid_args, x))
-            if outcome in ("reached", "stalled") and not legs.is_final:
-                outcome = None if (outcome == "reached" or legs.on_stall(t)) else "stalled"
-                if outcome is None:
-                    if legs.switch_times[-1:] != [t]:
-                        legs._advance(t)
-                    break
             if outcome is None and solver.status == "finished":
                 outcome = "timeout"
             if outcome is not None:
@@ -83,6 +77,26 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         extra_summary={"solver": sim.method, "solver_steps": nfev,
                        **legs.summary(scenario.initial_state[:2])},
     )  # fmt: skip
+
+
+def leg_end(legs: Legs, x: np.ndarray, t: float, minima: np.ndarray) -> tuple[str | None, str, bool]:
+    """(outcome or None, message, whether the next leg starts) after a step ending at state x.
+
+    An intermediate leg hands over inside the switch radius, or when it comes to rest (at its
+    waypoint or stalled, ``on_stall: skip``); a stalled one under ``on_stall: stop`` ends the run.
+    """
+    if legs.hand_over(x[:2], t):
+        return None, "", True
+    outcome = classify(legs.leg_scenario(), x, minima)
+    if legs.is_final or outcome not in ("reached", "stalled"):
+        return outcome, "", False
+    if outcome == "reached" or legs.on_stall(t):
+        if outcome == "reached":
+            legs.advance(t)
+        return None, "", True
+    dist = float(np.hypot(*(x[:2] - legs.target)))
+    return "stalled", (f"stalled in leg {legs.active + 1} of {len(legs.targets)}, {dist:.2f} m from "
+                       f"its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
 
 
 def _leg_signals(legs: Legs, states: np.ndarray, leg_of: np.ndarray):

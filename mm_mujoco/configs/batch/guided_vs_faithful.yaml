@@ -1,0 +1,11 @@
+# Guided against faithful LbCS (issue 10): the 100 Table II layouts of paper_seeds.yaml, each run
+# with the paper's controller (guidance.mode: none) and with route guidance (mode: route).
+# The summary puts both arrival rates side by side with their 95 % Wilson intervals.
+#   mm-mujoco batch configs/batch/guided_vs_faithful.yaml --out runs/guided_vs_faithful --workers 2
+base: ../paper_guided.yaml
+sweep:
+  obstacles.random.seed: {range: [0, 100]}
+  guidance.mode: [none, route]
+run:
+  backend: ode
+  wall_limit_s: 300
