@@ -60,5 +60,9 @@ def execute(
         from .mujoco_backend import write_model_xml
 
         write_model_xml(scenario, out / "model.xml", platform=platform)
-    write_run(run, out, figures=figures)
+    write_run(run, out)
+    if figures:
+        from .plots import run_figures
+
+        run_figures(run, out / "figures")
     return run

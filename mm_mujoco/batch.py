@@ -24,12 +24,8 @@ every run that has a row or a complete run directory.
 from __future__ import annotations
 
 import contextlib
-import copy
 import csv
-import hashlib
-import itertools
 import json
-import math
 import multiprocessing as mp
 import os
 import pickle
@@ -49,273 +45,32 @@ from multiprocessing.connection import wait as wait_connections
 from pathlib import Path
 from typing import Any
 
-from .api import BACKENDS
-from .config import load_scenario, load_yaml
-from .errors import ConfigError, UnknownKeyError
-from .potentials import FAMILIES
+from . import outcomes
+from .batch_report import write_report
+from .batch_spec import (
+    RESULT_FIELDS,
+    Axis,
+    BatchRow,
+    BatchSpec,
+    RunOptions,
+    Task,
+    expand,
+    load_batch,
+    spec_hash,
+    validate,
+)
+from .config import load_scenario
+from .errors import ConfigError
+from .outcomes import BATCH_FAILURES, Outcome
 from .results import jsonable, write_json
 
-BATCH_KEYS = ("base", "sweep", "zip", "run")
-RUN_KEYS = ("backend", "platform", "video", "wall_limit_s", "figures")
-PLATFORMS = ("wheeled", "ideal")
-FAILED = ("error", "timeout_wall")  # outcomes of runs that did not finish a simulation
-RESULT_FIELDS = ("outcome", "t_final", "final_distance", *(f"min_{f}" for f in FAMILIES),
-                 "wall_time_s", "error")  # fmt: skip
+FAILED = tuple(str(o) for o in BATCH_FAILURES)  # outcomes of runs that did not finish a simulation
 ROW_FILE = "batch_row.json"
 TMP_PREFIX = ".tmp-"
 _START_TIMEOUT_S = 120.0  # a child that is not warm by then is reported as an error
 _PARENT_POLL_S = 0.5  # how often a worker checks that its batch process is still alive
 
-Row = dict[str, Any]
-Runner = Callable[["Task"], Row]
-
-
-# ---------------------------------------------------------------------------------------------
-# the batch file
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """The ``run:`` block: how every run of the batch is executed."""
-
-    backend: str = "ode"
-    platform: str | None = None
-    video: dict[str, Any] | None = None
-    wall_limit_s: float | None = None
-    figures: bool = False
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One grid axis: a sweep key, or a zip group of keys whose values move together.
-
-    ``values[i]`` holds one value per key of ``keys`` for grid step i.
-    """
-
-    keys: tuple[str, ...]
-    values: tuple[tuple[Any, ...], ...]
-
-
-@dataclass(frozen=True)
-class BatchSpec:
-    """A parsed batch file: the base scenario mapping, the grid axes and the run options."""
-
-    source: str
-    base: dict[str, Any]
-    axes: tuple[Axis, ...]
-    options: RunOptions
-    raw: dict[str, Any]
-
-    @property
-    def keys(self) -> tuple[str, ...]:
-        """Every swept key, in grid order."""
-        return tuple(k for axis in self.axes for k in axis.keys)
-
-
-@dataclass(frozen=True)
-class Task:
-    """One run of a batch, as sent to a worker (picklable)."""
-
-    run_id: str
-    values: dict[str, Any]
-    base: dict[str, Any]
-    options: RunOptions
-    runs_dir: str
-
-    @property
-    def overrides(self) -> list[tuple[str, Any]]:
-        return list(self.values.items())
-
-
-def load_batch(source: str | Path | Mapping[str, Any], base_dir: str | Path | None = None) -> BatchSpec:
-    """Read and check a batch file (or mapping) without building any scenario.
-
-    Args:
-        source: the batch YAML path, or an already-parsed mapping.
-        base_dir: where a relative ``base:`` path starts for a mapping (default: the current
-            folder); for a file it is the file's folder (symlinks resolved).
-
-    Raises:
-        ConfigError: one line naming the key (``sweep.gains.delta``, ``zip[0]``, ``run.backend``).
-    """
-    if isinstance(source, Mapping):
-        raw, where, folder = copy.deepcopy(dict(source)), "<mapping>", Path(base_dir or ".")
-    else:
-        path = Path(source)
-        raw, where, folder = load_yaml(path), str(path), path.resolve().parent
-    _check_known(raw, BATCH_KEYS, "")
-    if "base" not in raw:
-        raise ConfigError("base: missing; give a scenario file or an inline scenario mapping")
-    base = _read_base(raw["base"], folder)
-    axes = _read_axes(raw.get("sweep"), raw.get("zip"))
-    options = _read_options(raw.get("run"))
-    return BatchSpec(source=where, base=base, axes=axes, options=options, raw=raw)
-
-
-def _check_known(block: Mapping[str, Any], allowed: Sequence[str], path: str) -> None:
-    for key in block:
-        if key not in allowed:
-            where = f"{path}.{key}" if path else str(key)
-            raise UnknownKeyError(f"{where}: unknown key; allowed here: {', '.join(allowed)}")
-
-
-def _read_base(value: Any, folder: Path) -> dict[str, Any]:
-    if isinstance(value, Mapping):
-        return copy.deepcopy(dict(value))
-    if isinstance(value, str):
-        path = Path(value) if Path(value).is_absolute() else folder / value
-        if not path.is_file():
-            raise ConfigError(f"base: no scenario file {value!r} (looked for {path})")
-        return load_yaml(path)
-    raise ConfigError(f"base: expected a scenario file path or mapping, got {value!r}")
-
-
-def _read_axes(sweep: Any, zipped: Any) -> tuple[Axis, ...]:
-    if not isinstance(sweep, Mapping) or not sweep:
-        raise ConfigError("sweep: empty; give at least one key: [values] or key: {range: [start, stop]}")
-    lists = {str(key): _sweep_values(str(key), values) for key, values in sweep.items()}
-    groups = _read_zip(zipped, lists)
-    grouped = {key: group for group in groups for key in group}
-    axes, seen = [], set()
-    for key in lists:
-        group = grouped.get(key, (key,))
-        if group in seen:
-            continue
-        seen.add(group)
-        axes.append(Axis(group, tuple(zip(*(lists[k] for k in group), strict=True))))
-    return tuple(axes)
-
-
-def _sweep_values(key: str, values: Any) -> list[Any]:
-    where = f"sweep.{key}"
-    if isinstance(values, Mapping) and set(values) == {"range"}:
-        values = _expand_range(values["range"], where)
-    if not isinstance(values, list):
-        raise ConfigError(f"{where}: expected a list of values or {{range: [start, stop]}}, got {values!r}")
-    if not values:
-        raise ConfigError(f"{where}: empty list of values")
-    return values
-
-
-def _expand_range(spec: Any, where: str) -> list[int]:
-    ok = isinstance(spec, list) and len(spec) in (2, 3)
-    ok = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in spec)
-    if not ok or (len(spec) == 3 and spec[2] == 0):
-        raise ConfigError(
-            f"{where}.range: expected [start, stop] or [start, stop, step] integers, got {spec!r}"
-        )
-    return list(range(*spec))
-
-
-def _read_zip(zipped: Any, lists: Mapping[str, list[Any]]) -> list[tuple[str, ...]]:
-    if zipped is None:
-        return []
-    if not isinstance(zipped, list):
-        raise ConfigError(f"zip: expected a list of key groups like [[a, b]], got {zipped!r}")
-    groups: list[tuple[str, ...]] = []
-    used: set[str] = set()
-    for i, group in enumerate(zipped):
-        if not isinstance(group, list) or len(group) < 2 or not all(isinstance(k, str) for k in group):
-            raise ConfigError(f"zip[{i}]: expected a list of at least two sweep keys, got {group!r}")
-        for key in group:
-            if key not in lists:
-                raise ConfigError(f"zip[{i}]: {key!r} is not a sweep key; sweep keys: {', '.join(lists)}")
-            if key in used:
-                raise ConfigError(f"zip[{i}]: {key!r} is already in another zip group")
-            used.add(key)
-        lengths = {key: len(lists[key]) for key in group}
-        if len(set(lengths.values())) > 1:
-            shown = ", ".join(f"{k} has {n}" for k, n in lengths.items())
-            raise ConfigError(f"zip[{i}]: the zipped lists differ in length: {shown}")
-        groups.append(tuple(group))
-    return groups
-
-
-def _read_options(block: Any) -> RunOptions:
-    if block is None:
-        return RunOptions()
-    if not isinstance(block, Mapping):
-        raise ConfigError(f"run: expected a mapping of {', '.join(RUN_KEYS)}, got {block!r}")
-    _check_known(block, RUN_KEYS, "run")
-    backend = block.get("backend", "ode")
-    if backend not in BACKENDS:
-        raise ConfigError(f"run.backend: {backend!r} is not one of {', '.join(BACKENDS)}")
-    platform = block.get("platform")
-    if platform is not None and platform not in PLATFORMS:
-        raise ConfigError(f"run.platform: {platform!r} is not one of {', '.join(PLATFORMS)}")
-    video = block.get("video")
-    video = {} if video is True else (None if video in (None, False) else video)
-    if video is not None and not isinstance(video, Mapping):
-        raise ConfigError(f"run.video: expected true, false or a mapping of render options, got {video!r}")
-    if video is not None and backend != "mujoco":
-        raise ConfigError("run.video: needs run.backend: mujoco")
-    limit = block.get("wall_limit_s")
-    bad_limit = isinstance(limit, bool) or not isinstance(limit, (int, float)) or not 0 < limit < math.inf
-    if limit is not None and bad_limit:
-        raise ConfigError(f"run.wall_limit_s: expected a number of seconds > 0, got {limit!r}")
-    figures = block.get("figures", False)
-    if not isinstance(figures, bool):
-        raise ConfigError(f"run.figures: expected true or false, got {figures!r}")
-    return RunOptions(
-        backend=backend, platform=platform, video=None if video is None else dict(video),
-        wall_limit_s=None if limit is None else float(limit), figures=figures,
-    )  # fmt: skip
-
-
-# ---------------------------------------------------------------------------------------------
-# expansion and validation
-# ---------------------------------------------------------------------------------------------
-
-
-def expand(spec: BatchSpec, runs_dir: str | Path = "runs") -> list[Task]:
-    """The grid of runs: the product of the axes in order (the last axis varies fastest)."""
-    steps = list(itertools.product(*(axis.values for axis in spec.axes)))
-    width = max(4, len(str(len(steps) - 1)))
-    tasks = []
-    for index, combo in enumerate(steps):
-        values = {k: v for axis, step in zip(spec.axes, combo, strict=True)
-                  for k, v in zip(axis.keys, step, strict=True)}  # fmt: skip
-        tasks.append(Task(f"run-{index:0{width}d}", values, spec.base, spec.options, str(runs_dir)))
-    return tasks
-
-
-def validate(spec: BatchSpec, tasks: Sequence[Task]) -> None:
-    """Build every expanded scenario once; the first failure names its sweep axis and value.
-
-    Raises:
-        ConfigError (the class load_scenario raised) naming ``sweep.<key>`` and the value.
-    """
-    for task in tasks:
-        try:
-            load_scenario(task.base, overrides=task.overrides)
-        except ConfigError as exc:
-            raise type(exc)(_blame(spec, task, exc)) from None
-
-
-def _blame(spec: BatchSpec, task: Task, exc: ConfigError) -> str:
-    """The axis whose value fails on its own over the base, else the whole combination."""
-    for axis in spec.axes:
-        step = tuple(task.values[k] for k in axis.keys)
-        try:
-            load_scenario(task.base, overrides=list(zip(axis.keys, step, strict=True)))
-        except ConfigError as alone:
-            if len(step) == 1:
-                return f"sweep.{axis.keys[0]}: value {step[0]!r}: {alone}"
-            shown = ", ".join(f"{k}={v!r}" for k, v in zip(axis.keys, step, strict=True))
-            return f"sweep (zip {', '.join(axis.keys)}): values {shown}: {alone}"
-    shown = ", ".join(f"{k}={v!r}" for k, v in task.values.items())
-    return f"sweep: {task.run_id} ({shown}): {exc}"
-
-
-def spec_hash(spec: BatchSpec) -> str:
-    """A digest of what the runs depend on (base, grid, backend, platform, video, figures)."""
-    options = asdict(spec.options)
-    options.pop("wall_limit_s")  # raising the limit on resume is allowed
-    payload = {"base": spec.base, "axes": [[list(a.keys), list(a.values)] for a in spec.axes],
-               "options": options}  # fmt: skip
-    text = json.dumps(payload, sort_keys=True, default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+Runner = Callable[[Task], BatchRow]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -323,7 +78,7 @@ def spec_hash(spec: BatchSpec) -> str:
 # ---------------------------------------------------------------------------------------------
 
 
-def run_task(task: Task) -> Row:
+def run_task(task: Task) -> BatchRow:
     """Run one task into ``runs/<run_id>`` through :func:`mm_mujoco.api.execute`; its row.
 
     The run is written into a temporary sibling directory, and renamed when complete, so a run
@@ -340,14 +95,14 @@ def run_task(task: Task) -> Row:
         run = execute(scenario, tmp, backend=opts.backend, platform=opts.platform,
                       video=opts.video, figures=opts.figures)  # fmt: skip
         row = result_row(task, run.summary(), time.perf_counter() - start)
-        write_json(tmp / ROW_FILE, row)
+        write_json(tmp / ROW_FILE, row.to_json())
         return _publish(tmp, runs / task.run_id, row)
     except Exception as exc:  # noqa: BLE001 -- any failure of one run is recorded, the batch goes on
         shutil.rmtree(tmp, ignore_errors=True)
-        return failed_row(task, "error", f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+        return failed_row(task, Outcome.ERROR, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
 
 
-def _publish(tmp: Path, final: Path, row: Row) -> Row:
+def _publish(tmp: Path, final: Path, row: BatchRow) -> BatchRow:
     try:
         os.rename(tmp, final)
     except OSError:
@@ -355,25 +110,23 @@ def _publish(tmp: Path, final: Path, row: Row) -> Row:
         if not existing.is_file():
             raise
         shutil.rmtree(tmp, ignore_errors=True)  # another process finished the same run first
-        return json.loads(existing.read_text())
+        return BatchRow.from_json(json.loads(existing.read_text()))
     return row
 
 
-def result_row(task: Task, summary: Mapping[str, Any], wall_time_s: float) -> Row:
+def result_row(task: Task, summary: Mapping[str, Any], wall_time_s: float) -> BatchRow:
     """A results row from a run's summary.json mapping."""
-    minima = summary.get("min_avoidance") or {}
-    return {
-        "run_id": task.run_id, **task.values, "outcome": summary["outcome"],
-        "t_final": summary["t_final"], "final_distance": summary["final_distance"],
-        **{f"min_{f}": minima.get(f) for f in FAMILIES}, "wall_time_s": wall_time_s, "error": "",
-    }  # fmt: skip
+    return BatchRow(
+        run_id=task.run_id, values=dict(task.values), outcome=summary["outcome"],
+        t_final=summary["t_final"], final_distance=summary["final_distance"],
+        minima=dict(summary.get("min_avoidance") or {}), wall_time_s=wall_time_s,
+    )  # fmt: skip
 
 
-def failed_row(task: Task, outcome: str, message: str, wall_time_s: float) -> Row:
+def failed_row(task: Task, outcome: str, message: str, wall_time_s: float) -> BatchRow:
     """A results row for a run that recorded no simulation outcome (``error``, ``timeout_wall``)."""
-    empty = dict.fromkeys(("t_final", "final_distance", *(f"min_{f}" for f in FAMILIES)))
-    return {"run_id": task.run_id, **task.values, "outcome": outcome, **empty,
-            "wall_time_s": wall_time_s, "error": " ".join(message.split())}  # fmt: skip
+    return BatchRow(run_id=task.run_id, values=dict(task.values), outcome=outcome,
+                    wall_time_s=wall_time_s, error=" ".join(message.split()))  # fmt: skip
 
 
 def _remove_tmp(runs_dir: str | Path, run_id: str | None = None) -> None:
@@ -382,10 +135,11 @@ def _remove_tmp(runs_dir: str | Path, run_id: str | None = None) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
-def _timeout_row(task: Task, elapsed: float) -> Row:
+def _timeout_row(task: Task, elapsed: float) -> BatchRow:
     _remove_tmp(task.runs_dir, task.run_id)
     limit = task.options.wall_limit_s
-    return failed_row(task, "timeout_wall", f"wall-clock limit of {limit:g} s exceeded; run killed", elapsed)
+    message = f"wall-clock limit of {limit:g} s exceeded; run killed"
+    return failed_row(task, Outcome.TIMEOUT_WALL, message, elapsed)
 
 
 def _warm_up() -> None:
@@ -478,7 +232,7 @@ class _Worker:
 
 
 def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
-                      record: Callable[[Row], None]) -> list[float]:  # fmt: skip
+                      record: Callable[[BatchRow], None]) -> list[float]:  # fmt: skip
     """Run the tasks on ``workers`` spawned processes; returns each worker's start time [s]."""
     ctx = mp.get_context("spawn")
     queue = deque(tasks)
@@ -511,7 +265,7 @@ def _poll_timeout(pool: Sequence[_Worker]) -> float:
     return max(0.01, min([1.0, *waits]))
 
 
-def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[[Row], None],
+def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[[BatchRow], None],
            starts: list[float]) -> _Worker | None:  # fmt: skip
     """Handle one worker's news; returns the worker to keep (maybe a fresh one) or None."""
     message = w.receive()
@@ -525,7 +279,8 @@ def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[
         if w.task is not None:
             _remove_tmp(w.task.runs_dir, w.task.run_id)
             elapsed = time.perf_counter() - w.since
-            record(failed_row(w.task, "error", f"worker process died (exit code {message[1]})", elapsed))
+            died = f"worker process died (exit code {message[1]})"
+            record(failed_row(w.task, Outcome.ERROR, died, elapsed))
         elif w.start_s is None:
             raise RuntimeError(f"a batch worker failed to start (exit code {message[1]})")
         return _Worker(ctx, runner) if queue else None
@@ -546,7 +301,7 @@ def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[
 
 
 def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: Runner,
-              record: Callable[[Row], None]) -> list[float]:  # fmt: skip
+              record: Callable[[BatchRow], None]) -> list[float]:  # fmt: skip
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -572,13 +327,13 @@ def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: 
             try:
                 row = future.result()
             except Exception as exc:  # noqa: BLE001 -- a lost worker loses one run, not the batch
-                row = failed_row(task, "error", f"dask: {type(exc).__name__}: {exc}", 0.0)
+                row = failed_row(task, Outcome.ERROR, f"dask: {type(exc).__name__}: {exc}", 0.0)
             record(row)
             future.release()
     return []
 
 
-def dask_task(task: Task, runner: Runner = run_task) -> Row:
+def dask_task(task: Task, runner: Runner = run_task) -> BatchRow:
     """A Dask task: the run itself, or, under a wall limit, the run in a child process."""
     if task.options.wall_limit_s is None:
         return runner(task)
@@ -600,7 +355,7 @@ def child_main() -> None:
     out.flush()
 
 
-def _run_in_child(task: Task, runner: Runner) -> Row:
+def _run_in_child(task: Task, runner: Runner) -> BatchRow:
     """Run a task in a fresh interpreter; SIGKILL it when its wall limit passes (timer starts warm)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     with tempfile.TemporaryFile() as errors:
@@ -616,7 +371,7 @@ def _run_in_child(task: Task, runner: Runner) -> Row:
                 proc.wait()
                 errors.seek(0)
                 tail = errors.read().decode(errors="replace").strip().splitlines()[-1:] or ["no output"]
-                return failed_row(task, "error", f"child process failed to start: {tail[0]}", 0.0)
+                return failed_row(task, Outcome.ERROR, f"child process failed to start: {tail[0]}", 0.0)
             since = time.perf_counter()
             try:
                 payload, _ = proc.communicate(timeout=task.options.wall_limit_s)
@@ -626,7 +381,7 @@ def _run_in_child(task: Task, runner: Runner) -> Row:
                 return _timeout_row(task, time.perf_counter() - since)
             if proc.returncode != 0:
                 message = f"child process died (exit code {proc.returncode})"
-                return failed_row(task, "error", message, time.perf_counter() - since)
+                return failed_row(task, Outcome.ERROR, message, time.perf_counter() - since)
             return pickle.loads(payload)
         finally:
             if proc.poll() is None:
@@ -639,13 +394,13 @@ def _run_in_child(task: Task, runner: Runner) -> Row:
 # ---------------------------------------------------------------------------------------------
 
 
-def read_rows(out_dir: str | Path) -> list[Row]:
-    """The rows of ``results.jsonl`` (the last one per run id), in run-id order.
+def read_rows(out_dir: str | Path) -> list[dict[str, Any]]:
+    """The rows of ``results.jsonl`` as written (the last one per run id), in run-id order.
 
     A torn last line (a process killed mid-write) is ignored.
     """
     path = Path(out_dir) / "results.jsonl"
-    rows: dict[str, Row] = {}
+    rows: dict[str, dict[str, Any]] = {}
     if path.is_file():
         for line in path.read_text(encoding="utf-8").splitlines():
             with contextlib.suppress(json.JSONDecodeError):
@@ -655,26 +410,27 @@ def read_rows(out_dir: str | Path) -> list[Row]:
     return [rows[k] for k in sorted(rows)]
 
 
-def _append_row(path: Path, row: Row) -> None:
+def _append_row(path: Path, row: BatchRow | Mapping[str, Any]) -> None:
     with path.open("a", encoding="utf-8") as fh:
-        fh.write(json.dumps(jsonable(row), allow_nan=False) + "\n")
+        payload = row.to_json() if isinstance(row, BatchRow) else row
+        fh.write(json.dumps(jsonable(payload), allow_nan=False) + "\n")
         fh.flush()
         os.fsync(fh.fileno())
 
 
-def _finished(out: Path, tasks: Sequence[Task]) -> dict[str, Row]:
+def _finished(out: Path, tasks: Sequence[Task]) -> dict[str, BatchRow]:
     """Rows of runs already finished: recorded in results.jsonl, or a complete run directory
     whose row had not been appended yet (the batch was killed in between: append it now)."""
-    rows = {row["run_id"]: row for row in read_rows(out)}
+    rows = {row["run_id"]: BatchRow.from_json(row) for row in read_rows(out)}
     for task in tasks:
         row_file = Path(task.runs_dir) / task.run_id / ROW_FILE
         if task.run_id not in rows and row_file.is_file():
-            rows[task.run_id] = json.loads(row_file.read_text())
+            rows[task.run_id] = BatchRow.from_json(json.loads(row_file.read_text()))
             _append_row(out / "results.jsonl", rows[task.run_id])
     return {t.run_id: rows[t.run_id] for t in tasks if t.run_id in rows}
 
 
-def write_csv(path: Path, rows: Sequence[Row], keys: Sequence[str]) -> None:
+def write_csv(path: Path, rows: Sequence[BatchRow], keys: Sequence[str]) -> None:
     """``results.csv``: run_id, the swept keys, the result fields (lists as JSON, None empty)."""
     columns = ["run_id", *keys, *RESULT_FIELDS]
     tmp = path.with_name(path.name + ".tmp")
@@ -682,7 +438,8 @@ def write_csv(path: Path, rows: Sequence[Row], keys: Sequence[str]) -> None:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
-            writer.writerow([_csv_cell(row.get(c)) for c in columns])
+            flat = row.to_json()
+            writer.writerow([_csv_cell(flat.get(c)) for c in columns])
     os.replace(tmp, path)
 
 
@@ -753,22 +510,22 @@ class BatchResult:
 class _Recorder:
     """Appends each row to results.jsonl as it arrives and drives the progress bar."""
 
-    def __init__(self, out: Path, total: int, done: Mapping[str, Row], progress: bool) -> None:
+    def __init__(self, out: Path, total: int, done: Mapping[str, BatchRow], progress: bool) -> None:
         from tqdm import tqdm
 
         self.path = out / "results.jsonl"
-        self.failed = sum(row["outcome"] in FAILED for row in done.values())
-        self.reached = sum(row["outcome"] == "reached" for row in done.values())
+        self.failed = sum(outcomes.is_failure(row.outcome) for row in done.values())
+        self.reached = sum(row.reached for row in done.values())
         self.executed = 0
         self.bar = tqdm(total=total, initial=len(done), unit="run", desc="batch",
                         disable=None if progress else True, dynamic_ncols=True)  # fmt: skip
         self.bar.set_postfix(reached=self.reached, failed=self.failed)
 
-    def __call__(self, row: Row) -> None:
+    def __call__(self, row: BatchRow) -> None:
         _append_row(self.path, row)
         self.executed += 1
-        self.failed += row["outcome"] in FAILED
-        self.reached += row["outcome"] == "reached"
+        self.failed += outcomes.is_failure(row.outcome)
+        self.reached += row.reached
         self.bar.set_postfix(reached=self.reached, failed=self.failed, refresh=False)
         self.bar.update(1)
 
@@ -866,14 +623,13 @@ def run_batch(
                 address=address, progress=progress, runner=runner,
             )  # fmt: skip
         finally:
-            rows = [r for r in read_rows(out) if r["run_id"] in {t.run_id for t in tasks}]
+            ids = {t.run_id for t in tasks}
+            rows = [BatchRow.from_json(r) for r in read_rows(out) if r["run_id"] in ids]
             write_csv(out / "results.csv", rows, spec.keys)
-        from .batch_report import write_report
-
         summary = write_report(out, spec, tasks, rows)
     return BatchResult(
         out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
-        outcomes=dict(Counter(r["outcome"] for r in rows)), success_rate=summary["success"]["rate"],
+        outcomes=dict(Counter(str(r.outcome) for r in rows)), success_rate=summary["success"]["rate"],
         wilson95=tuple(summary["success"]["wilson95"]), wall_time_s=time.perf_counter() - start,
         worker_start_s=starts,
     )  # fmt: skip
@@ -882,6 +638,7 @@ def run_batch(
 __all__ = [
     "Axis",
     "BatchResult",
+    "BatchRow",
     "BatchSpec",
     "RunOptions",
     "Task",

@@ -17,35 +17,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import binomtest
 
-from .batch import FAILED, Axis, BatchSpec, Row, Task
-from .results import OUTCOMES, write_json
+from . import outcomes
+from .batch_spec import Axis, BatchRow, BatchSpec, Task, as_row
+from .results import load_run, write_json
 
-Z95 = 1.959963984540054  # standard normal quantile at 0.975
-ALL_OUTCOMES = OUTCOMES + FAILED
-OUTCOME_COLOURS = {
-    "reached": "tab:green", "stalled": "tab:orange", "collision": "tab:red",
-    "constraint_violation": "tab:purple", "timeout": "tab:gray", "diverged": "black",
-    "error": "tab:brown", "timeout_wall": "tab:pink",
-}  # fmt: skip
+ALL_OUTCOMES = tuple(str(o) for o in outcomes.ALL_OUTCOMES)
 LAYOUT_PANELS = 100  # the layout grid shows the first runs up to this many
 
 
-def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval for a binomial proportion (Wilson 1927).
-
-    centre = (p̂ + z²/2N)/(1 + z²/N), half-width = z/(1 + z²/N) · √(p̂(1−p̂)/N + z²/4N²), with
-    p̂ = successes/N; (0, 1) for N = 0.
-    """
+def wilson_interval(successes: int, trials: int) -> tuple[float, float]:
+    """The 95 % Wilson score interval for a binomial proportion (Wilson 1927); (0, 1) for N = 0."""
     if trials == 0:
         return 0.0, 1.0
-    p = successes / trials
-    scale = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / scale
-    half = z / scale * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends the rounding misses
-    hi = 1.0 if successes == trials else min(1.0, centre + half)
-    return lo, hi
+    ci = binomtest(successes, trials).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def is_replicate(axis: Axis) -> bool:
@@ -69,15 +56,15 @@ def _label(values: Mapping[str, Any], spec: BatchSpec) -> str:
     return "; ".join(parts) or "all runs"
 
 
-def _rate(rows: Sequence[Row]) -> dict[str, Any]:
-    reached = sum(row["outcome"] == "reached" for row in rows)
+def _rate(rows: Sequence[BatchRow]) -> dict[str, Any]:
+    reached = sum(row.reached for row in rows)
     lo, hi = wilson_interval(reached, len(rows))
     return {"runs": len(rows), "reached": reached, "rate": reached / len(rows) if rows else 0.0,
             "wilson95": [lo, hi]}  # fmt: skip
 
 
-def _outcome_counts(rows: Sequence[Row]) -> dict[str, int]:
-    counts = Counter(row["outcome"] for row in rows)
+def _outcome_counts(rows: Sequence[BatchRow]) -> dict[str, int]:
+    counts = Counter(str(row.outcome) for row in rows)
     return {o: counts.get(o, 0) for o in ALL_OUTCOMES} | {
         o: c for o, c in counts.items() if o not in ALL_OUTCOMES
     }
@@ -94,10 +81,12 @@ def distribution(values: Sequence[float]) -> dict[str, float | int | None]:
             "p25": float(q[1]), "median": float(q[2]), "p75": float(q[3]), "max": float(q[4])}  # fmt: skip
 
 
-def summarize(spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[Row]) -> dict[str, Any]:
-    """The batch summary (what summary.json holds)."""
+def summarize(spec: BatchSpec, tasks: Sequence[Task],
+              rows: Sequence[BatchRow | Mapping[str, Any]]) -> dict[str, Any]:  # fmt: skip
+    """The batch summary (what summary.json holds); rows as BatchRow or as read from results.jsonl."""
+    rows = [as_row(row) for row in rows]
     keys = group_keys(spec)
-    groups: dict[str, list[Row]] = {}
+    groups: dict[str, list[BatchRow]] = {}
     values_of: dict[str, dict[str, Any]] = {}
     for task in tasks:  # group order = grid order
         label = _label(task.values, spec)
@@ -105,7 +94,7 @@ def summarize(spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[Row]) -> di
         values_of.setdefault(label, {k: task.values[k] for k in keys})
     by_id = {task.run_id: _label(task.values, spec) for task in tasks}
     for row in rows:
-        groups[by_id[row["run_id"]]].append(row)
+        groups[by_id[row.run_id]].append(row)
     return {
         "source": spec.source,
         "backend": spec.options.backend,
@@ -117,8 +106,8 @@ def summarize(spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[Row]) -> di
         "replicate_keys": [k for axis in spec.axes if is_replicate(axis) for k in axis.keys],
         "groups": [{"label": label, "values": values_of[label], **_rate(members),
                     "outcomes": _outcome_counts(members)} for label, members in groups.items()],
-        "final_distance": distribution([r["final_distance"] for r in rows]),
-        "time_to_target": distribution([r["t_final"] for r in rows if r["outcome"] == "reached"]),
+        "final_distance": distribution([r.final_distance for r in rows]),
+        "time_to_target": distribution([r.t_final for r in rows if r.reached]),
     }  # fmt: skip
 
 
@@ -207,7 +196,7 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
     for ax in axes.flat[len(items) :]:
         ax.set_axis_off()
     for ax, (run_id, outcome, scenario, states) in zip(axes.flat, items, strict=False):
-        colour = OUTCOME_COLOURS.get(outcome, "tab:cyan")
+        colour = outcomes.colour(outcome)
         draw_workspace(ax, scenario)
         ax.plot(states[:, 0], states[:, 1], "-", color=colour, lw=0.8)
         draw_robot(ax, scenario, states[-1], discs=False, color=colour)
@@ -220,21 +209,21 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
             spine.set_edgecolor(colour)
             spine.set_linewidth(1.5)
     seen = dict.fromkeys(outcome for _, outcome, _, _ in items)
-    handles = [Patch(color=OUTCOME_COLOURS.get(o, "tab:cyan"), label=o) for o in seen]
+    handles = [Patch(color=outcomes.colour(o), label=o) for o in seen]
     fig.legend(handles=handles, loc="outside lower center", ncols=max(1, len(handles)), fontsize=8)
     shown = f"first {len(items)} of {total} runs" if len(items) < total else f"{total} runs"
     fig.suptitle(f"Final layouts ({shown}), coloured by outcome", fontsize=10)
     return fig
 
 
-def distributions_figure(summary: Mapping[str, Any], rows: Sequence[Row]):
+def distributions_figure(summary: Mapping[str, Any], rows: Sequence[BatchRow]):
     """Histograms of the final distance (finished runs) and of the time to target (reached)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8.0, 3.2), layout="constrained")
     left, right = fig.subplots(1, 2)
-    dist = [r["final_distance"] for r in rows if r["final_distance"] is not None]
-    times = [r["t_final"] for r in rows if r["outcome"] == "reached"]
+    dist = [r.final_distance for r in rows if r.final_distance is not None]
+    times = [r.t_final for r in rows if r.reached]
     for ax, data, label in ((left, dist, "final distance to the target [m]"),
                             (right, times, "time to target [s] (reached)")):  # fmt: skip
         if data:
@@ -246,28 +235,28 @@ def distributions_figure(summary: Mapping[str, Any], rows: Sequence[Row]):
     return fig
 
 
-def _layout_items(out: Path, tasks: Sequence[Task], rows: Sequence[Row]) -> Iterator[tuple]:
+def _layout_items(out: Path, tasks: Sequence[Task], rows: Sequence[BatchRow]) -> Iterator[tuple]:
     """(run_id, outcome, scenario, states) for the first runs: from the run directory, or, for a
     run without one (error, timeout_wall), the task's scenario at its initial state."""
     from .config import load_scenario
 
     by_id = {task.run_id: task for task in tasks}
     for row in rows[:LAYOUT_PANELS]:
-        run_dir = out / "runs" / row["run_id"]
+        run_dir = out / "runs" / row.run_id
         if (run_dir / "trajectory.npz").is_file():
-            scenario = load_scenario(run_dir / "scenario.yaml")
-            with np.load(run_dir / "trajectory.npz") as data:
-                states = np.asarray(data["state"])
+            run = load_run(run_dir)
+            scenario, states = run.scenario, run.state
         else:
-            task = by_id[row["run_id"]]
+            task = by_id[row.run_id]
             scenario = load_scenario(task.base, overrides=task.overrides)
             states = np.asarray(scenario.initial_state)[None, :]
-        yield row["run_id"], row["outcome"], scenario, states
+        yield row.run_id, row.outcome, scenario, states
 
 
 def write_report(out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task],
-                 rows: Sequence[Row]) -> dict[str, Any]:  # fmt: skip
+                 rows: Sequence[BatchRow]) -> dict[str, Any]:  # fmt: skip
     """Write summary.json, summary.md and figures/ (success_rate, layouts, distributions)."""
+    rows = [as_row(row) for row in rows]
     import matplotlib
 
     from .plots import save_figure

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from .kinematics import input_matrix
-from .potentials import _lyapunov_kernel
+from .potentials import _lyapunov_kernel, family_minima_kernel_args, state_minima
 from .scenario import DELTA_AT, LENGTHS_AT, ControlParams
 
 
@@ -86,3 +86,18 @@ def closed_loop_rhs(params: ControlParams, state: np.ndarray) -> np.ndarray:
 def closed_loop_jacobian(params: ControlParams, state: np.ndarray) -> np.ndarray:
     """∂ẋ/∂x of the closed loop by central differences (for the stiff ODE solvers)."""
     return _rhs_jacobian_kernel(np.asarray(state, dtype=float), *params)
+
+
+def sample_signals(params: ControlParams, states: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u (T, n+2), L (T,), L̇ (T,) and family minima (T, 5) at each sampled state (both backends)."""
+    count = states.shape[0]
+    n_nu = params.delta.shape[0]
+    u = np.empty((count, n_nu))
+    lyap = np.empty(count)
+    ldot = np.empty(count)
+    minima = np.empty((count, 5))
+    avoid_args = family_minima_kernel_args(params)
+    for i in range(count):
+        u[i], _, _, lyap[i], ldot[i] = _control_kernel(states[i], *params)
+        minima[i] = state_minima(avoid_args, states[i])
+    return u, lyap, ldot, minima

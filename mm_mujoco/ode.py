@@ -1,69 +1,32 @@
 """The ideal backend: system (2) under the Theorem 1 controller, integrated by a stiff solver.
 
-The run ends with a recorded outcome, never an exception: ``reached`` (end-effector in the target
-disc, every |ν_r| < sim.speed_tol), ``stalled`` (the same speeds and every |G_r/δ_r| < sim.stall_tol
-outside the target: the quasi-static velocity −G/δ the controller tends to is ~0),
-``collision`` (a W, EO or RO avoidance function ≤ 0), ``constraint_violation`` (an S or U function
-≤ 0), ``timeout`` (sim.t_max), ``diverged`` (non-finite state or solver failure).
+The run ends with a recorded outcome, never an exception (the rules: :mod:`mm_mujoco.outcomes`).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 
 import numpy as np
 from scipy import integrate
 
-from .controller import _control_kernel, _rhs_jacobian_kernel, _rhs_kernel
+from . import outcomes
+from .controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
+from .outcomes import Outcome
 from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
-from .scenario import ControlParams, Scenario
+from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
-_COLLISION_FAMILIES = (0, 1, 2)  # W, EO, RO
+
+# Old homes, kept until the MuJoCo backend imports them from outcomes / controller.
+classify = outcomes.classify
+describe_outcome = outcomes.describe
+__all__ = ["classify", "describe_outcome", "propagate", "sample_signals", "simulate"]
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> str | None:
-    """The outcome a state ends the run with, or None to go on (shared by both backends)."""
-    if not np.all(np.isfinite(state)):
-        return "diverged"
-    if np.any(minima[list(_COLLISION_FAMILIES)] <= 0):
-        return "collision"
-    if np.any(minima[3:] <= 0):
-        return "constraint_violation"
-    n = scenario.n
-    nu = state[n + 3 :]
-    if np.max(np.abs(nu)) >= scenario.sim.speed_tol:
-        return None
-    inside = math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius
-    if inside:
-        return "reached"
-    big_g = _control_kernel(state, *scenario.params)[1]
-    if np.max(np.abs(big_g / scenario.params.delta)) < scenario.sim.stall_tol:
-        return "stalled"
-    return None
-
-
-def sample_signals(params: ControlParams, states: np.ndarray) -> tuple[np.ndarray, ...]:
-    """u (T, n+2), L (T,), L̇ (T,) and family minima (T, 5) at each sampled state."""
-    count = states.shape[0]
-    n_nu = params.delta.shape[0]
-    u = np.empty((count, n_nu))
-    lyap = np.empty(count)
-    ldot = np.empty(count)
-    minima = np.empty((count, 5))
-    avoid_args = family_minima_kernel_args(params)
-    for i in range(count):
-        u[i], _, _, lyap[i], ldot[i] = _control_kernel(states[i], *params)
-        minima[i] = state_minima(avoid_args, states[i])
-    return u, lyap, ldot, minima
-
-
-def simulate(
-    scenario: Scenario, progress: Callable[[float], None] | None = None
-) -> Run:
+def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
     """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc)."""
     start_wall = time.perf_counter()
     params = scenario.params
@@ -86,7 +49,7 @@ def simulate(
         step_message = solver.step()
         t, x = solver.t, solver.y
         if solver.status == "failed":
-            outcome, message = "diverged", f"solver failed at t = {t:.4g}: {step_message}"
+            outcome, message = outcomes.solver_failure(t, step_message)
             break
         if next_sample <= t:
             dense = solver.dense_output()
@@ -94,9 +57,9 @@ def simulate(
                 times.append(next_sample)
                 states.append(dense(next_sample))
                 next_sample = sim.output_dt * (len(times))
-        outcome = classify(scenario, x, state_minima(avoid_args, x))
+        outcome = outcomes.classify(scenario, x, state_minima(avoid_args, x))
         if outcome is None and solver.status == "finished":
-            outcome = "timeout"
+            outcome = Outcome.TIMEOUT
         if progress is not None:
             progress(t)
     if times[-1] < solver.t:
@@ -106,29 +69,12 @@ def simulate(
     state_arr = np.asarray(states)
     u, lyap, ldot, minima = sample_signals(params, state_arr)
     if not message:
-        message = describe_outcome(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
+        message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
         extra_summary={"solver": sim.method, "solver_steps": int(getattr(solver, "nfev", 0))},
     )  # fmt: skip
-
-
-def describe_outcome(outcome: str, scenario: Scenario, state, minima, t: float) -> str:
-    """A one-line description of how a run ended (shared by both backends)."""
-    dist = math.hypot(*(state[:2] - scenario.target_center))
-    if outcome == "reached":
-        return f"end-effector in the target at t = {t:.2f} s"
-    if outcome == "stalled":
-        return f"stalled {dist:.2f} m from the target at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"
-    if outcome == "timeout":
-        return f"t_max = {t:.1f} s reached {dist:.2f} m from the target"
-    if outcome in ("collision", "constraint_violation"):
-        from .potentials import FAMILIES
-
-        fam = [FAMILIES[i] for i in range(5) if minima[i] <= 0]
-        return f"avoidance function(s) {', '.join(fam)} ≤ 0 at t = {t:.3f} s"
-    return f"non-finite state at t = {t:.3g} s"
 
 
 def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarray:

@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 
 from .config import load_scenario, save_scenario
+from .outcomes import RUN_OUTCOMES, Outcome
 from .potentials import FAMILIES
 from .scenario import Scenario
 
-OUTCOMES = ("reached", "stalled", "collision", "constraint_violation", "timeout", "diverged")
+OUTCOMES = tuple(str(o) for o in RUN_OUTCOMES)  # the outcome names a run can record
 CORE_ARRAYS = ("t", "state", "u", "L", "Ldot") + tuple(f"min_{f}" for f in FAMILIES)
 
 
@@ -34,7 +35,7 @@ class Run:
 
     scenario: Scenario
     backend: str
-    outcome: str
+    outcome: Outcome
     t: np.ndarray
     state: np.ndarray
     u: np.ndarray
@@ -61,10 +62,10 @@ class Run:
         return {**core, **self.extra_arrays}
 
     def summary(self) -> dict[str, Any]:
-        min_avoid = {f: _finite_or_none(np.min(self.minima[:, i])) for i, f in enumerate(FAMILIES)}
+        min_avoid = {f: finite_or_none(np.min(self.minima[:, i])) for i, f in enumerate(FAMILIES)}
         out: dict[str, Any] = {
             "backend": self.backend,
-            "outcome": self.outcome,
+            "outcome": str(self.outcome),
             "message": self.message,
             "t_final": self.t_final,
             "final_distance": self.final_distance,
@@ -78,7 +79,10 @@ class Run:
         return out
 
 
-def _finite_or_none(value: float) -> float | None:
+def finite_or_none(value: Any) -> float | None:
+    """A JSON-safe float: None for None, NaN and ±inf (the one NaN→null rule of every output)."""
+    if value is None:
+        return None
     value = float(value)
     return value if math.isfinite(value) else None
 
@@ -93,8 +97,8 @@ def jsonable(value: Any) -> Any:
         return jsonable(value.tolist())
     if isinstance(value, np.generic):
         value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+    if isinstance(value, float):
+        return finite_or_none(value)
     return value
 
 
@@ -113,8 +117,14 @@ def prepare_run_dir(out_dir: str | Path, scenario: Scenario) -> Path:
     return out
 
 
-def write_run(run: Run, out_dir: str | Path, figures: bool = True) -> Path:
-    """Write trajectory.npz and summary.json (and the figures) into a prepared run directory."""
+def write_run(run: Run, out_dir: str | Path, figures: bool = False) -> Path:
+    """Write trajectory.npz and summary.json into a prepared run directory.
+
+    The store draws no figures (:func:`mm_mujoco.api.execute` calls :mod:`mm_mujoco.plots` after
+    writing the run); ``figures`` stays only so that older callers' ``figures=False`` still works.
+    """
+    if figures:
+        raise ValueError("figures: write_run draws none; call mm_mujoco.plots.run_figures")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not (out / "scenario.yaml").exists():
@@ -123,10 +133,6 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = True) -> Path:
     np.savez_compressed(tmp, **run.arrays())
     os.replace(tmp, out / "trajectory.npz")
     write_json(out / "summary.json", run.summary())
-    if figures:
-        from .plots import run_figures
-
-        run_figures(run, out / "figures")
     return out
 
 
@@ -142,7 +148,7 @@ def load_run(run_dir: str | Path) -> Run:
     known = {"backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
              "wall_time_s", "n_links", "samples", "random_seed"}  # fmt: skip
     return Run(
-        scenario=scenario, backend=summary["backend"], outcome=summary["outcome"], minima=minima,
+        scenario=scenario, backend=summary["backend"], outcome=Outcome(summary["outcome"]), minima=minima,
         wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
         extra_arrays=arrays, extra_summary={k: v for k, v in summary.items() if k not in known},
         **core,

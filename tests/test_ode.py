@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import mm_mujoco as mm
-from mm_mujoco import ode
+from mm_mujoco import ode, outcomes
 from mm_mujoco.config import bundled_config_path
 
 from conftest import chain_config
@@ -68,11 +68,11 @@ def test_classify_names_each_outcome():
     sc = mm.load_scenario(chain_config(3))
     x = sc.initial_state.copy()
     minima = np.ones(5)
-    assert ode.classify(sc, x, minima) is None
-    assert ode.classify(sc, np.full_like(x, np.nan), minima) == "diverged"
-    assert ode.classify(sc, x, np.array([1, -0.1, 1, 1, 1.0])) == "collision"
-    assert ode.classify(sc, x, np.array([1, 1, 1, 1, -0.1])) == "constraint_violation"
+    assert outcomes.classify(sc, x, minima) is None
+    assert outcomes.classify(sc, np.full_like(x, np.nan), minima) == "diverged"
+    assert outcomes.classify(sc, x, np.array([1, -0.1, 1, 1, 1.0])) == "collision"
+    assert outcomes.classify(sc, x, np.array([1, 1, 1, 1, -0.1])) == "constraint_violation"
     rest = x.copy()
     rest[:2] = sc.target_center
     rest[6:] = 0
-    assert ode.classify(sc, rest, minima) == "reached"
+    assert outcomes.classify(sc, rest, minima) == "reached"

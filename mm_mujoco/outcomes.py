@@ -1,0 +1,149 @@
+"""How a run ends: the :class:`Outcome` names, the rules both backends apply, their descriptions.
+
+A run ends with a recorded outcome, never an exception (Theorem 1's conditions, checked per state):
+
+- ``reached``: end-effector in the target disc and every |ν_r| < sim.speed_tol;
+- ``stalled``: the same speeds and every |G_r/δ_r| < sim.stall_tol outside the target (the
+  quasi-static velocity −G/δ the controller tends to is ~0: a local minimum of L);
+- ``collision``: a W, EO or RO avoidance function ≤ 0 (and, in MuJoCo, any physical contact);
+- ``constraint_violation``: an S or U avoidance function ≤ 0;
+- ``timeout``: sim.t_max reached;
+- ``diverged``: a non-finite state, a solver failure, or a MuJoCo warning.
+
+A batch records two more for runs that did not finish a simulation (:data:`BATCH_FAILURES`):
+``error`` (the run raised) and ``timeout_wall`` (the batch's wall-clock limit killed it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from enum import StrEnum
+from typing import NamedTuple
+
+import numpy as np
+
+from .controller import _control_kernel
+from .potentials import FAMILIES
+from .scenario import Scenario
+
+
+class Outcome(StrEnum):
+    """The recorded end of a run (a ``str``: ``Outcome.REACHED == "reached"``)."""
+
+    REACHED = "reached"
+    STALLED = "stalled"
+    COLLISION = "collision"
+    CONSTRAINT_VIOLATION = "constraint_violation"
+    TIMEOUT = "timeout"
+    DIVERGED = "diverged"
+    ERROR = "error"
+    TIMEOUT_WALL = "timeout_wall"
+
+
+RUN_OUTCOMES = (Outcome.REACHED, Outcome.STALLED, Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION,
+                Outcome.TIMEOUT, Outcome.DIVERGED)  # fmt: skip
+BATCH_FAILURES = (Outcome.ERROR, Outcome.TIMEOUT_WALL)  # a batch run that finished no simulation
+ALL_OUTCOMES = RUN_OUTCOMES + BATCH_FAILURES
+
+DESCRIPTIONS = {
+    Outcome.REACHED: "end-effector in the target disc, every speed below sim.speed_tol",
+    Outcome.STALLED: "at rest outside the target with G/δ ≈ 0 (a local minimum of L)",
+    Outcome.COLLISION: "a wall or obstacle avoidance function ≤ 0, or a physical contact (MuJoCo)",
+    Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0",
+    Outcome.TIMEOUT: "sim.t_max reached first",
+    Outcome.DIVERGED: "non-finite state, solver failure or MuJoCo warning",
+    Outcome.ERROR: "the run raised an exception (batch)",
+    Outcome.TIMEOUT_WALL: "the batch's wall-clock limit stopped the run",
+}
+COLOURS = {  # matplotlib colours of the batch figures
+    Outcome.REACHED: "tab:green", Outcome.STALLED: "tab:orange", Outcome.COLLISION: "tab:red",
+    Outcome.CONSTRAINT_VIOLATION: "tab:purple", Outcome.TIMEOUT: "tab:gray",
+    Outcome.DIVERGED: "black", Outcome.ERROR: "tab:brown", Outcome.TIMEOUT_WALL: "tab:pink",
+}  # fmt: skip
+UNKNOWN_COLOUR = "tab:cyan"
+
+COLLISION_FAMILIES = (0, 1, 2)  # W, EO, RO: positions in the (5,) family minima
+CONSTRAINT_FAMILIES = (3, 4)  # S, U
+# The MuJoCo kernel's pre-check hands a slow state to classify when max|G/δ| < this × stall_tol
+# (G is evaluated at the controller's start state there, so it keeps a 100× margin).
+STALL_PRECHECK_MARGIN = 100.0
+
+
+class Ending(NamedTuple):
+    """An outcome and the one-line message recorded with it."""
+
+    outcome: Outcome
+    message: str
+
+
+def colour(outcome: str) -> str:
+    """The figure colour of an outcome (a fixed one for a name this module does not know)."""
+    return COLOURS.get(outcome, UNKNOWN_COLOUR)  # type: ignore[call-overload]
+
+
+def is_failure(outcome: str) -> bool:
+    """A batch run that did not finish a simulation (``error``, ``timeout_wall``)."""
+    return outcome in BATCH_FAILURES
+
+
+def at_rest(scenario: Scenario, state: np.ndarray) -> bool:
+    """Every speed |ν_r| below sim.speed_tol (the pre-condition of reached and stalled)."""
+    return bool(np.max(np.abs(state[scenario.n + 3 :])) < scenario.sim.speed_tol)
+
+
+def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
+    """The outcome a state ends the run with, or None to go on (both backends).
+
+    ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``.
+    """
+    if not np.all(np.isfinite(state)):
+        return Outcome.DIVERGED
+    if np.any(minima[list(COLLISION_FAMILIES)] <= 0):
+        return Outcome.COLLISION
+    if np.any(minima[list(CONSTRAINT_FAMILIES)] <= 0):
+        return Outcome.CONSTRAINT_VIOLATION
+    if not at_rest(scenario, state):
+        return None
+    if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
+        return Outcome.REACHED
+    big_g = _control_kernel(state, *scenario.params)[1]
+    if np.max(np.abs(big_g / scenario.params.delta)) < scenario.sim.stall_tol:
+        return Outcome.STALLED
+    return None
+
+
+def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.ndarray, t: float) -> str:
+    """A one-line description of how a run ended (both backends)."""
+    dist = math.hypot(*(state[:2] - scenario.target_center))
+    if outcome == Outcome.REACHED:
+        return f"end-effector in the target at t = {t:.2f} s"
+    if outcome == Outcome.STALLED:
+        return f"stalled {dist:.2f} m from the target at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"
+    if outcome == Outcome.TIMEOUT:
+        return f"t_max = {t:.1f} s reached {dist:.2f} m from the target"
+    if outcome in (Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION):
+        fam = [FAMILIES[i] for i in range(5) if minima[i] <= 0]
+        return f"avoidance function(s) {', '.join(fam)} ≤ 0 at t = {t:.3f} s"
+    return f"non-finite state at t = {t:.3g} s"
+
+
+# ---------------------------------------------------------------- rules of one backend
+def solver_failure(t: float, detail: str) -> Ending:
+    """ODE: the stiff solver gave up."""
+    return Ending(Outcome.DIVERGED, f"solver failed at t = {t:.4g}: {detail}")
+
+
+def contact(pairs: Sequence[str], t: float) -> Ending:
+    """MuJoCo: any physical robot–obstacle or robot–wall contact is a collision."""
+    return Ending(Outcome.COLLISION, f"contact {', '.join(pairs)} at t = {t:.3f} s")
+
+
+def mujoco_warning(warnings: Sequence[str], t: float) -> Ending:
+    """MuJoCo: a simulator warning (it resets mjData) ends the run as diverged."""
+    return Ending(Outcome.DIVERGED, f"MuJoCo warning at t = {t:.4g} s: {', '.join(warnings)}")
+
+
+def non_finite(t: float) -> Ending:
+    """MuJoCo: a non-finite state read from mjData."""
+    return Ending(Outcome.DIVERGED, f"non-finite state at t = {t:.4g} s")
