@@ -39,9 +39,10 @@ from numba import njit
 
 from .errors import ConfigError
 from .kinematics import body_centres
+from .platforms import get_platform, platform_names
 from .scenario import Scenario
 
-PLATFORMS = ("wheeled", "ideal")
+PLATFORMS = platform_names()
 DISC_GROUP = 4  # MuJoCo shows geom groups 0–2 by default: 4 is hidden until a viewer enables it
 VISIBLE_DISC_GROUP = 2
 COLLISION_GROUP = 3  # hidden collision proxies (the sphere wheels)
@@ -109,9 +110,7 @@ def heights(scenario: Scenario) -> Heights:
 
 def check_platform(platform: str) -> str:
     """The platform name, or a ConfigError listing the valid ones."""
-    if platform not in PLATFORMS:
-        raise ConfigError(f"mujoco.platform: {platform!r} is not one of {', '.join(PLATFORMS)}")
-    return platform
+    return get_platform(platform).name
 
 
 def max_curvature(scenario: Scenario) -> float:
