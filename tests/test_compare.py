@@ -205,3 +205,19 @@ def test_ideal_platform_agrees_with_the_ode_without_obstacles(ode_run):
     assert r["outcome"] == {"ode": "reached", "mujoco": "reached", "agree": True}
     assert r["path"]["ee"]["frechet"] <= IDEAL_FRECHET_BOUND
     assert abs(r["timing"]["arrival_time_ratio"] - 1.0) <= IDEAL_ARRIVAL_BOUND
+
+
+def test_the_result_is_typed_and_its_verdicts_reach_the_json(ode_run):
+    from mm_mujoco import fidelity
+
+    hold = round(DELAY / ode_run.scenario.sim.output_dt)
+    result = fidelity.measure(ode_run, _fake(ode_run, hold=hold), resync_count=0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.episode_count = 0
+    assert result.judgement.space_time == "time_lag"  # the same path, one second late
+    assert result.judgement.cause_tally[0].cause == "time lag"
+    data = result.to_json()
+    assert data["judgement"]["space_time"] == "time_lag" and "series" not in data
+    assert data["episodes"][0]["causes"][0]["cause"] == "time lag"
+    same = fidelity.measure(ode_run, ode_run, resync_count=0).judgement
+    assert (same.space_time, same.accumulated, same.carried_over) == ("agree", False, ())
