@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from . import yaml_io
+from .bounds import integer
 from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
 from .potentials import FAMILIES, avoidance
 from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
@@ -133,11 +135,7 @@ def _non_negative(value: Any, path: str) -> float:
 
 
 def _integer(value: Any, path: str, minimum: int = 0) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-        raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
-    if value < minimum:
-        raise ConfigError(f"{path}: must be >= {minimum}, got {int(value)}")
-    return int(value)
+    return integer(value, path, minimum)  # finite, whole, and within int64 (bounds.py)
 
 
 def _vector(
@@ -176,28 +174,9 @@ def _is_nested(value: Sequence[Any]) -> bool:
 
 
 # ---------------------------------------------------------------- loading
-class _SafeLoader(yaml.SafeLoader):
-    """safe_load's loader: tags that construct objects are refused."""
-
-
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load`` semantics; every failure is a ConfigError."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such config file")
-    try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_SafeLoader)  # noqa: S506
-    except yaml.constructor.ConstructorError as exc:
-        mark = exc.problem_mark
-        where = f" (line {mark.line + 1})" if mark else ""
-        raise ConfigError(f"{path}: YAML tag not allowed{where}: {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    """Read a YAML mapping with the strict loader (:mod:`mm_mujoco.yaml_io`); errors are ConfigErrors."""
+    data = yaml_io.load_file(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -213,11 +192,16 @@ def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
 
 
 def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
-    """Set ``a.b.0.c`` in a nested mapping (list items by index), creating mappings as needed."""
+    """Set ``a.b.0.c`` in a nested mapping (list items by index).
+
+    A key the mapping lacks starts from its default (``robot.links.0`` on a config without
+    ``robot.links`` indexes the default links), else from an empty mapping.
+    """
     parts = dotted_key.split(".")
     if not dotted_key or any(not p for p in parts):
         raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
     node: Any = raw
+    default: Any = default_scenario_dict()
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         where = ".".join(parts[: i + 1])
@@ -228,11 +212,13 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
                 node[int(part)] = value
             else:
                 node = node[int(part)]
+            default = default[int(part)] if isinstance(default, list) and int(part) < len(default) else None
         elif isinstance(node, dict):
+            default = default.get(part) if isinstance(default, dict) else None
             if last:
                 node[part] = value
             else:
-                node = node.setdefault(part, {})
+                node = node.setdefault(part, copy.deepcopy(default) if default is not None else {})
         else:
             raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
 
@@ -242,11 +228,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ConfigError(f"--set {text!r}: expected key.path=value")
-    try:
-        parsed = yaml.load(value, Loader=_SafeLoader)  # noqa: S506
-    except yaml.YAMLError:
-        raise ConfigError(f"--set {key}: value {value!r} is not valid YAML") from None
-    return key.strip(), parsed
+    return key.strip(), yaml_io.loads(value, f"--set {key}")
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:

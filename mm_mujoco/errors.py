@@ -23,3 +23,7 @@ class PlacementError(ConfigError):
 
 class RenderError(MmError):
     """Offscreen rendering or video encoding failed (bad option, or no GL context)."""
+
+
+class RunDirError(MmError):
+    """An output folder cannot take this run: in use, an existing file, not a run folder, read-only."""

@@ -9,11 +9,12 @@ An obstacle that would cover an initial body (inflated by its radius plus ``marg
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
+from .bounds import MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, integer
 from .errors import ConfigError, PlacementError
 from .kinematics import body_centres
 from .scenario import Scenario
@@ -50,14 +51,39 @@ def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
     if not isinstance(block, Mapping):
         raise ConfigError(f"{path}: expected a mapping like {{seed: 0, ellipses: 20, rods: 20}}")
     out = dict(DEFAULTS, **block)
-    for key in ("seed", "ellipses", "rods", "max_attempts"):
-        value = out[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "max_attempts" else 0):
-            raise ConfigError(f"{path}.{key}: expected a non-negative integer, got {value!r}")
+    out["seed"] = integer(out["seed"], f"{path}.seed")
+    out["max_attempts"] = integer(out["max_attempts"], f"{path}.max_attempts", minimum=1)
+    for key in ("ellipses", "rods"):
+        out[key] = integer(out[key], f"{path}.{key}", maximum=MAX_RANDOM_OBSTACLES)
     margin = out["margin"]
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
         raise ConfigError(f"{path}.margin: expected a number >= 0, got {margin!r}")
     return out
+
+
+class _Budget:
+    """Placement attempts left for the whole layout (:data:`MAX_PLACEMENT_ATTEMPTS`)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.left = MAX_PLACEMENT_ATTEMPTS
+
+    def place(self, kind: str, index: int, draw: Callable[[], tuple | None], attempts: int) -> tuple:
+        """The first clear draw of ``draw()`` within ``attempts`` tries and the layout's budget."""
+        for _ in range(min(attempts, self.left)):
+            self.left -= 1
+            found = draw()
+            if found is not None:
+                return found
+        if self.left == 0:
+            raise PlacementError(
+                f"{self.path}: gave up at {kind} {index}: the layout used all "
+                f"{MAX_PLACEMENT_ATTEMPTS} placement attempts (fewer obstacles, or a smaller margin)"
+            )
+        raise PlacementError(
+            f"{self.path}: could not place {kind} {index} clear of the robot and target "
+            f"in {attempts} attempts"
+        )
 
 
 def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles.random"):
@@ -74,35 +100,24 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
     points, radii = _clearances(base, float(spec["margin"]))
     if np.any(eta <= 8.0):
         raise PlacementError(f"{path}: the workspace must exceed 8 m per side for Table II obstacles")
-    ellipses: list[tuple] = []
-    for index in range(spec["ellipses"]):
-        for _ in range(spec["max_attempts"]):
-            center = rng.uniform([3.0, 3.0], eta - 3.0)
-            axes = 3.0 - rng.uniform(0.0, 3.0, size=2)  # (0, 3]: a zero axis is degenerate
-            angle = rng.uniform(-math.pi, math.pi)
-            gamma = rng.uniform(1.0, 5.0, size=bodies)
-            if _ellipse_clear(points, radii, center, axes, angle):
-                ellipses.append((center, axes, angle, gamma))
-                break
-        else:
-            raise PlacementError(
-                f"{path}: could not place ellipse {index} clear of the robot and target "
-                f"in {spec['max_attempts']} attempts"
-            )
-    rods: list[tuple] = []
-    for index in range(spec["rods"]):
-        for _ in range(spec["max_attempts"]):
-            start = rng.uniform([4.0, 4.0], eta - 4.0)
-            end = start + rng.uniform(-4.0, 4.0, size=2)
-            sigma = 1.0 - rng.uniform(0.0, 1.0, size=bodies)  # (0, 1]: σ must be > 0
-            if np.hypot(*(end - start)) > 1e-6 and _rod_clear(points, radii, start, end):
-                rods.append((start, end, sigma))
-                break
-        else:
-            raise PlacementError(
-                f"{path}: could not place rod {index} clear of the robot and target "
-                f"in {spec['max_attempts']} attempts"
-            )
+    budget = _Budget(path)
+
+    def ellipse() -> tuple | None:
+        center = rng.uniform([3.0, 3.0], eta - 3.0)
+        axes = 3.0 - rng.uniform(0.0, 3.0, size=2)  # (0, 3]: a zero axis is degenerate
+        angle = rng.uniform(-math.pi, math.pi)
+        gamma = rng.uniform(1.0, 5.0, size=bodies)
+        return (center, axes, angle, gamma) if _ellipse_clear(points, radii, center, axes, angle) else None
+
+    def rod() -> tuple | None:
+        start = rng.uniform([4.0, 4.0], eta - 4.0)
+        end = start + rng.uniform(-4.0, 4.0, size=2)
+        sigma = 1.0 - rng.uniform(0.0, 1.0, size=bodies)  # (0, 1]: σ must be > 0
+        clear = np.hypot(*(end - start)) > 1e-6 and _rod_clear(points, radii, start, end)
+        return (start, end, sigma) if clear else None
+
+    ellipses = [budget.place("ellipse", i, ellipse, spec["max_attempts"]) for i in range(spec["ellipses"])]
+    rods = [budget.place("rod", i, rod, spec["max_attempts"]) for i in range(spec["rods"])]
     ell = [
         np.array([e[0] for e in ellipses]).reshape(-1, 2),
         np.array([e[1] for e in ellipses]).reshape(-1, 2),

@@ -1,0 +1,313 @@
+"""Run folders as transactions, and the one atomic file write.
+
+Rules (public; the README states them too):
+
+* **One run per folder at a time.** A run takes an exclusive lock on its output folder ``D``
+  (``flock`` on the hidden sibling ``.D.lock``, released by the kernel when the process dies); a
+  second run into ``D`` is refused: "D is in use by another run (pid N)".
+* **Staged, then published whole.** Every file is written into a private sibling folder
+  ``.D.staging-<pid>-<random>``; only when the run has ended with a recorded outcome does the
+  staging folder replace ``D`` (an atomic exchange where the file system offers one,
+  ``renameat2(RENAME_EXCHANGE)``, else two renames). A folder therefore always holds exactly one
+  run: a rerun replaces it whole, and a failed or interrupted rerun leaves it untouched.
+* **Refusals.** ``D`` that is an existing file, a non-empty folder that is not a run folder (no
+  ``scenario.yaml`` and ``summary.json``), or a folder that is not writable is refused before
+  anything is written.
+* **No partial file under a final name.** :func:`atomic_file` writes to a hidden temporary beside the
+  target and renames it into place after an fsync; every exit path (exception, Ctrl-C, SIGTERM turned
+  into an exception by the CLI) removes the temporary, and a transaction that does not commit removes
+  its staging folder and any parent folders it created. A process killed with SIGKILL leaves its
+  staging folder behind; the next run into ``D`` removes it under the lock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import os
+import shutil
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import TracebackType
+
+from .errors import RunDirError
+
+RUN_MARKERS = ("scenario.yaml", "summary.json")  # a folder holding both is a run folder
+_RENAME_EXCHANGE = 2  # linux/fs.h
+_AT_FDCWD = -100
+
+
+# ---------------------------------------------------------------------------------------------
+# atomic files
+# ---------------------------------------------------------------------------------------------
+
+
+def temporary_name(path: Path) -> Path:
+    """A hidden, unique temporary beside ``path`` that keeps its suffix (writers infer formats)."""
+    return path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path to write; on success it replaces ``path`` (after an fsync).
+
+    On any exception (KeyboardInterrupt included) the temporary is removed and ``path`` is left as
+    it was: a reader never sees a partial file under the final name.
+    """
+    path = Path(path)
+    tmp = temporary_name(path)
+    try:
+        yield tmp
+        _fsync_path(tmp)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write text (UTF-8) or bytes to ``path`` atomically."""
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    with atomic_file(path) as tmp:
+        tmp.write_bytes(raw)
+    return Path(path)
+
+
+def _fsync_path(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):  # not every file system lets a directory be fsynced
+        _fsync_path(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# the lock
+# ---------------------------------------------------------------------------------------------
+
+
+def _holder(fd: int) -> str:
+    with contextlib.suppress(OSError, ValueError):
+        text = os.pread(fd, 32, 0).decode().strip()
+        if text:
+            return f"pid {int(text)}"
+    return "pid unknown"
+
+
+class _Lock:
+    """An exclusive, non-blocking ``flock`` on a lock file that the holder removes on release."""
+
+    def __init__(self, path: Path, what: Path) -> None:
+        self.path = path
+        self.fd = self._acquire(what)
+
+    def _acquire(self, what: Path) -> int:
+        import fcntl
+
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _holder(fd)
+                os.close(fd)
+                raise RunDirError(f"{what} is in use by another run ({holder})") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                return fd
+            os.close(fd)  # the holder removed the file between our open and flock: take the new one
+
+    def release(self) -> None:
+        if self.fd < 0:
+            return
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()  # while still held: a waiter re-checks the inode (see _acquire)
+        os.close(self.fd)
+        self.fd = -1
+
+
+# ---------------------------------------------------------------------------------------------
+# the transaction
+# ---------------------------------------------------------------------------------------------
+
+
+def is_run_dir(path: Path) -> bool:
+    """Whether ``path`` is a folder a run wrote (it holds scenario.yaml and summary.json)."""
+    return all((path / name).is_file() for name in RUN_MARKERS)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2); False where the system cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+class RunDir:
+    """A transaction on the run folder ``final``: lock, stage, then publish whole or not at all.
+
+    Usage::
+
+        with RunDir(out) as run_dir:
+            write files under run_dir.stage
+            run_dir.commit()        # only once the run has a recorded outcome
+
+    Leaving the block without :meth:`commit` (an exception, an interrupt) discards the staging
+    folder and leaves ``final`` as it was. ``update=True`` starts the stage as a hard-linked copy
+    of the existing run (for verbs that add files to a finished run); writers must then replace
+    files (as :func:`atomic_file` does), never write into one in place.
+
+    Raises:
+        RunDirError: ``final`` is in use, an existing file, a non-empty non-run folder, or not
+            writable (before anything is written).
+    """
+
+    def __init__(self, final: str | Path, *, update: bool = False) -> None:
+        self.final = Path(os.path.realpath(final))
+        self.shown = Path(final)
+        self.update = update
+        self.stage = self.final
+        self._lock: _Lock | None = None
+        self._created: list[Path] = []
+        self.committed = False
+
+    @property
+    def _prefix(self) -> str:
+        return f".{self.final.name}."
+
+    def __enter__(self) -> RunDir:
+        self._check_parent()
+        self._make_parents()
+        try:
+            self._lock = _Lock(self.final.parent / f"{self._prefix}lock", self.shown)
+            self._check_target()
+            self._recover()
+            self.stage = self.final.parent / f"{self._prefix}staging-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            if self.update:
+                shutil.copytree(self.final, self.stage, copy_function=os.link)
+            else:
+                self.stage.mkdir()
+        except BaseException:
+            self._rollback()
+            raise
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self._rollback()
+
+    def path(self, name: str) -> Path:
+        """Where to write ``name`` of the run (inside the staging folder)."""
+        return self.stage / name
+
+    def commit(self) -> Path:
+        """Publish the staging folder as ``final`` (replacing the previous run whole)."""
+        if self.committed:
+            return self.final
+        if self.final.exists():
+            if _exchange(self.stage, self.final):
+                old = self.stage
+            else:
+                old = self.final.parent / f"{self._prefix}old-{uuid.uuid4().hex[:6]}"
+                os.rename(self.final, old)
+                os.rename(self.stage, self.final)  # a crash between the renames: see _recover
+            self.stage = old
+        else:
+            os.rename(self.stage, self.final)
+        self.committed = True
+        _fsync_dir(self.final.parent)
+        return self.final
+
+    # ---- checks and clean-up --------------------------------------------------------------
+
+    def _check_parent(self) -> None:
+        parent = next((p for p in self.final.parents if p.exists()), None)
+        if parent is None or not parent.is_dir():
+            raise RunDirError(f"{self.shown}: a parent path is an existing file, not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise RunDirError(f"{self.shown}: {parent} is not writable (a run is staged beside its folder)")
+
+    def _check_target(self) -> None:
+        """Under the lock: ``final`` must be absent, empty or a run folder, and writable."""
+        final, shown = self.final, self.shown
+        if final.exists() and not final.is_dir():
+            raise RunDirError(f"{shown}: is an existing file, not a run folder")
+        if not final.is_dir():
+            if self.update:
+                raise RunDirError(f"{shown}: no such run folder")
+            return
+        if not os.access(final, os.W_OK | os.X_OK):
+            raise RunDirError(f"{shown}: the output folder is not writable")
+        if any(final.iterdir()) and not is_run_dir(final):
+            raise RunDirError(
+                f"{shown}: not empty and not a run folder (no {' and '.join(RUN_MARKERS)}); "
+                "choose a new or empty folder"
+            )
+
+    def _make_parents(self) -> None:
+        missing = [p for p in reversed(self.final.parents) if not p.exists()]
+        for folder in missing:
+            try:
+                folder.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                self._rollback()
+                raise RunDirError(f"{self.shown}: cannot create {folder} ({exc.strerror})") from None
+            self._created.append(folder)
+
+    def _recover(self) -> None:
+        """Under the lock: restore a run left aside by a crash mid-commit, drop stale stages."""
+        parent = self.final.parent
+        old = sorted(parent.glob(f"{self._prefix}old-*"))
+        if old and not self.final.exists():
+            os.rename(old.pop(), self.final)
+        for leftover in [*old, *parent.glob(f"{self._prefix}staging-*")]:
+            shutil.rmtree(leftover, ignore_errors=True)
+
+    def _rollback(self) -> None:
+        if self.stage != self.final:
+            shutil.rmtree(self.stage, ignore_errors=True)
+            self.stage = self.final
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        if not self.committed:
+            for folder in reversed(self._created):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()  # only if still empty
+        self._created = []
+
+
+def transaction(final: str | Path, work: Callable[[RunDir], object], *, update: bool = False) -> object:
+    """Run ``work(run_dir)`` inside a :class:`RunDir` and commit when it returns."""
+    with RunDir(final, update=update) as run_dir:
+        result = work(run_dir)
+        run_dir.commit()
+        return result
+
+
+__all__ = ["RUN_MARKERS", "RunDir", "atomic_file", "is_run_dir", "temporary_name", "transaction",
+           "write_atomic"]  # fmt: skip
