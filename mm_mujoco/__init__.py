@@ -7,6 +7,7 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .config import load_scenario, save_scenario  # noqa: E402
 from .errors import ConfigError, DomainError, MmError, PlacementError, RenderError  # noqa: E402
+from .results import Run, load_run  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 
 __version__ = "0.1.0"
@@ -17,7 +18,9 @@ __all__ = [
     "MmError",
     "PlacementError",
     "RenderError",
+    "Run",
     "Scenario",
+    "load_run",
     "load_scenario",
     "save_scenario",
 ]

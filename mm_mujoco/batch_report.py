@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .batch import FAILED, Axis, BatchSpec, Row, Task
+from .provenance import provenance
 from .results import OUTCOMES, write_json
 
 Z95 = 1.959963984540054  # standard normal quantile at 0.975
@@ -274,7 +275,7 @@ def write_report(out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task],
 
     out = Path(out_dir)
     summary = summarize(spec, tasks, rows)
-    write_json(out / "summary.json", summary)
+    write_json(out / "summary.json", {**summary, "provenance": provenance()})
     (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
     figures = out / "figures"
     figures.mkdir(exist_ok=True)

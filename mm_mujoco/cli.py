@@ -49,12 +49,23 @@ def _video_args(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def _version_line() -> str:
+    import platform
+
+    from .provenance import dependency_versions, package_version
+
+    deps = ", ".join(f"{name} {version}" for name, version in dependency_versions().items())
+    return f"mm-mujoco {package_version()} ({deps}; Python {platform.python_version()})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mm-mujoco",
+        formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps --version on one line
         description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    parser.add_argument("--version", action="version", version=_version_line())
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 
     run = verbs.add_parser("run", help="simulate one scenario into a run directory")

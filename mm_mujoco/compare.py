@@ -68,6 +68,7 @@ from .kinematics import body_centres
 from .ode import propagate
 from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
 from .potentials import FAMILIES, family_minima_kernel_args, state_minima
+from .provenance import provenance
 from .results import Run, load_run, prepare_run_dir, write_json
 from .scenario import Scenario
 
@@ -647,6 +648,7 @@ def write_comparison(
         "ode": {"dir": "ode", **_brief(ode_run)},
         "platforms": {p: {"dir": f"mujoco_{p}", "run": _brief(mj_runs[p]), **results[p]}
                       for p in results},
+        "provenance": provenance(),
     }  # fmt: skip
     write_json(out / "fidelity.json", data)
     figures = fidelity_figures(ode_run, mj_runs, results, out / "figures")

@@ -2,8 +2,9 @@
 
 Run directory contract (public: users script against these names):
 ``scenario.yaml`` (resolved), ``trajectory.npz`` (``t``, ``state``, ``u``, ``L``, ``Ldot``,
-``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` plus backend extras), ``summary.json``,
-and ``figures/``.
+``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` plus backend extras; ``state_names``,
+``u_names`` and ``<key>_names`` name the columns of the 2-D ones), ``summary.json`` (with its
+``provenance``), and ``figures/``. :func:`load_run` (``mm_mujoco.load_run``) reads one back.
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from .columns import Columns, column_names
 from .config import load_scenario, save_scenario
 from .potentials import FAMILIES
+from .provenance import provenance
 from .scenario import Scenario
 
 OUTCOMES = ("reached", "stalled", "collision", "constraint_violation", "timeout", "diverged")
@@ -55,10 +58,43 @@ class Run:
         """Distance of the last end-effector sample from the target centre [m]."""
         return float(np.hypot(*(self.state[-1, :2] - self.scenario.target_center)))
 
+    @property
+    def columns(self) -> Columns:
+        """Column names of ``state``, ``u`` and the named 2-D extras (:func:`column_names`)."""
+        return column_names(self.scenario)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.columns.state
+
+    @property
+    def u_names(self) -> tuple[str, ...]:
+        return self.columns.u
+
     def arrays(self) -> dict[str, np.ndarray]:
         core = {"t": self.t, "state": self.state, "u": self.u, "L": self.L, "Ldot": self.Ldot}
         core.update({f"min_{f}": self.minima[:, i] for i, f in enumerate(FAMILIES)})
-        return {**core, **self.extra_arrays}
+        return {**core, **self.extra_arrays, **_name_arrays(self.columns, self.extra_arrays)}
+
+    def frame(self) -> dict[str, np.ndarray]:
+        """Every per-sample signal as one named 1-D column of length T (pandas-free; ``pandas.DataFrame(
+        run.frame())`` makes a data frame): ``t``, the state by name (``x``, ``y``, ``theta0``, …),
+        ``u1``…, ``L``, ``Ldot``, ``min_W``…, then the backend extras, 2-D ones split by their names
+        (``target_x``) or as ``key[i]``."""
+        cols = self.columns
+        table: dict[str, np.ndarray] = {"t": self.t}
+        table.update(zip(cols.state, self.state.T, strict=True))
+        table.update(zip(cols.u, self.u.T, strict=True))
+        table.update({"L": self.L, "Ldot": self.Ldot})
+        table.update({f"min_{f}": self.minima[:, i] for i, f in enumerate(FAMILIES)})
+        for key, value in self.extra_arrays.items():
+            if value.ndim == 1:
+                table[key] = value
+            else:
+                flat = value.reshape(value.shape[0], -1)
+                names = cols.extras.get(key) or [f"{key}[{i}]" for i in range(flat.shape[1])]
+                table.update(zip(names, flat.T, strict=True))
+        return table
 
     def summary(self) -> dict[str, Any]:
         min_avoid = {f: _finite_or_none(np.min(self.minima[:, i])) for i, f in enumerate(FAMILIES)}
@@ -76,6 +112,13 @@ class Run:
         }
         out.update(self.extra_summary)
         return out
+
+
+def _name_arrays(cols: Columns, extras: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``state_names``, ``u_names`` and ``<key>_names`` for the named extras, as string arrays."""
+    named = {"state": cols.state, "u": cols.u}
+    named.update({key: cols.extras[key] for key in extras if key in cols.extras})
+    return {f"{key}_names": np.array(names, dtype=str) for key, names in named.items()}
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -122,7 +165,7 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = True) -> Path:
     tmp = out / "trajectory.tmp.npz"
     np.savez_compressed(tmp, **run.arrays())
     os.replace(tmp, out / "trajectory.npz")
-    write_json(out / "summary.json", run.summary())
+    write_json(out / "summary.json", {**run.summary(), "provenance": provenance()})
     if figures:
         from .plots import run_figures
 
@@ -136,11 +179,11 @@ def load_run(run_dir: str | Path) -> Run:
     scenario = load_scenario(run_dir / "scenario.yaml")
     summary = json.loads((run_dir / "summary.json").read_text())
     with np.load(run_dir / "trajectory.npz") as data:
-        arrays = {k: data[k] for k in data.files}
+        arrays = {k: data[k] for k in data.files if not k.endswith("_names")}  # Run.columns names them
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
     known = {"backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
-             "wall_time_s", "n_links", "samples", "random_seed"}  # fmt: skip
+             "wall_time_s", "n_links", "samples", "random_seed", "provenance"}  # fmt: skip
     return Run(
         scenario=scenario, backend=summary["backend"], outcome=summary["outcome"], minima=minima,
         wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),

@@ -1,10 +1,17 @@
 import math
+import os
 
 import numpy as np
 import pytest
 
 import mm_mujoco as mm
 from mm_mujoco.config import domain_violations
+
+
+def pytest_configure(config):
+    # Dask's distributed logs every scheduler/worker start and stop at INFO: dozens of lines shown
+    # with any failure of a Dask test. dask.config reads this at its import (after this hook).
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
 
 
 def chain_config(n: int, **extra):

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import mm_mujoco
 from mm_mujoco.batch import (
     ROW_FILE,
     TMP_PREFIX,
@@ -235,6 +236,7 @@ def test_summary_and_figures_are_written(reference):
     out, rows = reference
     summary = json.loads((out / "summary.json").read_text())
     assert summary["recorded"] == len(rows)
+    assert summary["provenance"]["mm_mujoco"] == mm_mujoco.__version__
     assert sum(summary["outcomes"].values()) == len(rows)
     for name in ("success_rate.png", "layouts.png", "distributions.png"):
         assert (out / "figures" / name).stat().st_size > 0
