@@ -21,6 +21,7 @@ from scipy.stats import binomtest
 
 from . import outcomes
 from .batch_spec import Axis, BatchRow, BatchSpec, Task, as_row
+from .provenance import provenance
 from .results import load_run, write_json
 
 ALL_OUTCOMES = tuple(str(o) for o in outcomes.ALL_OUTCOMES)
@@ -263,7 +264,7 @@ def write_report(out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task],
 
     out = Path(out_dir)
     summary = summarize(spec, tasks, rows)
-    write_json(out / "summary.json", summary)
+    write_json(out / "summary.json", {**summary, "provenance": provenance()})
     (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
     figures = out / "figures"
     figures.mkdir(exist_ok=True)
