@@ -19,6 +19,7 @@ from .compare_report import FIGURES, fidelity_figures, fidelity_markdown
 from .fidelity import RESYNC_COUNT, RESYNC_HORIZON, commanded_speeds, platform_centres
 from .fidelity_result import Fidelity
 from .platforms import get_platform, platform_names
+from .provenance import provenance
 from .results import Run, load_run, prepare_run_dir, write_json
 from .scenario import Scenario
 
@@ -92,7 +93,7 @@ def write_comparison(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = fidelity.measure_all(ode_run, mj_runs, **options)
-    data = result.to_json()
+    data = {**result.to_json(), "provenance": provenance()}
     write_json(out / "fidelity.json", data)
     figures = fidelity_figures(result, ode_run, mj_runs, out / "figures")
     (out / "fidelity.md").write_text(fidelity_markdown(result, [f.relative_to(out) for f in figures]))
