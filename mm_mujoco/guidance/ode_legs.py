@@ -7,8 +7,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..controller import _rhs_jacobian_kernel, _rhs_kernel
-from ..ode import _SOLVERS, classify, describe_outcome, sample_signals
+from .. import outcomes
+from ..controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
+from ..ode import _SOLVERS
+from ..outcomes import Outcome
 from ..potentials import family_minima_kernel_args, state_minima
 from ..results import Run
 from ..scenario import Scenario
@@ -39,7 +41,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             step_message = solver.step()
             t, x = solver.t, solver.y
             if solver.status == "failed":
-                outcome, message = "diverged", f"solver failed at t = {t:.4g}: {step_message}"
+                outcome, message = outcomes.solver_failure(t, step_message)
                 break
             if next_sample <= t:
                 dense = solver.dense_output()
@@ -54,7 +56,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if next_leg and solver.status != "finished":
                 break
             if outcome is None and solver.status == "finished":
-                outcome = "timeout"
+                outcome = Outcome.TIMEOUT
             if outcome is not None:
                 break
         nfev += int(getattr(solver, "nfev", 0))
@@ -66,7 +68,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     t_arr, state_arr, leg_arr = np.asarray(times), np.asarray(states), np.asarray(leg_of)
     u, lyap, ldot, minima = _leg_signals(legs, state_arr, leg_arr)
     if not message:
-        message = describe_outcome(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
+        message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     extra_arrays = {}
     if scenario.guidance.mode != "none":
         extra_arrays = {"target": targets_per_sample(legs.targets, leg_arr)}
@@ -87,15 +89,15 @@ def leg_end(legs: Legs, x: np.ndarray, t: float, minima: np.ndarray) -> tuple[st
     """
     if legs.hand_over(x[:2], t):
         return None, "", True
-    outcome = classify(legs.leg_scenario(), x, minima)
-    if legs.is_final or outcome not in ("reached", "stalled"):
+    outcome = outcomes.classify(legs.leg_scenario(), x, minima)
+    if legs.is_final or outcome not in (Outcome.REACHED, Outcome.STALLED):
         return outcome, "", False
-    if outcome == "reached" or legs.on_stall(t):
-        if outcome == "reached":
+    if outcome == Outcome.REACHED or legs.on_stall(t):
+        if outcome == Outcome.REACHED:
             legs.advance(t)
         return None, "", True
     dist = float(np.hypot(*(x[:2] - legs.target)))
-    return "stalled", (f"stalled in leg {legs.active + 1} of {len(legs.targets)}, {dist:.2f} m from "
+    return Outcome.STALLED, (f"stalled in leg {legs.active + 1} of {len(legs.targets)}, {dist:.2f} m from "
                        f"its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
 
 
