@@ -6,6 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .errors import ConfigError
 from .results import Run, prepare_run_dir, write_run
 from .scenario import Scenario
 
@@ -50,7 +51,7 @@ def execute(
     out = prepare_run_dir(out_dir, scenario)
     if video is not None:
         if backend != "mujoco":
-            raise ValueError("--video: needs --backend mujoco")
+            raise ConfigError("video: needs backend='mujoco'")
         from .render import simulate_with_video
 
         run = simulate_with_video(scenario, out, platform=platform, progress=progress, **video)

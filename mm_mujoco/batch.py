@@ -306,14 +306,14 @@ def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: 
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise ConfigError(
-            "--executor dask: needs dask[distributed] (pip install 'mm_mujoco[batch]')"
+            "executor: 'dask' needs dask[distributed] (pip install 'mm_mujoco[batch]')"
         ) from None
     with contextlib.ExitStack() as stack:
         if address:
             try:
                 client = stack.enter_context(Client(address, timeout="20s"))
             except (OSError, TimeoutError) as exc:
-                raise ConfigError(f"--address {address}: no Dask scheduler there ({exc})") from None
+                raise ConfigError(f"address: no Dask scheduler at {address} ({exc})") from None
         else:
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -460,7 +460,7 @@ def _locked(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            raise ConfigError(f"--out {out}: another batch is running in this directory") from None
+            raise ConfigError(f"out_dir: another batch is running in {out}") from None
         yield
 
 
@@ -472,8 +472,8 @@ def _claim(out: Path, spec: BatchSpec, tasks: Sequence[Task]) -> None:
         previous = json.loads(meta.read_text()).get("hash")
         if previous != digest:
             raise ConfigError(
-                f"--out {out}: holds results of a different batch (batch.json hash {previous} ≠ "
-                f"{digest}); use another --out"
+                f"out_dir: {out} holds results of a different batch (batch.json hash {previous} ≠ "
+                f"{digest}); use another out_dir"
             )
     write_json(meta, {
         "hash": digest, "source": spec.source, "runs": len(tasks), "keys": list(spec.keys),
@@ -561,7 +561,7 @@ def execute_tasks(
         elif executor == "dask":
             starts = _run_dask(todo, workers, address, runner, recorder) if todo else []
         else:
-            raise ConfigError(f"--executor: {executor!r} is not one of process, dask")
+            raise ConfigError(f"executor: {executor!r} is not one of process, dask")
     finally:
         recorder.close()
     return recorder.executed, starts
@@ -606,9 +606,9 @@ def run_batch(
     """
     start = time.perf_counter()
     if executor not in ("process", "dask"):
-        raise ConfigError(f"--executor: {executor!r} is not one of process, dask")
+        raise ConfigError(f"executor: {executor!r} is not one of process, dask")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"--workers: expected a positive integer, got {workers!r}")
+        raise ConfigError(f"workers: expected a positive integer, got {workers!r}")
     spec = load_batch(batch_path)
     out = Path(out_dir)
     tasks = expand(spec, out / "runs")

@@ -19,11 +19,12 @@ from .api import BACKENDS
 from .config import load_scenario, load_yaml
 from .errors import ConfigError, UnknownKeyError
 from .outcomes import Outcome
+from .platforms import get_platform, platform_names
 from .potentials import FAMILIES
 
 BATCH_KEYS = ("base", "sweep", "zip", "run")
 RUN_KEYS = ("backend", "platform", "video", "wall_limit_s", "figures")
-PLATFORMS = ("wheeled", "ideal")
+PLATFORMS = platform_names()
 MINIMA_FIELDS = tuple(f"min_{f}" for f in FAMILIES)
 RESULT_FIELDS = ("outcome", "t_final", "final_distance", *MINIMA_FIELDS, "wall_time_s", "error")
 
@@ -200,8 +201,8 @@ def _read_options(block: Any) -> RunOptions:
     if backend not in BACKENDS:
         raise ConfigError(f"run.backend: {backend!r} is not one of {', '.join(BACKENDS)}")
     platform = block.get("platform")
-    if platform is not None and platform not in PLATFORMS:
-        raise ConfigError(f"run.platform: {platform!r} is not one of {', '.join(PLATFORMS)}")
+    if platform is not None:
+        get_platform(platform, "run.platform")
     video = block.get("video")
     video = {} if video is True else (None if video in (None, False) else video)
     if video is not None and not isinstance(video, Mapping):

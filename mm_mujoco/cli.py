@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from .errors import MmError
+from .platforms import platform_names
+from .progress import progress_enabled, sim_progress
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = verbs.add_parser("run", help="simulate one scenario into a run directory")
     _scenario_args(run)
     run.add_argument("--backend", choices=("ode", "mujoco"), default="ode")
-    run.add_argument("--platform", choices=("wheeled", "ideal"), default=None,
+    run.add_argument("--platform", choices=platform_names(), default=None,
                      help="MuJoCo platform variant (default: mujoco.platform of the scenario)")  # fmt: skip
     run.add_argument("--out", type=Path, default=None, help="run directory (default runs/<config>-<backend>)")
     run.add_argument("--video", action="store_true", help="render video.mp4 while simulating (mujoco)")
@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     model = verbs.add_parser("model", help="write the scenario's MuJoCo model as one XML file")
     _scenario_args(model)
     model.add_argument("-o", "--output", type=Path, required=True, help="FILE.xml")
-    model.add_argument("--platform", choices=("wheeled", "ideal"), default=None)
+    model.add_argument("--platform", choices=platform_names(), default=None)
 
     render = verbs.add_parser("render", help="render a finished MuJoCo run from its recorded qpos")
     render.add_argument("run_dir", type=Path)
@@ -90,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
     compare.add_argument("--out", type=Path, default=None, help="output directory")
-    compare.add_argument("--platform", choices=("wheeled", "ideal", "both"), default="both")
+    compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
 
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
     batch.add_argument("batch_file", type=Path)
@@ -111,30 +111,6 @@ def _load(args: argparse.Namespace):
 def _default_out(args: argparse.Namespace, suffix: str) -> Path:
     stem = Path(args.config).stem if args.config else "paper_3mm"
     return Path("runs") / f"{stem}-{suffix}"
-
-
-def _progress_enabled() -> bool:
-    return sys.stderr.isatty() and not os.environ.get("CI")
-
-
-@contextmanager
-def _sim_progress(total: float, label: str):
-    """A tqdm bar over simulated time on a terminal; quiet otherwise."""
-    if not _progress_enabled():
-        yield None
-        return
-    from tqdm import tqdm
-
-    with tqdm(total=round(total, 1), desc=label, unit="sim s", leave=False,
-              bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:  # fmt: skip
-        last = [0.0]
-
-        def update(t: float) -> None:
-            if t - last[0] >= 0.1:
-                bar.update(round(t - last[0], 1))
-                last[0] = t
-
-        yield update
 
 
 def _video_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -158,7 +134,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     video = _video_options(args) if args.video else None
     suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
     out = args.out or _default_out(args, suffix)
-    with _sim_progress(scenario.sim.t_max, f"{args.backend}") as progress:
+    with sim_progress(scenario.sim.t_max, f"{args.backend}") as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
                       figures=args.figures, progress=progress)  # fmt: skip
     print(
@@ -182,7 +158,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .render import render_run_dir
 
     options = _video_options(args)
-    paths = render_run_dir(args.run_dir, progress=_progress_enabled(), **options)
+    paths = render_run_dir(args.run_dir, progress=progress_enabled(), **options)
     print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
@@ -191,7 +167,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
 
     scenario = _load(args)
-    platforms = ("wheeled", "ideal") if args.platform == "both" else (args.platform,)
+    platforms = platform_names() if args.platform == "both" else (args.platform,)
     out = args.out or _default_out(args, "compare")
     compare(scenario, out, platforms=platforms)
     print(f"wrote {out / 'fidelity.md'} and {out / 'fidelity.json'}")
@@ -203,7 +179,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     try:
         result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, progress=_progress_enabled())  # fmt: skip
+                           address=args.address, progress=progress_enabled())  # fmt: skip
     except KeyboardInterrupt:
         print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
               file=sys.stderr)  # fmt: skip
@@ -216,6 +192,19 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         f"results in {args.out}"
     )
     return EXIT_OK
+
+
+# Library errors name the keyword argument (``size: ...``); the command names its flag (``--size``).
+_OPTIONS = ("video", "backend", "platform", "camera", "size", "fps", "speed", "workers", "executor", "address")
+_FLAGS = {name: f"--{name}" for name in _OPTIONS} | {"out_dir": "--out"}
+
+
+def as_flags(message: str) -> str:
+    """A library error message in the command's words: the option it names becomes its flag."""
+    name, sep, rest = message.partition(":")
+    if not sep or name not in _FLAGS:
+        return message
+    return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
 
 
 class _UsageError(MmError):
@@ -239,7 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _VERBS[args.verb](args)
     except MmError as exc:
-        print(f"mm-mujoco {args.verb}: error: {exc}", file=sys.stderr)
+        print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"mm-mujoco {args.verb}: interrupted after {time.perf_counter() - start:.1f} s", file=sys.stderr)

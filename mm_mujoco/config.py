@@ -21,13 +21,21 @@ import yaml
 
 from . import yaml_io
 from .bounds import integer
-from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
-from .potentials import FAMILIES, avoidance
-from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
+from .errors import ConfigError, PlacementError, UnknownKeyError
+from .platforms import get_platform
+from .potentials import FAMILIES, body_name, check_initial_domain, domain_violations
+from .random_layout import DEFAULTS as RANDOM_DEFAULTS
+from .scenario import (
+    MujocoSettings,
+    Scenario,
+    SimSettings,
+    scenario_to_dict,
+    settings_dict,
+    steps_per_sample,
+)
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
-_PLATFORMS = ("wheeled", "ideal")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -55,28 +63,36 @@ def default_scenario_dict() -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- schema of allowed keys
-# A mapping's schema lists its keys; leaves are None. Lists of mappings use a one-element list.
-_OBSTACLE_RANDOM = {"seed": None, "ellipses": None, "rods": None, "margin": None, "max_attempts": None}
-_SCHEMA: dict[str, Any] = {
-    "robot": {
-        "links": None,
-        "platform": {"length": None, "width": None},
-        "clearance": {"eps1": None, "eps2": None, "eps3": None},
-        "limits": {"v_max": None, "omega_max": None, "phi_max": None},
-    },
-    "initial": {"ee": None, "theta": None, "v0": None, "omega": None},
-    "target": {"center": None, "radius": None},
-    "workspace": {"width": None, "height": None},
-    "obstacles": {
-        "ellipses": [{"center": None, "axes": None, "angle": None, "gamma": None}],
-        "rods": [{"start": None, "end": None, "sigma": None}],
-        "random": _OBSTACLE_RANDOM,
-    },
-    "gains": {"alpha": None, "xi": None, "beta": None, "delta": None},
-    "sim": {f.name: None for f in fields(SimSettings)},
-    "mujoco": {f.name: None for f in fields(MujocoSettings)},
+# The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
+# items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
+# are None; a list of mappings is a one-element list holding the item's schema.
+ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0}  # None: required
+ROD_ITEM = {"start": None, "end": None, "sigma": 0.5}
+_TEMPLATES: dict[str, Any] = {
+    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "random": RANDOM_DEFAULTS},
     "source": {"random_seed": None},
 }
+
+
+def _schema_of(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {key: _schema_of(item) for key, item in value.items()}
+    if isinstance(value, list) and value and isinstance(value[0], Mapping):
+        return [_schema_of(value[0])]
+    return None
+
+
+def _with_templates(schema: dict[str, Any], templates: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(schema)
+    for key, template in templates.items():
+        if isinstance(template, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _with_templates(out[key], template)
+        else:
+            out[key] = _schema_of(template)
+    return out
+
+
+_SCHEMA: dict[str, Any] = _with_templates(_schema_of(default_scenario_dict()), _TEMPLATES)
 
 
 def _check_keys(value: Any, schema: Any, path: str) -> None:
@@ -283,7 +299,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     base.update(_gains(cfg["gains"], n))
     base["sim"] = _sim_settings(cfg["sim"])
     base["mujoco"] = _mujoco_settings(cfg["mujoco"])
-    _check_sampling(base["sim"], base["mujoco"])
+    steps_per_sample(base["sim"], base["mujoco"])
     ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
     rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
     random_block = cfg["obstacles"].get("random")
@@ -393,7 +409,7 @@ def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
         centers.append(_vector(item["center"], f"{path}.center", 2))
         axes.append(_vector(item["axes"], f"{path}.axes", 2, _positive, " (A, B)"))
         angles.append(_number(item["angle"], f"{path}.angle"))
-        gammas.append(_per_body(item.get("gamma", 3.0), f"{path}.gamma", n + 1))
+        gammas.append(_per_body(item.get("gamma", ELLIPSE_ITEM["gamma"]), f"{path}.gamma", n + 1))
     return [
         np.array(centers).reshape(-1, 2), np.array(axes).reshape(-1, 2),
         np.array(angles).reshape(-1), np.array(gammas).reshape(-1, n + 1),
@@ -413,7 +429,7 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
             raise ConfigError(f"{path}: start and end coincide ({start.tolist()}); a rod needs length")
         starts.append(start)
         ends.append(end)
-        sigmas.append(_per_body(item.get("sigma", 0.5), f"{path}.sigma", n + 1))
+        sigmas.append(_per_body(item.get("sigma", ROD_ITEM["sigma"]), f"{path}.sigma", n + 1))
     return [
         np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
         np.array(sigmas).reshape(-1, n + 1),
@@ -438,9 +454,7 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         path = f"mujoco.{f.name}"
         value = block[f.name]
         if f.name == "platform":
-            if value not in _PLATFORMS:
-                raise ConfigError(f"{path}: {_show(value)} is not one of {', '.join(_PLATFORMS)}")
-            values[f.name] = value
+            values[f.name] = get_platform(value, path).name
         elif isinstance(default, bool):
             if not isinstance(value, bool):
                 raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
@@ -454,54 +468,6 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
     return MujocoSettings(**values)
 
 
-def _check_sampling(sim: SimSettings, settings: MujocoSettings) -> None:
-    """The MuJoCo backend records every k-th physics step: output_dt must be k timesteps."""
-    ratio = sim.output_dt / settings.timestep
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"sim.output_dt: {sim.output_dt:g} must be a whole multiple of mujoco.timestep = "
-            f"{settings.timestep:g}"
-        )
-
-
-def body_name(m: int) -> str:
-    """'platform' for m = 0, 'link k' for m = k."""
-    return "platform" if m == 0 else f"link {m}"
-
-
-def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
-    """Human-readable reasons a state is outside D(L) (empty when every avoidance function > 0)."""
-    values = avoidance(scenario.params, state)
-    reasons: list[str] = []
-    wall_names = ("left", "lower", "right", "upper")
-    for m, k in zip(*np.nonzero(values["W"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} touches the {wall_names[k]} wall (W = {values['W'][m, k]:.3g})")
-    for m, l in zip(*np.nonzero(values["EO"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} overlaps ellipse {l} (EO = {values['EO'][m, l]:.3g})")
-    for m, k in zip(*np.nonzero(values["RO"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} overlaps rod {k} (RO = {values['RO'][m, k]:.3g})")
-    n = scenario.n
-    for i in np.nonzero(values["S"] <= 0)[0]:
-        if i == 2 * n - 2:
-            reasons.append("θ1 must lie in (−π/2, π/2)")
-        else:
-            m = i // 2 + 2
-            reasons.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
-    names = ["v0", "ω0"] + [f"ω{k}" for k in range(1, n + 1)]
-    bounds = scenario.nu_max
-    for r in np.nonzero(values["U"] <= 0)[0]:
-        reasons.append(f"|{names[r]}| must be < {bounds[r]:.4g}")
-    return reasons
-
-
-def check_initial_domain(scenario: Scenario) -> None:
-    """Raise DomainError when the initial state is outside the Lyapunov domain D(L)."""
-    reasons = domain_violations(scenario, scenario.initial_state)
-    if reasons:
-        more = f" (and {len(reasons) - 1} more)" if len(reasons) > 1 else ""
-        raise DomainError(f"initial: state outside the Lyapunov domain: {reasons[0]}{more}")
-
-
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write the resolved scenario as YAML (loading it back gives an equal Scenario)."""
     text = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False, default_flow_style=None, width=100)
@@ -512,6 +478,7 @@ __all__ = [
     "FAMILIES",
     "PAPER_CONFIG",
     "PlacementError",
+    "body_name",
     "bundled_config_path",
     "check_initial_domain",
     "default_scenario_dict",

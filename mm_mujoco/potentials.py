@@ -15,8 +15,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .errors import DomainError
 from .kinematics import body_centres
-from .scenario import ControlParams
+from .scenario import ControlParams, Scenario
 
 FAMILIES = ("W", "EO", "RO", "S", "U")
 
@@ -241,3 +242,42 @@ def state_minima(avoid_args: tuple, state: np.ndarray) -> np.ndarray:
 def family_minima(params: ControlParams, state: np.ndarray) -> np.ndarray:
     """(5,) minimum of each avoidance family W, EO, RO, S, U (+inf for an empty family)."""
     return state_minima(family_minima_kernel_args(params), np.asarray(state, dtype=float))
+
+
+# ---------------------------------------------------------------- the Lyapunov domain D(L)
+def body_name(m: int) -> str:
+    """'platform' for m = 0, 'link k' for m = k."""
+    return "platform" if m == 0 else f"link {m}"
+
+
+def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
+    """Human-readable reasons a state is outside D(L) (empty when every avoidance function > 0)."""
+    values = avoidance(scenario.params, state)
+    reasons: list[str] = []
+    wall_names = ("left", "lower", "right", "upper")
+    for m, k in zip(*np.nonzero(values["W"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} touches the {wall_names[k]} wall (W = {values['W'][m, k]:.3g})")
+    for m, l in zip(*np.nonzero(values["EO"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} overlaps ellipse {l} (EO = {values['EO'][m, l]:.3g})")
+    for m, k in zip(*np.nonzero(values["RO"] <= 0), strict=True):
+        reasons.append(f"{body_name(m)} overlaps rod {k} (RO = {values['RO'][m, k]:.3g})")
+    n = scenario.n
+    for i in np.nonzero(values["S"] <= 0)[0]:
+        if i == 2 * n - 2:
+            reasons.append("θ1 must lie in (−π/2, π/2)")
+        else:
+            m = i // 2 + 2
+            reasons.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
+    names = ["v0", "ω0"] + [f"ω{k}" for k in range(1, n + 1)]
+    bounds = scenario.nu_max
+    for r in np.nonzero(values["U"] <= 0)[0]:
+        reasons.append(f"|{names[r]}| must be < {bounds[r]:.4g}")
+    return reasons
+
+
+def check_initial_domain(scenario: Scenario) -> None:
+    """Raise DomainError when the initial state is outside the Lyapunov domain D(L)."""
+    reasons = domain_violations(scenario, scenario.initial_state)
+    if reasons:
+        more = f" (and {len(reasons) - 1} more)" if len(reasons) > 1 else ""
+        raise DomainError(f"initial: state outside the Lyapunov domain: {reasons[0]}{more}")

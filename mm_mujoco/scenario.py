@@ -12,6 +12,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .errors import ConfigError
+
 
 class ControlParams(NamedTuple):
     """Arrays the math kernels take, in the shapes they expect (n = number of links).
@@ -81,6 +83,19 @@ class MujocoSettings:
     arm_kv: float = 20000.0  # [N m s/rad] arm joint velocity servos (wheeled)
     height: float = 0.8  # [m] arm plane height above the ground
     rod_radius: float = 0.1  # [m] rod capsule radius
+
+
+def steps_per_sample(sim: SimSettings, settings: MujocoSettings) -> int:
+    """Physics steps per recorded sample: sim.output_dt must be k mujoco.timesteps (the MuJoCo
+    backend records every k-th step); a ConfigError naming ``sim.output_dt`` otherwise."""
+    ratio = sim.output_dt / settings.timestep
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"sim.output_dt: {sim.output_dt:g} must be a whole multiple of mujoco.timestep = "
+            f"{settings.timestep:g}"
+        )
+    return steps
 
 
 @dataclass(frozen=True, slots=True)

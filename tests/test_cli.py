@@ -5,6 +5,7 @@ import sys
 import numpy as np
 import pytest
 
+import mm_mujoco as mm
 from mm_mujoco.cli import main
 
 
@@ -81,3 +82,15 @@ def test_internal_error_exits_1_with_one_line_and_debug_shows_the_traceback(tmp_
     assert len(err) == 1 and "RuntimeError: solver exploded" in err[0] and "--debug" in err[0]
     with pytest.raises(RuntimeError, match="solver exploded"):
         main(["--debug", "run", "--out", str(tmp_path / "y"), "--set", "sim.t_max=1"])
+
+
+def test_library_errors_name_the_option_and_the_command_its_flag(tmp_path):
+    from mm_mujoco import api
+    from mm_mujoco.cli import as_flags
+
+    with pytest.raises(mm.ConfigError) as caught:
+        api.execute(mm.load_scenario(), tmp_path / "r", backend="ode", video={})
+    assert str(caught.value) == "video: needs backend='mujoco'"
+    assert as_flags(str(caught.value)) == "--video: needs --backend mujoco"
+    assert as_flags("workers: expected a positive integer, got 0") == "--workers: expected a positive integer, got 0"
+    assert as_flags("gains.delta: must be > 0, got -1") == "gains.delta: must be > 0, got -1"

@@ -142,3 +142,13 @@ def test_scenario_arrays_are_read_only(paper_scenario):
 def test_output_dt_must_be_a_whole_number_of_physics_steps():
     with pytest.raises(ConfigError, match="sim.output_dt: 0.003 must be a whole multiple of mujoco.timestep"):
         mm.load_scenario({"sim": {"output_dt": 0.003}})
+
+
+def test_every_default_key_is_allowed_and_the_sampling_check_has_one_owner():
+    from mm_mujoco.config import default_scenario_dict
+    from mm_mujoco.scenario import MujocoSettings, SimSettings, steps_per_sample
+
+    assert mm.load_scenario(default_scenario_dict()) == mm.load_scenario({})
+    assert steps_per_sample(SimSettings(output_dt=0.02), MujocoSettings(timestep=0.002)) == 10
+    with pytest.raises(ConfigError, match="sim.output_dt: 0.003 must be a whole multiple"):
+        steps_per_sample(SimSettings(output_dt=0.003), MujocoSettings(timestep=0.002))
