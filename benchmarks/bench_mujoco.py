@@ -19,14 +19,15 @@ import numpy as np
 from numba import njit
 
 import mm_mujoco as mm
+from mm_mujoco import mjlib
 from mm_mujoco import mujoco_backend as mb
 
 
 @njit(cache=True)
 def _physics_only(m_addr, d_addr, steps):
     for _ in range(steps):
-        mb._mj_step1(m_addr, d_addr)
-        mb._mj_step2(m_addr, d_addr)
+        mjlib.mj_step1(m_addr, d_addr)
+        mjlib.mj_step2(m_addr, d_addr)
 
 
 def _best_rate(run, steps: int, repeats: int) -> float:

@@ -6,10 +6,10 @@ World frame = the paper's plane: x, y in the workspace (0, η1) × (0, η2), z u
 * the obstacles, as geoms of the static body ``environment``: ellipses as 48-sided elliptic prisms
   (inscribed convex meshes, cross-section within 0.3 % of the ellipse) and rods as capsules lying
   at the arm plane;
-* the platform ``chassis`` (box ℓ0 × b0 centred on the platform reference point p_0, eqs 3–4):
-  ``wheeled`` — a free body on two driven rear wheels and two steered (Ackermann) front wheels,
-  sphere wheels in frictional contact with the ground; ``ideal`` — the same chassis on joints
-  x, y (the rear axle) and yaw about the rear axle, with wheels drawn but not simulated;
+* the platform ``chassis`` (box ℓ0 × b0 centred on the platform reference point p_0, eqs 3–4),
+  its joints, wheels and actuators from the platform object (``wheeled``: a free body on two
+  driven rear wheels and two steered front wheels in frictional contact with the ground;
+  ``ideal``: the same chassis on joints x, y and yaw, wheels drawn but not simulated);
 * the arm: link k is a capsule on a hinge about the vertical, link 1 mounted at the mid front
   axle, the site ``ee`` at the tip of link n.
 
@@ -19,11 +19,11 @@ physical contact always means that some protective disc overlaps an obstacle or 
 (The converse fails, and so does "contact ⇒ EO ≤ 0": the paper's inflated ellipse with semi-axes
 (A + r, B + r) does not contain the r-neighbourhood of an elongated ellipse.)
 
-Names other modules rely on: bodies ``chassis``, ``link1..n``; site ``ee``; cameras ``overview``
-(fixed, whole workspace), ``track`` (top-down, following the chassis), ``chase`` (behind the
-chassis); the keyframe ``initial`` (the scenario's initial state). Protective discs are visual
-geoms in group :data:`DISC_GROUP` (hidden by default) unless ``discs=True`` puts them in the
-visible :data:`VISIBLE_DISC_GROUP`.
+The names other modules read are in :mod:`mm_mujoco.names` (bodies ``chassis``, ``link1..n``; site
+``ee``; cameras; sensors; the keyframe ``initial``, the scenario's initial state); the platform's
+own joints, actuators and wheels come from its object in :mod:`mm_mujoco.platforms`.
+Protective discs are visual geoms in group :data:`DISC_GROUP` (hidden by default) unless
+``discs=True`` puts them in the visible :data:`VISIBLE_DISC_GROUP`.
 """
 
 from __future__ import annotations
@@ -35,23 +35,24 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 from dm_control import mjcf
-from numba import njit
 
+from . import names
 from .errors import ConfigError
 from .kinematics import body_centres
-from .platforms import get_platform, platform_names
+from .platforms import Platform, get_platform, platform_names
 from .scenario import Scenario
+from .vehicle import wheel_offsets
 
 PLATFORMS = platform_names()
 DISC_GROUP = 4  # MuJoCo shows geom groups 0–2 by default: 4 is hidden until a viewer enables it
 VISIBLE_DISC_GROUP = 2
 COLLISION_GROUP = 3  # hidden collision proxies (the sphere wheels)
 ELLIPSE_SIDES = 48
-WHEEL_NAMES = ("rear_left", "rear_right", "front_left", "front_right")
+ARMATURE = 0.01  # [kg m^2] on every hinge: regularises the small link and wheel inertias
 
 # (contype, conaffinity): a pair collides when contype_a & conaffinity_b or contype_b & conaffinity_a.
 _GROUND = (1, 0)
-_WHEEL = (0, 1)
+WHEEL_CONTACT = (0, 1)  # wheels touch the ground only
 _ENVIRONMENT = (2, 0)
 _ROBOT = (0, 2)
 _VISUAL = (0, 0)
@@ -59,10 +60,6 @@ _VISUAL = (0, 0)
 _CLEARANCE = 0.02  # [m] vertical gap between the chassis top and the arm capsules
 _WALL_THICKNESS = 0.3  # [m]
 _TYRE_HALF_WIDTH = 0.08  # [m] drawn tyre
-_KNUCKLE_MASS = 0.5  # [kg] steering knuckle
-_STEER_KP = 400.0  # [N m/rad] steering position servo
-_STEER_KV = 20.0  # [N m s/rad]
-_ARMATURE = 0.01  # [kg m^2] on every hinge: regularises the small link and wheel inertias
 _IMPRATIO = 10.0  # friction-to-normal impedance ratio: stiffer lateral grip at the wheels
 
 _COLORS = {
@@ -108,57 +105,6 @@ def heights(scenario: Scenario) -> Heights:
     return Heights(s.wheel_radius, bottom, top, s.height, s.height + 0.5)
 
 
-def check_platform(platform: str) -> str:
-    """The platform name, or a ConfigError listing the valid ones."""
-    return get_platform(platform).name
-
-
-def max_curvature(scenario: Scenario) -> float:
-    """κ_max = tan φ_max / ℓ0 [1/m]: the tightest turn of the bicycle model (ρ_min = ℓ0/tan φ_max)."""
-    return math.tan(scenario.phi_max) / scenario.platform_length
-
-
-@njit(cache=True)
-def ackermann(curvature: float, wheelbase: float, track: float) -> tuple[float, float]:
-    """Front-wheel steering angles (left, right) [rad] for a path curvature κ of the rear axle.
-
-    Each front wheel points perpendicular to the line from the turning centre:
-    tan φ_left = ℓ0 κ / (1 − κ b0/2), tan φ_right = ℓ0 κ / (1 + κ b0/2).
-    """
-    half = 0.5 * track * curvature
-    return (
-        math.atan2(wheelbase * curvature, 1.0 - half),
-        math.atan2(wheelbase * curvature, 1.0 + half),
-    )
-
-
-def steer_limit(scenario: Scenario) -> float:
-    """Largest wheel steering angle [rad]: the inner wheel at the tightest turn (φ_max, bicycle)."""
-    kappa = max_curvature(scenario)
-    return max(abs(a) for a in ackermann(kappa, scenario.platform_length, scenario.platform_width))
-
-
-def initial_curvature(scenario: Scenario) -> float:
-    """Rear-axle path curvature ω0/v0 of the initial state, limited to ±κ_max (0 at rest)."""
-    n = scenario.n
-    v0, w0 = scenario.initial_state[n + 3], scenario.initial_state[n + 4]
-    if abs(v0) < 1e-9:
-        return 0.0
-    kappa_max = max_curvature(scenario)
-    return float(np.clip(w0 / v0, -kappa_max, kappa_max))
-
-
-def _wheel_offsets(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Wheel centres in the chassis frame (origin at p_0) [m]: axles at ∓ℓ0/2, track b0."""
-    half_l, half_b = scenario.platform_length / 2, scenario.platform_width / 2
-    return {
-        "rear_left": np.array([-half_l, half_b, 0.0]),
-        "rear_right": np.array([-half_l, -half_b, 0.0]),
-        "front_left": np.array([half_l, half_b, 0.0]),
-        "front_right": np.array([half_l, -half_b, 0.0]),
-    }
-
-
 def capsule_half_length(scenario: Scenario, k: int) -> float:
     """Half length of link k's capsule axis [m] (k = 1..n).
 
@@ -184,7 +130,7 @@ def _xyaxes(position: np.ndarray, target: np.ndarray) -> list[float]:
     return [*right.tolist(), *up.tolist()]
 
 
-def _yaw_quat(angle: float) -> list[float]:
+def yaw_quat(angle: float) -> list[float]:
     return [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
 
 
@@ -193,7 +139,7 @@ class _Builder:
 
     def __init__(self, scenario: Scenario, platform: str, discs: bool) -> None:
         self.sc = scenario
-        self.platform = check_platform(platform)
+        self.platform: Platform = get_platform(platform)
         self.disc_group = VISIBLE_DISC_GROUP if discs else DISC_GROUP
         self.h = heights(scenario)
         self.root = mjcf.RootElement(model=f"mm_{platform}_n{scenario.n}")
@@ -210,9 +156,9 @@ class _Builder:
         self._environment()
         chassis = self._chassis()
         self._arm(chassis)
-        self._wheels(chassis)
+        self.platform.add_running_gear(self, chassis)
         self._sensors()
-        self.root.keyframe.add("key", name="initial", qpos=self.qpos, qvel=self.qvel, ctrl=self.ctrl)
+        self.root.keyframe.add("key", name=names.INITIAL, qpos=self.qpos, qvel=self.qvel, ctrl=self.ctrl)
         return self.root
 
     def _options(self) -> None:
@@ -253,22 +199,22 @@ class _Builder:
         w.add("light", name="sun", directional=True, pos=[width / 2, height / 2, 60.0],
               dir=[0.2, 0.3, -1.0], diffuse=[0.6, 0.6, 0.6], castshadow=False)  # fmt: skip
         mu = self.sc.mujoco.friction
-        w.add("geom", name="ground", type="plane", pos=[width / 2, height / 2, 0.0],
+        w.add("geom", name=names.GROUND, type="plane", pos=[width / 2, height / 2, 0.0],
               size=[width / 2 + margin, height / 2 + margin, 0.1], material="ground",
               friction=[mu, 0.005, 0.0001], solref=[self.sc.mujoco.contact_timeconst, 1.0],
               contype=_GROUND[0], conaffinity=_GROUND[1])  # fmt: skip
-        w.add("geom", name="target", type="cylinder", pos=[*self.sc.target_center, 0.005],
+        w.add("geom", name=names.TARGET, type="cylinder", pos=[*self.sc.target_center, 0.005],
               size=[self.sc.target_radius, 0.005], material="target", contype=0, conaffinity=0,
               group=1)  # fmt: skip
         look = np.array([width / 2, 0.45 * height, 0.0])
         span = max(width, height)
         eye = np.array([width / 2, -0.35 * span, 1.05 * span])
-        w.add("camera", name="overview", mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
+        w.add("camera", name=names.OVERVIEW, mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
               fovy=45.0)  # fmt: skip
 
     def _environment(self) -> None:
         """Walls (left, lower, right, upper: the paper's W order) and obstacles, one static body."""
-        env = self.root.worldbody.add("body", name="environment")
+        env = self.root.worldbody.add("body", name=names.ENVIRONMENT)
         width, height = self.sc.workspace
         top, t = self.h.obstacle, _WALL_THICKNESS
         walls = {
@@ -294,7 +240,7 @@ class _Builder:
             mesh = self.root.asset.add("mesh", name=f"ellipse{i}", vertex=unit_prism.tolist(),
                                        scale=[axes[0], axes[1], top])  # fmt: skip
             env.add("geom", name=f"ellipse{i}", type="mesh", mesh=mesh, pos=[*centre, 0.0],
-                    quat=_yaw_quat(float(angle)), material="ellipse",
+                    quat=yaw_quat(float(angle)), material="ellipse",
                     contype=_ENVIRONMENT[0], conaffinity=_ENVIRONMENT[1])  # fmt: skip
         z = self.h.arm
         for i, (start, end) in enumerate(zip(self.sc.rod_start, self.sc.rod_end, strict=True)):
@@ -306,38 +252,25 @@ class _Builder:
     def _chassis(self) -> Any:
         sc, h = self.sc, self.h
         half_l, half_b = sc.platform_length / 2, sc.platform_width / 2
-        q0 = self.init
-        if self.platform == "wheeled":
-            body = self.root.worldbody.add("body", name="chassis", pos=[0.0, 0.0, h.wheel])
-            body.add("freejoint", name="chassis_free")
-            self.qpos += [*q0.centre, h.wheel, *_yaw_quat(q0.theta0)]
-            self.qvel += [*q0.centre_velocity, 0.0, 0.0, 0.0, q0.omega0]
-        else:
-            # slides move the rear axle (the hinge anchor), so qpos x, y = rear-axle position
-            body = self.root.worldbody.add("body", name="chassis", pos=[half_l, 0.0, h.wheel])
-            for axis, name in (([1, 0, 0], "platform_x"), ([0, 1, 0], "platform_y")):
-                body.add("joint", name=name, type="slide", axis=axis)
-            body.add("joint", name="platform_yaw", type="hinge", axis=[0, 0, 1], pos=[-half_l, 0, 0])
-            self.qpos += [*q0.rear, q0.theta0]
-            self.qvel += [*q0.rear_velocity, q0.omega0]
+        body = self.platform.add_chassis(self)
         box_centre = 0.5 * (h.chassis_bottom + h.chassis_top) - h.wheel
         box_half = 0.5 * (h.chassis_top - h.chassis_bottom)
-        body.add("geom", name="chassis_box", type="box", pos=[0, 0, box_centre],
+        body.add("geom", name=names.CHASSIS_BOX, type="box", pos=[0, 0, box_centre],
                  size=[half_l, half_b, box_half], mass=sc.mujoco.chassis_mass, material="chassis",
                  contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
-        body.add("site", name="rear_axle", pos=[-half_l, 0, 0], size=[0.05], rgba=[1, 1, 0, 1])
-        body.add("site", name="arm_base", pos=[half_l, 0, h.arm - h.wheel], size=[0.05],
+        body.add("site", name=names.REAR_AXLE, pos=[-half_l, 0, 0], size=[0.05], rgba=[1, 1, 0, 1])
+        body.add("site", name=names.ARM_BASE, pos=[half_l, 0, h.arm - h.wheel], size=[0.05],
                  rgba=[1, 1, 0, 1])  # fmt: skip
         self._disc(body, 0, [0.0, 0.0, h.chassis_top - h.wheel + 0.01])
-        body.add("camera", name="track", mode="track", pos=[0, 0, 14.0], xyaxes=[1, 0, 0, 0, 1, 0],
+        body.add("camera", name=names.TRACK, mode="track", pos=[0, 0, 14.0], xyaxes=[1, 0, 0, 0, 1, 0],
                  fovy=45.0)  # fmt: skip
         eye, look = np.array([-8.0, 0.0, 5.0]), np.array([3.0, 0.0, 0.5])
-        body.add("camera", name="chase", mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
+        body.add("camera", name=names.CHASE, mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
                  fovy=50.0)  # fmt: skip
         return body
 
     def _disc(self, body: Any, m: int, pos: list[float]) -> None:
-        body.add("geom", name=f"disc{m}", type="cylinder", pos=pos, size=[self.sc.radii[m], 0.004],
+        body.add("geom", name=names.disc(m), type="cylinder", pos=pos, size=[self.sc.radii[m], 0.004],
                  material="disc", group=self.disc_group, mass=0, contype=_VISUAL[0],
                  conaffinity=_VISUAL[1])  # fmt: skip
 
@@ -348,74 +281,24 @@ class _Builder:
         parent, pos = chassis, [sc.platform_length / 2, 0.0, h.arm - h.wheel]
         for k in range(1, n + 1):
             ell = float(sc.links[k - 1])
-            body = parent.add("body", name=f"link{k}", pos=pos)
-            joint = body.add("joint", name=f"joint{k}", type="hinge", axis=[0, 0, 1],
-                             range=list(limits[k - 1]), armature=_ARMATURE)  # fmt: skip
+            body = parent.add("body", name=names.link(k), pos=pos)
+            joint = body.add("joint", name=names.joint(k), type="hinge", axis=[0, 0, 1],
+                             range=list(limits[k - 1]), armature=ARMATURE)  # fmt: skip
             self.qpos.append(float(sc.initial_state[2 + k]))
             self.qvel.append(float(sc.initial_state[n + 4 + k]))
             half = capsule_half_length(sc, k)
-            body.add("geom", name=f"link{k}", type="capsule", size=[s.link_radius],
+            body.add("geom", name=names.link(k), type="capsule", size=[s.link_radius],
                      fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0], density=s.link_density,
                      material="link", contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
             body.add("geom", name=f"hub{k}", type="cylinder", size=[1.4 * s.link_radius, 1.2 * s.link_radius],
                      material="hub", mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
             self._disc(body, k, [ell / 2, 0.0, -s.link_radius - 0.01])
-            if self.platform == "wheeled":
-                self.root.actuator.add("velocity", name=f"arm{k}", joint=joint, kv=s.arm_kv,
-                                       forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
-                self.ctrl.append(float(sc.initial_state[n + 4 + k]))
-            else:
-                self.root.actuator.add("motor", name=f"arm{k}", joint=joint,
-                                       ctrlrange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
-                self.ctrl.append(0.0)
+            self.platform.add_arm_actuator(self, k, joint)
             parent, pos = body, [ell, 0.0, 0.0]
-        parent.add("site", name="ee", pos=[float(sc.links[-1]), 0, 0], size=[0.06], material="ee",
+        parent.add("site", name=names.EE, pos=[float(sc.links[-1]), 0, 0], size=[0.06], material="ee",
                    group=1)  # fmt: skip
 
-    def _wheels(self, chassis: Any) -> None:
-        if self.platform == "ideal":
-            for name, offset in _wheel_offsets(self.sc).items():
-                self._tyre(chassis, f"tyre_{name}", offset)
-            for axis, name in ((0, "force_x"), (1, "force_y")):
-                self.root.actuator.add("motor", name=name, joint=f"platform_{'xy'[axis]}")
-            self.root.actuator.add("motor", name="torque_yaw", joint="platform_yaw")
-            self.ctrl += [0.0, 0.0, 0.0]
-            return
-        s = self.sc.mujoco
-        limit = steer_limit(self.sc)
-        steer = ackermann(initial_curvature(self.sc), self.sc.platform_length,
-                          self.sc.platform_width)  # fmt: skip
-        spins = self.init.wheel_spins(steer)
-        for name, offset in _wheel_offsets(self.sc).items():
-            parent = chassis
-            if name.startswith("front"):
-                side = name.split("_")[1]
-                parent = chassis.add("body", name=f"knuckle_{side}", pos=offset.tolist())
-                parent.add("inertial", pos=[0, 0, 0], mass=_KNUCKLE_MASS, diaginertia=[0.01] * 3)
-                parent.add("joint", name=f"steer_{side}", type="hinge", axis=[0, 0, 1],
-                           range=[-limit, limit], armature=_ARMATURE)  # fmt: skip
-                self.qpos.append(steer[0] if side == "left" else steer[1])
-                self.qvel.append(0.0)
-                offset = np.zeros(3)
-            wheel = parent.add("body", name=f"wheel_{name}", pos=offset.tolist())
-            wheel.add("joint", name=f"spin_{name}", type="hinge", axis=[0, 1, 0], armature=_ARMATURE)
-            self.qpos.append(0.0)
-            self.qvel.append(spins[name])
-            wheel.add("geom", name=f"wheel_{name}", type="sphere", size=[s.wheel_radius],
-                      mass=s.wheel_mass, friction=[s.friction, 0.005, 0.0001],
-                      solref=[s.contact_timeconst, 1.0], condim=3, group=COLLISION_GROUP,
-                      contype=_WHEEL[0], conaffinity=_WHEEL[1])  # fmt: skip
-            self._tyre(wheel, f"tyre_{name}", np.zeros(3))
-        for side in ("left", "right"):
-            self.root.actuator.add("motor", name=f"drive_{side}", joint=f"spin_rear_{side}",
-                                   ctrlrange=[-s.wheel_torque_max, s.wheel_torque_max])  # fmt: skip
-            self.ctrl.append(0.0)
-        for side, angle in zip(("left", "right"), steer, strict=True):
-            self.root.actuator.add("position", name=f"steer_{side}", joint=f"steer_{side}",
-                                   kp=_STEER_KP, kv=_STEER_KV, ctrlrange=[-limit, limit])  # fmt: skip
-            self.ctrl.append(float(angle))
-
-    def _tyre(self, body: Any, name: str, pos: np.ndarray) -> None:
+    def tyre(self, body: Any, name: str, pos: np.ndarray) -> None:
         w = _TYRE_HALF_WIDTH
         body.add("geom", name=name, type="cylinder", size=[self.sc.mujoco.wheel_radius],
                  fromto=[pos[0], pos[1] - w, pos[2], pos[0], pos[1] + w, pos[2]], material="tyre",
@@ -423,9 +306,9 @@ class _Builder:
 
     def _sensors(self) -> None:
         sensor = self.root.sensor
-        sensor.add("velocimeter", name="rear_axle_vel", site="rear_axle")
-        sensor.add("frameangvel", name="chassis_angvel", objtype="body", objname="chassis")
-        sensor.add("contact", name="robot_contacts", subtree1="chassis", body2="environment",
+        sensor.add("velocimeter", name=names.REAR_AXLE_VEL, site=names.REAR_AXLE)
+        sensor.add("frameangvel", name=names.CHASSIS_ANGVEL, objtype="body", objname=names.CHASSIS)
+        sensor.add("contact", name=names.ROBOT_CONTACTS, subtree1=names.CHASSIS, body2=names.ENVIRONMENT,
                    data="found", reduce="none", num=1)  # fmt: skip
 
 
@@ -451,7 +334,7 @@ class _InitialMotion:
         out = {}
         radius = self.sc.mujoco.wheel_radius
         half_l = self.sc.platform_length / 2
-        for name, offset in _wheel_offsets(self.sc).items():
+        for name, offset in wheel_offsets(self.sc).items():
             rel = offset[:2] + [half_l, 0.0]  # from the rear axle, chassis frame
             velocity = np.array([self.v0 - self.omega0 * rel[1], self.omega0 * rel[0]])
             angle = 0.0 if name.startswith("rear") else steer[0 if name.endswith("left") else 1]

@@ -9,7 +9,7 @@ import pytest
 from conftest import chain_config
 
 import mm_mujoco as mm
-from mm_mujoco import mjcf
+from mm_mujoco import mjcf, vehicle
 from mm_mujoco.errors import ConfigError
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -168,7 +168,7 @@ def test_rods_reach_both_the_chassis_and_the_arm_heights(paper_scenario):
 @pytest.mark.parametrize("curvature", [0.7, -0.4, 1e-3])
 def test_ackermann_wheels_share_the_turning_centre(curvature):
     wheelbase, track = 1.8, 0.8
-    left, right = mjcf.ackermann(curvature, wheelbase, track)
+    left, right = vehicle.ackermann(curvature, wheelbase, track)
     centre_y = 1 / curvature  # on the rear-axle line, rear-axle frame
     for angle, y in ((left, track / 2), (right, -track / 2)):
         # the wheel's axle line from (ℓ0, y) along (−sin φ, cos φ) meets x = 0 at the centre
@@ -179,7 +179,7 @@ def test_ackermann_wheels_share_the_turning_centre(curvature):
 def test_steering_range_covers_the_inner_wheel_at_the_tightest_turn(paper_scenario):
     model, _ = compiled(paper_scenario)
     kappa = math.tan(paper_scenario.phi_max) / paper_scenario.platform_length
-    inner = mjcf.ackermann(kappa, paper_scenario.platform_length, paper_scenario.platform_width)[0]
+    inner = vehicle.ackermann(kappa, paper_scenario.platform_length, paper_scenario.platform_width)[0]
     assert inner > paper_scenario.phi_max
     assert model.jnt_range[model.joint("steer_left").id][1] == pytest.approx(inner)
 

@@ -64,7 +64,7 @@ def test_ideal_inverse_dynamics_equals_mj_inverse(paper_scenario):
     loop = ClosedLoop(paper_scenario, "ideal")
     while loop.k < 300:
         loop.advance(300)
-    qacc, force = loop.work[1], loop.work[2]  # what the kernel just used
+    qacc, force = loop.pstate.qacc, loop.pstate.force  # what the kernel just used
     assert not loop.sat.any()
     probe = copy.copy(loop.data)
     probe.qacc[:] = qacc
