@@ -36,19 +36,20 @@ from typing import Any
 
 import numpy as np
 
+from . import names
 from .errors import RenderError
 from .results import Run, load_run
 from .scenario import Scenario
 
-CAMERAS = ("overview", "track", "chase")
+CAMERAS = names.CAMERAS
 GL_BACKENDS = ("egl", "osmesa")
 DEFAULT_SIZE = (1280, 720)
 DEFAULT_FPS = 30
 # [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
 DEFAULT_SPEED = 4.0
 MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
-KEYFRAME_CAMERA = "overview"
-V0_SENSOR = "rear_axle_vel"  # the velocimeter the MuJoCo backend reads v0 from (x component)
+KEYFRAME_CAMERA = names.OVERVIEW
+V0_SENSOR = names.REAR_AXLE_VEL  # the velocimeter the MuJoCo backend reads v0 from (x component)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
 # ultrafast: the cheapest H.264 encoding leaves the CPU to llvmpipe (paper video: 2 MB, 24 s of 720p)
 X264 = ["-preset", "ultrafast", "-crf", "20", "-movflags", "+faststart"]
@@ -70,7 +71,7 @@ _TRAIL_RGBA = np.array([0.85, 0.1, 0.75, 1.0], np.float32)
 class VideoOptions:
     """Validated render options; ``speed`` is simulated seconds per video second."""
 
-    cameras: tuple[str, ...] = ("overview",)
+    cameras: tuple[str, ...] = (names.OVERVIEW,)
     size: tuple[int, int] = DEFAULT_SIZE  # (width, height) [px]
     fps: int = DEFAULT_FPS
     speed: float = DEFAULT_SPEED
@@ -118,7 +119,7 @@ def check_cameras(camera: str | Iterable[str]) -> tuple[str, ...]:
 
 def video_options(
     *,
-    camera: str | Iterable[str] = ("overview",),
+    camera: str | Iterable[str] = (names.OVERVIEW,),
     size: str | Sequence[int] = DEFAULT_SIZE,
     fps: int = DEFAULT_FPS,
     speed: float | None = None,
@@ -466,10 +467,10 @@ class VideoRecorder:
         self.renderer = FrameRenderer(model, (w, h), gl=self.options.gl, extra_geoms=trail + 1)
         self._cams = [self.renderer.camera_id(name) for name in self.options.cameras]
         self.renderer.camera_id(KEYFRAME_CAMERA)
-        self._ee_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
+        self._ee_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, names.EE)
         if self._ee_site < 0:
             raise RenderError("model: no site 'ee' (the end-effector) to draw the trail from")
-        self._has_target = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "target") >= 0
+        self._has_target = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TARGET) >= 0
         if self.options.discs:
             from .mjcf import DISC_GROUP
 
@@ -634,7 +635,7 @@ def simulate_with_video(
     *,
     platform: str | None = None,
     progress: Callable[[float], None] | None = None,
-    camera: str | Sequence[str] = ("overview",),
+    camera: str | Sequence[str] = (names.OVERVIEW,),
     size: str | Sequence[int] = DEFAULT_SIZE,
     fps: int = DEFAULT_FPS,
     speed: float | None = None,
@@ -711,7 +712,7 @@ def count_frames(times: Sequence[float], frame_dt: float) -> int:
 def render_run_dir(
     run_dir: str | Path,
     *,
-    camera: str | Sequence[str] = ("overview",),
+    camera: str | Sequence[str] = (names.OVERVIEW,),
     size: str | Sequence[int] = DEFAULT_SIZE,
     fps: int = DEFAULT_FPS,
     speed: float | None = None,

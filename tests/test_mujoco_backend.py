@@ -9,7 +9,7 @@ import pytest
 from conftest import chain_config
 
 import mm_mujoco as mm
-from mm_mujoco import mjcf, mujoco_backend
+from mm_mujoco import mjcf, mujoco_backend, mujoco_loop
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.kinematics import body_centres, end_effector_from_base
 from mm_mujoco.mujoco_backend import ClosedLoop, simulate
@@ -261,14 +261,14 @@ def test_a_physical_contact_ends_the_run_as_collision(platform):
 
 
 def test_a_mujoco_warning_ends_the_run_as_diverged(monkeypatch):
-    real = mujoco_backend.load_physics
+    real = mujoco_loop.load_physics
 
     def poisoned(scenario, platform=None):
         model, data = real(scenario, platform)
         data.qvel[0] = np.nan
         return model, data
 
-    monkeypatch.setattr(mujoco_backend, "load_physics", poisoned)
+    monkeypatch.setattr(mujoco_loop, "load_physics", poisoned)
     run = simulate(short(None, 1.0), "wheeled")
     assert run.outcome == "diverged"
     assert "mjWARN_BADQVEL" in run.message
