@@ -39,6 +39,14 @@ from dm_control import mjcf
 from . import names
 from .errors import ConfigError
 from .kinematics import body_centres
+from .mjcf_parts import (
+    ARMATURE,
+    ENVIRONMENT_CONTACT,
+    GROUND_CONTACT,
+    ROBOT_CONTACT,
+    VISUAL,
+    yaw_quat,
+)
 from .platforms import Platform, get_platform, platform_names
 from .scenario import Scenario
 from .vehicle import wheel_offsets
@@ -46,16 +54,7 @@ from .vehicle import wheel_offsets
 PLATFORMS = platform_names()
 DISC_GROUP = 4  # MuJoCo shows geom groups 0–2 by default: 4 is hidden until a viewer enables it
 VISIBLE_DISC_GROUP = 2
-COLLISION_GROUP = 3  # hidden collision proxies (the sphere wheels)
 ELLIPSE_SIDES = 48
-ARMATURE = 0.01  # [kg m^2] on every hinge: regularises the small link and wheel inertias
-
-# (contype, conaffinity): a pair collides when contype_a & conaffinity_b or contype_b & conaffinity_a.
-_GROUND = (1, 0)
-WHEEL_CONTACT = (0, 1)  # wheels touch the ground only
-_ENVIRONMENT = (2, 0)
-_ROBOT = (0, 2)
-_VISUAL = (0, 0)
 
 _CLEARANCE = 0.02  # [m] vertical gap between the chassis top and the arm capsules
 _WALL_THICKNESS = 0.3  # [m]
@@ -130,10 +129,6 @@ def _xyaxes(position: np.ndarray, target: np.ndarray) -> list[float]:
     return [*right.tolist(), *up.tolist()]
 
 
-def yaw_quat(angle: float) -> list[float]:
-    return [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
-
-
 class _Builder:
     """Grows one RootElement; records joints and actuators in model order for the keyframe."""
 
@@ -202,7 +197,7 @@ class _Builder:
         w.add("geom", name=names.GROUND, type="plane", pos=[width / 2, height / 2, 0.0],
               size=[width / 2 + margin, height / 2 + margin, 0.1], material="ground",
               friction=[mu, 0.005, 0.0001], solref=[self.sc.mujoco.contact_timeconst, 1.0],
-              contype=_GROUND[0], conaffinity=_GROUND[1])  # fmt: skip
+              contype=GROUND_CONTACT[0], conaffinity=GROUND_CONTACT[1])  # fmt: skip
         w.add("geom", name=names.TARGET, type="cylinder", pos=[*self.sc.target_center, 0.005],
               size=[self.sc.target_radius, 0.005], material="target", contype=0, conaffinity=0,
               group=1)  # fmt: skip
@@ -225,8 +220,8 @@ class _Builder:
         }
         for name, (centre, half) in walls.items():
             env.add("geom", name=f"wall_{name}", type="box", pos=[*centre, top / 2],
-                    size=[*half, top / 2], material="wall", contype=_ENVIRONMENT[0],
-                    conaffinity=_ENVIRONMENT[1])  # fmt: skip
+                    size=[*half, top / 2], material="wall", contype=ENVIRONMENT_CONTACT[0],
+                    conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
         angles = 2 * math.pi * np.arange(ELLIPSE_SIDES) / ELLIPSE_SIDES
         ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         unit_prism = (
@@ -241,12 +236,12 @@ class _Builder:
                                        scale=[axes[0], axes[1], top])  # fmt: skip
             env.add("geom", name=f"ellipse{i}", type="mesh", mesh=mesh, pos=[*centre, 0.0],
                     quat=yaw_quat(float(angle)), material="ellipse",
-                    contype=_ENVIRONMENT[0], conaffinity=_ENVIRONMENT[1])  # fmt: skip
+                    contype=ENVIRONMENT_CONTACT[0], conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
         z = self.h.arm
         for i, (start, end) in enumerate(zip(self.sc.rod_start, self.sc.rod_end, strict=True)):
             env.add("geom", name=f"rod{i}", type="capsule", fromto=[*start, z, *end, z],
                     size=[self.sc.mujoco.rod_radius], material="rod",
-                    contype=_ENVIRONMENT[0], conaffinity=_ENVIRONMENT[1])  # fmt: skip
+                    contype=ENVIRONMENT_CONTACT[0], conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
 
     # ------------------------------------------------------------------ robot
     def _chassis(self) -> Any:
@@ -257,7 +252,7 @@ class _Builder:
         box_half = 0.5 * (h.chassis_top - h.chassis_bottom)
         body.add("geom", name=names.CHASSIS_BOX, type="box", pos=[0, 0, box_centre],
                  size=[half_l, half_b, box_half], mass=sc.mujoco.chassis_mass, material="chassis",
-                 contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
+                 contype=ROBOT_CONTACT[0], conaffinity=ROBOT_CONTACT[1])  # fmt: skip
         body.add("site", name=names.REAR_AXLE, pos=[-half_l, 0, 0], size=[0.05], rgba=[1, 1, 0, 1])
         body.add("site", name=names.ARM_BASE, pos=[half_l, 0, h.arm - h.wheel], size=[0.05],
                  rgba=[1, 1, 0, 1])  # fmt: skip
@@ -271,8 +266,8 @@ class _Builder:
 
     def _disc(self, body: Any, m: int, pos: list[float]) -> None:
         body.add("geom", name=names.disc(m), type="cylinder", pos=pos, size=[self.sc.radii[m], 0.004],
-                 material="disc", group=self.disc_group, mass=0, contype=_VISUAL[0],
-                 conaffinity=_VISUAL[1])  # fmt: skip
+                 material="disc", group=self.disc_group, mass=0, contype=VISUAL[0],
+                 conaffinity=VISUAL[1])  # fmt: skip
 
     def _arm(self, chassis: Any) -> None:
         sc, s, h = self.sc, self.sc.mujoco, self.h
@@ -289,7 +284,7 @@ class _Builder:
             half = capsule_half_length(sc, k)
             body.add("geom", name=names.link(k), type="capsule", size=[s.link_radius],
                      fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0], density=s.link_density,
-                     material="link", contype=_ROBOT[0], conaffinity=_ROBOT[1])  # fmt: skip
+                     material="link", contype=ROBOT_CONTACT[0], conaffinity=ROBOT_CONTACT[1])  # fmt: skip
             body.add("geom", name=f"hub{k}", type="cylinder", size=[1.4 * s.link_radius, 1.2 * s.link_radius],
                      material="hub", mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
             self._disc(body, k, [ell / 2, 0.0, -s.link_radius - 0.01])

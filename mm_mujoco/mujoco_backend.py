@@ -7,11 +7,11 @@ and assembles the Run. How the platform turns u into actuator commands is the pl
 exactly, ``wheeled`` through a reference model, Ackermann steering, rear-wheel torques and arm
 velocity servos).
 
-Outcomes as in the ODE backend (:func:`mm_mujoco.ode.classify`), plus ``collision`` on any
-physical robot–obstacle or robot–wall contact and ``diverged`` on a MuJoCo warning or a
-non-finite state; each is recorded with its time, never raised. Python takes over from the
-kernel only for a possible outcome, a callback (``on_sample`` at every sample, ``progress``
-every 50 samples) or the end.
+Outcomes by the rules of :mod:`mm_mujoco.outcomes` (:func:`~mm_mujoco.outcomes.classify`, and
+the MuJoCo ones: a physical robot–obstacle or robot–wall contact is a collision, a MuJoCo
+warning or a non-finite state a divergence); each is recorded with its time, never raised.
+Python takes over from the kernel only for a possible outcome, a callback (``on_sample`` at
+every sample, ``progress`` every 50 samples) or the end.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any
 
 import mujoco
 
+from .controller import sample_signals
 from .mujoco_loop import (  # codes and the loop re-exported: the backend's public surface
     CHECK,
     CONTACT,
@@ -33,7 +34,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .ode import classify, sample_signals
+from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
 from .results import Run
 from .scenario import Scenario
@@ -87,31 +88,22 @@ def simulate(
     sps = int(loop.status["per_sample"])
     # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
     stride = sps if on_sample is not None else sps * PROGRESS_EVERY
-    outcome, message = None, ""
+    ending: Ending | None = None
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
-    while outcome is None:
+    while ending is None:
         code = loop.advance(min(next_return, k_max))
         if loop_start is None:  # exclude the kernel's first-call compilation
             loop_start = time.perf_counter()
         k = loop.k
         t = k * h
         if code == WARNING:  # MuJoCo has reset mjData: the last recorded sample stays the last
-            outcome = "diverged"
-            message = f"MuJoCo warning at t = {(k + 1) * h:.4g} s: {', '.join(loop.warnings())}"
+            ending = mujoco_warning(loop.warnings(), (k + 1) * h)
             if loop.samples == 0:
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        if code == CONTACT:
-            outcome = "collision"
-            message = f"contact {', '.join(loop.contact_names())} at t = {t:.3f} s"
-        elif code == NONFINITE:
-            outcome, message = "diverged", f"non-finite state at t = {t:.4g} s"
-        elif code == CHECK or k >= k_max:  # the kernel flags every state classify could end
-            outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
-            if outcome is None and k >= k_max:
-                outcome = "timeout"
-        if outcome is not None:
+        ending = _ending(scenario, loop, code, k >= k_max)
+        if ending is not None:
             loop.record_now()
         if k >= next_return:
             next_return += stride
@@ -120,22 +112,36 @@ def simulate(
             for i in range(reported, loop.samples):
                 on_sample(i, float(loop.recording.t[i]), loop.model, loop.data)
             reported = loop.samples
-        if progress is not None and (outcome is not None or k % (sps * PROGRESS_EVERY) == 0):
+        if progress is not None and (ending is not None or k % (sps * PROGRESS_EVERY) == 0):
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, outcome, message, loop_wall, start_wall)
+    return _finish(scenario, loop, ending, loop_wall, start_wall)
 
 
-def _finish(scenario, loop, outcome, message, loop_wall, start_wall) -> Run:
+def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> Ending | None:
+    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
+    t = loop.k * scenario.mujoco.timestep
+    if code == CONTACT:
+        return contact(loop.contact_names(), t)
+    if code == NONFINITE:
+        return non_finite(t)
+    if code == CHECK or at_t_max:  # the kernel flags every state classify could end
+        outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
+        if outcome is None and at_t_max:
+            outcome = Outcome.TIMEOUT
+        return None if outcome is None else Ending(outcome, "")
+    return None
+
+
+def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
     count = loop.samples
     rec = loop.recording
     states = rec.state[:count].copy()
     u, lyap, ldot, minima = sample_signals(scenario.params, states)
+    outcome, message = ending
     if not message:
-        from .ode import describe_outcome
-
-        message = describe_outcome(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
+        message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
     counts = loop.summary_counts()

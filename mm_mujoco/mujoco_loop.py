@@ -35,6 +35,7 @@ from numba import njit
 from . import mjlib, names
 from .controller import _control_kernel
 from .errors import ConfigError
+from .outcomes import STALL_PRECHECK_MARGIN
 from .platforms import Platform, get_platform
 from .platforms.base import actuate, control_start, copy_rows, heading, record, reference
 from .potentials import _avoidance_kernel, family_minima_kernel_args
@@ -45,7 +46,6 @@ mjlib.load()
 # return codes of the kernel
 SAMPLE, CONTACT, WARNING, NONFINITE, CHECK = range(5)
 _SLIP_MIN_SPEED = 0.1  # [m/s] below this speed the slip ratio is not tracked
-G_PREFILTER = 100.0  # the kernel returns CHECK when max |G/δ| < this × stall_tol (and slow)
 
 
 class Views(NamedTuple):
@@ -291,12 +291,12 @@ def _slow(lay, consts, state):
 def _may_end(consts, ls, state):
     """A slow state the outcome rules could end: inside the target, or G/δ near stall.
 
-    (A prefilter with a :data:`G_PREFILTER` margin on G, evaluated at the controller's start
-    state; the decision is the outcome rules'.)
+    (A prefilter with a :data:`~mm_mujoco.outcomes.STALL_PRECHECK_MARGIN` margin on G, evaluated
+    at the controller's start state; the decision is :func:`mm_mujoco.outcomes.classify`'s.)
     """
     st = ls.status[0]
     inside = math.hypot(state[0] - ls.target[0], state[1] - ls.target[1]) <= st.target_radius
-    return inside or st.g_max < G_PREFILTER * consts.stall_tol
+    return inside or st.g_max < STALL_PRECHECK_MARGIN * consts.stall_tol
 
 
 @njit(cache=True)

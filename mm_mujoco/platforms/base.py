@@ -27,17 +27,11 @@ files of :mod:`mm_mujoco.mujoco_loop` (or touch that file).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
 from numba.extending import overload
-
-if TYPE_CHECKING:
-    import mujoco
-
-    from ..mujoco_loop import ClosedLoop
-    from ..scenario import Scenario
 
 _KERNELS: dict[type, dict[str, Callable[..., Any]]] = {}
 _HOOKS = ("heading", "control_start", "reference", "actuate", "record")
@@ -67,11 +61,11 @@ class Platform:
         raise NotImplementedError
 
     # ---------------------------------------------------------------- control loop
-    def kernel_model(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario) -> NamedTuple:
+    def kernel_model(self, model: Any, data: Any, scenario: Any) -> NamedTuple:
         """The platform's read-only kernel input (addresses by name, constants)."""
         raise NotImplementedError
 
-    def kernel_state(self, model: mujoco.MjModel, scenario: Scenario) -> NamedTuple:
+    def kernel_state(self, model: Any, scenario: Any) -> NamedTuple:
         """The platform's changing state at the scenario's initial state."""
         raise NotImplementedError
 
@@ -82,7 +76,7 @@ class Platform:
     def set_reference(self, ps: NamedTuple, nu_ref: tuple[float, float]) -> None:
         """Override the reference model's platform speeds (v, ω) (tests, calibration)."""
 
-    def summary(self, loop: ClosedLoop, steps: int) -> dict[str, Any]:
+    def summary(self, loop: Any, steps: int) -> dict[str, Any]:
         """The platform's summary keys of a finished run."""
         return {}
 

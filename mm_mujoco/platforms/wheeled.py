@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from .. import names
+from ..mjcf_parts import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT, yaw_quat
 from ..vehicle import WHEEL_NAMES, ackermann, initial_curvature, max_curvature, steer_limit, wheel_offsets
 from .base import Platform, clip, register_kernels
 
@@ -93,8 +94,6 @@ class WheeledPlatform(Platform):
 
     # ---------------------------------------------------------------- MJCF
     def add_chassis(self, builder: Any) -> Any:
-        from ..mjcf import yaw_quat
-
         h, q0 = builder.h, builder.init
         body = builder.root.worldbody.add("body", name=names.CHASSIS, pos=[0.0, 0.0, h.wheel])
         body.add("freejoint", name=FREE_JOINT)
@@ -109,8 +108,6 @@ class WheeledPlatform(Platform):
         builder.ctrl.append(float(sc.initial_state[sc.n + 4 + k]))
 
     def add_running_gear(self, builder: Any, chassis: Any) -> None:
-        from ..mjcf import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT
-
         sc, s = builder.sc, builder.sc.mujoco
         limit = steer_limit(sc)
         steer = ackermann(initial_curvature(sc), sc.platform_length, sc.platform_width)
