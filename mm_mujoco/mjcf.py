@@ -337,7 +337,7 @@ class _InitialMotion:
         return out
 
 
-def build_model(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> mjcf.RootElement:
+def build_model(scenario: Scenario, platform: str = PLATFORMS[0], discs: bool = False) -> mjcf.RootElement:
     """The MJCF tree of a scenario's robot, workspace and obstacles (see the module doc).
 
     Args:
@@ -352,7 +352,7 @@ def build_model(scenario: Scenario, platform: str = "wheeled", discs: bool = Fal
     return _Builder(scenario, platform, discs).build()
 
 
-def model_xml(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> str:
+def model_xml(scenario: Scenario, platform: str = PLATFORMS[0], discs: bool = False) -> str:
     """One self-contained MJCF document (meshes inline, builtin textures only)."""
     root = build_model(scenario, platform, discs)
     if root.get_assets():
@@ -360,7 +360,7 @@ def model_xml(scenario: Scenario, platform: str = "wheeled", discs: bool = False
     return root.to_xml_string()
 
 
-def compile_model(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> mujoco.MjModel:
+def compile_model(scenario: Scenario, platform: str = PLATFORMS[0], discs: bool = False) -> mujoco.MjModel:
     """The compiled MjModel (the one place a generated tree becomes a model)."""
     return mujoco.MjModel.from_xml_string(model_xml(scenario, platform, discs))
 

@@ -29,9 +29,7 @@ def get_platform(name: str, field: str = "mujoco.platform") -> Platform:
     try:
         return PLATFORMS[name]
     except (KeyError, TypeError):
-        raise UnknownPlatformError(
-            f"{field}: {name!r} is not one of {', '.join(PLATFORMS)}"
-        ) from None
+        raise UnknownPlatformError(f"{field}: {name!r} is not one of {', '.join(PLATFORMS)}") from None
 
 
 __all__ = ["PLATFORMS", "Platform", "UnknownPlatformError", "get_platform", "platform_names"]
