@@ -1,0 +1,213 @@
+"""The scenario as a ``dm_env.Environment``: step the robot yourself, with any policy.
+
+``MobileManipulatorEnv(scenario=None, backend="mujoco", platform="wheeled", seed=None)``
+
+- **Action**: the paper's control u = (u1, u2, u3..u_{n+2}) — the accelerations (v̇0, ω̇0, ω̇1..ω̇n) of
+  system (2) — held for one control interval (:func:`mm_mujoco.stepping.control_interval`, 2 ms by
+  default), declared as a ``BoundedArray`` with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the
+  largest allowed speed within the damping time 1/δ_r; Theorem 1's u stays far inside it on the bundled
+  runs). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
+- **Observation**: a dict of named float64 arrays — ``state`` (2n+5), its parts ``ee`` (2), ``theta``
+  (n+1), ``nu`` (n+2), ``target`` (2), ``distance`` (end-effector to target centre [m]), ``L`` (the
+  Lyapunov function), ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` (the minimum of each
+  avoidance family; +inf for a family the scenario has none of) and ``time`` [s].
+- **Reward**: −ΔL per step by default (``L`` before the step minus ``L`` after it: positive while L
+  falls, as Theorem 1 makes it); pass ``reward=f(previous, current, outcome)`` to replace it.
+- **Episode end**: the outcomes of ``mm-mujoco run`` — ``reached``, ``stalled``, ``collision``,
+  ``constraint_violation``, ``diverged`` end it as a termination (discount 0); ``timeout`` (sim.t_max)
+  as a truncation (discount 1). ``outcome`` and ``message`` say which. ``step()`` after the last step
+  starts a new episode, as dm_env requires.
+- ``physics`` (the dm_control ``Physics``) and ``render()`` give RGB frames from any camera.
+
+``seed`` replaces ``obstacles.random.seed``: a new Table II layout (the scenario needs a ``random`` block).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import dm_env
+import numpy as np
+from dm_env import specs
+
+from . import outcomes
+from .config import load_scenario
+from .controller import evaluate
+from .errors import ConfigError
+from .outcomes import Outcome
+from .platforms import get_platform
+from .potentials import FAMILIES, family_minima_kernel_args, state_minima
+from .scenario import Scenario
+from .stepping import IdealStepper, Stepper
+
+ScenarioSource = str | Path | Mapping[str, Any] | Scenario | None
+Observation = dict[str, np.ndarray]
+RewardFn = Callable[[Observation, Observation, Outcome | None], float]
+BACKENDS = ("ode", "mujoco")
+
+
+def lyapunov_decrease(previous: Observation, current: Observation, outcome: Outcome | None) -> float:
+    """The default reward, −ΔL = L(before) − L(after) (> 0 while the robot descends L)."""
+    return float(previous["L"] - current["L"])
+
+
+def resolve_scenario(scenario: ScenarioSource, seed: int | None = None) -> Scenario:
+    """A resolved :class:`Scenario` from a config path, a mapping, a Scenario or None (bundled paper);
+    ``seed`` replaces ``obstacles.random.seed`` (not possible for an already resolved Scenario)."""
+    if isinstance(scenario, Scenario):
+        if seed is not None:
+            raise ConfigError(
+                "seed: needs a config path or mapping with obstacles.random, not a resolved Scenario"
+            )
+        return scenario
+    return load_scenario(scenario, seed=seed)
+
+
+def observation_spec(scenario: Scenario) -> dict[str, specs.Array]:
+    """The named observation arrays (see the module doc) with their shapes."""
+    n = scenario.n
+    shapes = {"state": (2 * n + 5,), "ee": (2,), "theta": (n + 1,), "nu": (n + 2,), "target": (2,),
+              "distance": (), "L": (), **{f"min_{f}": () for f in FAMILIES}, "time": ()}  # fmt: skip
+    return {name: specs.Array(shape, np.float64, name=name) for name, shape in shapes.items()}
+
+
+def action_bounds(scenario: Scenario) -> np.ndarray:
+    """|u_r| ≤ δ_r·ν_r,max (n+2,): braking the largest allowed speed within the damping time 1/δ_r."""
+    return np.asarray(scenario.params.delta * scenario.nu_max, dtype=float)
+
+
+def _make_stepper(scenario: Scenario, backend: str, platform: str) -> Stepper:
+    if backend == "ode":
+        return IdealStepper(scenario)
+    if backend == "mujoco":  # the MuJoCo stepper waits for the platform refactor (issue 9)
+        raise ConfigError("backend: 'mujoco' is not available in the environment yet; use backend='ode'")
+    raise ConfigError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+
+
+class MobileManipulatorEnv(dm_env.Environment):
+    """The mobile manipulator among its obstacles (module doc: action, observation, reward, end)."""
+
+    def __init__(
+        self,
+        scenario: ScenarioSource = None,
+        backend: str = "mujoco",
+        platform: str = "wheeled",
+        seed: int | None = None,
+        reward: RewardFn = lyapunov_decrease,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise ConfigError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+        get_platform(platform, field="platform")
+        self.backend, self.platform, self._reward = backend, platform, reward
+        self.scenario = resolve_scenario(scenario, seed)
+        self._stepper = _make_stepper(self.scenario, backend, platform)
+        self._avoid_args = family_minima_kernel_args(self.scenario.params)
+        self._bound = action_bounds(self.scenario)
+        self._max_steps = max(1, math.ceil(self.scenario.sim.t_max / self._stepper.dt - 1e-9))
+        self._observation: Observation | None = None
+        self._needs_reset = True
+        self.outcome: Outcome | None = None
+        self.message = ""
+        self.clipped_steps = 0
+
+    # ------------------------------------------------------------------ dm_env interface
+    def reset(self) -> dm_env.TimeStep:
+        self._stepper.reset()
+        self.outcome, self.message, self.clipped_steps = None, "", 0
+        self._needs_reset = False
+        self._observation = self._observe()
+        return dm_env.restart(self._observation)
+
+    def step(self, action: Any) -> dm_env.TimeStep:
+        if self._needs_reset:
+            return self.reset()
+        u = self._clip(action)
+        previous = self._observation
+        ending = self._stepper.step(u)
+        current = self._observe()
+        self._observation = current
+        outcome, message = self._ending(ending, current)
+        reward = self._reward(previous, current, outcome)
+        if outcome is None:
+            return dm_env.transition(reward, current)
+        self.outcome, self.message, self._needs_reset = outcome, message, True
+        if outcome == Outcome.TIMEOUT:
+            return dm_env.truncation(reward, current)
+        return dm_env.termination(reward, current)
+
+    def observation_spec(self) -> dict[str, specs.Array]:
+        return observation_spec(self.scenario)
+
+    def action_spec(self) -> specs.BoundedArray:
+        names = " ".join(f"u{r}" for r in range(1, self.scenario.n + 3))
+        return specs.BoundedArray((self.scenario.n + 2,), np.float64, -self._bound, self._bound, name=names)
+
+    # ------------------------------------------------------------------ extras
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return self._stepper.t
+
+    @property
+    def state(self) -> np.ndarray:
+        """The paper state x (2n+5,) now (a copy)."""
+        return np.array(self._stepper.state)
+
+    @property
+    def control_interval(self) -> float:
+        """Seconds each action is held."""
+        return self._stepper.dt
+
+    @property
+    def physics(self) -> Any:
+        """The dm_control ``Physics`` of the MuJoCo scene (posed from the paper state for ``ode``)."""
+        return self._stepper.physics
+
+    def render(self, height: int = 480, width: int = 640, camera_id: int | str = "overview") -> np.ndarray:
+        """An RGB frame (height, width, 3) uint8 of the scene now, as ``physics.render`` gives."""
+        return self.physics.render(height=height, width=width, camera_id=camera_id)
+
+    def close(self) -> None:
+        close = getattr(self._stepper, "close", None)
+        if close is not None:
+            close()
+
+    # ------------------------------------------------------------------ internals
+    def _clip(self, action: Any) -> np.ndarray:
+        u = np.asarray(action, dtype=float).reshape(-1)
+        if u.shape != self._bound.shape:
+            size = self._bound.size
+            raise ConfigError(f"action: shape {u.shape} is not ({size},) (u1..u{size})")
+        clipped = np.clip(u, -self._bound, self._bound)
+        if np.any(clipped != u):
+            self.clipped_steps += 1
+        return clipped
+
+    def _observe(self) -> Observation:
+        sc, x = self.scenario, np.array(self._stepper.state, dtype=float)
+        n = sc.n
+        minima = state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+        lyap = evaluate(sc.params, x).L if np.all(np.isfinite(x)) else math.nan
+        scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
+                   **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
+                   "time": self._stepper.t}  # fmt: skip
+        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[n + 3 :].copy(),
+               "target": np.array(sc.target_center, dtype=float)}  # fmt: skip
+        obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
+        return obs
+
+    def _ending(self, ending: outcomes.Ending | None, obs: Observation) -> tuple[Outcome | None, str]:
+        """The backend's own ending, else the shared rules of ``mm-mujoco run``, else the timeout."""
+        if ending is not None:
+            return ending.outcome, ending.message
+        sc, x, t = self.scenario, obs["state"], self._stepper.t
+        minima = np.array([obs[f"min_{f}"] for f in FAMILIES])
+        outcome = outcomes.classify(sc, x, minima)
+        if outcome is None and self._stepper.steps >= self._max_steps:
+            outcome = Outcome.TIMEOUT
+        if outcome is None:
+            return None, ""
+        return outcome, outcomes.describe(outcome, sc, x, minima, t)

@@ -1,0 +1,131 @@
+"""A backend advanced one control interval at a time with an externally supplied control u.
+
+What :class:`mm_mujoco.env.MobileManipulatorEnv` steps. Each stepper holds the paper state
+x = (x, y, θ0..θn, v0, ω0..ωn) of system (2), the time, and applies u = (u1..u_{n+2}) — the
+accelerations ν̇ — held constant over one control interval :func:`control_interval`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+from numba import njit
+
+from .kinematics import body_centres, input_matrix
+from .outcomes import Ending
+from .scenario import Scenario
+
+
+def control_interval(scenario: Scenario) -> float:
+    """Seconds one action is held: the MuJoCo controller's period, ``mujoco.timestep ×
+    mujoco.control_every`` (2 ms by default), used by both backends so their environments agree."""
+    return scenario.mujoco.timestep * scenario.mujoco.control_every
+
+
+class Stepper(Protocol):
+    """One backend under external control."""
+
+    scenario: Scenario
+    dt: float  # control interval [s]
+    t: float  # simulated time [s]
+    state: np.ndarray  # (2n+5,) paper state
+
+    def reset(self) -> None: ...
+
+    @property
+    def physics(self) -> Any:
+        """A dm_control ``Physics`` showing the robot as it is now."""
+        ...
+
+    def step(self, u: np.ndarray) -> Ending | None:
+        """Hold u for one interval; an :class:`Ending` when the backend itself ends the run
+        (solver failure, MuJoCo contact or warning), else None."""
+        ...
+
+
+SUBSTEPS = 4  # RK4 steps per control interval (ideal model)
+
+
+@njit(cache=True)
+def _held_rhs(state, u, lengths):
+    """System (2) with ν̇ = u held: ẋ = (B(q)ν, u)."""
+    n3 = state.shape[0] - u.shape[0]
+    out = np.empty(state.shape[0])
+    out[:n3] = input_matrix(state[:n3], lengths) @ state[n3:]
+    out[n3:] = u
+    return out
+
+
+@njit(cache=True)
+def _held_rk4(state, u, lengths, dt, substeps):
+    """Classical Runge–Kutta over one interval with u held: ν is linear in t (integrated exactly),
+    q̇ = B(q)ν is smooth and non-stiff (the stiffness of system (2) is in the feedback, held here)."""
+    x = state.copy()
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = _held_rhs(x, u, lengths)
+        k2 = _held_rhs(x + 0.5 * h * k1, u, lengths)
+        k3 = _held_rhs(x + 0.5 * h * k2, u, lengths)
+        k4 = _held_rhs(x + h * k3, u, lengths)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def scene_physics(scenario: Scenario, platform: str) -> Any:
+    """A dm_control ``Physics`` of the scenario's MuJoCo scene (for rendering and inspection)."""
+    from dm_control import mjcf as dm_mjcf
+
+    from .mjcf import build_model
+
+    return dm_mjcf.Physics.from_mjcf_model(build_model(scenario, platform))
+
+
+def pose_ideal(physics: Any, scenario: Scenario, state: np.ndarray) -> None:
+    """Put the ``ideal`` platform model in the configuration q of a paper state (positions only):
+    its slides hold the rear axle, at the platform centre p_0 (eq. 3) − (ℓ0/2)e(θ0)."""
+    n = scenario.n
+    q = np.ascontiguousarray(state[: n + 3], dtype=float)
+    heading = np.array([np.cos(q[2]), np.sin(q[2])])
+    rear = body_centres(q, scenario.params.lengths)[0] - 0.5 * scenario.platform_length * heading
+    qpos = physics.named.data.qpos
+    qpos["platform_x"], qpos["platform_y"], qpos["platform_yaw"] = rear[0], rear[1], q[2]
+    for k in range(1, n + 1):
+        qpos[f"joint{k}"] = q[2 + k]
+    physics.forward()
+
+
+class IdealStepper:
+    """The ideal model, system (2): over each interval ν̇ = u exactly and q̇ = B(q)ν by RK4 in numba.
+
+    :data:`SUBSTEPS` = 4 is converged: over a 5 s paper episode under LbcsPolicy the state differs
+    by 1.6e-13 from 16 substeps, while scipy's LSODA per interval (rtol 1e-8) differs by 7e-7 and
+    costs ~20× more."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.dt = control_interval(scenario)
+        self._lengths = scenario.params.lengths
+        self._physics: Any = None
+        self.reset()
+
+    @property
+    def physics(self) -> Any:
+        """The ``ideal`` platform scene posed at the current state (built on first use)."""
+        if self._physics is None:
+            self._physics = scene_physics(self.scenario, "ideal")
+        if np.all(np.isfinite(self.state)):
+            pose_ideal(self._physics, self.scenario, self.state)
+        return self._physics
+
+    def reset(self) -> None:
+        self.steps = 0
+        self.t = 0.0
+        self.state = np.array(self.scenario.initial_state, dtype=float)
+
+    def step(self, u: np.ndarray) -> Ending | None:
+        u = np.ascontiguousarray(u, dtype=float)
+        self.state = _held_rk4(self.state, u, self._lengths, self.dt, SUBSTEPS)
+        self.steps += 1
+        self.t = self.steps * self.dt  # no drift from summing dt
+        return None
