@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import mm_mujoco as mm
-from mm_mujoco import mjcf, mujoco_loop, names, platforms
+from mm_mujoco import mjcf, mujoco_kernel, mujoco_loop, names, platforms
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.mujoco_loop import SAMPLE, ClosedLoop
 from mm_mujoco.platforms import PLATFORMS, base, get_platform, platform_names
@@ -85,7 +85,7 @@ def _string_constants(module) -> set[str]:
     }
 
 
-@pytest.mark.parametrize("module", [mjcf, mujoco_loop])
+@pytest.mark.parametrize("module", [mjcf, mujoco_kernel, mujoco_loop])
 def test_builder_and_loop_name_no_platform(module):
     """Platform differences live in the platform objects, not in branches on their names."""
     assert not _string_constants(module) & set(platform_names())

@@ -5,7 +5,7 @@ A platform object owns its piece of the MJCF (:meth:`Platform.add_chassis`,
 constants, its actuation kernel, its extra recorded arrays and its summary keys;
 :mod:`mm_mujoco.platforms` holds the registry.
 
-Kernels. The control loop (:mod:`mm_mujoco.mujoco_loop`) is one numba function for every
+Kernels. The control loop (:mod:`mm_mujoco.mujoco_kernel`) is one numba function for every
 platform; it calls the hooks below, which numba resolves at compile time by the type of the
 platform's model tuple (its ``Model`` NamedTuple class). Each platform thus gets one compiled,
 disk-cached specialisation of the loop, and no function is passed as an argument. A platform
@@ -21,7 +21,7 @@ registers its hooks with :func:`register_kernels`:
 ``pm`` is the platform's read-only model (addresses, constants), ``ps`` its changing state
 (arrays), ``prec`` its recording (arrays with one row per sample). Numba caches a loop by its
 own file only: after editing a platform kernel, delete the ``__pycache__`` ``*.nbi``/``*.nbc``
-files of :mod:`mm_mujoco.mujoco_loop` (or touch that file).
+files of :mod:`mm_mujoco.mujoco_kernel` (or touch that file).
 """
 
 from __future__ import annotations
