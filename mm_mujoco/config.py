@@ -486,7 +486,9 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
     waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
-    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, **values)
+    lookahead = _non_negative(block["lookahead"], "guidance.lookahead")
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, lookahead=lookahead,
+                            waypoints=waypoints, **values)  # fmt: skip
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:

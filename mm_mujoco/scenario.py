@@ -116,6 +116,7 @@ class GuidanceSettings:
     margin: float = 0.75  # [m] obstacles inflated by r0 plus this
     spacing: float = 3.0  # [m] a waypoint every this much arc length
     switch_radius: float = 1.5  # [m] hand-over when |ee − p_j| is below this
+    lookahead: float = 0.0  # [m] also hand over to a next waypoint in clear sight this close; 0: off
     on_stall: str = "skip"  # skip | stop
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)

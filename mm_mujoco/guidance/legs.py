@@ -18,7 +18,7 @@ import numpy as np
 
 from ..scenario import Scenario
 from . import get_mode
-from .planner import polyline_length
+from .planner import Clearance, clearance, min_clearance_along, polyline_length
 
 
 @dataclass
@@ -31,6 +31,7 @@ class Legs:
     switch_times: list[float] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     _leg_scenarios: dict[int, Scenario] = field(default_factory=dict, repr=False)
+    _clearance: Clearance | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, scenario: Scenario) -> Legs:
@@ -54,13 +55,30 @@ class Legs:
         return self._leg_scenarios[j]
 
     def hand_over(self, ee: np.ndarray, t: float) -> bool:
-        """Advance past every intermediate waypoint within switch_radius of ``ee``; True if any."""
-        radius = self.scenario.guidance.switch_radius
+        """Advance past every intermediate waypoint within switch_radius of ``ee``, then (with a
+        look-ahead) to every next waypoint in clear sight within ``lookahead``; True if any."""
+        guidance = self.scenario.guidance
         moved = False
-        while not self.is_final and math.dist(ee, self.target) < radius:
+        while not self.is_final and math.dist(ee, self.target) < guidance.switch_radius:
+            self.advance(t)
+            moved = True
+        while not self.is_final and self._in_sight(ee, self.targets[self.active + 1]):
             self.advance(t)
             moved = True
         return moved
+
+    def _in_sight(self, ee: np.ndarray, point: np.ndarray) -> bool:
+        """The straight line ee → point is within the look-ahead and no closer to an obstacle
+        than the route ee → active waypoint → point (or clear of the inflation altogether)."""
+        guidance = self.scenario.guidance
+        if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
+            return False
+        if self._clearance is None:
+            self._clearance = clearance(self.scenario, guidance.grid)
+        chord = min_clearance_along(self._clearance, np.array([ee, point]))
+        route = min_clearance_along(self._clearance, np.array([ee, self.target, point]))
+        inflation = float(self.scenario.radii[0]) + guidance.margin
+        return chord >= min(route, inflation)
 
     def on_stall(self, t: float) -> bool:
         """An intermediate leg stalled: True if the run goes on with the next leg (``skip``)."""

@@ -101,6 +101,18 @@ def clearance(scenario: Scenario, cell: float) -> Clearance:
     return Clearance(np.minimum(to_walls, to_obstacles), blocked, cell)
 
 
+def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
+    """The least clearance [m] of the cells a polyline (P, 2) passes (sampled every half cell)."""
+    points = [polyline[:1]]
+    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
+        count = max(1, int(math.ceil(2.0 * math.dist(a, b) / clear.cell)))
+        points.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
+    xy = np.concatenate(points)
+    i = np.clip((xy[:, 1] // clear.cell).astype(int), 0, clear.distance.shape[0] - 1)
+    j = np.clip((xy[:, 0] // clear.cell).astype(int), 0, clear.distance.shape[1] - 1)
+    return float(clear.distance[i, j].min())
+
+
 def cell_cost(distance: np.ndarray, inflation: float) -> np.ndarray:
     """Cost per unit length of each cell: rising as clearance shrinks, very high inside the
     inflation radius (and higher the deeper), so the cheapest path leaves an inflation at once."""
