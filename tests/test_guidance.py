@@ -168,3 +168,27 @@ def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome
         assert run.extra_summary["skipped_legs"] == [0] and len(run.extra_summary["switch_times"]) == 1
     else:
         assert run.extra_summary["legs_completed"] == 0 and "leg 1 of 2" in run.message
+
+
+def test_look_ahead_hands_over_to_the_farthest_waypoint_in_clear_sight():
+    from mm_mujoco.guidance.legs import Legs
+
+    raw = chain_config(3, target={"center": [40.0, 5.0], "radius": 0.5},
+                       guidance={"mode": "route", "lookahead": 10.0, "spacing": 3.0})  # fmt: skip
+    raw["initial"]["ee"] = [5.0, 5.0]
+    legs = Legs.of(mm.load_scenario(raw))
+    assert legs.hand_over(legs.scenario.initial_state, 0.0)
+    dist = np.hypot(*(legs.targets - [5.0, 5.0]).T)
+    assert legs.active == np.flatnonzero(dist <= 10.0).max()  # a straight, open route
+    assert legs.switch_times == [0.0] * legs.active
+
+
+def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run):
+    from mm_mujoco.guidance.planner import clearance, min_clearance_along
+
+    run = simulate_ode(wall_scene("route", lookahead=10.0))
+    assert run.outcome == "reached" and run.t_final < guided_run.t_final
+    clear = clearance(run.scenario, run.scenario.guidance.grid)
+    legs, target = leg_index(run), run.extra_arrays["target"]
+    for i in np.flatnonzero(np.diff(legs)) + 1:  # the first sample of each new leg
+        assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5

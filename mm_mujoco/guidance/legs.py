@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..kinematics import body_centres
 from ..scenario import Scenario
 from . import get_mode
 from .planner import Clearance, clearance, min_clearance_along, polyline_length
@@ -54,31 +55,36 @@ class Legs:
             self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.targets[j])
         return self._leg_scenarios[j]
 
-    def hand_over(self, ee: np.ndarray, t: float) -> bool:
-        """Advance past every intermediate waypoint within switch_radius of ``ee``, then (with a
-        look-ahead) to every next waypoint in clear sight within ``lookahead``; True if any."""
+    def hand_over(self, state: np.ndarray, t: float) -> bool:
+        """Advance past every intermediate waypoint within switch_radius of the end-effector,
+        then (with a look-ahead) to every next waypoint in clear sight; True if any."""
         guidance = self.scenario.guidance
+        ee = state[:2]
         moved = False
         while not self.is_final and math.dist(ee, self.target) < guidance.switch_radius:
             self.advance(t)
             moved = True
-        while not self.is_final and self._in_sight(ee, self.targets[self.active + 1]):
+        while not self.is_final and self._in_sight(state, self.targets[self.active + 1]):
             self.advance(t)
             moved = True
         return moved
 
-    def _in_sight(self, ee: np.ndarray, point: np.ndarray) -> bool:
-        """The straight line ee → point is within the look-ahead and no closer to an obstacle
-        than the route ee → active waypoint → point (or clear of the inflation altogether)."""
+    def _in_sight(self, state: np.ndarray, point: np.ndarray) -> bool:
+        """``point`` is within the look-ahead of the end-effector, and the straight lines to it
+        from the end-effector and from the platform centre (which trails and cuts corners
+        deeper) are no closer to an obstacle than the route (ee → active waypoint → point), or
+        clear of the inflation altogether."""
         guidance = self.scenario.guidance
+        ee = state[:2]
         if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
             return False
         if self._clearance is None:
             self._clearance = clearance(self.scenario, guidance.grid)
-        chord = min_clearance_along(self._clearance, np.array([ee, point]))
         route = min_clearance_along(self._clearance, np.array([ee, self.target, point]))
-        inflation = float(self.scenario.radii[0]) + guidance.margin
-        return chord >= min(route, inflation)
+        need = min(route, float(self.scenario.radii[0]) + guidance.margin)
+        platform = body_centres(np.ascontiguousarray(state[: self.scenario.n + 3]), self.scenario.params.lengths)[0]
+        return all(min_clearance_along(self._clearance, np.array([start, point])) >= need
+                   for start in (ee, platform))  # fmt: skip
 
     def on_stall(self, t: float) -> bool:
         """An intermediate leg stalled: True if the run goes on with the next leg (``skip``)."""

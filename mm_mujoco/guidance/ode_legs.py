@@ -87,7 +87,7 @@ def leg_end(legs: Legs, x: np.ndarray, t: float, minima: np.ndarray) -> tuple[st
     An intermediate leg hands over inside the switch radius, or when it comes to rest (at its
     waypoint or stalled, ``on_stall: skip``); a stalled one under ``on_stall: stop`` ends the run.
     """
-    if legs.hand_over(x[:2], t):
+    if legs.hand_over(x, t):
         return None, "", True
     outcome = outcomes.classify(legs.leg_scenario(), x, minima)
     if legs.is_final or outcome not in (Outcome.REACHED, Outcome.STALLED):
