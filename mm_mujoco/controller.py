@@ -14,7 +14,7 @@ from numba import njit
 
 from .kinematics import input_matrix
 from .potentials import _lyapunov_kernel, family_minima_kernel_args, state_minima
-from .scenario import DELTA_AT, LENGTHS_AT, ControlParams
+from .scenario import ControlParams
 
 
 class ControlOutput(NamedTuple):
@@ -29,10 +29,11 @@ class ControlOutput(NamedTuple):
 
 @njit(cache=True)
 def _control_kernel(state, *params):
-    delta = params[DELTA_AT]
+    p = ControlParams(*params)  # the fields by name (numba passes them as a plain tuple)
+    delta = p.delta
     n3 = state.shape[0] - delta.shape[0]
     value, grad_q, g = _lyapunov_kernel(state, *params)
-    b = input_matrix(state[:n3], params[LENGTHS_AT])
+    b = input_matrix(state[:n3], p.lengths)
     big_g = b.T @ grad_q
     nu = state[n3:]
     u = -(delta * nu + big_g) / g
@@ -42,10 +43,11 @@ def _control_kernel(state, *params):
 
 @njit(cache=True)
 def _rhs_kernel(state, *params):
-    n3 = state.shape[0] - params[DELTA_AT].shape[0]
+    p = ControlParams(*params)
+    n3 = state.shape[0] - p.delta.shape[0]
     u, big_g, g, value, ldot = _control_kernel(state, *params)
     out = np.empty(state.shape[0])
-    out[:n3] = input_matrix(state[:n3], params[LENGTHS_AT]) @ state[n3:]
+    out[:n3] = input_matrix(state[:n3], p.lengths) @ state[n3:]
     out[n3:] = u
     return out
 

@@ -19,11 +19,7 @@ from .results import Run
 from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
-
-# Old homes, kept until the MuJoCo backend imports them from outcomes / controller.
-classify = outcomes.classify
-describe_outcome = outcomes.describe
-__all__ = ["classify", "describe_outcome", "propagate", "sample_signals", "simulate"]
+__all__ = ["propagate", "simulate"]
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:

@@ -43,6 +43,7 @@ class ControlParams(NamedTuple):
 
 
 # Positions in ControlParams, for numba kernels that take its fields as a plain tuple (*params).
+# Prefer names: ``p = ControlParams(*params)`` inside a kernel, then ``p.delta`` (controller.py).
 LENGTHS_AT = ControlParams._fields.index("lengths")
 NU_MAX_AT = ControlParams._fields.index("nu_max")
 DELTA_AT = ControlParams._fields.index("delta")
