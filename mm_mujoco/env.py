@@ -69,7 +69,8 @@ def resolve_scenario(scenario: ScenarioSource, seed: int | None = None) -> Scena
 def observation_spec(scenario: Scenario) -> dict[str, specs.Array]:
     """The named observation arrays (see the module doc) with their shapes."""
     n = scenario.n
-    shapes = {"state": (2 * n + 5,), "ee": (2,), "theta": (n + 1,), "nu": (n + 2,), "target": (2,),
+    shapes = {"state": (2 * n + 5,), "ee": (2,), "theta": (n + 1,), "nu": (n + 2,),
+              "control_state": (2 * n + 5,), "target": (2,),
               "distance": (), "L": (), **{f"min_{f}": () for f in FAMILIES}, "time": ()}  # fmt: skip
     return {name: specs.Array(shape, np.float64, name=name) for name, shape in shapes.items()}
 
@@ -82,8 +83,10 @@ def action_bounds(scenario: Scenario) -> np.ndarray:
 def _make_stepper(scenario: Scenario, backend: str, platform: str) -> Stepper:
     if backend == "ode":
         return IdealStepper(scenario)
-    if backend == "mujoco":  # the MuJoCo stepper waits for the platform refactor (issue 9)
-        raise ConfigError("backend: 'mujoco' is not available in the environment yet; use backend='ode'")
+    if backend == "mujoco":
+        from .stepping import MujocoStepper
+
+        return MujocoStepper(scenario, platform)
     raise ConfigError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
 
 
@@ -134,6 +137,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         if outcome is None:
             return dm_env.transition(reward, current)
         self.outcome, self.message, self._needs_reset = outcome, message, True
+        self._stepper.finish()
         if outcome == Outcome.TIMEOUT:
             return dm_env.truncation(reward, current)
         return dm_env.termination(reward, current)
@@ -195,6 +199,7 @@ class MobileManipulatorEnv(dm_env.Environment):
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
                    "time": self._stepper.t}  # fmt: skip
         obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[n + 3 :].copy(),
+               "control_state": self._stepper.control_state(),
                "target": np.array(sc.target_center, dtype=float)}  # fmt: skip
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs

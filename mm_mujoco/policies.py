@@ -9,23 +9,31 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .controller import control
 from .env import ScenarioSource, action_bounds, resolve_scenario
+from .mujoco_loop import _velocity_flow
+from .stepping import control_interval
 
 
 class LbcsPolicy:
-    """Theorem 1's controller as a policy: u = −(δ∘ν + G)/g with G = B(q)ᵀ∇_qL, at the observed state.
+    """Theorem 1's controller, u = −(δ∘ν + G)/g with G = B(q)ᵀ∇_qL, as the MuJoCo closed loop
+    applies it over one control period: the mean of u along the controller's own velocity flow
+    ν̇ = u(q, ν) from the observed ``control_state`` at its frozen configuration q, over the
+    control interval (sub-stepped so that no speed crosses its bound; one evaluation once u is
+    moderate), towards the observed (active) ``target``.
 
-    The same function both backends' closed loops call (:func:`mm_mujoco.controller.control`), so
-    stepping the environment with this policy is the ``mm-mujoco run`` closed loop.
+    It is the loop's own kernel (:mod:`mm_mujoco.mujoco_loop`), so with ``backend="mujoco"`` the
+    environment stepped by this policy is the ``mm-mujoco run`` closed loop.
     """
 
     def __init__(self, scenario: ScenarioSource = None) -> None:
         self.scenario = resolve_scenario(scenario)
-        self._params = self.scenario.params
+        self._horizon = control_interval(self.scenario)
+        self._scratch = np.empty(2 * self.scenario.n + 5)
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        return control(self._params, observation["state"])
+        params = self.scenario.params._replace(target=np.asarray(observation["target"], dtype=float))
+        start = np.ascontiguousarray(observation["control_state"], dtype=float)
+        return _velocity_flow(start, self._scratch, self._horizon, tuple(params))[0]
 
 
 class ProportionalPolicy:

@@ -14,6 +14,7 @@ from numba import njit
 
 from .kinematics import body_centres, input_matrix
 from .outcomes import Ending
+from .platforms.base import control_start
 from .scenario import Scenario
 
 
@@ -33,6 +34,11 @@ class Stepper(Protocol):
 
     def reset(self) -> None: ...
 
+    def control_state(self) -> np.ndarray:
+        """The state the controller starts a period from (the measured one, or for a platform
+        with a reference model the measured configuration with the reference speeds)."""
+        ...
+
     @property
     def physics(self) -> Any:
         """A dm_control ``Physics`` showing the robot as it is now."""
@@ -40,7 +46,11 @@ class Stepper(Protocol):
 
     def step(self, u: np.ndarray) -> Ending | None:
         """Hold u for one interval; an :class:`Ending` when the backend itself ends the run
-        (solver failure, MuJoCo contact or warning), else None."""
+        (MuJoCo contact, warning or non-finite state), else None."""
+        ...
+
+    def finish(self) -> None:
+        """The episode has ended."""
         ...
 
 
@@ -123,9 +133,91 @@ class IdealStepper:
         self.t = 0.0
         self.state = np.array(self.scenario.initial_state, dtype=float)
 
+    def control_state(self) -> np.ndarray:
+        return self.state.copy()
+
+    def finish(self) -> None:
+        """The episode has ended (nothing to record: the environment's observations are the record)."""
+
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
         self.state = _held_rk4(self.state, u, self._lengths, self.dt, SUBSTEPS)
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         return None
+
+
+@njit(cache=True)
+def _control_start_now(pm, ps, start):
+    """The platform's control_start hook (numba dispatches on the type of pm) from Python."""
+    control_start(pm, ps, start)
+
+
+class MujocoStepper:
+    """The MuJoCo closed loop with the controller replaced by the supplied u: each step runs one
+    control period (``mujoco.control_every`` physics steps) through the platform's reference model
+    and actuation (:meth:`mm_mujoco.mujoco_loop.ClosedLoop.step_control`), recording samples as
+    ``mm-mujoco run`` does; ``state`` is read from mjData at the end of the period."""
+
+    def __init__(self, scenario: Scenario, platform: str) -> None:
+        self.scenario, self.platform = scenario, platform
+        self.dt = control_interval(scenario)
+        self._physics: Any = None
+        self.reset()
+
+    def reset(self) -> None:
+        from .mujoco_loop import ClosedLoop
+
+        self.loop = ClosedLoop(self.scenario, self.platform)
+        self.loop.reset_to_initial()
+        self.state = self.loop.read_state()
+        self.steps = 0
+        self.t = 0.0
+
+    def finish(self) -> None:
+        """Record the last instant as ``mm-mujoco run`` does at its end (``loop.recording``)."""
+        self.loop.record_now()
+
+    def control_state(self) -> np.ndarray:
+        start = np.array(self.loop.state)
+        _control_start_now(self.loop.pmodel, self.loop.pstate, start)
+        return start
+
+    def step(self, u: np.ndarray) -> Ending | None:
+        from . import mujoco_loop as ml
+        from .outcomes import contact, mujoco_warning, non_finite
+
+        loop = self.loop
+        code = loop.step_control(np.ascontiguousarray(u, dtype=float))
+        self.steps += 1
+        self.t = loop.k * self.scenario.mujoco.timestep
+        self.state = np.array(loop.state)
+        if code == ml.WARNING:
+            return mujoco_warning(loop.warnings(), self.t)
+        if code == ml.CONTACT:
+            return contact(loop.contact_names(), self.t)
+        if code == ml.NONFINITE:
+            return non_finite(self.t)
+        return None  # SAMPLE or CHECK: the environment applies the shared rules to the state
+
+    @property
+    def model(self) -> Any:
+        """The loop's ``mujoco.MjModel``."""
+        return self.loop.model
+
+    @property
+    def data(self) -> Any:
+        """The loop's ``mujoco.MjData`` (what the physics steps)."""
+        return self.loop.data
+
+    @property
+    def physics(self) -> Any:
+        """A dm_control ``Physics`` holding a copy of the loop's mjData as it is now."""
+        import mujoco
+        from dm_control.mujoco import Physics, wrapper
+
+        if self._physics is None or self._physics.model.ptr is not self.loop.model:
+            self._physics = Physics(wrapper.MjData(wrapper.MjModel(self.loop.model)))
+        mujoco.mj_copyData(self._physics.data.ptr, self.loop.model, self.loop.data)
+        mujoco.mj_forward(self._physics.model.ptr, self._physics.data.ptr)
+        return self._physics

@@ -1,0 +1,154 @@
+"""``mm-mujoco view``: MuJoCo's interactive viewer with the controller running in real time.
+
+The scene is MuJoCo's passive viewer (``mujoco.viewer.launch_passive``) over the MuJoCo closed loop,
+stepped by :class:`mm_mujoco.env.MobileManipulatorEnv` with :class:`mm_mujoco.policies.LbcsPolicy`.
+Keys, as in MuJoCo's own viewer: Space pauses and resumes, Backspace starts the run again, ``=`` / ``-``
+double / halve the speed (simulated seconds per wall second). The target disc, the protective discs and,
+when the scenario has ``guidance.waypoints``, the route are drawn in the scene.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from . import names
+from .errors import MmError
+from .scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+FRAME_S = 1.0 / 60.0  # wall time between viewer syncs
+MAX_STEP_WALL_S = 0.1  # at most this much wall time stepping per frame (no spiral when behind)
+ROUTE_RGBA = np.array([0.1, 0.45, 0.95, 0.9], dtype=np.float32)
+ROUTE_WIDTH = 0.06  # [m]
+KEY_SPACE, KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS = 32, 259, 61, 45  # GLFW key codes
+
+
+class NoDisplayError(MmError):
+    """There is no display to open the viewer's window on."""
+
+
+class ViewResult(NamedTuple):
+    """How a viewing session ended: the run's outcome (None while still going) and the clocks."""
+
+    outcome: str | None
+    message: str
+    sim_time: float  # [s] simulated
+    wall_time: float  # [s]
+    frames: int
+
+
+@dataclass
+class _Keys:
+    """Viewer key state, written by the viewer thread's key callback."""
+
+    speed: float
+    paused: bool = False
+    reset: bool = False
+
+    def on_key(self, key: int) -> None:
+        if key == KEY_SPACE:
+            self.paused = not self.paused
+        elif key == KEY_BACKSPACE:
+            self.reset = True
+        elif key == KEY_EQUAL:
+            self.speed *= 2.0
+        elif key == KEY_MINUS:
+            self.speed /= 2.0
+
+
+def check_display() -> None:
+    """Raise :class:`NoDisplayError` (one line) unless a window can be opened."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise NoDisplayError("no display: DISPLAY is not set (run on a desktop, or under xvfb-run)")
+    import glfw
+
+    if not glfw.init():  # an unreachable DISPLAY: fail here, not in the viewer's thread
+        raise NoDisplayError(f"no display: cannot open {os.environ.get('DISPLAY', 'the display')}")
+    glfw.terminate()
+
+
+def route_points(scenario: Scenario) -> np.ndarray:
+    """The planned route (K, 2) when the scenario has ``guidance.waypoints``, else (0, 2)."""
+    guidance = getattr(scenario, "guidance", None)
+    points = np.asarray(getattr(guidance, "waypoints", ()), dtype=float)
+    return points.reshape(-1, 2) if points.size else np.zeros((0, 2))
+
+
+def _draw_route(scene: Any, points: np.ndarray, start: np.ndarray, height: float) -> None:
+    """Capsules from the start through every waypoint into the user scene."""
+    import mujoco
+
+    scene.ngeom = 0
+    path = np.vstack([start[None, :2], points]) if len(points) else np.zeros((0, 2))
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        if scene.ngeom >= scene.maxgeom:
+            break
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                            ROUTE_RGBA)  # fmt: skip
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, ROUTE_WIDTH, np.array([*a, height]),
+                             np.array([*b, height]))  # fmt: skip
+        scene.ngeom += 1
+
+
+def _show_scene(viewer: Any, model: Any, scenario: Scenario) -> None:
+    """Overview camera, protective discs visible, route drawn."""
+    import mujoco
+
+    with viewer.lock():
+        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        viewer.cam.fixedcamid = model.camera(names.OVERVIEW).id
+        viewer.opt.geomgroup[model.geom(names.disc(0)).group] = 1
+        _draw_route(viewer.user_scn, route_points(scenario), scenario.initial_state, 0.05)
+
+
+def view(
+    scenario: Scenario, platform: str | None = None, *, duration: float | None = None, speed: float = 1.0
+) -> ViewResult:
+    """Open the viewer and run the controller in real time until the window closes or ``duration``
+    seconds of wall time have passed; raises :class:`NoDisplayError` without a display."""
+    import mujoco
+    import mujoco.viewer
+
+    from .env import MobileManipulatorEnv
+    from .mujoco_backend import load_physics
+    from .policies import LbcsPolicy
+
+    check_display()
+    platform = platform or scenario.mujoco.platform
+    env = MobileManipulatorEnv(scenario, backend="mujoco", platform=platform)
+    policy = LbcsPolicy(scenario)
+    model, data = load_physics(scenario, platform)  # the viewer's copy; the loop's is copied in
+    keys = _Keys(speed=speed)
+    opened = time.monotonic()
+    frames = 0
+    with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key) as viewer:
+        _show_scene(viewer, model, scenario)
+        step, sim_goal, last = env.reset(), 0.0, time.monotonic()
+        while viewer.is_running() and (duration is None or time.monotonic() - opened < duration):
+            now = time.monotonic()
+            if keys.reset:
+                step, sim_goal, keys.reset = env.reset(), 0.0, False
+            if not keys.paused and not step.last():
+                sim_goal += (now - last) * keys.speed
+                while env.t < sim_goal and not step.last() and time.monotonic() - now < MAX_STEP_WALL_S:
+                    step = env.step(policy(step.observation))
+                if step.last():
+                    log.info("view: %s — %s", env.outcome, env.message)
+            last = now
+            physics = env.physics
+            with viewer.lock():
+                mujoco.mj_copyData(data, model, physics.data.ptr)
+            viewer.sync()
+            frames += 1
+            time.sleep(max(0.0, FRAME_S - (time.monotonic() - now)))
+    outcome = None if env.outcome is None else str(env.outcome)
+    return ViewResult(outcome, env.message, env.t, time.monotonic() - opened, frames)
