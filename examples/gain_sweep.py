@@ -36,7 +36,8 @@ def main(argv=None):
     parser.add_argument("--t-max", type=float, default=None, help="override sim.t_max [s]")
     args = parser.parse_args(argv)
     print(f"{'delta':>8}  {'outcome':<22}{'t [s]':>8}{'distance [m]':>14}")
-    for delta, outcome, t, distance in sweep(args.config, args.deltas, args.backend, args.platform, args.t_max):
+    rows = sweep(args.config, args.deltas, args.backend, args.platform, args.t_max)
+    for delta, outcome, t, distance in rows:
         print(f"{delta:>8g}  {outcome:<22}{t:>8.2f}{distance:>14.3f}")
     return 0
 

@@ -92,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", type=Path, default=None, help="output directory")
     compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
 
+    view = verbs.add_parser("view", help="watch the controller drive the robot in MuJoCo's viewer")
+    _scenario_args(view)
+    view.add_argument("--platform", choices=platform_names(), default=None)
+    view.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                      help="close the viewer after this much wall time (default: when closed)")  # fmt: skip
+    view.add_argument("--speed", type=float, default=1.0, help="simulated s per wall s (default 1)")
+
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
     batch.add_argument("batch_file", type=Path)
     batch.add_argument("--out", type=Path, required=True)
@@ -207,6 +214,19 @@ def as_flags(message: str) -> str:
     return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import view
+
+    if args.duration is not None and not args.duration > 0:
+        raise _usage(f"--duration: must be > 0, got {args.duration}")
+    if not args.speed > 0:
+        raise _usage(f"--speed: must be > 0, got {args.speed}")
+    result = view(_load(args), args.platform, duration=args.duration, speed=args.speed)
+    ending = f"{result.outcome} — {result.message}" if result.outcome else "still running"
+    print(f"view: {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s ({result.frames} frames)")
+    return EXIT_OK
+
+
 class _UsageError(MmError):
     pass
 
@@ -217,7 +237,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch,
+    "batch": _cmd_batch, "view": _cmd_view,
 }  # fmt: skip
 
 

@@ -3,8 +3,9 @@
 The scene is MuJoCo's passive viewer (``mujoco.viewer.launch_passive``) over the MuJoCo closed loop,
 stepped by :class:`mm_mujoco.env.MobileManipulatorEnv` with :class:`mm_mujoco.policies.LbcsPolicy`.
 Keys, as in MuJoCo's own viewer: Space pauses and resumes, Backspace starts the run again, ``=`` / ``-``
-double / halve the speed (simulated seconds per wall second). The target disc, the protective discs and,
-when the scenario has ``guidance.waypoints``, the route are drawn in the scene.
+double / halve the speed (simulated seconds per wall second), Tab / Shift+Tab show the side panels.
+The target disc, the protective discs and, when the scenario has ``guidance.waypoints``, the route are
+drawn in the scene.
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ class _Keys:
 
 def check_display() -> None:
     """Raise :class:`NoDisplayError` (one line) unless a window can be opened."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if sys.platform.startswith("linux") and not display:
         raise NoDisplayError("no display: DISPLAY is not set (run on a desktop, or under xvfb-run)")
     import glfw
 
@@ -128,11 +130,15 @@ def view(
     policy = LbcsPolicy(scenario)
     model, data = load_physics(scenario, platform)  # the viewer's copy; the loop's is copied in
     keys = _Keys(speed=speed)
-    opened = time.monotonic()
+    step = env.reset()
+    policy(step.observation)  # compiles (or loads) the kernels before the clock starts
     frames = 0
-    with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key) as viewer:
+    # the scene fills the window; Tab / Shift+Tab show MuJoCo's side panels, as in its own viewer
+    with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
+                                      show_right_ui=False) as viewer:  # fmt: skip
         _show_scene(viewer, model, scenario)
-        step, sim_goal, last = env.reset(), 0.0, time.monotonic()
+        opened = last = time.monotonic()
+        sim_goal = 0.0
         while viewer.is_running() and (duration is None or time.monotonic() - opened < duration):
             now = time.monotonic()
             if keys.reset:

@@ -21,6 +21,14 @@ def test_gymnasium_env_checker_passes_over_the_ideal_model():
     assert frame.shape == (60, 80, 3) and frame.dtype == np.uint8
 
 
+@pytest.mark.render
+@pytest.mark.filterwarnings("ignore:.*infinity:UserWarning", "ignore:.*normalized space:UserWarning")
+@pytest.mark.parametrize("platform", ["wheeled", "ideal"])
+def test_gymnasium_env_checker_passes_over_the_mujoco_loop(platform):
+    env = gymnasium.make(ENV_ID, config=LEAN, platform=platform, render_mode="rgb_array", size=(80, 60))
+    check_env(env.unwrapped)
+
+
 def test_reset_seed_draws_the_layout_and_is_deterministic():
     env = MobileManipulatorGymEnv(LEAN, backend="ode")
     first, _ = env.reset(seed=5)

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Installs the Mesa libraries MuJoCo's headless rendering needs (EGL through llvmpipe, and OSMesa)
-# on Debian/Ubuntu. Does nothing when they are already present.
+# Installs on Debian/Ubuntu what MuJoCo's rendering needs: the Mesa libraries for headless EGL
+# (llvmpipe) and OSMesa, and for the viewer's test a virtual X display (xvfb, xauth) with
+# ImageMagick's `import` to take its screenshot. Does nothing when they are already present.
 set -euo pipefail
 have() { ldconfig -p | grep -q "$1"; }
-if have libEGL_mesa.so.0 && have libOSMesa.so && have libGL.so.1; then
+if have libEGL_mesa.so.0 && have libOSMesa.so && have libGL.so.1 \
+  && command -v Xvfb >/dev/null && command -v xauth >/dev/null && command -v import >/dev/null; then
   exit 0
 fi
-packages="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6"
+packages="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xauth imagemagick"
 sudo_cmd=""
 if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
 $sudo_cmd apt-get update -qq
