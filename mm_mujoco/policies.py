@@ -10,7 +10,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .env import ScenarioSource, action_bounds, resolve_scenario
-from .mujoco_loop import _velocity_flow
+from .mujoco_kernel import _velocity_flow
 from .stepping import control_interval
 
 
