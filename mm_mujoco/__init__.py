@@ -3,7 +3,18 @@
 import os as _os
 
 # MuJoCo reads MUJOCO_GL once, at its first import: choose headless EGL unless the user chose.
-_os.environ.setdefault("MUJOCO_GL", "egl")
+# A value MuJoCo does not know makes `import mujoco` (and dm_control's) fail, which must not matter
+# to a run without video: both are then imported under EGL and the user's value put back, so the
+# renderer refuses it when, and only when, a video is asked for (render._gl_order).
+_GL_KNOWN = ("egl", "osmesa", "glfw", "glx", "disable", "disabled", "off", "false", "0", "")
+_gl = _os.environ.setdefault("MUJOCO_GL", "egl")
+if _gl.strip().lower() not in _GL_KNOWN:
+    _os.environ["MUJOCO_GL"] = "egl"
+    try:
+        import dm_control.mujoco  # noqa: F401
+        import mujoco  # noqa: F401
+    finally:
+        _os.environ["MUJOCO_GL"] = _gl
 
 from .config import load_scenario, save_scenario  # noqa: E402
 from .errors import ConfigError, DomainError, MmError, PlacementError, RenderError  # noqa: E402

@@ -42,6 +42,7 @@ from .scenario import Scenario
 
 CAMERAS = ("overview", "track", "chase")
 GL_BACKENDS = ("egl", "osmesa")
+MAX_FRAMES = 108_000  # per camera: an hour of video at 30 fps
 DEFAULT_SIZE = (1280, 720)
 DEFAULT_FPS = 30
 # [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
@@ -138,6 +139,18 @@ def video_options(
         cameras=check_cameras(camera), size=parse_size(size), fps=int(fps), speed=float(speed),
         trail=bool(trail), discs=bool(discs), gl=gl,
     )  # fmt: skip
+
+
+def check_frame_count(options: VideoOptions, duration: float) -> int:
+    """Frames a video of ``duration`` simulated seconds gets; RenderError past :data:`MAX_FRAMES`
+    (``--speed 1e-300`` would otherwise render for ever)."""
+    frames = duration / options.frame_dt + 1.0
+    if not frames <= MAX_FRAMES:
+        raise RenderError(
+            f"--speed: {options.speed:g} sim s per video s at {options.fps} fps gives {frames:.3g} "
+            f"frames for {duration:g} s; at most {MAX_FRAMES} (raise --speed)"
+        )
+    return int(frames)
 
 
 def video_paths(out_dir: Path, cameras: Sequence[str]) -> list[Path]:
@@ -662,6 +675,7 @@ def simulate_with_video(
 
     options = video_options(camera=camera, size=size, fps=fps, speed=speed, trail=trail,
                             discs=discs, gl=gl)  # fmt: skip
+    check_frame_count(options, scenario.sim.t_max)
     recorder = VideoRecorder(scenario, out_dir, options)
     read_v0: list[Callable[[Any], float | None]] = []
 
@@ -758,6 +772,7 @@ def render_run(
     if qpos.shape[1:] != (model.nq,):
         raise RenderError(f"run_dir: qpos has {qpos.shape[1]} columns, the model nq = {model.nq}")
     v0 = run.state[:, run.scenario.n + 3]
+    check_frame_count(options, run.t_final)
     total = count_frames(run.t, options.frame_dt)
     recorder = VideoRecorder(run.scenario, out_dir, options, total_frames=total, progress=progress)
     try:
