@@ -6,7 +6,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .results import Run, prepare_run_dir, write_run
+from .config import save_scenario
+from .results import Run, write_run
+from .rundir import RunDir
 from .scenario import Scenario
 
 BACKENDS = ("ode", "mujoco")
@@ -42,24 +44,39 @@ def execute(
     figures: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> Run:
-    """Run a scenario into a run directory: scenario.yaml first, then trajectory.npz,
+    """Run a scenario into the run folder ``out_dir``: scenario.yaml, trajectory.npz,
     summary.json, figures/ (and model.xml, video.mp4 for the MuJoCo backend when asked).
 
+    One transaction (:class:`~mm_mujoco.rundir.RunDir`): the folder is locked, every file is
+    staged beside it, and the folder is replaced whole once the run has ended with a recorded
+    outcome; on any exception or interrupt it is left as it was.
+
     ``video`` holds render options (camera, size, fps, speed, trail, discs); None for no video.
+
+    Raises:
+        RunDirError: ``out_dir`` is in use by another run, a file, a non-run folder or read-only.
     """
-    out = prepare_run_dir(out_dir, scenario)
+    if video is not None and backend != "mujoco":
+        raise ValueError("video: needs the mujoco backend")
+    with RunDir(out_dir) as run_dir:
+        run = _run_into(run_dir.stage, scenario, backend, platform, video, figures, progress)
+        run_dir.commit()
+    return run
+
+
+def _run_into(out: Path, scenario: Scenario, backend: str, platform: str | None,
+              video: dict[str, Any] | None, figures: bool, progress: Callable[[float], None] | None) -> Run:  # fmt: skip
+    save_scenario(scenario, out / "scenario.yaml")
+    if backend == "mujoco":
+        from .mujoco_backend import write_model_xml
+
+        write_model_xml(scenario, out / "model.xml", platform=platform)  # compiles: fails before the run
     if video is not None:
-        if backend != "mujoco":
-            raise ValueError("--video: needs --backend mujoco")
         from .render import simulate_with_video
 
         run = simulate_with_video(scenario, out, platform=platform, progress=progress, **video)
     else:
         run = simulate(scenario, backend, platform=platform, progress=progress)
-    if backend == "mujoco":
-        from .mujoco_backend import write_model_xml
-
-        write_model_xml(scenario, out / "model.xml", platform=platform)
     write_run(run, out)
     if figures:
         from .plots import run_figures

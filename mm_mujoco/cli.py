@@ -11,6 +11,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from .cli_support import OneLineParser, interrupt_status, signals_as_exceptions
 from .errors import MmError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
@@ -59,7 +60,7 @@ def _version_line() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="mm-mujoco",
         formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps --version on one line
         description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",
@@ -172,7 +173,13 @@ def _cmd_model(args: argparse.Namespace) -> int:
     from .mujoco_backend import write_model_xml
 
     scenario = _load(args)
-    args.output.parent.mkdir(parents=True, exist_ok=True)
+    if args.output.is_dir():
+        raise _usage(f"-o {args.output}: is a folder; give a FILE.xml")
+    try:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = "a parent path is a file" if isinstance(exc, FileExistsError) else exc.strerror
+        raise _usage(f"-o {args.output}: cannot create its folder ({why})") from None
     write_model_xml(scenario, args.output, platform=args.platform)
     print(f"wrote {args.output}")
     return EXIT_OK
@@ -204,10 +211,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     try:
         result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
                            address=args.address, progress=_progress_enabled())  # fmt: skip
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
               file=sys.stderr)  # fmt: skip
-        return 130
+        return interrupt_status(exc)
     low, high = result.wilson95
     counts = ", ".join(f"{name} {count}" for name, count in sorted(result.outcomes.items()) if count)
     print(
@@ -237,13 +244,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     start = time.perf_counter()
     try:
-        return _VERBS[args.verb](args)
+        with signals_as_exceptions():  # SIGTERM/SIGHUP unwind like Ctrl-C: every clean-up runs
+            return _VERBS[args.verb](args)
     except MmError as exc:
         print(f"mm-mujoco {args.verb}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"mm-mujoco {args.verb}: interrupted after {time.perf_counter() - start:.1f} s", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"mm-mujoco {args.verb}: interrupted ({exc or 'Ctrl-C'}) after "
+              f"{time.perf_counter() - start:.1f} s; the output folder is as it was", file=sys.stderr)  # fmt: skip
+        return interrupt_status(exc)
     except Exception as exc:  # noqa: BLE001 — one line for users; --debug shows the traceback
         if args.debug:
             raise

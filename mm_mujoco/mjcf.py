@@ -29,6 +29,7 @@ visible :data:`VISIBLE_DISC_GROUP`.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -484,7 +485,23 @@ def model_xml(scenario: Scenario, platform: str = "wheeled", discs: bool = False
 
 def compile_model(scenario: Scenario, platform: str = "wheeled", discs: bool = False) -> mujoco.MjModel:
     """The compiled MjModel (the one place a generated tree becomes a model)."""
-    return mujoco.MjModel.from_xml_string(model_xml(scenario, platform, discs))
+    return compile_xml(model_xml(scenario, platform, discs))
+
+
+def compile_xml(xml: str) -> mujoco.MjModel:
+    """Compile generated MJCF; MuJoCo's refusal (geometry too small to build, say) is bad input.
+
+    Raises:
+        ConfigError: one line with MuJoCo's reason and the element it names.
+    """
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        reason = lines[0].removeprefix("Error: ") if lines else "unknown error"
+        element = next((m.group(1) for line in lines[1:] if (m := re.search(r"Element name '([^']*)'", line))), "")
+        at = f" (element '{element}')" if element else ""
+        raise ConfigError(f"model: MuJoCo cannot compile the scenario: {reason}{at}; check sizes") from None
 
 
 def bundled_model_files() -> dict[str, tuple[str, str]]:

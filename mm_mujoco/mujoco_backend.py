@@ -54,6 +54,7 @@ from .errors import ConfigError
 from .ode import classify, sample_signals
 from .potentials import _avoidance_kernel, family_minima_kernel_args, state_minima
 from .results import Run
+from .rundir import write_atomic
 from .scenario import DELTA_AT, NU_MAX_AT, Scenario
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature
@@ -477,8 +478,11 @@ def load_physics(scenario: Scenario, platform: str | None = None) -> tuple[mujoc
 
 
 def write_model_xml(scenario: Scenario, path: str | Path, platform: str | None = None) -> None:
-    """Write one self-contained MJCF file that loads with ``mujoco.MjModel.from_xml_path``."""
-    Path(path).write_text(mjcf.model_xml(scenario, _platform(scenario, platform)))
+    """Write one self-contained MJCF file that loads with ``mujoco.MjModel.from_xml_path``
+    (compiled first: a model MuJoCo refuses is a ConfigError and nothing is written)."""
+    xml = mjcf.model_xml(scenario, _platform(scenario, platform))
+    mjcf.compile_xml(xml)
+    write_atomic(path, xml)
 
 
 def _layout(model: mujoco.MjModel, scenario: Scenario, wheeled: bool) -> np.ndarray:

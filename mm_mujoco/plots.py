@@ -12,7 +12,6 @@ global figure or changes the backend, so calls do not leak into each other or in
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -31,6 +30,7 @@ from matplotlib.path import Path as MplPath
 from .errors import RenderError
 from .kinematics import body_centres
 from .results import Run
+from .rundir import atomic_file
 from .scenario import Scenario
 
 DPI = 120
@@ -217,11 +217,12 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
 def save_figure(fig: Figure, path: str | Path) -> Path:
     """Render ``fig`` to a PNG atomically (tmp file, then rename) and release it."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
     FigureCanvasAgg(fig)
-    fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": 1})  # speed over bytes
-    fig.clear()
-    os.replace(tmp, path)
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=DPI, format="png", pil_kwargs={"compress_level": 1})  # speed over bytes
+    finally:
+        fig.clear()
     return path
 
 

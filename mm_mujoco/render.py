@@ -21,6 +21,7 @@ robot snapshots from the ``overview`` camera, like the paper's Fig. 2).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import importlib
 import math
@@ -38,6 +39,7 @@ import numpy as np
 
 from .errors import RenderError
 from .results import Run, load_run
+from .rundir import atomic_file, temporary_name
 from .scenario import Scenario
 
 CAMERAS = ("overview", "track", "chase")
@@ -376,8 +378,9 @@ class Mp4Writer:
         import imageio_ffmpeg
 
         self.path = path
+        self._tmp = temporary_name(path)  # renamed to path once complete: never a truncated video.mp4
         self._writer = imageio_ffmpeg.write_frames(
-            str(path), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
+            str(self._tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
             macro_block_size=2, ffmpeg_log_level="error", output_params=["-vf", "vflip", *X264],
         )  # fmt: skip
         self._writer.send(None)  # starts ffmpeg
@@ -415,15 +418,22 @@ class Mp4Writer:
         except Exception as exc:  # noqa: BLE001
             self._error = self._error or exc
         if self._error is not None:
+            self._tmp.unlink(missing_ok=True)
             raise RenderError(f"video: ffmpeg failed writing {self.path.name}: {self._error}")
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Stop ffmpeg and delete the unfinished file (an error or interrupt mid-video)."""
+        self._error = self._error or RenderError("aborted")
+        with contextlib.suppress(RenderError):
+            self.close()
 
 
 def _write_png(path: Path, image: np.ndarray) -> Path:
     import imageio.v3 as iio
 
-    tmp = path.with_name(path.name + ".tmp.png")
-    iio.imwrite(tmp, image)
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        iio.imwrite(tmp, image)
     return path
 
 
@@ -603,10 +613,7 @@ class VideoRecorder:
     def close(self) -> None:
         """Release ffmpeg and GL (also after an error)."""
         for writer in self._writers:
-            try:
-                writer.close()
-            except RenderError:
-                pass
+            writer.abort()  # finish() closed the complete ones: what is left here is partial
         self._writers = []
         if self.renderer is not None:
             self.renderer.close()

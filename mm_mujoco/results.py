@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from .config import load_scenario, save_scenario
 from .outcomes import RUN_OUTCOMES, Outcome
 from .potentials import FAMILIES
 from .provenance import provenance
+from .rundir import atomic_file, write_atomic
 from .scenario import Scenario
 
 OUTCOMES = tuple(str(o) for o in RUN_OUTCOMES)  # the outcome names a run can record
@@ -146,10 +146,8 @@ def jsonable(value: Any) -> Any:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (tmp file, then rename), NaN and ±inf written as null."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    """Write JSON atomically (:func:`~mm_mujoco.rundir.write_atomic`), NaN and ±inf as null."""
+    write_atomic(path, json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
 def prepare_run_dir(out_dir: str | Path, scenario: Scenario) -> Path:
@@ -172,9 +170,8 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     if not (out / "scenario.yaml").exists():
         save_scenario(run.scenario, out / "scenario.yaml")
-    tmp = out / "trajectory.tmp.npz"
-    np.savez_compressed(tmp, **run.arrays())
-    os.replace(tmp, out / "trajectory.npz")
+    with atomic_file(out / "trajectory.npz") as tmp:
+        np.savez_compressed(tmp, **run.arrays())
     write_json(out / "summary.json", {**run.summary(), "provenance": provenance()})
     return out
 
