@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import save_scenario
+from .errors import ConfigError
 from .results import Run, write_run
 from .rundir import RunDir
 from .scenario import Scenario
@@ -57,7 +58,7 @@ def execute(
         RunDirError: ``out_dir`` is in use by another run, a file, a non-run folder or read-only.
     """
     if video is not None and backend != "mujoco":
-        raise ValueError("video: needs the mujoco backend")
+        raise ConfigError("video: needs backend='mujoco'")
     with RunDir(out_dir) as run_dir:
         run = _run_into(run_dir.stage, scenario, backend, platform, video, figures, progress)
         run_dir.commit()
