@@ -37,6 +37,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
 from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
 from .results import Run
+from .rundir import write_atomic
 from .scenario import Scenario
 
 __all__ = ["CHECK", "CONTACT", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics", "simulate",
@@ -45,10 +46,13 @@ PROGRESS_EVERY = 50  # samples between progress() calls
 
 
 def write_model_xml(scenario: Scenario, path: str | Path, platform: str | None = None) -> None:
-    """Write one self-contained MJCF file that loads with ``mujoco.MjModel.from_xml_path``."""
-    from .mjcf import model_xml
+    """Write one self-contained MJCF file that loads with ``mujoco.MjModel.from_xml_path``
+    (compiled first: a model MuJoCo refuses is a ConfigError and nothing is written)."""
+    from .mjcf import compile_xml, model_xml
 
-    Path(path).write_text(model_xml(scenario, resolve_platform(scenario, platform).name))
+    xml = model_xml(scenario, resolve_platform(scenario, platform).name)
+    compile_xml(xml)
+    write_atomic(path, xml)
 
 
 def simulate(
