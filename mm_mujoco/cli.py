@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .cli_support import OneLineParser, interrupt_status, signals_as_exceptions
 from .errors import MmError
 from .platforms import platform_names
 from .progress import progress_enabled, sim_progress
@@ -59,7 +60,7 @@ def _version_line() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="mm-mujoco",
         formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps --version on one line
         description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",
@@ -91,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_args(compare)
     compare.add_argument("--out", type=Path, default=None, help="output directory")
     compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
+
+    view = verbs.add_parser("view", help="watch the controller drive the robot in MuJoCo's viewer")
+    _scenario_args(view)
+    view.add_argument("--platform", choices=platform_names(), default=None)
+    view.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                      help="close the viewer after this much wall time (default: when closed)")  # fmt: skip
+    view.add_argument("--speed", type=float, default=1.0, help="simulated s per wall s (default 1)")
 
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
     batch.add_argument("batch_file", type=Path)
@@ -148,7 +156,13 @@ def _cmd_model(args: argparse.Namespace) -> int:
     from .mujoco_backend import write_model_xml
 
     scenario = _load(args)
-    args.output.parent.mkdir(parents=True, exist_ok=True)
+    if args.output.is_dir():
+        raise _usage(f"-o {args.output}: is a folder; give a FILE.xml")
+    try:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = "a parent path is a file" if isinstance(exc, FileExistsError) else exc.strerror
+        raise _usage(f"-o {args.output}: cannot create its folder ({why})") from None
     write_model_xml(scenario, args.output, platform=args.platform)
     print(f"wrote {args.output}")
     return EXIT_OK
@@ -180,10 +194,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     try:
         result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
                            address=args.address, progress=progress_enabled())  # fmt: skip
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
               file=sys.stderr)  # fmt: skip
-        return 130
+        return interrupt_status(exc)
     low, high = result.wilson95
     counts = ", ".join(f"{name} {count}" for name, count in sorted(result.outcomes.items()) if count)
     print(
@@ -207,6 +221,19 @@ def as_flags(message: str) -> str:
     return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import view
+
+    if args.duration is not None and not args.duration > 0:
+        raise _usage(f"--duration: must be > 0, got {args.duration}")
+    if not args.speed > 0:
+        raise _usage(f"--speed: must be > 0, got {args.speed}")
+    result = view(_load(args), args.platform, duration=args.duration, speed=args.speed)
+    ending = f"{result.outcome} — {result.message}" if result.outcome else "still running"
+    print(f"view: {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s ({result.frames} frames)")
+    return EXIT_OK
+
+
 class _UsageError(MmError):
     pass
 
@@ -217,7 +244,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch,
+    "batch": _cmd_batch, "view": _cmd_view,
 }  # fmt: skip
 
 
@@ -226,13 +253,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     start = time.perf_counter()
     try:
-        return _VERBS[args.verb](args)
+        with signals_as_exceptions():  # SIGTERM/SIGHUP unwind like Ctrl-C: every clean-up runs
+            return _VERBS[args.verb](args)
     except MmError as exc:
         print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"mm-mujoco {args.verb}: interrupted after {time.perf_counter() - start:.1f} s", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"mm-mujoco {args.verb}: interrupted ({exc or 'Ctrl-C'}) after "
+              f"{time.perf_counter() - start:.1f} s; the output folder is as it was", file=sys.stderr)  # fmt: skip
+        return interrupt_status(exc)
     except Exception as exc:  # noqa: BLE001 — one line for users; --debug shows the traceback
         if args.debug:
             raise
