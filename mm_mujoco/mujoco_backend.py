@@ -27,6 +27,7 @@ from .controller import sample_signals
 from .mujoco_loop import (  # codes and the loop re-exported: the backend's public surface
     CHECK,
     CONTACT,
+    HANDOVER,
     NONFINITE,
     SAMPLE,
     WARNING,
@@ -39,8 +40,8 @@ from .potentials import state_minima
 from .results import Run
 from .scenario import Scenario
 
-__all__ = ["CHECK", "CONTACT", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics", "simulate",
-           "write_model_xml"]  # fmt: skip
+__all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
+           "simulate", "write_model_xml"]  # fmt: skip
 PROGRESS_EVERY = 50  # samples between progress() calls
 
 

@@ -14,7 +14,8 @@ It calls ``mj_step1``/``mj_step2`` of the very libmujoco the Python bindings loa
 (:mod:`mm_mujoco.mjlib`) and records the samples every ``sim.output_dt`` into preallocated
 arrays, so a physics step costs no Python at all. It returns to Python at a requested step, or
 earlier with a code (:data:`CONTACT`, :data:`WARNING`, :data:`NONFINITE`, :data:`CHECK`: a
-state the outcome rules must look at).
+state the outcome rules must look at; :data:`HANDOVER`: the end-effector came within
+``status.handover_radius`` of the active target, for a caller that switches targets).
 
 Kernel data, all named: :class:`Layout` (model addresses), :class:`Constants`, and the changing
 state :class:`LoopState` (a :data:`STATUS` record, the held u, the active target, buffers); the
@@ -43,7 +44,7 @@ mjlib.load()
 
 
 # return codes of the kernel
-SAMPLE, CONTACT, WARNING, NONFINITE, CHECK = range(5)
+SAMPLE, CONTACT, WARNING, NONFINITE, CHECK, HANDOVER = range(6)
 _SLIP_MIN_SPEED = 0.1  # [m/s] below this speed the slip ratio is not tracked
 
 
@@ -96,6 +97,7 @@ STATUS = np.dtype(
         ("max_slip", np.float64),  # [m/s] largest lateral slip so far
         ("max_ratio", np.float64),  # largest slip / speed above _SLIP_MIN_SPEED
         ("target_radius", np.float64),  # [m] of the active target
+        ("handover_radius", np.float64),  # [m] HANDOVER within this of the target (0: never)
         ("steps", np.int64),  # physics steps taken
         ("any_sat", np.int64),  # steps with some actuator saturated
         ("evals", np.int64),  # controller evaluations
@@ -274,6 +276,8 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avo
         _slow(lay, consts, state) and _may_end(consts, ls, state)
     ):
         return CHECK
+    if st.handover_radius > 0.0 and _to_target(ls, state) < st.handover_radius:
+        return HANDOVER
     return SAMPLE
 
 
@@ -294,8 +298,14 @@ def _may_end(consts, ls, state):
     at the controller's start state; the decision is :func:`mm_mujoco.outcomes.classify`'s.)
     """
     st = ls.status[0]
-    inside = math.hypot(state[0] - ls.target[0], state[1] - ls.target[1]) <= st.target_radius
+    inside = _to_target(ls, state) <= st.target_radius
     return inside or st.g_max < STALL_PRECHECK_MARGIN * consts.stall_tol
+
+
+@njit(cache=True)
+def _to_target(ls, state):
+    """Distance [m] of the end-effector from the active target."""
+    return math.hypot(state[0] - ls.target[0], state[1] - ls.target[1])
 
 
 @njit(cache=True)
@@ -329,8 +339,8 @@ def _advance(m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, p
     ``pending``: finish the step left after mj_step1 first (mj_step2, then k is the next step).
     Samples fall every ``status.per_sample`` steps (``next_sample``, ``samples`` updated in
     place; the step of the last recorded one is ``status.last``). Returns at ``k_return`` with
-    SAMPLE, or earlier with CONTACT, WARNING, NONFINITE or CHECK (a state the outcome rules must
-    look at).
+    SAMPLE, or earlier with CONTACT, WARNING, NONFINITE, CHECK (a state the outcome rules must
+    look at) or HANDOVER.
     """
     warning = views.warning
     st = ls.status[0]

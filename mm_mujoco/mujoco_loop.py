@@ -2,9 +2,11 @@
 
 The compiled loop itself (state read-out, controller, actuation through the platform, recording)
 is :mod:`mm_mujoco.mujoco_kernel`; this module binds a compiled model and data to its named
-records. The active target (:attr:`ClosedLoop.target`) is read at every controller evaluation,
-so a caller may move it between calls; :meth:`ClosedLoop.step_control` applies an external u for
-one control period.
+records. The active target (:attr:`ClosedLoop.target`, ``status["target_radius"]``) is read at
+every controller evaluation, so a caller may move it between calls; with
+``status["handover_radius"]`` > 0 the loop returns :data:`HANDOVER` once the end-effector is that
+close to it (route guidance switches waypoints there). :meth:`ClosedLoop.step_control` applies
+an external u for one control period.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from . import names
 from .mujoco_kernel import (
     CHECK,
     CONTACT,
+    HANDOVER,
     NONFINITE,
     SAMPLE,
     STATUS,
@@ -37,8 +40,9 @@ from .platforms.base import copy_rows
 from .potentials import family_minima_kernel_args
 from .scenario import Scenario, steps_per_sample
 
-__all__ = ["CHECK", "CONTACT", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
+__all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
            "resolve_platform"]  # fmt: skip
+
 
 # ---------------------------------------------------------------- setup
 def load_physics(scenario: Scenario, platform: str | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:

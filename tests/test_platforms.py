@@ -116,3 +116,13 @@ def test_step_control_applies_an_external_u_for_one_control_period():
     assert not loop.recording.u_applied[0].any()
     loop.advance(loop.k)  # the controller takes over again
     assert loop.u.any()
+
+
+def test_the_loop_hands_over_near_the_active_target_only_when_asked():
+    sc = mm.load_scenario(overrides=[("sim.t_max", 0.1)])
+    loop = ClosedLoop(sc, "ideal")
+    loop.status["handover_radius"] = 0.5
+    loop.target[:] = loop.read_state()[:2] + [0.3, 0.0]  # the end-effector starts 0.3 m from it
+    assert loop.advance(10) == mujoco_loop.HANDOVER and loop.k == 0
+    loop.target[:] = sc.target_center  # moved on: the run goes on to the requested step
+    assert loop.advance(10) == SAMPLE and loop.k == 10
