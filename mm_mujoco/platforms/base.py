@@ -114,25 +114,25 @@ def record(pm, ps, prec, i):  # type: ignore[no-untyped-def]
     raise NotImplementedError("a numba kernel hook")
 
 
-@overload(heading)
+@overload(heading, inline="always")
 def _heading(pm, views, prev):  # type: ignore[no-untyped-def]
     fn = _kernel(pm, "heading")
     return lambda pm, views, prev: fn(pm, views, prev)
 
 
-@overload(control_start)
+@overload(control_start, inline="always")
 def _control_start(pm, ps, start):  # type: ignore[no-untyped-def]
     fn = _kernel(pm, "control_start")
     return lambda pm, ps, start: fn(pm, ps, start)
 
 
-@overload(reference)
+@overload(reference, inline="always")
 def _reference(pm, ps, u):  # type: ignore[no-untyped-def]
     fn = _kernel(pm, "reference")
     return lambda pm, ps, u: fn(pm, ps, u)
 
 
-@overload(actuate)
+@overload(actuate, inline="always")
 def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):  # type: ignore[no-untyped-def]
     fn = _kernel(pm, "actuate")
     return lambda pm, ps, m_addr, d_addr, lay, views, state, u, sat: fn(
@@ -140,7 +140,7 @@ def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):  # type: ignore
     )
 
 
-@overload(record)
+@overload(record, inline="always")
 def _record(pm, ps, prec, i):  # type: ignore[no-untyped-def]
     fn = _kernel(pm, "record")
     return lambda pm, ps, prec, i: fn(pm, ps, prec, i)
