@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +26,15 @@ def _scenario_args(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def _video_args(parser: argparse.ArgumentParser) -> None:
+def _video_args(parser: argparse.ArgumentParser, *, force: bool = False) -> None:
     parser.add_argument(
-        "--camera", nargs="+", default=["overview"], metavar="NAME",
-        help="overview, track and/or chase (several give one file each)",
+        "--layout", choices=("split", "inset", "single"), default=None,
+        help="split (default): the workspace and the robot close up side by side; inset: the "
+        "overview with a close-up inset; single: one camera (--camera)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--camera", nargs="+", default=None, metavar="NAME",
+        help="single-camera videos video-NAME.mp4: overview, track and/or chase",
     )  # fmt: skip
     parser.add_argument("--size", default="1280x720", help="frame size WxH (default 1280x720)")
     parser.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
@@ -47,6 +50,12 @@ def _video_args(parser: argparse.ArgumentParser) -> None:
         "--discs", action=argparse.BooleanOptionalAction, default=False,
         help="draw every body's protective disc",
     )  # fmt: skip
+    parser.add_argument(
+        "--render-workers", dest="render_workers", type=int, default=None, metavar="N",
+        help="processes that render frames (default: the cores available)",
+    )  # fmt: skip
+    if force:
+        parser.add_argument("--force", action="store_true", help="replace an existing video of that name")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = verbs.add_parser("render", help="render a finished MuJoCo run from its recorded qpos")
     render.add_argument("run_dir", type=Path)
-    _video_args(render)
+    _video_args(render, force=True)
 
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
@@ -103,27 +112,9 @@ def _default_out(args: argparse.Namespace, suffix: str) -> Path:
 
 
 def _progress_enabled() -> bool:
-    return sys.stderr.isatty() and not os.environ.get("CI")
+    from .progress import on_terminal
 
-
-@contextmanager
-def _sim_progress(total: float, label: str):
-    """A tqdm bar over simulated time on a terminal; quiet otherwise."""
-    if not _progress_enabled():
-        yield None
-        return
-    from tqdm import tqdm
-
-    with tqdm(total=round(total, 1), desc=label, unit="sim s", leave=False,
-              bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:  # fmt: skip
-        last = [0.0]
-
-        def update(t: float) -> None:
-            if t - last[0] >= 0.1:
-                bar.update(round(t - last[0], 1))
-                last[0] = t
-
-        yield update
+    return on_terminal()
 
 
 def _video_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -131,15 +122,19 @@ def _video_options(args: argparse.Namespace) -> dict[str, Any]:
     from .render import parse_size, video_options
 
     options = {
-        "camera": tuple(args.camera), "size": parse_size(args.size), "fps": args.fps,
-        "speed": args.speed, "trail": args.trail, "discs": args.discs,
+        "layout": args.layout, "camera": None if args.camera is None else tuple(args.camera),
+        "size": parse_size(args.size), "fps": args.fps, "speed": args.speed, "trail": args.trail,
+        "discs": args.discs, "workers": args.render_workers,
     }  # fmt: skip
+    if getattr(args, "force", False):
+        options["force"] = True
     video_options(**options)
     return options
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .api import execute
+    from .progress import Progress, run_outcome
 
     scenario = _load(args)
     if args.video and args.backend != "mujoco":
@@ -147,9 +142,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     video = _video_options(args) if args.video else None
     suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
     out = args.out or _default_out(args, suffix)
-    with _sim_progress(scenario.sim.t_max, f"{args.backend}") as progress:
+    if video is not None:
+        video["render_progress"] = True
+    with Progress(args.backend, scenario.sim.t_max, "sim s") as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
                       figures=args.figures, progress=progress)  # fmt: skip
+        progress.close(run_outcome(run))
     print(
         f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
         f"wall {run.wall_time_s:.2f} s; results in {out}"
@@ -171,7 +169,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .render import render_run_dir
 
     options = _video_options(args)
-    paths = render_run_dir(args.run_dir, progress=_progress_enabled(), **options)
+    paths = render_run_dir(args.run_dir, progress=True, **options)
     print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 

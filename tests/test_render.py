@@ -83,10 +83,21 @@ def test_unknown_camera_lists_the_valid_names():
 
 
 @pytest.mark.parametrize("option, value", [("fps", 0), ("fps", 2.5), ("speed", -1.0),
-                                           ("speed", math.inf), ("gl", "glx")])  # fmt: skip
+                                           ("speed", math.inf), ("gl", "glx"), ("layout", "grid"),
+                                           ("workers", 0), ("workers", 1.5)])  # fmt: skip
 def test_bad_video_options_name_the_option(option, value):
-    with pytest.raises(RenderError, match=f"{option}"):
+    with pytest.raises(RenderError, match=f"{option.replace('workers', 'render-workers')}"):
         render.video_options(**{option: value})
+
+
+def test_camera_alone_means_single_camera_videos_named_after_the_camera():
+    options = render.video_options(camera=["chase", "track"])
+    assert options.layout == "single"
+    assert options.videos() == ["video-chase.mp4", "video-track.mp4"]
+    assert options.posters() == ["poster-chase.png", "poster-track.png"]
+    assert render.video_options().videos() == ["video.mp4"]
+    with pytest.raises(RenderError, match="--camera: names single-camera videos; --layout split"):
+        render.video_options(layout="split", camera="chase")
 
 
 def test_bad_options_fail_before_simulating(short_scenario, tmp_path):
@@ -151,7 +162,7 @@ def test_video_decodes_with_the_expected_frames_size_and_fps(video_run):
     assert meta["fps"] == FPS
     assert meta["codec"] == "h264"
     assert meta["pix_fmt"].startswith("yuv420p")
-    assert run.extra_summary["video"]["frames"] == expected
+    assert run.extra_summary["videos"]["video.mp4"]["frames"] == expected
 
 
 @pytest.mark.render
@@ -187,7 +198,7 @@ def project(model, data, camera: int, point, size):
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_run):
+def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_run, tmp_path):
     run, out = video_run
     from mm_mujoco.mjcf import compile_model
 
@@ -202,8 +213,11 @@ def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_
     rows, cols = np.nonzero(ids == box)
     assert rows.size >= 4
     assert abs(cols.mean() - u) < 1.5 and abs(rows.mean() - v) < 1.5
-    # the video shows the chassis colour (blue) there
-    first = decode(out / "video.mp4")[0][0].astype(int)
+    # the overview video shows the chassis colour (blue) there
+    overview = render.render_run_dir(out, camera="overview", size=SIZE, fps=FPS, speed=SPEED,
+                                     progress=False, out_dir=tmp_path)[0]  # fmt: skip
+    assert overview.name == "video-overview.mp4"
+    first = decode(overview)[0][0].astype(int)
     chassis = first[rows, cols].mean(axis=0)
     assert chassis[2] > chassis[0] + 40
 
@@ -226,7 +240,8 @@ def test_several_cameras_give_one_video_each(video_run, tmp_path):
     _, out = video_run
     paths = render.render_run_dir(out, camera=("track", "chase"), size=(160, 120), speed=7.0,
                                   progress=False, out_dir=tmp_path)  # fmt: skip
-    assert [p.name for p in paths[:2]] == ["video.mp4", "video-chase.mp4"]
+    assert [p.name for p in paths] == ["video-track.mp4", "video-chase.mp4", "poster-track.png",
+                                       "poster-chase.png"]  # fmt: skip
     track, chase = (decode(p)[0] for p in paths[:2])
     expected = math.floor(T_MAX * FPS / 7.0) + 2  # + the last sample, between frames
     assert track.shape == chase.shape == (expected, 120, 160, 3)
@@ -338,3 +353,215 @@ def test_no_gl_context_gives_one_line_naming_the_backends_tried():
     line = run_frame_script(MUJOCO_GL="egl", MUJOCO_EGL_DEVICE_ID="99")
     assert line.startswith("RenderError: no OpenGL context: tried egl (")
     assert "; osmesa (" in line and "MUJOCO_GL=egl|osmesa" in line
+
+
+# ---------------------------------------------------------------------------------------------
+# layouts, legend, target beacon
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.render
+def test_split_overview_shows_the_whole_workspace_inside_its_panel(short_scenario):
+    from mm_mujoco.mjcf import compile_model
+    from mm_mujoco.render_scene import workspace_view
+
+    model = compile_model(short_scenario)
+    size = (360, 360)  # the split layout's left panel at 640x360
+    with render.FrameRenderer(model, size) as renderer:
+        renderer.update_scene(workspace_view(short_scenario.workspace, 1.0, model.vis.global_.fovy))
+        ids = renderer.segmentation()
+    walls = [model.geom(f"wall_{side}").id for side in ("left", "lower", "right", "upper")]
+    for wall in walls:
+        assert (ids == wall).sum() > 20, model.geom(wall).name
+    border = np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]])
+    assert not np.isin(border, walls).any()  # every wall lies inside the panel, none cut
+
+
+def _colour_pixels(image, rgb, tol=40):
+    return (np.abs(image.astype(int) - np.array(rgb)).max(axis=2) <= tol).sum()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_split_frame_shows_the_robot_close_up_beside_the_workspace_and_a_legend(video_run, tmp_path):
+    _, out = video_run
+    render.render_run_dir(out, size=(1280, 720), speed=8.0, progress=False, out_dir=tmp_path)
+    poster = iio.imread(tmp_path / "poster.png")  # the last frame of video.mp4, split layout
+    h, w = poster.shape[:2]
+    left = int(w * 0.5625)
+    close = poster[: int(h * 0.58), left:]
+    overview = poster[:, :left]
+    chassis = (51, 102, 204)  # material "chassis" (0.2, 0.4, 0.8), lit
+    # the robot is a few pixels in the overview and a large patch in the close-up
+    assert _colour_pixels(close, chassis, 60) > 20 * max(_colour_pixels(overview, chassis, 60), 1)
+    assert _colour_pixels(close, chassis, 60) > 0.01 * close.shape[0] * close.shape[1]
+    # the legend's swatches (opaque colours) sit in the lower right
+    info = poster[int(h * 0.58) :, left:]
+    for rgb in ((26, 230, 51), (217, 26, 191), (26, 26, 31)):  # target, path, rod swatches
+        assert _colour_pixels(info, rgb, 12) >= 9, rgb
+
+
+@pytest.mark.render
+def test_target_beacon_stands_out_above_the_disc(short_scenario):
+    from mm_mujoco.mjcf import compile_model
+    from mm_mujoco.render_overlays import BEACON_RGBA, TargetOverlay
+
+    model = compile_model(short_scenario)
+    beacon = TargetOverlay(short_scenario, model_has_disc=True).frame(None, 0).geoms[0]
+    assert beacon.rgba == BEACON_RGBA and beacon.pos[2] > 0.5  # a column standing over the disc
+    with render.FrameRenderer(model, SIZE) as renderer:
+        renderer.update_scene(renderer.camera_id("overview"))
+        plain = renderer.draw().astype(int)
+        renderer.add(beacon)
+        shown = renderer.draw().astype(int)
+    changed = np.abs(shown - plain).max(axis=2) > 20
+    assert changed.sum() > 30
+    r, g, b = shown[changed].mean(axis=0)
+    assert g > r + 40 and g > b + 40  # green
+
+
+# ---------------------------------------------------------------------------------------------
+# parallel rendering, file names, refusals, the list of videos
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_frames_from_two_workers_are_bit_identical_to_one_process(video_run):
+    from mm_mujoco.mjcf import compile_model
+    from mm_mujoco.render_frames import FrameSource
+
+    run, _ = video_run
+    model = compile_model(run.scenario)
+    options = render.video_options(size=SIZE, fps=FPS, speed=SPEED)
+    samples = render.run_samples(run, model)
+    schedule = render.frame_schedule(samples.t, options.frame_dt)[:14]  # 4 chunks, uneven last
+    frames = {}
+    for workers in (1, 2):
+        overlays = render.default_overlays(run.scenario, model)
+        with FrameSource(render.make_drawing(model, run.scenario, options, overlays), workers) as source:
+            frames[workers] = [f[0] for f in source.frames(render.frame_specs(samples, schedule, overlays))]
+    assert len(frames[2]) == len(frames[1]) == 14
+    for a, b in zip(frames[1], frames[2], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(frames[1][0], frames[1][-1])  # the frames differ: order is tested
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_render_with_workers_writes_the_same_video_as_one_process(video_run, tmp_path):
+    _, out = video_run
+    for workers in (1, 2):
+        render.render_run_dir(out, size=(160, 120), speed=4.0, workers=workers, progress=False,
+                              out_dir=tmp_path / str(workers))  # fmt: skip
+    np.testing.assert_array_equal(
+        decode(tmp_path / "1" / "video.mp4")[0], decode(tmp_path / "2" / "video.mp4")[0]
+    )
+    for name in ("poster.png", "keyframes.png"):
+        np.testing.assert_array_equal(iio.imread(tmp_path / "1" / name), iio.imread(tmp_path / "2" / name))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list_true(video_run, tmp_path):
+    import json
+
+    _, src = video_run
+    run_dir = tmp_path / "run"
+    shutil.copytree(src, run_dir)
+    before = {p.name: p.read_bytes() for p in run_dir.glob("*.mp4")} | {
+        "poster.png": (run_dir / "poster.png").read_bytes()
+    }
+    paths = render.render_run_dir(run_dir, camera="chase", size=(160, 120), speed=8.0, progress=False)
+    assert [p.name for p in paths] == ["video-chase.mp4", "poster-chase.png"]
+    for name, data in before.items():  # video.mp4 and poster.png untouched
+        assert (run_dir / name).read_bytes() == data
+    videos = json.loads((run_dir / "summary.json").read_text())["videos"]
+    assert sorted(videos) == ["video-chase.mp4", "video.mp4"]
+    assert videos["video-chase.mp4"]["cameras"] == ["chase"] and videos["video-chase.mp4"]["size"] == [
+        160,
+        120,
+    ]
+    assert videos["video.mp4"]["layout"] == "split" and videos["video.mp4"]["size"] == list(SIZE)
+    # a second render of the same camera is refused, nothing written; --force replaces it
+    stamp = (run_dir / "video-chase.mp4").stat().st_mtime_ns
+    with pytest.raises(RenderError, match="video-chase.mp4: exists; --force replaces it"):
+        render.render_run_dir(run_dir, camera="chase", size=(320, 240), progress=False)
+    assert (run_dir / "video-chase.mp4").stat().st_mtime_ns == stamp
+    render.render_run_dir(run_dir, camera="chase", size=(320, 240), speed=8.0, force=True, progress=False)
+    videos = json.loads((run_dir / "summary.json").read_text())["videos"]
+    assert videos["video-chase.mp4"]["size"] == [320, 240]
+    assert decode(run_dir / "video-chase.mp4")[0].shape[1:3] == (240, 320)
+    # a video removed by hand leaves the list at the next render
+    (run_dir / "video.mp4").unlink()
+    render.render_run_dir(run_dir, camera="track", size=(160, 120), speed=8.0, progress=False)
+    videos = json.loads((run_dir / "summary.json").read_text())["videos"]
+    assert sorted(videos) == ["video-chase.mp4", "video-track.mp4"]
+    assert not list(run_dir.glob(".*part*"))
+
+
+class _FailingOverlay:
+    """Raises at its third frame: a render that stops half-way."""
+
+    max_geoms = 0
+
+    def legend(self):
+        return []
+
+    def frame(self, samples, index):
+        if index > 10:
+            raise RuntimeError("overlay failed")
+        return render.OverlayItems()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_render_failing_half_way_leaves_no_partial_video(video_run, tmp_path):
+    _, out = video_run
+    with pytest.raises(RuntimeError, match="overlay failed"):
+        render.render_run_dir(out, size=(160, 120), progress=False, out_dir=tmp_path,
+                              overlays=[_FailingOverlay()])  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
+
+
+class _MarkerOverlay:
+    """An overlay as other developers will add one: a red sphere at the target, a text row."""
+
+    max_geoms = 1
+
+    def __init__(self, scenario):
+        self.centre = (*map(float, scenario.target_center), 1.0)
+
+    def legend(self):
+        return [render.LegendEntry("marker", (1.0, 0.0, 0.0, 1.0))]
+
+    def frame(self, samples, index):
+        sphere = render.Geom("sphere", (1.5, 1.5, 1.5), self.centre, (1.0, 0.0, 0.0, 1.0))
+        return render.OverlayItems((sphere,), (("gear", f"{index % 3}"),))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_an_overlay_hook_adds_geoms_text_and_a_legend_entry(video_run, tmp_path):
+    run, out = video_run
+    from mm_mujoco.mjcf import compile_model
+
+    overlays = [
+        *render.default_overlays(run.scenario, compile_model(run.scenario)),
+        _MarkerOverlay(run.scenario),
+    ]
+    options = dict(size=SIZE, speed=8.0, progress=False)
+    render.render_run_dir(out, out_dir=tmp_path / "plain", **options)
+    render.render_run_dir(out, out_dir=tmp_path / "marked", overlays=overlays, **options)
+    plain, marked = (iio.imread(tmp_path / d / "poster.png").astype(int) for d in ("plain", "marked"))
+    changed = np.abs(marked - plain).max(axis=2) > 60
+    assert _colour_pixels(marked[changed].reshape(-1, 1, 3), (230, 20, 20), 70) > 30  # sphere + swatch
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
+    _, out = video_run
+    with pytest.raises(RenderError, match="--speed: 1e-300 makes .* frames"):
+        render.render_run_dir(out, speed=1e-300, progress=False, out_dir=tmp_path)
+    assert list(tmp_path.iterdir()) == []
