@@ -144,7 +144,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out or _default_out(args, suffix)
     if video is not None:
         video["render_progress"] = True
-    with Progress(args.backend, scenario.sim.t_max, "sim s") as progress:
+    with Progress(args.backend, scenario.sim.t_max, "sim s", bound=True) as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
                       figures=args.figures, progress=progress)  # fmt: skip
         progress.close(run_outcome(run))

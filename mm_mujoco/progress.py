@@ -26,14 +26,16 @@ class Progress:
     """Progress of ``label`` towards ``total`` (``unit`` each): ``update(done)`` with the amount
     done so far (not an increment), ``close(outcome)`` at the end.
 
-    ``stream`` defaults to stderr; ``every_s`` is the interval between lines off a terminal.
+    ``stream`` defaults to stderr; ``every_s`` is the interval between lines off a terminal;
+    ``bound``: ``total`` is only an upper bound (a run's ``t_max``); ``bar`` forces the bar on or off.
     """
 
     def __init__(self, label: str, total: float, unit: str, *, stream: TextIO | None = None,
-                 every_s: float = LINE_EVERY_S, bar: bool | None = None) -> None:  # fmt: skip
+                 every_s: float = LINE_EVERY_S, bar: bool | None = None, bound: bool = False) -> None:  # fmt: skip
         self.label, self.total, self.unit = label, float(total), unit
         self.stream = sys.stderr if stream is None else stream
         self.every_s = every_s
+        self.bound = bound  # total is an upper bound (t_max), not the amount to do
         self.done = 0.0
         self.closed = False
         self._start = self._last_line = time.monotonic()
@@ -63,7 +65,8 @@ class Progress:
         now = time.monotonic()
         if now - self._last_line >= self.every_s:
             self._last_line = now
-            self._line(f"{done:.1f} of at most {self.total:.0f} {self.unit}")
+            of = "of at most" if self.bound else "of"
+            self._line(f"{round(done, 1):g} {of} {round(self.total, 1):g} {self.unit}")
 
     def close(self, outcome: str = "done") -> None:
         """End the bar at ``outcome`` (full, whatever was counted); off a terminal, one last line.

@@ -565,3 +565,34 @@ def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
     with pytest.raises(RenderError, match="--speed: 1e-300 makes .* frames"):
         render.render_run_dir(out, speed=1e-300, progress=False, out_dir=tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_cli_render_camera_exits_2_on_an_existing_video_and_force_replaces_it(video_run, tmp_path, capsys):
+    from mm_mujoco.cli import main
+
+    _, src = video_run
+    run_dir = tmp_path / "run"
+    shutil.copytree(src, run_dir)
+    args = [
+        "render",
+        str(run_dir),
+        "--camera",
+        "track",
+        "--size",
+        "160x120",
+        "--speed",
+        "8",
+        "--render-workers",
+        "1",
+    ]
+    assert main(args) == 0
+    assert (run_dir / "video-track.mp4").is_file()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"mm-mujoco render: error: {run_dir / 'video-track.mp4'}: exists; --force replaces it "
+                   "(or --camera NAME writes video-NAME.mp4 beside it)"]  # fmt: skip
+    assert main([*args, "--force"]) == 0
+    assert main(["render", str(run_dir), "--layout", "split", "--camera", "chase"]) == 2
+    assert "--camera: names single-camera videos" in capsys.readouterr().err
