@@ -132,9 +132,10 @@ class FrameSource:
 
     @property
     def gl_backend(self) -> str:
+        """The GL backend, once every worker is ready (raises a worker's start-up error)."""
         if self._renderer is not None:
             return self._renderer.gl_backend
-        return self._result(self._warm[0])
+        return [self._result(warm) for warm in self._warm][0]
 
     def frames(self, specs: Iterable[FrameSpec]) -> Iterator[tuple[np.ndarray, ...]]:
         """The frames of ``specs`` in order, one array per layout, bottom row first."""
