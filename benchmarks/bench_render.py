@@ -103,9 +103,11 @@ def main() -> None:
     t_max = args.frames * render.DEFAULT_SPEED / render.DEFAULT_FPS - 1e-6  # → exactly --frames frames
     work = Path(tempfile.mkdtemp(prefix="bench_render_"))
     run, model = short_run(t_max)
-    print(f"{args.frames} frames of the paper run (t <= {t_max:.1f} s), {size[0]}x{size[1]} "
-          f"{render.DEFAULT_LAYOUT} layout; {n} workers on {available_cores()} available cores, "
-          f"load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    print(
+        f"{args.frames} frames of the paper run (t <= {t_max:.1f} s), {size[0]}x{size[1]} "
+        f"{render.DEFAULT_LAYOUT} layout; {n} workers on {available_cores()} available cores, "
+        f"load average {os.getloadavg()[0]:.1f}"
+    )
     ceilings, ones, many, local, starts = [], [], [], [], []
     context = multiprocessing.get_context("spawn")
     with context.Pool(n) as pool, context.Pool(1) as solo:
@@ -117,18 +119,24 @@ def main() -> None:
             many.append(rate)
             starts.append(start)
             local.append(render_rate(run, model, work / f"local{k}", size, 1)[0])
-            print(f"  round {k + 1}: ceiling {ceilings[-1]:.2f}, frames/s: 1 worker {ones[-1]:.2f}, "
-                  f"{n} workers {many[-1]:.2f}, in-process {local[-1]:.2f}")  # fmt: skip
+            print(
+                f"  round {k + 1}: ceiling {ceilings[-1]:.2f}, frames/s: 1 worker {ones[-1]:.2f}, "
+                f"{n} workers {many[-1]:.2f}, in-process {local[-1]:.2f}"
+            )
     same = same_frames(work / "one0" / "video.mp4", work / "many0" / "video.mp4")
     r = statistics.median(m / o for m, o in zip(many, ones, strict=True))
     c = statistics.median(ceilings)
     x = statistics.median(m / o / cc for m, o, cc in zip(many, ones, ceilings, strict=True))
-    print(f"  {n}-worker start-up (spawn, import, GL), once per render: {statistics.median(starts):.2f} s; "
-          f"{n} workers / in-process: {statistics.median(m / lo for m, lo in zip(many, local, strict=True)):.2f}; "
-          f"videos bit-identical: {same}")  # fmt: skip
+    vs_local = statistics.median(m / lo for m, lo in zip(many, local, strict=True))
+    print(
+        f"  {n}-worker start-up (spawn, import, GL), once per render: {statistics.median(starts):.2f} s; "
+        f"{n} workers / in-process: {vs_local:.2f}; videos bit-identical: {same}"
+    )
     verdict = "OK" if x >= TARGET else "BELOW TARGET"
-    print(f"parallel render: {n} workers / 1 worker = {r:.2f}, machine ceiling {c:.2f}, "
-          f"ratio to ceiling {x:.2f} (target >= {TARGET}: {verdict})")  # fmt: skip
+    print(
+        f"parallel render: {n} workers / 1 worker = {r:.2f}, machine ceiling {c:.2f}, "
+        f"ratio to ceiling {x:.2f} (target >= {TARGET}: {verdict})"
+    )
     shutil.rmtree(work, ignore_errors=True)
 
 

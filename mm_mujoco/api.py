@@ -65,4 +65,7 @@ def execute(
         from .plots import run_figures
 
         run_figures(run, out / "figures")
+    from .html_report import write_index
+
+    write_index(out)  # index.html: the outcome, video and figures of the folder at a glance
     return run

@@ -154,7 +154,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
     out = args.out or _default_out(args, suffix)
     if video is not None:
-        video["render_progress"] = True
+        video["render_progress"] = Progress("render", 0, "frames")
     with Progress(args.backend, scenario.sim.t_max, "sim s", bound=True) as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
                       figures=args.figures, progress=progress)  # fmt: skip
@@ -177,10 +177,11 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    from .progress import Progress
     from .render import render_run_dir
 
     options = _video_options(args)
-    paths = render_run_dir(args.run_dir, progress=True, **options)
+    paths = render_run_dir(args.run_dir, progress=Progress("render", 0, "frames"), **options)
     print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 

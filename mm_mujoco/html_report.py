@@ -29,7 +29,8 @@ h1{font-size:1.5em;margin:18px 0 6px}h2{font-size:1.2em;margin:26px 0 8px;border
 table{border-collapse:collapse;background:#fff;margin:6px 0}td,th{border:1px solid #ddd;padding:3px 9px;
  text-align:left}th{background:#f0f0f0}
 figure{margin:10px 0;background:#fff;padding:8px;border:1px solid #e3e3e3;border-radius:4px}
-figure img{max-width:100%;height:auto;display:block}figure video{width:100%;max-width:1280px;display:block}figcaption{color:#555;font-size:.9em}
+figure img{max-width:100%;height:auto;display:block}
+figure video{width:100%;max-width:1280px;display:block}figcaption{color:#555;font-size:.9em}
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(520px,1fr));gap:10px}
 code{background:#eee;padding:0 3px;border-radius:3px}ul.files{columns:3}
 [data-state=error]{outline:3px solid #c00}.note{color:#c00}
@@ -99,8 +100,10 @@ def _href(path: Path, folder: Path) -> str:
 
 def _verdict(outcome: str, message: str) -> str:
     colour = _OUTCOME_COLOURS.get(outcome, _FAILURE_COLOUR)
-    return (f'<p class="verdict" id="outcome" style="border-left-color:{colour}">'
-            f"<b>{html.escape(outcome)}</b> — {html.escape(message)}</p>")  # fmt: skip
+    return (
+        f'<p class="verdict" id="outcome" style="border-left-color:{colour}">'
+        f"<b>{html.escape(outcome)}</b> — {html.escape(message)}</p>"
+    )
 
 
 def _table(rows: Iterable[tuple[str, Any]]) -> str:
@@ -120,8 +123,10 @@ def _fmt(value: Any) -> str:
 
 def _figure(path: Path, folder: Path, caption: str | None = None) -> str:
     caption = path.relative_to(folder).as_posix() if caption is None else caption
-    return (f'<figure><img src="{_href(path, folder)}" alt="{html.escape(caption)}" loading="eager">'
-            f"<figcaption>{html.escape(caption)}</figcaption></figure>")  # fmt: skip
+    return (
+        f'<figure><img src="{_href(path, folder)}" alt="{html.escape(caption)}" loading="eager">'
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
 
 
 def _figures_section(folder: Path, title: str = "Figures") -> str:
@@ -134,22 +139,35 @@ def _figures_section(folder: Path, title: str = "Figures") -> str:
 def _video(folder: Path, name: str, info: dict[str, Any]) -> str:
     poster = folder / str(info.get("poster", "poster.png"))
     poster_attr = f' poster="{_href(poster, folder)}"' if poster.is_file() else ""
-    what = ", ".join(str(x) for x in (info.get("layout"), "+".join(info.get("cameras") or []),
-                                      "x".join(map(str, info.get("size") or [])),
-                                      f"{info['frames']} frames" if "frames" in info else None) if x)  # fmt: skip
+    what = ", ".join(
+        str(x)
+        for x in (
+            info.get("layout"),
+            "+".join(info.get("cameras") or []),
+            "x".join(map(str, info.get("size") or [])),
+            f"{info['frames']} frames" if "frames" in info else None,
+        )
+        if x
+    )
     src = _href(folder / name, folder)
-    return (f'<figure><video controls preload="metadata"{poster_attr}>'
-            f'<source src="{src}" type="video/mp4"></video>'
-            f"<figcaption>{html.escape(name)}{': ' + html.escape(what) if what else ''}</figcaption></figure>")  # fmt: skip
+    return (
+        f'<figure><video controls preload="metadata"{poster_attr}>'
+        f'<source src="{src}" type="video/mp4"></video>'
+        f"<figcaption>{html.escape(name)}{': ' + html.escape(what) if what else ''}</figcaption></figure>"
+    )
 
 
 def _videos_section(folder: Path, summary: dict[str, Any]) -> str:
     listed = summary.get("videos") or {}
-    names = sorted({*listed, *(p.name for p in folder.glob("video*.mp4"))}, key=lambda n: (n != "video.mp4", n))
+    names = sorted(
+        {*listed, *(p.name for p in folder.glob("video*.mp4"))}, key=lambda n: (n != "video.mp4", n)
+    )
     videos = [_video(folder, n, listed.get(n, {})) for n in names if (folder / n).is_file()]
-    stills = [_figure(folder / "keyframes.png", folder, "keyframes.png: the path with robot snapshots")] if (
-        folder / "keyframes.png"
-    ).is_file() else []  # fmt: skip
+    stills = (
+        [_figure(folder / "keyframes.png", folder, "keyframes.png: the path with robot snapshots")]
+        if (folder / "keyframes.png").is_file()
+        else []
+    )
     if not videos and not stills:
         return ""
     return "<h2>Video</h2>" + "".join(videos) + "".join(stills)
@@ -158,9 +176,16 @@ def _videos_section(folder: Path, summary: dict[str, Any]) -> str:
 def _files_section(folder: Path) -> str:
     files = sorted(p for p in folder.rglob("*") if p.is_file() and not _hidden(p, folder) and p.name != INDEX)
     shown = [p for p in files if len(p.relative_to(folder).parts) <= 2][:400]
-    items = "".join(f'<li><a href="{_href(p, folder)}">{html.escape(p.relative_to(folder).as_posix())}</a> '
-                    f"({_size(p.stat().st_size)})</li>" for p in shown)  # fmt: skip
-    more = f"<p>… and {len(files) - len(shown)} more files in sub-folders.</p>" if len(files) > len(shown) else ""
+    items = "".join(
+        f'<li><a href="{_href(p, folder)}">{html.escape(p.relative_to(folder).as_posix())}</a> '
+        f"({_size(p.stat().st_size)})</li>"
+        for p in shown
+    )
+    more = (
+        f"<p>… and {len(files) - len(shown)} more files in sub-folders.</p>"
+        if len(files) > len(shown)
+        else ""
+    )
     return f'<h2>Raw files</h2><ul class="files">{items}</ul>{more}'
 
 
@@ -194,7 +219,9 @@ def markdown_html(text: str) -> str:
             block, i = _take(lines, i, lambda s: s.lstrip().startswith("|"))
             out.append(_md_table(block))
         elif re.match(r"\s*([-*]|\d+\.)\s", line):
-            block, i = _take(lines, i, lambda s: bool(re.match(r"\s*([-*]|\d+\.)\s", s)) or s.startswith("  "))
+            block, i = _take(
+                lines, i, lambda s: bool(re.match(r"\s*([-*]|\d+\.)\s", s)) or s.startswith("  ")
+            )
             items = re.split(r"\n(?=\s*(?:[-*]|\d+\.)\s)", "\n".join(block))
             out.append("<ul>" + "".join(f"<li>{_inline(_BULLET.sub('', it))}</li>" for it in items) + "</ul>")
         else:
@@ -240,14 +267,22 @@ def _run_body(folder: Path) -> str:
     platform = summary.get("platform")
     title = f"{folder.name}: {backend}" + (f" ({platform})" if platform else "")
     numbers = [
-        ("outcome", summary.get("outcome")), ("final time [s]", summary.get("t_final")),
+        ("outcome", summary.get("outcome")),
+        ("final time [s]", summary.get("t_final")),
         ("final distance to the target centre [m]", summary.get("final_distance")),
-        ("links n", summary.get("n_links")), ("random seed", summary.get("random_seed")),
-        ("samples", summary.get("samples")), ("simulation wall time [s]", summary.get("wall_time_s")),
+        ("links n", summary.get("n_links")),
+        ("random seed", summary.get("random_seed")),
+        ("samples", summary.get("samples")),
+        ("simulation wall time [s]", summary.get("wall_time_s")),
         ("smallest avoidance value per family", summary.get("min_avoidance")),
-    ]  # fmt: skip
-    return (f"<h1>{html.escape(title)}</h1>" + _verdict(str(summary.get("outcome")), str(summary.get("message", "")))
-            + _table(numbers) + _videos_section(folder, summary) + _figures_section(folder))  # fmt: skip
+    ]
+    return (
+        f"<h1>{html.escape(title)}</h1>"
+        + _verdict(str(summary.get("outcome")), str(summary.get("message", "")))
+        + _table(numbers)
+        + _videos_section(folder, summary)
+        + _figures_section(folder)
+    )
 
 
 def _sub_index_links(folder: Path, names: Iterable[str]) -> str:
@@ -266,8 +301,13 @@ def _compare_body(folder: Path) -> str:
     report = markdown_html(md.read_text(encoding="utf-8")) if md.is_file() else ""
     verdicts = _compare_verdicts(data)
     runs = sorted(p.name for p in folder.iterdir() if p.is_dir() and (p / "summary.json").is_file())
-    return (f"<h1>{html.escape(folder.name)}: MuJoCo against the ideal ODE model</h1>" + verdicts
-            + report + _figures_section(folder) + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else ""))  # fmt: skip
+    return (
+        f"<h1>{html.escape(folder.name)}: MuJoCo against the ideal ODE model</h1>"
+        + verdicts
+        + report
+        + _figures_section(folder)
+        + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else "")
+    )
 
 
 def _compare_verdicts(data: dict[str, Any]) -> str:
@@ -287,11 +327,19 @@ def _batch_body(folder: Path) -> str:
     for row in rows:
         counts[str(row.get("outcome"))] = counts.get(str(row.get("outcome")), 0) + 1
     headline = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-    verdict = (f'<p class="verdict" id="outcome"><b>{len(rows)} runs</b> — {html.escape(headline)}</p>'
-               if rows else "")  # fmt: skip
+    verdict = (
+        f'<p class="verdict" id="outcome"><b>{len(rows)} runs</b> — {html.escape(headline)}</p>'
+        if rows
+        else ""
+    )
     links = "".join(_run_link(folder, row) for row in rows[:MAX_RUN_LINKS])
-    return (f"<h1>{html.escape(folder.name)}: batch</h1>" + verdict + report + _figures_section(folder)
-            + (f"<h2>Runs</h2><ul class=files>{links}</ul>" if links else ""))  # fmt: skip
+    return (
+        f"<h1>{html.escape(folder.name)}: batch</h1>"
+        + verdict
+        + report
+        + _figures_section(folder)
+        + (f"<h2>Runs</h2><ul class=files>{links}</ul>" if links else "")
+    )
 
 
 def _run_link(folder: Path, row: dict[str, Any]) -> str:
@@ -300,8 +348,10 @@ def _run_link(folder: Path, row: dict[str, Any]) -> str:
     target = run / INDEX if (run / INDEX).is_file() else run / "summary.json"
     if not target.is_file():
         return ""
-    return (f'<li><a href="{_href(target, folder)}">{html.escape(str(row["run_id"]))}</a>: '
-            f"{html.escape(str(row.get('outcome')))}</li>")  # fmt: skip
+    return (
+        f'<li><a href="{_href(target, folder)}">{html.escape(str(row["run_id"]))}</a>: '
+        f"{html.escape(str(row.get('outcome')))}</li>"
+    )
 
 
 def _batch_rows(folder: Path) -> list[dict[str, Any]]:

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from .errors import RenderError
-from .progress import Progress, on_terminal, run_outcome
+from .progress import Progress, run_outcome
 from .render_encode import Mp4Writer, write_png
 from .render_frames import Drawing, FrameSource, check_workers
 from .render_overlays import (
@@ -50,7 +50,15 @@ from .render_overlays import (
     model_legend,
 )  # fmt: skip
 from .render_scene import (
-    GL_BACKENDS, LAYOUTS, FrameRenderer, FrameSpec, Geom, LegendEntry, Polyline, make_gl_context, make_layout,
+    GL_BACKENDS,
+    LAYOUTS,
+    FrameRenderer,
+    FrameSpec,
+    Geom,
+    LegendEntry,
+    Polyline,
+    make_gl_context,
+    make_layout,
 )  # fmt: skip
 from .results import Run, load_run, write_json
 from .scenario import Scenario
@@ -287,7 +295,7 @@ class VideoResult:
 
 
 def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options: VideoOptions,
-                   overlays: Sequence[Overlay], progress: bool) -> VideoResult:  # fmt: skip
+                   overlays: Sequence[Overlay], progress: Progress | None) -> VideoResult:  # fmt: skip
     """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes."""
     timings = {"setup_s": 0.0, "frames_s": 0.0, "stills_s": 0.0}
     total = check_frame_count(samples.t, options)
@@ -295,7 +303,7 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     start = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     writers = [Mp4Writer(out_dir / name, options.size, options.fps) for name in options.videos()]
-    bar = Progress("render", total, "frames") if progress else None
+    bar = progress
     last: tuple[np.ndarray, ...] = ()
     try:
         gl = source.gl_backend
@@ -308,7 +316,7 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
             done += repeat
             last = frames
             if bar is not None:
-                bar.update(done)
+                bar.update(done, total)
         videos = [writer.close() for writer in writers]
         mark = time.perf_counter()
         timings["frames_s"] = mark - start - timings["setup_s"]
@@ -394,7 +402,7 @@ def simulate_with_video(
     *,
     platform: str | None = None,
     progress: Callable[[float], None] | None = None,
-    render_progress: bool = False,
+    render_progress: Progress | None = None,
     overlays: Sequence[Overlay] | None = None,
     **options: Any,
 ) -> Run:
@@ -408,7 +416,7 @@ def simulate_with_video(
         options: those of :func:`video_options` (layout, camera, size, fps, speed, trail, discs,
             gl, workers); an existing video is replaced (a run owns its folder).
         overlays: drawn over the model (None: :func:`default_overlays`).
-        render_progress: a frame bar on a terminal, progress lines elsewhere.
+        render_progress: told the frames done (a bar on a terminal, lines elsewhere).
 
     Returns:
         The Run, with ``extra_summary["videos"]`` describing what was rendered.
@@ -457,7 +465,7 @@ def _refuse_existing(out: Path, options: VideoOptions) -> None:
 def render_run_dir(
     run_dir: str | Path,
     *,
-    progress: bool = True,
+    progress: Progress | None = None,
     out_dir: str | Path | None = None,
     overlays: Sequence[Overlay] | None = None,
     **options: Any,
@@ -466,8 +474,8 @@ def render_run_dir(
 
     ``options`` as :func:`video_options`; the same frames as :func:`simulate_with_video` for the
     same options. An existing video of the same name is refused unless ``force=True``. Afterwards
-    ``summary.json`` (``videos``) lists the videos in the folder. ``progress`` shows a frame bar
-    on a terminal (progress lines elsewhere); ``out_dir`` defaults to the run directory. Returns
+    ``summary.json`` (``videos``) lists the videos in the folder. ``progress`` is told the frames
+    done (None: silent); ``out_dir`` defaults to the run directory. Returns
     the files written (videos, then posters and ``keyframes.png``).
 
     Raises:
@@ -489,12 +497,22 @@ def render_run_dir(
     _refuse_existing(out, opts)
     result = render_run(run, _run_model(run_dir, run), out, opts, progress=progress, overlays=overlays)
     if out == run_dir:
+        from .html_report import write_index
+
         record_videos(run_dir, describe(opts, result))
+        write_index(run_dir)  # the page lists the videos the folder now holds
     return result.written
 
 
-def render_run(run: Run, model: Any, out_dir: str | Path, options: VideoOptions, *,
-               progress: bool = False, overlays: Sequence[Overlay] | None = None) -> VideoResult:  # fmt: skip
+def render_run(
+    run: Run,
+    model: Any,
+    out_dir: str | Path,
+    options: VideoOptions,
+    *,
+    progress: Progress | None = None,
+    overlays: Sequence[Overlay] | None = None,
+) -> VideoResult:
     """Render an in-memory MuJoCo Run (``extra_arrays["qpos"]``) of ``model`` into ``out_dir``:
     the work of :func:`render_run_dir` (no refusal, no summary update)."""
     samples = run_samples(run, model)
@@ -518,8 +536,3 @@ def record_videos(run_dir: Path, entries: dict[str, dict[str, Any]]) -> dict[str
     summary["videos"] = {name: info for name, info in sorted(videos.items()) if (run_dir / name).is_file()}
     write_json(path, summary)
     return summary["videos"]
-
-
-def progress_enabled() -> bool:
-    """Progress bars only on a terminal, never in CI (off a terminal: lines, see progress.py)."""
-    return on_terminal()

@@ -59,7 +59,7 @@ def local_links(page: str) -> list[str]:
 
 
 def test_markdown_subset_becomes_html():
-    text = "# Title\n\nA *plain* line with `code` and **bold**.\n\n- one\n- two\n\n| a | b |\n|---|---|\n| 1 | 2 |\n"
+    text = "# Title\n\nA line with `code` and **bold**.\n\n- one\n- two\n\n| a | b |\n|---|---|\n| 1 | 2 |\n"
     page = markdown_html(text)
     assert "<h2>Title</h2>" in page
     assert "<code>code</code>" in page and "<b>bold</b>" in page
@@ -120,14 +120,14 @@ def mujoco_run_dir(tmp_path_factory):
 def test_run_page_loads_its_video_and_figures_in_chromium(mujoco_run_dir, tmp_path):
     page = (mujoco_run_dir / INDEX).read_text()
     assert '<video controls preload="metadata" poster="poster.png"><source src="video.mp4"' in page
-    dom = check_page_in_browser(mujoco_run_dir, tmp_path, "TIMEOUT — t_max = 2.0 s reached")
+    dom = check_page_in_browser(mujoco_run_dir, tmp_path, "timeout — t_max = 2.0 s reached")
     assert len(re.findall(r"<img\b", dom)) >= 3  # keyframes and figures
 
 
 @needs_chromium
 @pytest.mark.slow
 def test_ode_run_page_in_chromium(ode_run_dir, tmp_path):
-    check_page_in_browser(ode_run_dir, tmp_path, "TIMEOUT — t_max = 3.0 s reached")
+    check_page_in_browser(ode_run_dir, tmp_path, "timeout — t_max = 3.0 s reached")
 
 
 @needs_chromium
@@ -135,10 +135,10 @@ def test_ode_run_page_in_chromium(ode_run_dir, tmp_path):
 def test_batch_page_in_chromium(tmp_path):
     from mm_mujoco.batch import run_batch
 
-    spec = {"base": {"sim": {"t_max": 0.5}}, "sweep": {"gains.delta": {"values": [1.0, 2.0]}},
+    spec = {"base": {"sim": {"t_max": 0.5}}, "sweep": {"gains.delta": [1.0, 2.0]},
             "run": {"backend": "ode", "figures": False}}  # fmt: skip
     out = tmp_path / "batch"
-    run_batch(spec, out, workers=1, progress=False)
+    run_batch(spec, out, workers=1)
     write_index(out)
     assert folder_kind(out) == "batch"
     check_page_in_browser(out, tmp_path, "2 runs — timeout 2")

@@ -65,8 +65,9 @@ def video_run(short_scenario, tmp_path_factory):
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, expected", [("1280x720", (1280, 720)), ("160X120", (160, 120)),
-                                            ((64, 48), (64, 48))])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, expected", [("1280x720", (1280, 720)), ("160X120", (160, 120)), ((64, 48), (64, 48))]
+)
 def test_parse_size_reads_width_by_height(text, expected):
     assert render.parse_size(text) == expected
 
@@ -82,9 +83,19 @@ def test_unknown_camera_lists_the_valid_names():
         render.check_cameras(["overview", "top"])
 
 
-@pytest.mark.parametrize("option, value", [("fps", 0), ("fps", 2.5), ("speed", -1.0),
-                                           ("speed", math.inf), ("gl", "glx"), ("layout", "grid"),
-                                           ("workers", 0), ("workers", 1.5)])  # fmt: skip
+@pytest.mark.parametrize(
+    "option, value",
+    [
+        ("fps", 0),
+        ("fps", 2.5),
+        ("speed", -1.0),
+        ("speed", math.inf),
+        ("gl", "glx"),
+        ("layout", "grid"),
+        ("workers", 0),
+        ("workers", 1.5),
+    ],
+)
 def test_bad_video_options_name_the_option(option, value):
     with pytest.raises(RenderError, match=f"{option.replace('workers', 'render-workers')}"):
         render.video_options(**{option: value})
@@ -214,8 +225,9 @@ def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_
     assert rows.size >= 4
     assert abs(cols.mean() - u) < 1.5 and abs(rows.mean() - v) < 1.5
     # the overview video shows the chassis colour (blue) there
-    overview = render.render_run_dir(out, camera="overview", size=SIZE, fps=FPS, speed=SPEED,
-                                     progress=False, out_dir=tmp_path)[0]  # fmt: skip
+    overview = render.render_run_dir(
+        out, camera="overview", size=SIZE, fps=FPS, speed=SPEED, out_dir=tmp_path
+    )[0]
     assert overview.name == "video-overview.mp4"
     first = decode(overview)[0][0].astype(int)
     chassis = first[rows, cols].mean(axis=0)
@@ -226,8 +238,7 @@ def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_
 @pytest.mark.slow
 def test_render_run_dir_reproduces_the_in_run_frames(video_run, tmp_path):
     _, out = video_run
-    paths = render.render_run_dir(out, size=SIZE, fps=FPS, speed=SPEED, progress=False,
-                                  out_dir=tmp_path)  # fmt: skip
+    paths = render.render_run_dir(out, size=SIZE, fps=FPS, speed=SPEED, out_dir=tmp_path)
     assert [p.name for p in paths] == ["video.mp4", "poster.png", "keyframes.png"]
     np.testing.assert_array_equal(decode(tmp_path / "video.mp4")[0], decode(out / "video.mp4")[0])
     for name in ("poster.png", "keyframes.png"):
@@ -238,10 +249,15 @@ def test_render_run_dir_reproduces_the_in_run_frames(video_run, tmp_path):
 @pytest.mark.slow
 def test_several_cameras_give_one_video_each(video_run, tmp_path):
     _, out = video_run
-    paths = render.render_run_dir(out, camera=("track", "chase"), size=(160, 120), speed=7.0,
-                                  progress=False, out_dir=tmp_path)  # fmt: skip
-    assert [p.name for p in paths] == ["video-track.mp4", "video-chase.mp4", "poster-track.png",
-                                       "poster-chase.png"]  # fmt: skip
+    paths = render.render_run_dir(
+        out, camera=("track", "chase"), size=(160, 120), speed=7.0, out_dir=tmp_path
+    )
+    assert [p.name for p in paths] == [
+        "video-track.mp4",
+        "video-chase.mp4",
+        "poster-track.png",
+        "poster-chase.png",
+    ]
     track, chase = (decode(p)[0] for p in paths[:2])
     expected = math.floor(T_MAX * FPS / 7.0) + 2  # + the last sample, between frames
     assert track.shape == chase.shape == (expected, 120, 160, 3)
@@ -254,8 +270,9 @@ def test_protective_discs_add_pixels_when_asked(video_run, tmp_path):
     _, out = video_run
     posters = []
     for discs in (False, True):
-        paths = render.render_run_dir(out, camera="track", size=SIZE, speed=8.0, discs=discs,
-                                      progress=False, out_dir=tmp_path / str(discs))  # fmt: skip
+        paths = render.render_run_dir(
+            out, camera="track", size=SIZE, speed=8.0, discs=discs, out_dir=tmp_path / str(discs)
+        )
         posters.append(iio.imread(paths[1]).astype(int))
     changed = np.abs(posters[1] - posters[0]).max(axis=2) > 10
     assert changed.sum() > 500  # translucent discs r0..rn of a few metres around the robot
@@ -267,8 +284,9 @@ def test_trail_is_drawn_in_its_colour_when_asked(video_run, tmp_path):
     _, out = video_run
     posters = []
     for trail in (False, True):
-        paths = render.render_run_dir(out, camera="track", size=SIZE, speed=8.0, trail=trail,
-                                      progress=False, out_dir=tmp_path / str(trail))  # fmt: skip
+        paths = render.render_run_dir(
+            out, camera="track", size=SIZE, speed=8.0, trail=trail, out_dir=tmp_path / str(trail)
+        )
         posters.append(iio.imread(paths[1]).astype(int))
     changed = np.abs(posters[1] - posters[0]).max(axis=2) > 40
     assert changed.sum() > 50
@@ -305,12 +323,12 @@ def test_render_refuses_a_run_without_qpos(video_run, tmp_path):
     stripped = type(run)(**{**run.__dict__, "extra_arrays": {}})
     write_run(stripped, run_dir, figures=False)
     with pytest.raises(RenderError, match="no recorded qpos"):
-        render.render_run_dir(run_dir, progress=False)
+        render.render_run_dir(run_dir)
 
 
 def test_render_refuses_a_directory_that_is_not_a_run(tmp_path):
     with pytest.raises(RenderError, match="run_dir: .* is not a run directory"):
-        render.render_run_dir(tmp_path, progress=False)
+        render.render_run_dir(tmp_path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -336,8 +354,14 @@ except RenderError as exc:
 def run_frame_script(**env):
     """The script's last line in a fresh interpreter (this one's PyOpenGL platform not inherited)."""
     base = {k: v for k, v in os.environ.items() if k not in ("PYOPENGL_PLATFORM", "MUJOCO_GL")}
-    result = subprocess.run([sys.executable, "-c", _FRAME_SCRIPT], capture_output=True, text=True,
-                            env={**base, **env}, timeout=120, check=True)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-c", _FRAME_SCRIPT],
+        capture_output=True,
+        text=True,
+        env={**base, **env},
+        timeout=120,
+        check=True,
+    )
     return result.stdout.strip().splitlines()[-1]
 
 
@@ -385,7 +409,7 @@ def _colour_pixels(image, rgb, tol=40):
 @pytest.mark.slow
 def test_split_frame_shows_the_robot_close_up_beside_the_workspace_and_a_legend(video_run, tmp_path):
     _, out = video_run
-    render.render_run_dir(out, size=(1280, 720), speed=8.0, progress=False, out_dir=tmp_path)
+    render.render_run_dir(out, size=(1280, 720), speed=8.0, out_dir=tmp_path)
     poster = iio.imread(tmp_path / "poster.png")  # the last frame of video.mp4, split layout
     h, w = poster.shape[:2]
     left = int(w * 0.5625)
@@ -452,8 +476,9 @@ def test_frames_from_two_workers_are_bit_identical_to_one_process(video_run):
 def test_render_with_workers_writes_the_same_video_as_one_process(video_run, tmp_path):
     _, out = video_run
     for workers in (1, 2):
-        render.render_run_dir(out, size=(160, 120), speed=4.0, workers=workers, progress=False,
-                              out_dir=tmp_path / str(workers))  # fmt: skip
+        render.render_run_dir(
+            out, size=(160, 120), speed=4.0, workers=workers, out_dir=tmp_path / str(workers)
+        )
     np.testing.assert_array_equal(
         decode(tmp_path / "1" / "video.mp4")[0], decode(tmp_path / "2" / "video.mp4")[0]
     )
@@ -472,7 +497,7 @@ def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list
     before = {p.name: p.read_bytes() for p in run_dir.glob("*.mp4")} | {
         "poster.png": (run_dir / "poster.png").read_bytes()
     }
-    paths = render.render_run_dir(run_dir, camera="chase", size=(160, 120), speed=8.0, progress=False)
+    paths = render.render_run_dir(run_dir, camera="chase", size=(160, 120), speed=8.0)
     assert [p.name for p in paths] == ["video-chase.mp4", "poster-chase.png"]
     for name, data in before.items():  # video.mp4 and poster.png untouched
         assert (run_dir / name).read_bytes() == data
@@ -486,15 +511,15 @@ def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list
     # a second render of the same camera is refused, nothing written; --force replaces it
     stamp = (run_dir / "video-chase.mp4").stat().st_mtime_ns
     with pytest.raises(RenderError, match="video-chase.mp4: exists; --force replaces it"):
-        render.render_run_dir(run_dir, camera="chase", size=(320, 240), progress=False)
+        render.render_run_dir(run_dir, camera="chase", size=(320, 240))
     assert (run_dir / "video-chase.mp4").stat().st_mtime_ns == stamp
-    render.render_run_dir(run_dir, camera="chase", size=(320, 240), speed=8.0, force=True, progress=False)
+    render.render_run_dir(run_dir, camera="chase", size=(320, 240), speed=8.0, force=True)
     videos = json.loads((run_dir / "summary.json").read_text())["videos"]
     assert videos["video-chase.mp4"]["size"] == [320, 240]
     assert decode(run_dir / "video-chase.mp4")[0].shape[1:3] == (240, 320)
     # a video removed by hand leaves the list at the next render
     (run_dir / "video.mp4").unlink()
-    render.render_run_dir(run_dir, camera="track", size=(160, 120), speed=8.0, progress=False)
+    render.render_run_dir(run_dir, camera="track", size=(160, 120), speed=8.0)
     videos = json.loads((run_dir / "summary.json").read_text())["videos"]
     assert sorted(videos) == ["video-chase.mp4", "video-track.mp4"]
     assert not list(run_dir.glob(".*part*"))
@@ -519,8 +544,7 @@ class _FailingOverlay:
 def test_a_render_failing_half_way_leaves_no_partial_video(video_run, tmp_path):
     _, out = video_run
     with pytest.raises(RuntimeError, match="overlay failed"):
-        render.render_run_dir(out, size=(160, 120), progress=False, out_dir=tmp_path,
-                              overlays=[_FailingOverlay()])  # fmt: skip
+        render.render_run_dir(out, size=(160, 120), out_dir=tmp_path, overlays=[_FailingOverlay()])
     assert list(tmp_path.iterdir()) == []
 
 
@@ -550,7 +574,7 @@ def test_an_overlay_hook_adds_geoms_text_and_a_legend_entry(video_run, tmp_path)
         *render.default_overlays(run.scenario, compile_model(run.scenario)),
         _MarkerOverlay(run.scenario),
     ]
-    options = dict(size=SIZE, speed=8.0, progress=False)
+    options = dict(size=SIZE, speed=8.0)
     render.render_run_dir(out, out_dir=tmp_path / "plain", **options)
     render.render_run_dir(out, out_dir=tmp_path / "marked", overlays=overlays, **options)
     plain, marked = (iio.imread(tmp_path / d / "poster.png").astype(int) for d in ("plain", "marked"))
@@ -563,7 +587,7 @@ def test_an_overlay_hook_adds_geoms_text_and_a_legend_entry(video_run, tmp_path)
 def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
     _, out = video_run
     with pytest.raises(RenderError, match="--speed: 1e-300 makes .* frames"):
-        render.render_run_dir(out, speed=1e-300, progress=False, out_dir=tmp_path)
+        render.render_run_dir(out, speed=1e-300, out_dir=tmp_path)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -591,8 +615,10 @@ def test_cli_render_camera_exits_2_on_an_existing_video_and_force_replaces_it(vi
     assert (run_dir / "video-track.mp4").is_file()
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"mm-mujoco render: error: {run_dir / 'video-track.mp4'}: exists; --force replaces it "
-                   "(or --camera NAME writes video-NAME.mp4 beside it)"]  # fmt: skip
+    assert err == [
+        f"mm-mujoco render: error: {run_dir / 'video-track.mp4'}: exists; --force replaces it "
+        "(or --camera NAME writes video-NAME.mp4 beside it)"
+    ]
     assert main([*args, "--force"]) == 0
     assert main(["render", str(run_dir), "--layout", "split", "--camera", "chase"]) == 2
     assert "--camera: names single-camera videos" in capsys.readouterr().err

@@ -1,12 +1,19 @@
 #!/usr/bin/env bash
 # Installs the Mesa libraries MuJoCo's headless rendering needs (EGL through llvmpipe, and OSMesa)
-# on Debian/Ubuntu. Does nothing when they are already present.
+# on Debian/Ubuntu; with --browser also Debian's chromium, which the index.html tests drive
+# headless. Does nothing when they are already present.
 set -euo pipefail
 have() { ldconfig -p | grep -q "$1"; }
-if have libEGL_mesa.so.0 && have libOSMesa.so && have libGL.so.1; then
+packages=""
+if ! (have libEGL_mesa.so.0 && have libOSMesa.so && have libGL.so.1); then
+  packages="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6"
+fi
+if [ "${1:-}" = "--browser" ] && ! command -v chromium >/dev/null; then
+  packages="$packages chromium"
+fi
+if [ -z "$packages" ]; then
   exit 0
 fi
-packages="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6"
 sudo_cmd=""
 if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
 $sudo_cmd apt-get update -qq
