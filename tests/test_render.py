@@ -27,6 +27,12 @@ FPS = 30
 SPEED = 1.0  # 1 sim s per video s: 2 s of run → 61 frames
 
 
+def copy_run(src, dst):
+    """A copy of a run directory to change (the module's fixtures are shared)."""
+    shutil.copytree(src, dst)
+    return dst
+
+
 def decode(path):
     """(frames (T, h, w, 3), metadata) of an mp4, read back through imageio's ffmpeg plugin."""
     with imageio.get_reader(path, format="FFMPEG") as reader:
@@ -318,8 +324,7 @@ def test_render_refuses_a_run_without_qpos(video_run, tmp_path):
     run, out = video_run
     from mm_mujoco.results import write_run
 
-    run_dir = tmp_path / "no_qpos"
-    shutil.copytree(out, run_dir)
+    run_dir = copy_run(out, tmp_path / "no_qpos")
     stripped = type(run)(**{**run.__dict__, "extra_arrays": {}})
     write_run(stripped, run_dir, figures=False)
     with pytest.raises(RenderError, match="no recorded qpos"):
@@ -491,9 +496,7 @@ def test_render_with_workers_writes_the_same_video_as_one_process(video_run, tmp
 def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list_true(video_run, tmp_path):
     import json
 
-    _, src = video_run
-    run_dir = tmp_path / "run"
-    shutil.copytree(src, run_dir)
+    run_dir = copy_run(video_run[1], tmp_path / "run")
     before = {p.name: p.read_bytes() for p in run_dir.glob("*.mp4")} | {
         "poster.png": (run_dir / "poster.png").read_bytes()
     }
@@ -596,9 +599,7 @@ def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
 def test_cli_render_camera_exits_2_on_an_existing_video_and_force_replaces_it(video_run, tmp_path, capsys):
     from mm_mujoco.cli import main
 
-    _, src = video_run
-    run_dir = tmp_path / "run"
-    shutil.copytree(src, run_dir)
+    run_dir = copy_run(video_run[1], tmp_path / "run")
     args = [
         "render",
         str(run_dir),
