@@ -10,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import MmError
+from .platforms import platform_names
+from .progress import Progress, progress_enabled, run_outcome
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -80,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = verbs.add_parser("run", help="simulate one scenario into a run directory")
     _scenario_args(run)
     run.add_argument("--backend", choices=("ode", "mujoco"), default="ode")
-    run.add_argument("--platform", choices=("wheeled", "ideal"), default=None,
+    run.add_argument("--platform", choices=platform_names(), default=None,
                      help="MuJoCo platform variant (default: mujoco.platform of the scenario)")  # fmt: skip
     run.add_argument("--out", type=Path, default=None, help="run directory (default runs/<config>-<backend>)")
     run.add_argument("--video", action="store_true", help="render video.mp4 while simulating (mujoco)")
@@ -90,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     model = verbs.add_parser("model", help="write the scenario's MuJoCo model as one XML file")
     _scenario_args(model)
     model.add_argument("-o", "--output", type=Path, required=True, help="FILE.xml")
-    model.add_argument("--platform", choices=("wheeled", "ideal"), default=None)
+    model.add_argument("--platform", choices=platform_names(), default=None)
 
     render = verbs.add_parser("render", help="render a finished MuJoCo run from its recorded qpos")
     render.add_argument("run_dir", type=Path)
@@ -99,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
     compare.add_argument("--out", type=Path, default=None, help="output directory")
-    compare.add_argument("--platform", choices=("wheeled", "ideal", "both"), default="both")
+    compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
 
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
     batch.add_argument("batch_file", type=Path)
@@ -122,12 +124,6 @@ def _default_out(args: argparse.Namespace, suffix: str) -> Path:
     return Path("runs") / f"{stem}-{suffix}"
 
 
-def _progress_enabled() -> bool:
-    from .progress import on_terminal
-
-    return on_terminal()
-
-
 def _video_options(args: argparse.Namespace) -> dict[str, Any]:
     """The render options, every one checked now: a bad one fails before anything is written."""
     from .render import parse_size, video_options
@@ -145,7 +141,6 @@ def _video_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .api import execute
-    from .progress import Progress, run_outcome
 
     scenario = _load(args)
     if args.video and args.backend != "mujoco":
@@ -177,7 +172,6 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .progress import Progress
     from .render import render_run_dir
 
     options = _video_options(args)
@@ -190,7 +184,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
 
     scenario = _load(args)
-    platforms = ("wheeled", "ideal") if args.platform == "both" else (args.platform,)
+    platforms = platform_names() if args.platform == "both" else (args.platform,)
     out = args.out or _default_out(args, "compare")
     compare(scenario, out, platforms=platforms)
     print(f"wrote {out / 'fidelity.md'} and {out / 'fidelity.json'}")
@@ -202,7 +196,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     try:
         result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, progress=_progress_enabled())  # fmt: skip
+                           address=args.address, progress=progress_enabled())  # fmt: skip
     except KeyboardInterrupt:
         print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
               file=sys.stderr)  # fmt: skip
@@ -215,6 +209,19 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         f"results in {args.out}"
     )
     return EXIT_OK
+
+
+# Library errors name the keyword argument (``size: ...``); the command names its flag (``--size``).
+_OPTIONS = ("video", "backend", "platform", "camera", "size", "fps", "speed", "workers", "executor", "address")
+_FLAGS = {name: f"--{name}" for name in _OPTIONS} | {"out_dir": "--out"}
+
+
+def as_flags(message: str) -> str:
+    """A library error message in the command's words: the option it names becomes its flag."""
+    name, sep, rest = message.partition(":")
+    if not sep or name not in _FLAGS:
+        return message
+    return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
 
 
 class _UsageError(MmError):
@@ -238,7 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _VERBS[args.verb](args)
     except MmError as exc:
-        print(f"mm-mujoco {args.verb}: error: {exc}", file=sys.stderr)
+        print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"mm-mujoco {args.verb}: interrupted after {time.perf_counter() - start:.1f} s", file=sys.stderr)

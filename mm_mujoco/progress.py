@@ -124,3 +124,8 @@ class Progress:
 def run_outcome(run: Any) -> str:
     """How a run ended, for the end of its bar: ``reached at t = 95.4 s``."""
     return f"{run.outcome} at t = {run.t_final:.1f} s"
+
+
+def progress_enabled() -> bool:
+    """Progress bars only on a terminal (stderr), never in CI (the batch's bar asks here)."""
+    return on_terminal()

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from . import names
 from .errors import RenderError
 from .progress import Progress, run_outcome
 from .render_encode import Mp4Writer, write_png
@@ -70,7 +71,7 @@ __all__ = [
     "simulate_with_video", "video_options",
 ]  # fmt: skip
 
-CAMERAS = ("overview", "track", "chase")
+CAMERAS = names.CAMERAS
 DEFAULT_LAYOUT = "split"
 DEFAULT_SIZE = (1280, 720)
 DEFAULT_FPS = 30
@@ -78,7 +79,7 @@ DEFAULT_FPS = 30
 DEFAULT_SPEED = 4.0
 MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
 MAX_FRAMES = 100_000  # ~55 min at 30 fps: a bound that a tiny --speed cannot make endless
-KEYFRAME_CAMERA = "overview"
+KEYFRAME_CAMERA = names.OVERVIEW
 V0_COLUMN = 3  # v0 is state column n + 3 (the paper's order)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
 
@@ -150,15 +151,15 @@ def parse_size(text: str | Sequence[int]) -> tuple[int, int]:
 
 def check_cameras(camera: str | Iterable[str]) -> tuple[str, ...]:
     """The camera names, each one of :data:`CAMERAS`, no repeats, at least one."""
-    names = (camera,) if isinstance(camera, str) else tuple(camera)
-    if not names:
+    chosen = (camera,) if isinstance(camera, str) else tuple(camera)
+    if not chosen:
         raise RenderError(f"--camera: give at least one of {', '.join(CAMERAS)}")
-    for name in names:
+    for name in chosen:
         if name not in CAMERAS:
             raise RenderError(f"--camera: {name!r} is not one of {', '.join(CAMERAS)}")
-    if len(set(names)) != len(names):
-        raise RenderError(f"--camera: {', '.join(names)} names a camera twice")
-    return names
+    if len(set(chosen)) != len(chosen):
+        raise RenderError(f"--camera: {', '.join(chosen)} names a camera twice")
+    return chosen
 
 
 def _check_layout(layout: str | None, camera: str | Iterable[str] | None) -> tuple[str, tuple[str, ...]]:
@@ -172,7 +173,7 @@ def _check_layout(layout: str | None, camera: str | Iterable[str] | None) -> tup
             raise RenderError(f"--camera: names single-camera videos; --layout {layout} draws "
                               "overview and chase together (drop one of the two)")  # fmt: skip
         return layout, ()
-    return layout, check_cameras(("overview",) if camera is None else camera)
+    return layout, check_cameras((names.OVERVIEW,) if camera is None else camera)
 
 
 def video_options(
@@ -259,9 +260,9 @@ def make_drawing(model: Any, scenario: Scenario, options: VideoOptions,
                  overlays: Sequence[Overlay]) -> Drawing:  # fmt: skip
     """The layouts (one per video file), legend and scene capacity of a video job."""
     fovy = float(model.vis.global_.fovy)
-    names = options.cameras if options.layout == "single" else ("overview",)
+    cameras = options.cameras if options.layout == "single" else (names.OVERVIEW,)
     layouts = [
-        make_layout(options.layout, options.size, scenario.workspace, fovy, camera) for camera in names
+        make_layout(options.layout, options.size, scenario.workspace, fovy, camera) for camera in cameras
     ]
     legend = model_legend(model)
     for overlay in overlays:
@@ -373,7 +374,7 @@ def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, 
         "render_wall_s": round(result.wall_s, 3),
         **{key: round(value, 3) for key, value in result.timings.items()},
     }  # fmt: skip
-    cameras = [[c] for c in options.cameras] if options.layout == "single" else [["overview", "chase"]]
+    cameras = [[c] for c in options.cameras] if options.layout == "single" else [[names.OVERVIEW, names.CHASE]]
     return {
         name: {**shared, "cameras": cams, "poster": poster}
         for name, cams, poster in zip(options.videos(), cameras, options.posters(), strict=True)

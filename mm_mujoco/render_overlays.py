@@ -17,7 +17,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from .errors import RenderError
-from .render_scene import ROD_RGBA, FrameSpec, Geom, LegendEntry, Polyline, material_rgba
+from . import names
+from .render_scene import ROD_RGBA, FrameSpec, Geom, LegendEntry, Polyline, geom_colour, obstacle_geoms
 from .scenario import Scenario
 
 TRAIL_CAP = 4000  # at most this many trail segments (user geoms) per frame
@@ -133,7 +134,7 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
     """The built-in overlays, in drawing order (add a new built-in here)."""
     import mujoco
 
-    has_disc = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "target") >= 0
+    has_disc = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TARGET) >= 0
     overlays: list[Overlay] = [TargetOverlay(scenario, has_disc), TextOverlay()]
     if trail:
         overlays.insert(1, TrailOverlay(scenario))
@@ -141,18 +142,22 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
 
 
 def model_legend(model: Any) -> list[LegendEntry]:
-    """Legend entries of the model's own colours: robot, arm, ellipses, rods (and discs)."""
+    """Legend entries in the colours the model is drawn with: platform, arm, and the obstacle kinds
+    the workspace has."""
     entries = [
-        LegendEntry("robot (platform)", material_rgba(model, "chassis", (0.2, 0.4, 0.8, 1))),
-        LegendEntry("arm", material_rgba(model, "link", (0.95, 0.55, 0.1, 1))),
-        LegendEntry("ellipse obstacle", material_rgba(model, "ellipse", (0.7, 0.3, 0.3, 1))),
-        LegendEntry("rod obstacle", tuple(float(v) for v in ROD_RGBA)),  # type: ignore[arg-type]
+        LegendEntry("robot (platform)", geom_colour(model, model.geom(names.CHASSIS_BOX).id)),
+        LegendEntry("arm", geom_colour(model, model.geom(names.link(1)).id)),
     ]
+    for kind in ("ellipse", "rod"):
+        geoms = obstacle_geoms(model, kind)
+        if geoms:
+            rgba = tuple(float(v) for v in ROD_RGBA) if kind == "rod" else geom_colour(model, geoms[0])
+            entries.append(LegendEntry(f"{kind} obstacle", rgba))  # type: ignore[arg-type]
     return entries
 
 
 def disc_legend(model: Any) -> LegendEntry:
-    return LegendEntry("protective discs", material_rgba(model, "disc", (0.2, 0.7, 1.0, 0.25)))
+    return LegendEntry("protective discs", geom_colour(model, model.geom(names.disc(0)).id))
 
 
 def frame_specs(samples: Samples, schedule: Sequence[tuple[int, int]],
@@ -176,7 +181,7 @@ def end_effector_path(model: Any, qpos: np.ndarray) -> np.ndarray:
     """(T, 3) end-effector site position [m] for each qpos (kinematics only, no GL)."""
     import mujoco
 
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, names.EE)
     if site < 0:
         raise RenderError("model: no site 'ee' (the end-effector) to draw the trail from")
     data = mujoco.MjData(model)

@@ -25,11 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from . import names
 from .errors import RenderError
 
 GL_BACKENDS = ("egl", "osmesa")
 LAYOUTS = ("split", "inset", "single")
-CLOSE_CAMERA = "chase"  # the close-up view of split and inset: behind the chassis, arm in view
+CLOSE_CAMERA = names.CHASE  # the close-up view of split and inset: behind the chassis, arm in view
 OVERVIEW_ELEVATION = -62.0  # [deg] the split layout's view of the workspace: steep, still 3D
 SPLIT_LEFT = 0.5625  # share of the frame width of the split layout's workspace panel (720 of 1280)
 SPLIT_CLOSE = 0.58  # share of the right column's height of the split layout's chase panel
@@ -140,7 +141,7 @@ def workspace_view(workspace: Sequence[float], aspect: float, fovy: float) -> Vi
 
 
 def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fovy: float,
-                camera: str = "overview") -> Layout:  # fmt: skip
+                camera: str = names.OVERVIEW) -> Layout:  # fmt: skip
     """The panels of layout ``name`` (one of :data:`LAYOUTS`) for a frame of ``size`` (w, h)."""
     w, h = size
     pad = max(4, h // 90)
@@ -151,7 +152,7 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fo
         ih = iw * 9 // 16
         inset = (w - iw - pad, pad, iw, ih)
         frame = (inset[0] - 2, inset[1] - 2, iw + 4, ih + 4)
-        return Layout(name, (Panel((0, 0, w, h), View("overview")), Panel(inset, View(CLOSE_CAMERA))),
+        return Layout(name, (Panel((0, 0, w, h), View(names.OVERVIEW)), Panel(inset, View(CLOSE_CAMERA))),
                       (0, 0, w, h), legend_rect=(w - iw - pad, h - h // 2, iw, h // 2 - pad),
                       borders=(frame,))  # fmt: skip
     if name != "split":
@@ -469,22 +470,26 @@ class FrameRenderer:
         self.close()
 
 
+def obstacle_geoms(model: Any, kind: str) -> list[int]:
+    """Ids of the environment's obstacle geoms of ``kind``: ``rod`` (capsules) or ``ellipse``
+    (meshes); walls are boxes."""
+    import mujoco
+
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.ENVIRONMENT)
+    geom_type = {"rod": mujoco.mjtGeom.mjGEOM_CAPSULE, "ellipse": mujoco.mjtGeom.mjGEOM_MESH}[kind]
+    return [i for i in range(model.ngeom) if model.geom_bodyid[i] == body and model.geom_type[i] == geom_type]
+
+
 def _recolour_rods(model: Any) -> None:
     """Rods near-black in the render copy: grey capsules a few pixels wide vanish on the checker
-    floor. Only colours change (geom_rgba overrides the material when it is not the default)."""
-    import mujoco
-
-    for i in range(model.ngeom):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
-        if name.startswith("rod"):
-            model.geom_matid[i] = -1
-            model.geom_rgba[i] = ROD_RGBA
+    floor. Only colours change (geom_rgba is used once the material is unset)."""
+    for i in obstacle_geoms(model, "rod"):
+        model.geom_matid[i] = -1
+        model.geom_rgba[i] = ROD_RGBA
 
 
-def material_rgba(model: Any, name: str, default: Sequence[float]) -> tuple[float, float, float, float]:
-    """The rgba of the model's material ``name`` (``default`` when the model has none)."""
-    import mujoco
-
-    mat = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, name)
-    values = model.mat_rgba[mat] if mat >= 0 else default
+def geom_colour(model: Any, geom: int) -> tuple[float, float, float, float]:
+    """The rgba a geom is drawn with: its material's, else its own."""
+    mat = int(model.geom_matid[geom])
+    values = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[geom]
     return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
