@@ -374,7 +374,9 @@ def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, 
         "render_wall_s": round(result.wall_s, 3),
         **{key: round(value, 3) for key, value in result.timings.items()},
     }  # fmt: skip
-    cameras = [[c] for c in options.cameras] if options.layout == "single" else [[names.OVERVIEW, names.CHASE]]
+    cameras = (
+        [[c] for c in options.cameras] if options.layout == "single" else [[names.OVERVIEW, names.CHASE]]
+    )
     return {
         name: {**shared, "cameras": cams, "poster": poster}
         for name, cams, poster in zip(options.videos(), cameras, options.posters(), strict=True)

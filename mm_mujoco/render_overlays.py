@@ -16,8 +16,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .errors import RenderError
 from . import names
+from .errors import RenderError
 from .render_scene import ROD_RGBA, FrameSpec, Geom, LegendEntry, Polyline, geom_colour, obstacle_geoms
 from .scenario import Scenario
 
