@@ -58,6 +58,7 @@ from .render_scene import (
     Geom,
     LegendEntry,
     Polyline,
+    gl_order,
     make_gl_context,
     make_layout,
 )  # fmt: skip
@@ -78,7 +79,7 @@ DEFAULT_FPS = 30
 # [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
 DEFAULT_SPEED = 4.0
 MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
-MAX_FRAMES = 100_000  # ~55 min at 30 fps: a bound that a tiny --speed cannot make endless
+MAX_FRAMES = 108_000  # per video: an hour at 30 fps, a bound that a tiny --speed cannot make endless
 KEYFRAME_CAMERA = names.OVERVIEW
 V0_COLUMN = 3  # v0 is state column n + 3 (the paper's order)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
@@ -241,14 +242,16 @@ def count_frames(times: Sequence[float], frame_dt: float) -> int:
     return sum(repeat for _, repeat in frame_schedule(times, frame_dt))
 
 
-def check_frame_count(times: Sequence[float], options: VideoOptions) -> int:
-    """The video's frame count, refused beyond :data:`MAX_FRAMES` (a tiny --speed)."""
-    last = float(times[-1]) if len(times) else 0.0
-    bound = math.floor(last / options.frame_dt * (1.0 + 1e-12) + 1e-9) + 2
-    if bound > MAX_FRAMES:
-        raise RenderError(f"--speed: {options.speed:g} makes {bound} frames of a {last:.1f} s run "
-                          f"(at most {MAX_FRAMES}); choose a larger --speed")  # fmt: skip
-    return count_frames(times, options.frame_dt)
+def check_frame_count(options: VideoOptions, duration: float) -> int:
+    """Frames a video of ``duration`` simulated seconds gets; RenderError past :data:`MAX_FRAMES`
+    (``--speed 1e-300`` would otherwise render for ever)."""
+    frames = duration / options.frame_dt + 1.0
+    if not frames <= MAX_FRAMES:
+        raise RenderError(
+            f"--speed: {options.speed:g} sim s per video s at {options.fps} fps gives {frames:.3g} "
+            f"frames for {duration:g} s; at most {MAX_FRAMES} (raise --speed)"
+        )
+    return int(frames)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -299,7 +302,8 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
                    overlays: Sequence[Overlay], progress: Progress | None) -> VideoResult:  # fmt: skip
     """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes."""
     timings = {"setup_s": 0.0, "frames_s": 0.0, "stills_s": 0.0}
-    total = check_frame_count(samples.t, options)
+    check_frame_count(options, float(samples.t[-1]) if len(samples.t) else 0.0)
+    total = count_frames(samples.t, options.frame_dt)
     schedule = frame_schedule(samples.t, options.frame_dt)
     start = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -431,6 +435,8 @@ def simulate_with_video(
     from .mujoco_backend import simulate
 
     opts = video_options(**{"force": True, **options})
+    check_frame_count(opts, scenario.sim.t_max)
+    gl_order(opts.gl)  # a bad MUJOCO_GL fails now, before the simulation
     model = compile_model(scenario, platform or scenario.mujoco.platform)
     overlays = default_overlays(scenario, model, opts.trail) if overlays is None else list(overlays)
     with FrameSource(make_drawing(model, scenario, opts, overlays), opts.workers) as source:
@@ -456,12 +462,13 @@ def _run_model(run_dir: Path, run: Run) -> Any:
     return compile_model(run.scenario, platform)
 
 
-def _refuse_existing(out: Path, options: VideoOptions) -> None:
+def _refuse_existing(out: Path, options: VideoOptions, shown: Path | None = None) -> None:
+    """RenderError when a video ``options`` would write exists in ``out`` (named as in ``shown``)."""
     if options.force:
         return
     present = [name for name in options.videos() if (out / name).exists()]
     if present:
-        raise RenderError(f"{out / present[0]}: exists; --force replaces it "
+        raise RenderError(f"{(shown or out) / present[0]}: exists; --force replaces it "
                           "(or --camera NAME writes video-NAME.mp4 beside it)")  # fmt: skip
 
 
@@ -496,15 +503,21 @@ def render_run_dir(
         raise RenderError(
             f"run_dir: {run_dir} has no recorded qpos ({run.backend} run); render needs a MuJoCo run"
         )
-    out = Path(out_dir) if out_dir is not None else run_dir
-    _refuse_existing(out, opts)
-    result = render_run(run, _run_model(run_dir, run), out, opts, progress=progress, overlays=overlays)
-    if out == run_dir:
-        from .html_report import write_index
+    model = _run_model(run_dir, run)
+    if out_dir is not None and Path(out_dir) != run_dir:
+        _refuse_existing(Path(out_dir), opts)
+        return render_run(run, model, out_dir, opts, progress=progress, overlays=overlays).written
+    from .html_report import write_index
+    from .rundir import RunDir
 
-        record_videos(run_dir, describe(opts, result))
-        write_index(run_dir)  # the page lists the videos the folder now holds
-    return result.written
+    # a transaction on the run folder: locked against a run into it, published whole or not at all
+    with RunDir(run_dir, update=True) as folder:
+        _refuse_existing(folder.stage, opts, shown=run_dir)
+        result = render_run(run, model, folder.stage, opts, progress=progress, overlays=overlays)
+        record_videos(folder.stage, describe(opts, result))
+        write_index(folder.stage)  # the page lists the videos the folder now holds
+        folder.commit()
+    return [run_dir / path.name for path in result.written]
 
 
 def render_run(
@@ -518,8 +531,8 @@ def render_run(
 ) -> VideoResult:
     """Render an in-memory MuJoCo Run (``extra_arrays["qpos"]``) of ``model`` into ``out_dir``:
     the work of :func:`render_run_dir` (no refusal, no summary update)."""
+    check_frame_count(options, run.t_final)
     samples = run_samples(run, model)
-    check_frame_count(samples.t, options)
     overlays = default_overlays(run.scenario, model, options.trail) if overlays is None else list(overlays)
     with FrameSource(make_drawing(model, run.scenario, options, overlays), options.workers) as source:
         return _render_videos(samples, source, Path(out_dir), options, overlays, progress)

@@ -11,15 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RenderError
+from .rundir import atomic_file, temporary_name
 
 # ultrafast: the cheapest H.264 encoding leaves the CPU to llvmpipe (paper video: 2 MB, 24 s of 720p)
 X264 = ["-preset", "ultrafast", "-crf", "20", "-movflags", "+faststart"]
 _QUEUE_FRAMES = 8  # frames buffered between the renderer and each encoder
-
-
-def part_path(path: Path) -> Path:
-    """The temporary name a file is written under until complete (same folder, same suffix)."""
-    return path.with_name(f".{path.stem}.part{path.suffix}")
 
 
 class Mp4Writer:
@@ -33,7 +29,7 @@ class Mp4Writer:
         import imageio_ffmpeg
 
         self.path = path
-        self._tmp = part_path(path)
+        self._tmp = temporary_name(path)  # renamed to path once complete
         self._writer = imageio_ffmpeg.write_frames(
             str(self._tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
             macro_block_size=2, ffmpeg_log_level="error", output_params=["-vf", "vflip", *X264],
@@ -91,10 +87,6 @@ class Mp4Writer:
 def write_png(path: Path, image: np.ndarray) -> Path:
     import imageio.v3 as iio
 
-    tmp = part_path(path)
-    try:
+    with atomic_file(path) as tmp:
         iio.imwrite(tmp, image)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

@@ -172,7 +172,7 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fo
 # ---------------------------------------------------------------------------------------------
 
 
-def _gl_order(gl: str | None) -> list[str]:
+def gl_order(gl: str | None) -> list[str]:
     """The backends to try: ``gl`` alone when given, else MUJOCO_GL first, then the other."""
     if gl is not None:
         return [gl]
@@ -192,7 +192,7 @@ def make_gl_context(width: int, height: int, gl: str | None = None) -> tuple[Any
         RenderError: no backend could make a context (one line: each backend tried and why).
     """
     errors = []
-    for backend in _gl_order(gl):
+    for backend in gl_order(gl):
         try:
             context = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
             context.make_current()

@@ -525,7 +525,7 @@ def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list
     render.render_run_dir(run_dir, camera="track", size=(160, 120), speed=8.0)
     videos = json.loads((run_dir / "summary.json").read_text())["videos"]
     assert sorted(videos) == ["video-chase.mp4", "video-track.mp4"]
-    assert not list(run_dir.glob(".*part*"))
+    assert not [p.name for p in run_dir.iterdir() if p.name.startswith(".")]  # no temporaries
 
 
 class _FailingOverlay:
@@ -589,7 +589,7 @@ def test_an_overlay_hook_adds_geoms_text_and_a_legend_entry(video_run, tmp_path)
 @pytest.mark.slow
 def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
     _, out = video_run
-    with pytest.raises(RenderError, match="--speed: 1e-300 makes .* frames"):
+    with pytest.raises(RenderError, match="--speed: 1e-300 sim s per video s"):
         render.render_run_dir(out, speed=1e-300, out_dir=tmp_path)
     assert list(tmp_path.iterdir()) == []
 
