@@ -12,7 +12,7 @@ from typing import Any
 from .cli_support import OneLineParser, interrupt_status, signals_as_exceptions
 from .errors import MmError
 from .platforms import platform_names
-from .progress import progress_enabled, sim_progress
+from .progress import Progress, progress_enabled, run_outcome
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -29,10 +29,15 @@ def _scenario_args(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def _video_args(parser: argparse.ArgumentParser) -> None:
+def _video_args(parser: argparse.ArgumentParser, *, force: bool = False) -> None:
     parser.add_argument(
-        "--camera", nargs="+", default=["overview"], metavar="NAME",
-        help="overview, track and/or chase (several give one file each)",
+        "--layout", choices=("split", "inset", "single"), default=None,
+        help="split (default): the workspace and the robot close up side by side; inset: the "
+        "overview with a close-up inset; single: one camera (--camera)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--camera", nargs="+", default=None, metavar="NAME",
+        help="single-camera videos video-NAME.mp4: overview, track and/or chase",
     )  # fmt: skip
     parser.add_argument("--size", default="1280x720", help="frame size WxH (default 1280x720)")
     parser.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
@@ -48,6 +53,12 @@ def _video_args(parser: argparse.ArgumentParser) -> None:
         "--discs", action=argparse.BooleanOptionalAction, default=False,
         help="draw every body's protective disc",
     )  # fmt: skip
+    parser.add_argument(
+        "--render-workers", dest="render_workers", type=int, default=None, metavar="N",
+        help="processes that render frames (default: the cores available)",
+    )  # fmt: skip
+    if force:
+        parser.add_argument("--force", action="store_true", help="replace an existing video of that name")
 
 
 def _version_line() -> str:
@@ -86,12 +97,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = verbs.add_parser("render", help="render a finished MuJoCo run from its recorded qpos")
     render.add_argument("run_dir", type=Path)
-    _video_args(render)
+    _video_args(render, force=True)
 
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
     compare.add_argument("--out", type=Path, default=None, help="output directory")
     compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
+
+    view = verbs.add_parser("view", help="watch the controller drive the robot in MuJoCo's viewer")
+    _scenario_args(view)
+    view.add_argument("--platform", choices=platform_names(), default=None)
+    view.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                      help="close the viewer after this much wall time (default: when closed)")  # fmt: skip
+    view.add_argument("--speed", type=float, default=1.0, help="simulated s per wall s (default 1)")
 
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
     batch.add_argument("batch_file", type=Path)
@@ -119,9 +137,12 @@ def _video_options(args: argparse.Namespace) -> dict[str, Any]:
     from .render import parse_size, video_options
 
     options = {
-        "camera": tuple(args.camera), "size": parse_size(args.size), "fps": args.fps,
-        "speed": args.speed, "trail": args.trail, "discs": args.discs,
+        "layout": args.layout, "camera": None if args.camera is None else tuple(args.camera),
+        "size": parse_size(args.size), "fps": args.fps, "speed": args.speed, "trail": args.trail,
+        "discs": args.discs, "workers": args.render_workers,
     }  # fmt: skip
+    if getattr(args, "force", False):
+        options["force"] = True
     video_options(**options)
     return options
 
@@ -135,9 +156,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     video = _video_options(args) if args.video else None
     suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
     out = args.out or _default_out(args, suffix)
-    with sim_progress(scenario.sim.t_max, f"{args.backend}") as progress:
+    if video is not None:
+        video["render_progress"] = Progress("render", 0, "frames")
+    with Progress(args.backend, scenario.sim.t_max, "sim s", bound=True) as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
                       figures=args.figures, progress=progress)  # fmt: skip
+        progress.close(run_outcome(run))
     print(
         f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
         f"wall {run.wall_time_s:.2f} s; results in {out}"
@@ -165,7 +189,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .render import render_run_dir
 
     options = _video_options(args)
-    paths = render_run_dir(args.run_dir, progress=progress_enabled(), **options)
+    paths = render_run_dir(args.run_dir, progress=Progress("render", 0, "frames"), **options)
     print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
@@ -214,6 +238,19 @@ def as_flags(message: str) -> str:
     return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import view
+
+    if args.duration is not None and not args.duration > 0:
+        raise _usage(f"--duration: must be > 0, got {args.duration}")
+    if not args.speed > 0:
+        raise _usage(f"--speed: must be > 0, got {args.speed}")
+    result = view(_load(args), args.platform, duration=args.duration, speed=args.speed)
+    ending = f"{result.outcome} — {result.message}" if result.outcome else "still running"
+    print(f"view: {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s ({result.frames} frames)")
+    return EXIT_OK
+
+
 class _UsageError(MmError):
     pass
 
@@ -224,7 +261,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch,
+    "batch": _cmd_batch, "view": _cmd_view,
 }  # fmt: skip
 
 
