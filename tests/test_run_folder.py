@@ -55,7 +55,7 @@ def old_run(tmp_path, finished_run):
 def test_a_rerun_replaces_the_folder_whole(old_run):
     assert (old_run / "figures").is_dir()
     assert main(["run", *QUICK, "--set", "sim.t_max=1", "--no-figures", "--out", str(old_run)]) == 0
-    assert sorted(p.name for p in old_run.iterdir()) == ["scenario.yaml", "summary.json", "trajectory.npz"]
+    assert sorted(p.name for p in old_run.iterdir()) == ["index.html", "scenario.yaml", "summary.json", "trajectory.npz"]
     with np.load(old_run / "trajectory.npz") as data:
         assert data["t"][-1] == pytest.approx(1.0)
     assert _beside(old_run) == []
