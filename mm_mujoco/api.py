@@ -27,9 +27,6 @@ def simulate(
     if backend == "ode":
         from .ode import simulate as ode_simulate
 
-        if scenario.guidance.mode != "none":  # legs (prototype until it moves into ode.py)
-            from .guidance.ode_legs import simulate as ode_simulate
-
         return ode_simulate(scenario, progress=progress)
     if backend == "mujoco":
         from .mujoco_backend import simulate as mj_simulate

@@ -12,8 +12,9 @@ import numpy as np
 from scipy import integrate
 
 from . import outcomes
-from .controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
-from .outcomes import Outcome
+from .controller import _rhs_jacobian_kernel, _rhs_kernel
+from .guidance.legs import Legs
+from .outcomes import Ending, Outcome
 from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
 from .scenario import Scenario
@@ -22,54 +23,64 @@ _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.R
 __all__ = ["propagate", "simulate"]
 
 
-def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
-    """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc)."""
-    start_wall = time.perf_counter()
-    params = scenario.params
-    sim = scenario.sim
-    solver = _SOLVERS[sim.method](
-        lambda t, x: _rhs_kernel(x, *params),
-        0.0,
-        scenario.initial_state.copy(),
-        sim.t_max,
-        rtol=sim.rtol,
-        atol=sim.atol,
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray) -> integrate.OdeSolver:
+    params, sim = scenario.params, scenario.sim
+    return _SOLVERS[sim.method](
+        lambda t, x: _rhs_kernel(x, *params), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
         jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
-    )
-    avoid_args = family_minima_kernel_args(params)
-    times = [0.0]
-    states = [scenario.initial_state.copy()]
+    )  # fmt: skip
+
+
+def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
+    """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc).
+
+    A guided run (``guidance.mode: route``) is integrated leg by leg: each leg is system (2)
+    under Theorem 1 with the target moved to its waypoint, started from where the last one
+    ended (:mod:`mm_mujoco.guidance.legs`); unguided, the one leg is the paper's problem.
+    """
+    start_wall = time.perf_counter()
+    sim = scenario.sim
+    legs = Legs.of(scenario)
+    avoid_args = family_minima_kernel_args(scenario.params)
+    times, states = [0.0], [scenario.initial_state.copy()]
     next_sample = sim.output_dt
-    outcome, message = None, ""
-    while outcome is None:
-        step_message = solver.step()
-        t, x = solver.t, solver.y
-        if solver.status == "failed":
-            outcome, message = outcomes.solver_failure(t, step_message)
-            break
-        if next_sample <= t:
-            dense = solver.dense_output()
-            while next_sample <= t:
-                times.append(next_sample)
-                states.append(dense(next_sample))
-                next_sample = sim.output_dt * (len(times))
-        outcome = outcomes.classify(scenario, x, state_minima(avoid_args, x))
-        if outcome is None and solver.status == "finished":
-            outcome = Outcome.TIMEOUT
-        if progress is not None:
-            progress(t)
-    if times[-1] < solver.t:
-        times.append(solver.t)
-        states.append(solver.y.copy())
-    t_arr = np.asarray(times)
-    state_arr = np.asarray(states)
-    u, lyap, ldot, minima = sample_signals(params, state_arr)
+    ending, steps = None, 0
+    t, x = 0.0, scenario.initial_state.copy()
+    while ending is None:
+        solver = _solver(legs.leg_scenario(), t, x)
+        next_leg = False
+        while ending is None and not next_leg:
+            step_message = solver.step()
+            t, x = solver.t, solver.y
+            if solver.status == "failed":
+                ending = outcomes.solver_failure(t, step_message)
+                break
+            if next_sample <= t:
+                dense = solver.dense_output()
+                while next_sample <= t:
+                    times.append(next_sample)
+                    states.append(dense(next_sample))
+                    next_sample = sim.output_dt * (len(times))
+            ending, next_leg = legs.step_end(x, t, state_minima(avoid_args, x))
+            if ending is None and solver.status == "finished":
+                ending = Ending(Outcome.TIMEOUT, "")
+            if progress is not None:
+                progress(t)
+        steps += int(getattr(solver, "nfev", 0))
+        x = x.copy()
+    if times[-1] < t:
+        times.append(t)
+        states.append(x)
+    t_arr, state_arr = np.asarray(times), np.asarray(states)
+    u, lyap, ldot, minima = legs.signals(t_arr, state_arr)
+    outcome, message = ending
     if not message:
         message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_summary={"solver": sim.method, "solver_steps": int(getattr(solver, "nfev", 0))},
+        extra_arrays=legs.arrays(t_arr),
+        extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
     )  # fmt: skip
 
 

@@ -95,9 +95,9 @@ def guided_run():
 
 
 def simulate_ode(scenario):
-    from mm_mujoco.guidance.ode_legs import simulate
+    from mm_mujoco import ode
 
-    return simulate(scenario)
+    return ode.simulate(scenario)
 
 
 def leg_index(run):
@@ -192,3 +192,17 @@ def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run
     legs, target = leg_index(run), run.extra_arrays["target"]
     for i in np.flatnonzero(np.diff(legs)) + 1:  # the first sample of each new leg
         assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5
+
+
+def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_path):
+    from mm_mujoco import api, ode, results
+
+    first = api.execute(wall_scene("route", lookahead=10.0), tmp_path / "run", figures=False)
+    back = results.load_run(tmp_path / "run")
+    np.testing.assert_array_equal(back.extra_arrays["target"], first.extra_arrays["target"])
+    for key in ("legs", "switch_times", "skipped_legs", "route_length", "planning_time_s"):
+        assert key in back.extra_summary
+    assert back.extra_summary["planning_time_s"] > 0
+    rerun = ode.simulate(mm.load_scenario(tmp_path / "run" / "scenario.yaml"))  # no replanning
+    np.testing.assert_array_equal(rerun.state, first.state)
+    assert rerun.extra_summary["switch_times"] == first.extra_summary["switch_times"]

@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import outcomes
+from ..controller import sample_signals
 from ..kinematics import body_centres
+from ..outcomes import Ending, Outcome
 from ..scenario import Scenario
 from . import get_mode
 from .planner import Clearance, clearance, min_clearance_along, polyline_length
@@ -99,13 +102,64 @@ class Legs:
         self.switch_times.append(float(t))
         self.active += 1
 
-    def summary(self, route_start: np.ndarray) -> dict[str, Any]:
+    def step_end(self, state: np.ndarray, t: float, minima: np.ndarray, check: bool = True
+                 ) -> tuple[Ending | None, bool]:  # fmt: skip
+        """After a step ending at ``state``: (how the run ends or None, whether a new leg starts).
+
+        An intermediate leg hands over inside the switch radius or in sight (:meth:`hand_over`),
+        or when it comes to rest: at its waypoint, or stalled under ``on_stall: skip``; stalled
+        under ``stop`` it ends the run. The outcome rules (:func:`mm_mujoco.outcomes.classify`)
+        are those of the active leg's problem; ``check=False`` looks only for a hand-over (for a
+        backend that prefilters the states it could end).
+        """
+        if self.hand_over(state, t):
+            return None, True
+        if not check:
+            return None, False
+        outcome = outcomes.classify(self.leg_scenario(), state, minima)
+        if self.is_final or outcome not in (Outcome.REACHED, Outcome.STALLED):
+            return (None if outcome is None else Ending(outcome, "")), False
+        if outcome == Outcome.REACHED:
+            self.advance(t)
+            return None, True
+        if self.on_stall(t):
+            return None, True
+        dist = math.dist(state[:2], self.target)
+        return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
+                      f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
+
+    def leg_of(self, t: np.ndarray) -> np.ndarray:
+        """The leg active at each sample time: a sample at a switch time still belongs to the
+        leg that ended there (its u was computed for that leg's target)."""
+        return np.searchsorted(np.asarray(self.switch_times, dtype=float), t, side="left")
+
+    def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
+        """u, L, L̇ and the family minima per sample, each under its own leg's controller
+        (so L is the active leg's: it never rises within a leg and jumps at a switch)."""
+        legs = self.leg_of(t)
+        if legs.max(initial=0) == 0:
+            return sample_signals(self.leg_scenario(0).params, states)
+        parts = [(legs == j, sample_signals(self.leg_scenario(int(j)).params, states[legs == j]))
+                 for j in np.unique(legs)]  # fmt: skip
+        out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
+        for rows, values in parts:
+            for array, value in zip(out, values, strict=True):
+                array[rows] = value
+        return tuple(out)
+
+    def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
+        if self.scenario.guidance.mode == "none":
+            return {}
+        return {"target": np.asarray(self.targets, dtype=float)[self.leg_of(t)]}
+
+    def summary(self) -> dict[str, Any]:
         """``summary.json`` keys of a guided run (empty for mode none)."""
         guidance = self.scenario.guidance
         if guidance.mode == "none":
             return {}
-        polyline = np.vstack([np.asarray(route_start, dtype=float).reshape(1, 2), self.targets])
         # the route as the controller follows it: start, then waypoint to waypoint
+        polyline = np.vstack([self.scenario.initial_state[:2], self.targets])
         return {
             "guidance": guidance.mode,
             "legs": int(len(self.targets)),
@@ -115,8 +169,3 @@ class Legs:
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
-
-
-def targets_per_sample(targets: np.ndarray, leg_of_sample: np.ndarray) -> np.ndarray:
-    """``trajectory.npz`` key ``target`` (T, 2): the active target at each sample."""
-    return np.asarray(targets, dtype=float)[np.asarray(leg_of_sample, dtype=int)]
