@@ -28,6 +28,7 @@ from matplotlib.patches import Circle, Ellipse, PathPatch, Polygon, Rectangle
 from matplotlib.path import Path as MplPath
 
 from .errors import RenderError
+from .guidance.figures import draw_route, mark_switches, switch_times
 from .kinematics import body_centres
 from .results import Run
 from .rundir import atomic_file
@@ -232,6 +233,7 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     fig = Figure(figsize=(7.0, 7.6))
     ax = fig.add_subplot(_grid(fig, 1, top=0.65, bottom=1.25)[0, 0])
     draw_workspace(ax, sc)
+    draw_route(ax, sc)
     keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
     keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
     if keep.size:
@@ -326,6 +328,11 @@ def lyapunov_figure(run: Run) -> Figure:
     _symlog_to_data(bottom, run.Ldot)
     bottom.set_ylabel("dL/dt [m²/s]")
     bottom.set_xlabel("t [s]")
+    switches = switch_times(run.extra_summary)
+    if switches.size:  # a guided run: L is the active leg's, and jumps where a leg starts
+        top.set_ylabel("L of the active leg [m²]")
+        for ax in (top, bottom):
+            mark_switches(ax, switches, label=ax is top)
     for ax in (top, bottom):
         ax.legend(loc="upper right")
     return fig

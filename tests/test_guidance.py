@@ -206,3 +206,20 @@ def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_pa
     rerun = ode.simulate(mm.load_scenario(tmp_path / "run" / "scenario.yaml"))  # no replanning
     np.testing.assert_array_equal(rerun.state, first.state)
     assert rerun.extra_summary["switch_times"] == first.extra_summary["switch_times"]
+
+
+def test_figures_show_the_route_and_the_leg_switches(guided_run):
+    from mm_mujoco import plots
+    from mm_mujoco.guidance.figures import ROUTE_GID, SWITCH_GID
+
+    def gids(fig):
+        return [a.get_gid() for ax in fig.axes for a in ax.get_children()]
+
+    workspace = gids(plots.workspace_figure(guided_run))
+    assert workspace.count(ROUTE_GID) == 2  # the route line and the waypoint markers
+    lyapunov = gids(plots.lyapunov_figure(guided_run))
+    switches = np.unique(guided_run.extra_summary["switch_times"]).size
+    assert lyapunov.count(SWITCH_GID) == 2 * switches  # on the L and the L̇ panel
+    unguided = simulate_ode(mm.load_scenario(overrides=[("sim.t_max", 1.0)]))
+    assert ROUTE_GID not in gids(plots.workspace_figure(unguided))
+    assert SWITCH_GID not in gids(plots.lyapunov_figure(unguided))

@@ -37,7 +37,7 @@ def switch_times(summary: dict) -> np.ndarray:
 def mark_switches(ax: Axes, times: np.ndarray, label: bool = True) -> list[Artist]:
     """Thin vertical lines at the leg switch times (L is the active leg's: it jumps there)."""
     artists: list[Artist] = []
-    for i, t in enumerate(times):
+    for i, t in enumerate(np.unique(times)):  # hand-overs past several waypoints share a time
         artists.append(ax.axvline(t, color="tab:purple", lw=0.6, alpha=0.5, zorder=0.5, gid=SWITCH_GID,
                                   label="leg switch" if label and i == 0 else None))  # fmt: skip
     return artists
