@@ -23,7 +23,7 @@ from typing import Any
 
 import mujoco
 
-from .controller import sample_signals
+from .guidance.legs import Legs
 from .mujoco_loop import (  # codes and the loop re-exported: the backend's public surface
     CHECK,
     CONTACT,
@@ -35,7 +35,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
 from .results import Run
 from .rundir import write_atomic
@@ -88,11 +88,15 @@ def simulate(
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
+    legs = Legs.of(scenario)
+    _follow(loop, legs)
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
-    # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
-    stride = sps if on_sample is not None else sps * PROGRESS_EVERY
+    # return to Python at every sample only for a callback or a look-ahead (a guided run looks
+    # for a waypoint in sight); progress every PROGRESS_EVERY samples
+    every_sample = on_sample is not None or scenario.guidance.lookahead > 0 and not legs.is_final
+    stride = sps if every_sample else sps * PROGRESS_EVERY
     ending: Ending | None = None
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
@@ -107,7 +111,9 @@ def simulate(
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        ending = _ending(scenario, loop, code, k >= k_max)
+        ending = _ending(scenario, loop, legs, code, k >= k_max)
+        if legs.is_final and on_sample is None:
+            stride = sps * PROGRESS_EVERY  # the final leg looks for no waypoint in sight
         if ending is not None:
             loop.record_now()
         if k >= next_return:
@@ -121,29 +127,41 @@ def simulate(
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, ending, loop_wall, start_wall)
+    return _finish(scenario, loop, legs, ending, loop_wall, start_wall)
 
 
-def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> Ending | None:
-    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
+def _follow(loop: ClosedLoop, legs: Legs) -> None:
+    """Point the loop at the active leg: its target, and HANDOVER returns on intermediate legs."""
+    loop.target[:] = legs.target
+    loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
+
+
+def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_max: bool) -> Ending | None:
+    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe.
+
+    A guided run hands over to its next leg here (:meth:`~mm_mujoco.guidance.legs.Legs.step_end`
+    with the active leg's outcome rules; the kernel flags every state those could end)."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
         return contact(loop.contact_names(), t)
     if code == NONFINITE:
         return non_finite(t)
-    if code == CHECK or at_t_max:  # the kernel flags every state classify could end
-        outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
-        if outcome is None and at_t_max:
-            outcome = Outcome.TIMEOUT
-        return None if outcome is None else Ending(outcome, "")
-    return None
+    check = code == CHECK or at_t_max
+    minima = state_minima(loop.avoid_args, loop.state) if check else None
+    ending, next_leg = legs.step_end(loop.state, t, minima, check=check)
+    if next_leg:
+        _follow(loop, legs)
+    if ending is None and at_t_max:
+        ending = Ending(Outcome.TIMEOUT, "")
+    return ending
 
 
-def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
+def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     count = loop.samples
     rec = loop.recording
     states = rec.state[:count].copy()
-    u, lyap, ldot, minima = sample_signals(scenario.params, states)
+    times = rec.t[:count].copy()
+    u, lyap, ldot, minima = legs.signals(times, states)
     outcome, message = ending
     if not message:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
@@ -160,10 +178,11 @@ def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
         **counts,
         "max_contacts": int(rec.contacts[:count].max()),
         **loop.platform.summary(loop, steps),
+        **legs.summary(),
     }
     return Run(
-        scenario=scenario, backend="mujoco", outcome=outcome, t=rec.t[:count].copy(),
+        scenario=scenario, backend="mujoco", outcome=outcome, t=times,
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
         wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=loop.arrays(), extra_summary=summary,
+        extra_arrays=loop.arrays() | legs.arrays(times), extra_summary=summary,
     )  # fmt: skip

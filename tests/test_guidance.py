@@ -81,11 +81,11 @@ def test_a_scenario_with_no_route_is_a_config_error():
 
 
 # ---------------------------------------------------------------- guided legs in the ODE backend
-def wall_scene(mode, **guidance):
+def wall_scene(mode, t_max=400.0, **guidance):
     """A rod wall between start and target: the faithful controller stalls against it."""
     raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
                        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": mode, **guidance}, sim={"t_max": 400.0})  # fmt: skip
+                       guidance={"mode": mode, **guidance}, sim={"t_max": t_max})  # fmt: skip
     return mm.load_scenario(raw)
 
 
@@ -223,3 +223,30 @@ def test_figures_show_the_route_and_the_leg_switches(guided_run):
     unguided = simulate_ode(mm.load_scenario(overrides=[("sim.t_max", 1.0)]))
     assert ROUTE_GID not in gids(plots.workspace_figure(unguided))
     assert SWITCH_GID not in gids(plots.lyapunov_figure(unguided))
+
+
+# ---------------------------------------------------------------- guided legs in the MuJoCo backend
+@pytest.mark.parametrize("platform", ["ideal", "wheeled"])
+def test_mujoco_hands_over_at_the_switch_radius_and_records_the_target(platform):
+    from mm_mujoco import mujoco_backend
+
+    scenario = wall_scene("route", t_max=30.0)
+    run = mujoco_backend.simulate(scenario, platform)
+    switches = run.extra_summary["switch_times"]
+    assert run.outcome == "timeout" and len(switches) >= 2
+    np.testing.assert_array_equal(run.extra_arrays["target"], scenario.guidance.waypoints[leg_index(run)])
+    for j, t_switch in enumerate(switches):
+        before = np.flatnonzero(run.t <= t_switch)[-1]  # the last sample of leg j (≤ 0.02 s earlier)
+        dist = np.hypot(*(run.state[before, :2] - scenario.guidance.waypoints[j]))
+        assert dist < scenario.guidance.switch_radius + 0.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("platform", ["ideal", "wheeled"])
+def test_mujoco_guided_run_arrives_like_the_ode(platform, guided_run):
+    from mm_mujoco import mujoco_backend
+
+    run = mujoco_backend.simulate(guided_run.scenario, platform)
+    assert run.outcome == guided_run.outcome == "reached"
+    assert run.extra_summary["legs_completed"] == guided_run.extra_summary["legs_completed"]
+    assert run.extra_summary["max_contacts"] == 0
