@@ -288,8 +288,9 @@ def _judgement(ee: ErrorStats, frechet: float, resync: Resync, episodes: Sequenc
 # ---------------------------------------------------------------------------------------------
 
 
-def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
-    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ.
+def commanded_speeds(scenario: Scenario, states: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ
+    (towards each sample's active target for a guided run, ``targets`` (T, 2)).
 
     ν̇ = −(δ∘ν + G)/g (Theorem 1) relaxes ν to −G/δ; the wheeled backend's reference model
     filters towards the same value before clamping ω_ref to the turn limit, so this is the
@@ -298,7 +299,8 @@ def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
     params = scenario.params
     out = np.empty((states.shape[0], 2))
     for i, state in enumerate(states):
-        out[i] = -_control_kernel(state, *params)[1][:2] / params.delta[:2]
+        leg = params if targets is None else params._replace(target=targets[i])
+        out[i] = -_control_kernel(state, *leg)[1][:2] / params.delta[:2]
     return out
 
 
@@ -310,7 +312,7 @@ def _extra(run: Run, name: str, count: int) -> np.ndarray | None:
 def _signals(run: Run, tr: Track) -> dict[str, Any]:
     """Per-sample indicators on the run's samples (None where the backend does not record one)."""
     sc, count = run.scenario, tr.t.size
-    commanded = commanded_speeds(sc, tr.state)
+    commanded = commanded_speeds(sc, tr.state, _extra(run, "target", count))
     slip = _extra(run, "lateral_slip", count)
     saturated = _extra(run, "saturated", count)
     contacts = _extra(run, "contacts", count)
@@ -365,13 +367,14 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
     usable = np.count_nonzero(tr.t <= tr.t[-1] - horizon + 1e-9)
     picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
     avoid_args = family_minima_kernel_args(scenario.params)
+    targets = _extra(run, "target", tr.t.size)  # a guided run: propagate towards the active leg's
     times, errors, skipped = [], [], 0
     for i in picks:
         start = tr.state[i]
         if np.any(state_minima(avoid_args, start) <= 0):
             skipped += 1
             continue
-        predicted = propagate(scenario, start, horizon)
+        predicted = propagate(scenario, start, horizon, None if targets is None else targets[i])
         actual = metrics.interpolate(tr.t, tr.state, np.array([tr.t[i] + horizon]))[0]
         errors.append(_state_errors(scenario, predicted, actual))
         times.append(float(tr.t[i]))

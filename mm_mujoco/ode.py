@@ -84,12 +84,13 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     )  # fmt: skip
 
 
-def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarray:
+def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None) -> np.ndarray:
     """Integrate the ideal closed loop from ``state`` for ``horizon`` seconds; the end state.
 
-    Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state.
+    Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state
+    (``target``: the active leg's target of a guided run; default the scenario's).
     """
-    params = scenario.params
+    params = scenario.params if target is None else scenario.params._replace(target=np.asarray(target, float))
     sim = scenario.sim
     result = integrate.solve_ivp(
         lambda t, x: _rhs_kernel(x, *params), (0.0, horizon), np.asarray(state, dtype=float),

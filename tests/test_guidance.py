@@ -1,4 +1,6 @@
-"""The guidance config block, its registry, and guided legs in the ODE backend."""
+"""The guidance config block, its registry, and guided legs in both backends (ODE, MuJoCo)."""
+
+import json
 
 import numpy as np
 import pytest
@@ -250,3 +252,15 @@ def test_mujoco_guided_run_arrives_like_the_ode(platform, guided_run):
     assert run.outcome == guided_run.outcome == "reached"
     assert run.extra_summary["legs_completed"] == guided_run.extra_summary["legs_completed"]
     assert run.extra_summary["max_contacts"] == 0
+
+
+@pytest.mark.slow
+def test_comparison_works_on_a_guided_run(tmp_path):
+    """The fidelity comparison of a guided scenario: both backends run the legs, and the
+    re-synchronised ODE steers to the active leg's target (so the error stays small)."""
+    from mm_mujoco import compare
+
+    compare.compare(wall_scene("route", lookahead=10.0), tmp_path, platforms=("ideal",))
+    ideal = json.loads((tmp_path / "fidelity.json").read_text())["platforms"]["ideal"]
+    assert ideal["outcome"] == {"ode": "reached", "mujoco": "reached", "agree": True}
+    assert ideal["resync"]["stats"]["ee"]["median"] < 1e-3  # [m] over 0.5 s, towards the active leg
