@@ -18,7 +18,16 @@ import numpy as np
 
 from . import names
 from .errors import RenderError
-from .render_scene import ROD_RGBA, FrameSpec, Geom, LegendEntry, Polyline, geom_colour, obstacle_geoms
+from .render_scene import (
+    MARKER_RGBA,
+    ROD_RGBA,
+    FrameSpec,
+    Geom,
+    LegendEntry,
+    Polyline,
+    geom_colour,
+    obstacle_geoms,
+)
 from .scenario import Scenario
 
 TRAIL_CAP = 4000  # at most this many trail segments (user geoms) per frame
@@ -146,6 +155,7 @@ def model_legend(model: Any) -> list[LegendEntry]:
     the workspace has."""
     entries = [
         LegendEntry("robot (platform)", geom_colour(model, model.geom(names.CHASSIS_BOX).id)),
+        LegendEntry("robot position", MARKER_RGBA),
         LegendEntry("arm", geom_colour(model, model.geom(names.link(1)).id)),
     ]
     for kind in ("ellipse", "rod"):

@@ -38,6 +38,8 @@ INSET_SIDE = 0.32  # inset width, share of the frame width
 PANEL_RGBA = (0.08, 0.09, 0.12, 1.0)  # background of the split layout's text column
 BORDER_RGBA = (0.95, 0.95, 0.95, 1.0)
 ROD_RGBA = np.array([0.1, 0.1, 0.12, 1.0], np.float32)  # rods drawn near-black on the light floor
+MARKER_RGBA = (1.0, 0.85, 0.0, 0.5)  # the robot's marker under the platform in whole-workspace views
+MARKER_SIDE = 0.025  # marker radius, × the workspace's larger side
 
 
 # ---------------------------------------------------------------------------------------------
@@ -97,6 +99,7 @@ class View:
 class Panel:
     rect: tuple[int, int, int, int]  # (left, bottom, width, height) [px], bottom-left origin
     view: View
+    marker: float = 0.0  # [m] radius of the robot's marker disc (0: none): finds it in a wide view
 
 
 @dataclass(frozen=True)
@@ -145,14 +148,17 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fo
     """The panels of layout ``name`` (one of :data:`LAYOUTS`) for a frame of ``size`` (w, h)."""
     w, h = size
     pad = max(4, h // 90)
+    marker = MARKER_SIDE * float(max(workspace))
     if name == "single":
-        return Layout(name, (Panel((0, 0, w, h), View(camera)),), (0, 0, w, h))
+        wide = marker if camera == names.OVERVIEW else 0.0
+        return Layout(name, (Panel((0, 0, w, h), View(camera), wide),), (0, 0, w, h))
     if name == "inset":
         iw = int(w * INSET_SIDE) // 2 * 2
         ih = iw * 9 // 16
         inset = (w - iw - pad, pad, iw, ih)
         frame = (inset[0] - 2, inset[1] - 2, iw + 4, ih + 4)
-        return Layout(name, (Panel((0, 0, w, h), View(names.OVERVIEW)), Panel(inset, View(CLOSE_CAMERA))),
+        panels = (Panel((0, 0, w, h), View(names.OVERVIEW), marker), Panel(inset, View(CLOSE_CAMERA)))
+        return Layout(name, panels,
                       (0, 0, w, h), legend_rect=(w - iw - pad, h - h // 2, iw, h // 2 - pad),
                       borders=(frame,))  # fmt: skip
     if name != "split":
@@ -160,7 +166,7 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fo
     left = int(w * SPLIT_LEFT)
     right = w - left
     close_h = int(h * SPLIT_CLOSE)
-    overview = Panel((0, 0, left, h), workspace_view(workspace, left / h, fovy))
+    overview = Panel((0, 0, left, h), workspace_view(workspace, left / h, fovy), marker)
     close = Panel((left, h - close_h, right, close_h), View(CLOSE_CAMERA))
     info_h = h - close_h
     info = (left + pad, pad, right - 2 * pad, info_h - 2 * pad)  # the text, the legend beside or under it
@@ -251,6 +257,7 @@ class FrameRenderer:
         self._perturb = mujoco.MjvPerturb()
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._camera = mujoco.MjvCamera()
+        self._chassis = max(0, mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, names.CHASSIS))
         self.set_qpos(self.model.qpos0)
 
     @property
@@ -331,6 +338,11 @@ class FrameRenderer:
     def add_polyline(self, points: np.ndarray, width: float, rgba: Sequence[float]) -> None:
         """Line segments ``width`` pixels wide joining consecutive (x, y, z) points [m]."""
         self.add(Polyline(np.asarray(points), width / self.height, tuple(rgba)))
+
+    def add_marker(self, radius: float) -> None:
+        """A translucent disc of ``radius`` [m] on the floor under the platform."""
+        x, y, _ = self.data.xpos[self._chassis]
+        self.add(Geom("cylinder", (radius, 0.01, 0.0), (float(x), float(y), 0.02), MARKER_RGBA))
 
     # ---- drawing ---------------------------------------------------------------------------
 
@@ -427,6 +439,8 @@ class FrameRenderer:
             self.update_scene(panel.view)
             for item in spec.geoms:
                 self.add(item)
+            if panel.marker > 0:
+                self.add_marker(panel.marker)
             if panel is not layout.panels[0]:
                 for border in layout.borders:
                     self.fill(border, BORDER_RGBA)
