@@ -61,6 +61,7 @@ from .batch_spec import (
 )
 from .config import load_scenario
 from .errors import ConfigError
+from .html_report import write_index
 from .outcomes import BATCH_FAILURES, Outcome
 from .results import jsonable, write_json
 
@@ -627,6 +628,7 @@ def run_batch(
             rows = [BatchRow.from_json(r) for r in read_rows(out) if r["run_id"] in ids]
             write_csv(out / "results.csv", rows, spec.keys)
         summary = write_report(out, spec, tasks, rows)
+        write_index(out)  # index.html: the batch at a glance, linking each run's page
     return BatchResult(
         out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
         outcomes=dict(Counter(str(r.outcome) for r in rows)), success_rate=summary["success"]["rate"],

@@ -184,7 +184,8 @@ def success_rate_figure(summary: Mapping[str, Any]):
 
 def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int):
     """A grid of final layouts: obstacles, target, end-effector path and final pose per run,
-    coloured by outcome. ``items`` are (run_id, outcome, scenario, states (T, 2n+5))."""
+    coloured by outcome. ``items`` are (title, outcome, scenario, states (T, 2n+5)); the title
+    names the run by its swept values (:func:`swept_title`)."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
@@ -196,7 +197,7 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[len(items) :]:
         ax.set_axis_off()
-    for ax, (run_id, outcome, scenario, states) in zip(axes.flat, items, strict=False):
+    for ax, (title, outcome, scenario, states) in zip(axes.flat, items, strict=False):
         colour = outcomes.colour(outcome)
         draw_workspace(ax, scenario)
         ax.plot(states[:, 0], states[:, 1], "-", color=colour, lw=0.8)
@@ -205,7 +206,7 @@ def layouts_figure(items: Sequence[tuple[str, str, Any, np.ndarray]], total: int
         ax.set_yticks([])
         ax.set_xlabel("")
         ax.set_ylabel("")
-        ax.set_title(f"{run_id} · {outcome}", fontsize=6, color=colour)
+        ax.set_title(f"{title}\n{outcome}", fontsize=6, color=colour)
         for spine in ax.spines.values():
             spine.set_edgecolor(colour)
             spine.set_linewidth(1.5)
@@ -251,7 +252,19 @@ def _layout_items(out: Path, tasks: Sequence[Task], rows: Sequence[BatchRow]) ->
             task = by_id[row.run_id]
             scenario = load_scenario(task.base, overrides=task.overrides)
             states = np.asarray(scenario.initial_state)[None, :]
-        yield row.run_id, row.outcome, scenario, states
+        yield swept_title(row), row.outcome, scenario, states
+
+
+def swept_title(row: BatchRow) -> str:
+    """A run named by its swept values, each key by its last part: ``seed 3, delta 2``; the run
+    id when nothing was swept."""
+    if not row.values:
+        return row.run_id
+    return ", ".join(f"{key.rsplit('.', 1)[-1]} {_short(value)}" for key, value in row.values.items())
+
+
+def _short(value: Any) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def write_report(out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task],

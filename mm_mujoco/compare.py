@@ -18,6 +18,7 @@ from . import fidelity
 from .compare_report import FIGURES, fidelity_figures, fidelity_markdown
 from .fidelity import RESYNC_COUNT, RESYNC_HORIZON, commanded_speeds, platform_centres
 from .fidelity_result import Fidelity
+from .html_report import write_index
 from .platforms import get_platform, platform_names
 from .provenance import provenance
 from .results import Run, load_run, prepare_run_dir, write_json
@@ -97,6 +98,7 @@ def write_comparison(
     write_json(out / "fidelity.json", data)
     figures = fidelity_figures(result, ode_run, mj_runs, out / "figures")
     (out / "fidelity.md").write_text(fidelity_markdown(result, [f.relative_to(out) for f in figures]))
+    write_index(out)  # index.html: the verdicts, the report, the figures and each run's page
     return data
 
 

@@ -11,10 +11,11 @@ from typing import Any
 
 import matplotlib
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .fidelity import LARGE_ERROR, fmt, pct, track
+from .fidelity import LARGE_ERROR, fmt, length, pct, times, track
 from .fidelity_result import Episode, Fidelity, Origin, PlatformFidelity
 from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
 from .potentials import FAMILIES
@@ -90,16 +91,18 @@ def _draw_paths(
                 zorder=4)  # fmt: skip
         episodes = results[key].episodes if key in results else ()
         for j, ep in enumerate(episodes, start=1):
-            ax.plot(*ep.where, "o", mfc="none", mec=colour, ms=9, zorder=6)
-            ax.annotate(f"{key[0]}{j}", ep.where, xytext=(5, 5), textcoords="offset points",
-                        color=colour, fontsize=8, zorder=7)  # fmt: skip
+            ax.plot(*ep.where, "o", mfc="none", mec=colour, mew=1.6, ms=12, zorder=6)
+            # the episode's mark, large and haloed so it reads over paths and obstacles
+            ax.annotate(f"{key[0]}{j}", ep.where, xytext=(7, 7), textcoords="offset points", color=colour,
+                        fontsize=12, fontweight="bold", zorder=7,
+                        path_effects=[patheffects.withStroke(linewidth=3, foreground="white")])  # fmt: skip
     ax.plot(*ode_run.state[0, :2], "s", color="black", ms=6, zorder=8, label="start")
 
 
 def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) -> Figure:
     """Top: time-aligned end-effector error and off-path distance against t, re-synchronised
     errors as markers. Bottom: the distribution of the re-synchronised end-effector error."""
-    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    fig = Figure(figsize=(10.0, 7.0), layout="constrained")
     top, bottom = fig.subplots(2, 1)
     floor = 1e-6  # log axes: exact agreement is drawn at the floor
     for p, result in fidelity.platforms.items():
@@ -120,7 +123,8 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
     top.set_xlabel("t [s]")
     top.set_ylabel("end-effector error [m]")
     top.set_title("MuJoCo against the ODE model: end-effector error")
-    top.legend(loc="best", ncol=2, fontsize=7)
+    # outside, to the right: the seven entries cover every corner of the data
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     bottom.set_xscale("log")
     bottom.set_xlabel("re-synchronised end-effector error [m]")
     bottom.set_ylabel("count")
@@ -165,8 +169,10 @@ def speeds_controls_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[st
         ax.set_ylabel(ylabel)
     axes[0].legend(loc="upper right", ncol=len(mj_runs) + 1)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle("Speeds and controls: " + "; ".join(
-        describe_run(run) for _, _, run in _runs(ode_run, mj_runs)))  # fmt: skip
+    # one line per run: on one line the title ran past both edges of the figure
+    fig.suptitle(
+        "Speeds and controls\n" + "\n".join(describe_run(run) for _, _, run in _runs(ode_run, mj_runs))
+    )
     return fig
 
 
@@ -191,6 +197,7 @@ def fidelity_markdown(fidelity: Fidelity, figures: Sequence[Path]) -> str:
     ode, sc = fidelity.ode, fidelity.scenario
     lines = [
         "# Physics fidelity: MuJoCo against the ideal ODE model", "",
+        *(f"- {verdict_line(p, res)}" for p, res in fidelity.platforms.items()), "",
         f"Scenario: n = {sc['n_links']}, obstacle seed {sc['random_seed']}, target "
         f"{_xy(sc['target_center'])} (radius {sc['target_radius']:g} m). "
         f"ODE: {ode.outcome} at t = {ode.t_final:.2f} s ({ode.message}).", "",
@@ -202,6 +209,35 @@ def fidelity_markdown(fidelity: Fidelity, figures: Sequence[Path]) -> str:
     lines += ["Metric definitions: `mm_mujoco/fidelity.py` and `mm_mujoco/metrics.py` "
               "(module docstrings); raw numbers and verdicts in `fidelity.json`."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def verdict_line(platform: str, res: PlatformFidelity) -> str:
+    """One line a reader takes in at once: outcome, path, timing and where a lag came from, e.g.
+    "**wheeled**: same outcome (reached), follows the ideal path within 0.08 m, 0.39 s behind after
+    the start-up saturation (t = 0.0–0.5 s)"."""
+    o, kind = res.outcome, res.judgement.space_time
+    parts = [
+        f"same outcome ({o.mujoco})" if o.agree else f"DIFFERENT outcome: ODE {o.ode}, MuJoCo {o.mujoco}"
+    ]
+    if kind == "agree":
+        parts.append(f"agrees with the ideal run in space and time (within {length(res.ee_error.max)})")
+    else:
+        verb = "follows the ideal path within" if kind == "time_lag" else "leaves the ideal path by up to"
+        parts.append(f"{verb} {length(res.path.ee.frechet)}")
+        lag = res.lag.median_s
+        if lag is not None and abs(lag) >= 0.01:
+            parts.append(f"{abs(lag):.2f} s {'behind' if lag > 0 else 'ahead'}{_lag_origin(res)}")
+    return f"**{platform}**: " + ", ".join(parts)
+
+
+def _lag_origin(res: PlatformFidelity) -> str:
+    """' after the start-up saturation (t = 0.0–0.5 s)': the first run of large local model error."""
+    if not res.resync.origins:
+        return ""
+    first = res.resync.origins[0]
+    cause = first.causes[0].cause if first.causes else "a local model error"
+    start = "start-up " if first.t_start < 1.0 and first.causes else ""
+    return f" after the {start}{cause} (t = {first.t_start:.1f}–{first.t_end:.1f} s)"
 
 
 def _xy(v: Sequence[float]) -> str:
@@ -262,7 +298,7 @@ def _platform_section(platform: str, res: PlatformFidelity, message: str) -> lis
     episodes = res.episodes
     if not episodes:
         return out + ["", f"No large deviation: the time-aligned end-effector error stays below "
-                      f"{LARGE_ERROR:g} m (max {fmt(res.ee_error.max)} m)."]  # fmt: skip
+                      f"{LARGE_ERROR:g} m (max {length(res.ee_error.max)})."]  # fmt: skip
     out += [
         "",
         f"Large deviations (time-aligned end-effector error > {LARGE_ERROR:g} "
@@ -304,10 +340,10 @@ def _timing_sentence(res: PlatformFidelity) -> str:
     """Is the time-aligned error a different path or the same path at a different time?"""
     lag, worst = res.lag.median_s, res.lag
     lag_text = "n/a" if lag is None else f"{lag:+.2f} s"
-    text = (f"End-effector path Fréchet distance {fmt(res.path.ee.frechet)} m (furthest from the ODE path, "
-            f"{fmt(worst.off_path_max_m)} m, at t = {worst.off_path_max_t:.1f} s near "
-            f"{_xy(worst.off_path_max_xy)}) against a time-aligned max of {fmt(res.ee_error.max)} m "
-            f"(RMS {fmt(res.ee_error.rms)} m)")  # fmt: skip
+    text = (f"End-effector path Fréchet distance {length(res.path.ee.frechet)} (furthest from the ODE path, "
+            f"{length(worst.off_path_max_m)}, at t = {worst.off_path_max_t:.1f} s near "
+            f"{_xy(worst.off_path_max_xy)}) against a time-aligned max of {length(res.ee_error.max)} "
+            f"(RMS {length(res.ee_error.rms)})")  # fmt: skip
     return text + _SPACE_TIME[res.judgement.space_time].format(lag=lag_text)
 
 
@@ -319,7 +355,7 @@ def _resync_sentence(res: PlatformFidelity) -> str:
         return "No re-synchronised error (the MuJoCo run is shorter than the horizon)."
     text = (
         f"Re-synchronised over h = {r.horizon_s:g} s from {r.count} states: model error "
-        f"median {fmt(stats.median)} m, p90 {fmt(stats.p90)} m, max {fmt(stats.max)} m"
+        f"median {length(stats.median)}, p90 {length(stats.p90)}, max {length(stats.max)}"
     )
     if r.skipped_outside_domain:
         text += f" ({r.skipped_outside_domain} states outside the model's domain skipped)"
@@ -329,8 +365,8 @@ def _resync_sentence(res: PlatformFidelity) -> str:
         text += f"; above {LARGE_ERROR:g} m at t = {shown} s ({len(large)} of {r.count} points)"
     if judgement.accumulated:
         return text + (
-            f". The time-aligned RMS is {judgement.accumulated_ratio:.3g}× the median: the deviation is "
-            f"mostly carried over from where it arose, not produced all along."
+            f". The time-aligned RMS is {times(judgement.accumulated_ratio)} the median: the deviation "
+            f"is mostly carried over from where it arose, not produced all along."
         )
     return text + "."
 
@@ -348,7 +384,7 @@ def _origin_lines(origins: Sequence[Origin]) -> list[str]:
     for o in origins:
         points = f"{o.points} point{'s' if o.points > 1 else ''}"
         head = (f"- t = {o.t_start:.1f}–{o.t_end:.1f} s ({points}, re-synchronised error up "
-                f"to {fmt(o.resync_ee_max)} m)")  # fmt: skip
+                f"to {length(o.resync_ee_max)})")  # fmt: skip
         causes = _causes_text(o.causes)
         out.append(f"{head}: {causes}." if causes else f"{head}: no indicator crosses its threshold.")
     return out
@@ -362,14 +398,14 @@ def _episode_line(prefix: str, j: int, ep: Episode, carried: bool) -> str:
     resync = (
         "no re-synchronisation point in the build-up"
         if ep.resync_ee_max is None
-        else f"re-synchronised error in the build-up up to {fmt(ep.resync_ee_max)} m"
+        else f"re-synchronised error in the build-up up to {length(ep.resync_ee_max)}"
     )
     if not carried:
         return f"{head}: {_causes_text(ep.causes)} ({resync})."
     ind = ep.indicators
     return head + (
         f": no indicator crosses its threshold (steering beyond φ_max {pct(ind.turn_fraction)}, "
-        f"slip max {fmt(ind.slip_max)} m/s, saturation {pct(ind.saturation_fraction)}, "
-        f"off-path {fmt(ep.off_path_median)} m of {fmt(ep.median_error)} m; {resync}): "
+        f"slip max {length(ind.slip_max)}/s, saturation {pct(ind.saturation_fraction)}, "
+        f"off-path {length(ep.off_path_median)} of {length(ep.median_error)}; {resync}): "
         "divergence carried over from earlier."
     )  # fmt: skip

@@ -163,6 +163,27 @@ def fmt(value: Any, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}g}"
 
 
+def length(value: float | None) -> str:
+    """A distance in plain units: metres from 1 cm, else millimetres, else micrometres."""
+    if value is None:
+        return "n/a"
+    size = abs(value)
+    if size >= 0.01 or size == 0:
+        return f"{value:.3g} m" if size >= 1 else f"{value:.2g} m"
+    if size >= 1e-5:
+        return f"{value * 1e3:.2g} mm"
+    return f"{value * 1e6:.2g} µm"
+
+
+def times(ratio: float | None) -> str:
+    """A ratio as a reader says it: 'about 1400 times', '3.2 times'."""
+    if ratio is None:
+        return "n/a times"
+    if ratio >= 100:
+        return f"about {float(f'{ratio:.2g}'):.0f} times"
+    return f"{ratio:.2g} times"
+
+
 # ---------------------------------------------------------------------------------------------
 # comparison of two runs
 # ---------------------------------------------------------------------------------------------
@@ -568,7 +589,7 @@ def _causes(s: Indicators, off: float | None, err: float, lag: float | None) -> 
         found.append(("contact", 1.0, f"contact with an obstacle in {s.contact_samples} samples"))
     if off is not None and lag is not None and err > 0 and off < LAG_RATIO * err:
         found.append(("time lag", 1.0 - off / err, (
-            f"the MuJoCo end-effector stays {fmt(off)} m (median) from the ODE path while the "
+            f"the MuJoCo end-effector stays {length(off)} (median) from the ODE path while the "
             f"time-aligned error is {err:.2f} m: it runs {abs(lag):.2f} s "
             f"{'behind' if lag > 0 else 'ahead of'} the ODE")))  # fmt: skip
     found.sort(key=lambda c: -c[1])

@@ -253,6 +253,7 @@ def _inline(text: str) -> str:
     text = html.escape(text, quote=False)
     text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
     text = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
+    text = re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])", r"<i>\1</i>", text)
     return re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', text)
 
 
@@ -296,27 +297,34 @@ def _sub_index_links(folder: Path, names: Iterable[str]) -> str:
 
 
 def _compare_body(folder: Path) -> str:
-    data = json.loads((folder / "fidelity.json").read_text())
     md = folder / "fidelity.md"
-    report = markdown_html(md.read_text(encoding="utf-8")) if md.is_file() else ""
-    verdicts = _compare_verdicts(data)
+    text = md.read_text(encoding="utf-8") if md.is_file() else ""
     runs = sorted(p.name for p in folder.iterdir() if p.is_dir() and (p / "summary.json").is_file())
     return (
         f"<h1>{html.escape(folder.name)}: MuJoCo against the ideal ODE model</h1>"
-        + verdicts
-        + report
-        + _figures_section(folder)
+        + _compare_verdicts(text) + markdown_html(_drop_title(text)) + _figures_section(folder)
         + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else "")
-    )
+    )  # fmt: skip
 
 
-def _compare_verdicts(data: dict[str, Any]) -> str:
-    """One verdict line per platform, when fidelity.json has them (``verdict`` per platform)."""
+def _compare_verdicts(markdown: str) -> str:
+    """The verdict lines fidelity.md opens with (``- **platform**: ...``), as the page's lead."""
     lines = []
-    for name, entry in (data.get("platforms") or {}).items():
-        if isinstance(entry, dict) and entry.get("verdict"):
-            lines.append(f"<li><b>{html.escape(name)}</b>: {html.escape(str(entry['verdict']))}</li>")
+    for line in markdown.splitlines()[1:]:
+        if line.startswith("- **"):
+            lines.append(f"<li>{_inline(line[2:])}</li>")
+        elif lines or (line.strip() and not line.startswith("- ")):
+            break
     return f'<ul class="verdict" id="outcome">{"".join(lines)}</ul>' if lines else ""
+
+
+def _drop_title(markdown: str) -> str:
+    """fidelity.md without its title and verdict lines (the page shows them above)."""
+    lines = markdown.splitlines()
+    k = 1
+    while k < len(lines) and (not lines[k].strip() or lines[k].startswith("- **")):
+        k += 1
+    return "\n".join(lines[k:])
 
 
 def _batch_body(folder: Path) -> str:

@@ -4,10 +4,13 @@ where a free corner would hold it (issue 14: a cut title, a legend over the data
 The figures are caught on their way to ``save_figure`` and drawn once more here: matplotlib's tight
 bounding box of all artists must lie inside the figure; for each legend inside an axes, when the
 legend covers plotted points (line vertices, scatter offsets, bars) while some corner of that axes
-holds a legend-sized box free of them, the legend is in the wrong place.
+holds a legend-sized box free of them, the legend belongs there; when none does, it belongs outside
+the axes. The comparison is the bundled paper scenario's (both platforms), as the README shows it.
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
@@ -24,8 +27,9 @@ PAD = 1.0  # [px] rounding slack
 
 
 @pytest.fixture(scope="module")
-def captured(tmp_path_factory):
-    """{figure file name: Figure} of one compare (two platforms) and one batch with a sweep."""
+def outputs(tmp_path_factory):
+    """({figure file name: what the checks read}, the folder) of one compare (two platforms) and
+    one batch with a sweep."""
     from mm_mujoco.batch import run_batch
     from mm_mujoco.compare import compare
 
@@ -42,14 +46,19 @@ def captured(tmp_path_factory):
     monkey.setattr(mm_mujoco.compare_report, "save_figure", keep)
     try:
         root = tmp_path_factory.mktemp("figures")
-        scenario = mm.load_scenario(overrides=[("sim.t_max", 12.0)])
+        scenario = mm.load_scenario()  # the paper run: its seven-entry error legend had no free corner
         compare(scenario, root / "compare", platforms=("wheeled", "ideal"))
         spec = {"base": {"sim": {"t_max": 1.0}}, "sweep": {"obstacles.random.seed": [1, 2, 3],
                 "gains.delta": [1.0, 2.0]}, "run": {"backend": "ode"}}  # fmt: skip
         run_batch(spec, root / "batch", workers=1, progress=False)
     finally:
         monkey.undo()
-    return figures
+    return figures, root
+
+
+@pytest.fixture(scope="module")
+def captured(outputs):
+    return outputs[0]
 
 
 def _snapshot(fig):
@@ -67,12 +76,17 @@ def _snapshot(fig):
             "points": _data_points(ax),
         })  # fmt: skip
     return {"tight": tight.frozen(), "size": fig.bbox_inches.frozen(), "axes": axes,
-            "texts": [t.get_text() for ax in fig.axes for t in ax.texts]}  # fmt: skip
+            "texts": [(t.get_text(), t.get_fontsize()) for ax in fig.axes for t in ax.texts]}  # fmt: skip
 
 
 def _inside_axes(legend: Legend, ax, renderer) -> bool:
     box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
-    return box.x0 >= frame.x0 - PAD and box.x1 <= frame.x1 + PAD and box.y0 >= frame.y0 - PAD and box.y1 <= frame.y1 + PAD
+    return (
+        box.x0 >= frame.x0 - PAD
+        and box.x1 <= frame.x1 + PAD
+        and box.y0 >= frame.y0 - PAD
+        and box.y1 <= frame.y1 + PAD
+    )
 
 
 def _data_points(ax) -> np.ndarray:
@@ -93,7 +107,9 @@ def _data_points(ax) -> np.ndarray:
 
 
 def _count_in(points: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> int:
-    return int(np.sum((points[:, 0] >= x0) & (points[:, 0] <= x1) & (points[:, 1] >= y0) & (points[:, 1] <= y1)))
+    return int(
+        np.sum((points[:, 0] >= x0) & (points[:, 0] <= x1) & (points[:, 1] >= y0) & (points[:, 1] <= y1))
+    )
 
 
 def test_a_compare_and_a_batch_draw_their_figures(captured):
@@ -106,8 +122,20 @@ def test_no_artist_falls_outside_the_canvas(captured):
     cut = {}
     for name, fig in captured.items():
         tight, size = fig["tight"], fig["size"]
-        if tight.x0 < -PAD / 100 or tight.y0 < -PAD / 100 or tight.x1 > size.x1 + PAD / 100 or tight.y1 > size.y1 + PAD / 100:
-            cut[name] = (round(tight.x0, 2), round(tight.y0, 2), round(tight.x1, 2), round(tight.y1, 2), size.x1, size.y1)
+        if (
+            tight.x0 < -PAD / 100
+            or tight.y0 < -PAD / 100
+            or tight.x1 > size.x1 + PAD / 100
+            or tight.y1 > size.y1 + PAD / 100
+        ):
+            cut[name] = (
+                round(tight.x0, 2),
+                round(tight.y0, 2),
+                round(tight.x1, 2),
+                round(tight.y1, 2),
+                size.x1,
+                size.y1,
+            )
     assert not cut, f"artists outside the figure (tight bbox vs size, inches): {cut}"
 
 
@@ -122,14 +150,51 @@ def test_legends_leave_the_data_visible_where_a_corner_is_free(captured):
             if covered == 0:
                 continue
             frame, w, h = ax["box"], legend.width, legend.height
-            corners = [(frame.x0, frame.y0), (frame.x1 - w, frame.y0), (frame.x0, frame.y1 - h), (frame.x1 - w, frame.y1 - h)]
+            corners = [
+                (frame.x0, frame.y0),
+                (frame.x1 - w, frame.y0),
+                (frame.x0, frame.y1 - h),
+                (frame.x1 - w, frame.y1 - h),
+            ]
             free = [c for c in corners if _count_in(points, c[0], c[1], c[0] + w, c[1] + h) == 0]
-            if free:
-                bad[f"{name}: {ax['title'] or 'axes'}"] = covered
-    assert not bad, f"legends over plotted points while a corner is free: {bad}"
+            # a free corner: the legend belongs there; none: it belongs outside the axes
+            bad[f"{name}: {ax['title'] or 'axes'}"] = (
+                covered,
+                "a corner is free" if free else "no corner free",
+            )
+    assert not bad, f"legends over plotted points (points covered, corners): {bad}"
 
 
 def test_batch_layout_titles_show_the_swept_values(captured):
     layouts = next(fig for name, fig in captured.items() if name.endswith("layouts.png"))
     titles = [ax["title"] for ax in layouts["axes"] if ax["title"]]
-    assert titles and all("seed" in t and "delta" in t for t in titles), titles
+    assert titles and all(t.startswith("seed ") and ", delta " in t for t in titles), titles
+
+
+def test_deviation_marks_on_the_paths_read_at_a_glance(captured):
+    marks = [
+        (text, size)
+        for text, size in captured["compare/paths.png"]["texts"]
+        if re.fullmatch(r"[wi]\d+", text)
+    ]
+    assert marks, "the paper comparison marks its large deviation (w1)"
+    assert all(size >= 11 for _, size in marks), marks
+
+
+def test_fidelity_report_opens_with_one_verdict_line_per_platform_in_plain_units(outputs):
+    md = (outputs[1] / "compare" / "fidelity.md").read_text().splitlines()
+    assert md[0].startswith("# Physics fidelity")
+    wheeled, ideal = md[2], md[3]
+    assert re.fullmatch(
+        r"- \*\*wheeled\*\*: same outcome \(reached\), follows the ideal path within 0\.\d+ m, "
+        r"0\.\d\d s behind after the start-up saturation \(t = 0\.0–0\.\d s\)",
+        wheeled,
+    ), wheeled
+    assert re.fullmatch(
+        r"- \*\*ideal\*\*: same outcome \(reached\), agrees with the ideal run in space and time "
+        r"\(within [\d.]+ (m|mm)\)",
+        ideal,
+    ), ideal
+    table_end = max(i for i, line in enumerate(md) if line.startswith("|"))
+    prose = "\n".join(md[table_end + 1 :])
+    assert not re.search(r"\de[+-]\d", prose), "sentences read 0.26 mm, not 2.58e-04 m"

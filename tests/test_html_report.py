@@ -44,7 +44,7 @@ def check_page_in_browser(folder: Path, tmp_path: Path, expected_text: str) -> s
     tags = re.findall(r"<(img|video)\b", dom)
     assert states and len(states) == len(tags), "every image and video reports its state"
     assert all(state == "loaded" for _, state in states), states
-    text = re.sub(r"<[^>]+>", " ", dom)
+    text = re.sub(r"<[^>]+>", "", dom)
     assert expected_text in re.sub(r"\s+", " ", text)
     return dom
 
@@ -142,3 +142,16 @@ def test_batch_page_in_chromium(tmp_path):
     write_index(out)
     assert folder_kind(out) == "batch"
     check_page_in_browser(out, tmp_path, "2 runs — timeout 2")
+
+
+@needs_chromium
+@pytest.mark.render
+@pytest.mark.slow
+def test_compare_page_in_chromium(tmp_path):
+    from mm_mujoco.compare import compare
+
+    out = tmp_path / "compare"
+    compare(mm.load_scenario(overrides=[("sim.t_max", 2.0)]), out, platforms=("ideal",))
+    assert folder_kind(out) == "compare"
+    dom = check_page_in_browser(out, tmp_path, "ideal: same outcome (timeout)")
+    assert 'href="ode/index.html"' in dom and 'href="mujoco_ideal/index.html"' in dom
