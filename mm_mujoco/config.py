@@ -26,9 +26,11 @@ from .platforms import get_platform
 from .potentials import FAMILIES, body_name, check_initial_domain, domain_violations
 from .random_layout import DEFAULTS as RANDOM_DEFAULTS
 from .scenario import (
+    GuidanceSettings,
     MujocoSettings,
     Scenario,
     SimSettings,
+    guidance_dict,
     scenario_to_dict,
     settings_dict,
     steps_per_sample,
@@ -36,6 +38,7 @@ from .scenario import (
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
+_ON_STALL = ("skip", "stop")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -59,6 +62,7 @@ def default_scenario_dict() -> dict[str, Any]:
         "gains": {"alpha": 1.0, "xi": 0.5, "beta": 2.5, "delta": 500.0},
         "sim": settings_dict(SimSettings()),
         "mujoco": settings_dict(MujocoSettings()),
+        "guidance": guidance_dict(GuidanceSettings()),
     }
 
 
@@ -317,7 +321,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
         random_seed = _integer(source_block["random_seed"], "source.random_seed")
     scenario = _scenario(base, ellipses, rods, random_seed)
     check_initial_domain(scenario)
-    return scenario
+    return _with_guidance(scenario, cfg["guidance"])
 
 
 def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
@@ -466,6 +470,54 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         else:
             values[f.name] = value
     return MujocoSettings(**values)
+
+
+def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> GuidanceSettings:
+    """``guidance:``: the mode, its planner settings and (in a resolved scenario) the waypoints."""
+    from .guidance import mode_names
+
+    mode, on_stall = block["mode"], block["on_stall"]
+    if mode not in mode_names():
+        raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
+    if on_stall not in _ON_STALL:
+        raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
+    values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    if values["grid"] > min(scenario.workspace) / 4:
+        raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
+    waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
+    margin = _non_negative(block["margin"], "guidance.margin")
+    lookahead = _non_negative(block["lookahead"], "guidance.lookahead")
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, lookahead=lookahead,
+                            waypoints=waypoints, **values)  # fmt: skip
+
+
+def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
+    """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
+    if not isinstance(items, list):
+        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+    points = np.array([_vector(p, f"guidance.waypoints[{i}]", 2) for i, p in enumerate(items)])
+    if not len(points):
+        return np.empty((0, 2))
+    if mode == "none":
+        raise ConfigError("guidance.waypoints: only with guidance.mode: route")
+    if not np.allclose(points[-1], scenario.target_center, rtol=0.0, atol=1e-9):
+        raise ConfigError(f"guidance.waypoints: the last one {points[-1].tolist()} must be target.center")
+    inside = (points > 0).all(axis=1) & (points < scenario.workspace).all(axis=1)
+    if not inside.all():
+        i = int(np.argmin(inside))
+        raise ConfigError(f"guidance.waypoints[{i}]: {points[i].tolist()} is outside the workspace")
+    return points
+
+
+def _with_guidance(scenario: Scenario, block: Mapping[str, Any]) -> Scenario:
+    """The scenario with its guidance validated and planned (mode none: unchanged)."""
+    from dataclasses import replace
+
+    from .guidance import get_mode
+
+    settings = _guidance_settings(block, scenario)
+    scenario = replace(scenario, guidance=settings)
+    return replace(scenario, guidance=get_mode(settings.mode).plan(scenario))
 
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
