@@ -4,6 +4,8 @@
    holding the same robot and obstacles (target: controller ≤ mj_step), and against a
    plain-numpy evaluation of L alone (tests/reference.py; for the record).
 2. Wall time of the bundled paper scenario's ODE integration (target: well under 5 s).
+3. The car model's controller evaluation (issue 11) against the paper model's on the same layout
+   and state (target: car / paper ≤ 1), for u alone and for the closed loop's ẋ.
 """
 
 from __future__ import annotations
@@ -11,9 +13,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from numba import njit
 
 import mm_mujoco as mm
 from mm_mujoco import controller, ode
+from mm_mujoco.robot_models.car import _car_control_kernel
+from mm_mujoco.scenario import scenario_to_dict
 
 
 def _per_call(fn, repeats: int) -> float:
@@ -44,6 +49,60 @@ def _numpy_controller(sc):
     return evaluate
 
 
+@njit
+def _paper_in_numba(x, reps, *args):
+    """reps paper-model evaluations from compiled code (as the MuJoCo loop calls it)."""
+    total = 0.0
+    for _ in range(reps):
+        total += controller._control_kernel(x, *args)[0][0]
+    return total
+
+
+@njit
+def _car_in_numba(x, reps, *args):
+    """reps car-model evaluations from compiled code."""
+    total = 0.0
+    for _ in range(reps):
+        total += _car_control_kernel(x, *args)[0][0]
+    return total
+
+
+def _python_calls(kernel, x, args, reps):
+    for _ in range(reps):
+        kernel(x, *args)
+
+
+def _car_against_paper(sc) -> None:
+    """Issue 11: one car-model evaluation against one paper-model evaluation, same layout and
+    pose, from Python (the ODE's calls) and from compiled code (the MuJoCo loop's). Timed in CPU
+    time of this thread (time spent descheduled on a shared machine does not count); the two
+    models alternate over 30 rounds and each keeps its best round."""
+    raw = scenario_to_dict(sc)
+    raw["robot"]["model"] = "car"
+    raw["initial"]["omega"] = raw["initial"]["omega"][1:]
+    car_sc = mm.load_scenario(raw)
+    reps = 2000
+    setups = {
+        s.model: (s.robot_model, s.robot_model.kernel_args(s), s.initial_state.copy()) for s in (sc, car_sc)
+    }
+    loops = {"paper": _paper_in_numba, "car": _car_in_numba}
+    cases = {
+        "u from Python": lambda name, m, a, x: _python_calls(m.control_kernel, x, a, reps),
+        "u in numba": lambda name, m, a, x: loops[name](x, reps, *a),
+        "ẋ from Python": lambda name, m, a, x: _python_calls(m.rhs_kernel, x, a, reps),
+    }
+    for label, case in cases.items():
+        best = {}
+        for round_ in range(31):
+            for name in (("paper", "car") if round_ % 2 else ("car", "paper")):
+                start = time.thread_time()
+                case(name, *setups[name])
+                if round_:  # round 0 compiles and warms up
+                    best[name] = min(best.get(name, np.inf), (time.thread_time() - start) / reps)
+        print(f"{label:14s} paper / car model: {best['paper'] * 1e6:6.2f} / {best['car'] * 1e6:6.2f} µs"
+              f"   ratio car / paper {best['car'] / best['paper']:.3f} (target ≤ 1)")
+
+
 def main() -> None:
     sc = mm.load_scenario()
     x = sc.initial_state.copy()
@@ -66,6 +125,8 @@ def main() -> None:
     print(f"numpy reference L, no gradient:     {t_numpy * 1e6:8.2f} µs")
     print(f"ratio controller / mj_step:         {t_ctrl / t_step:8.3f}   (target ≤ 1)")
     print(f"ratio numpy-reference L / numba u:  {t_numpy / t_ctrl:8.1f}")
+
+    _car_against_paper(sc)
 
     walls = []
     for _ in range(3):

@@ -20,8 +20,9 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
-from .potentials import FAMILIES, avoidance
-from .scenario import MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
+from .potentials import FAMILIES
+from .robot_models import RobotModel, get_model, model_names
+from .scenario import CarSettings, MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
@@ -36,6 +37,8 @@ def default_scenario_dict() -> dict[str, Any]:
             "platform": {"length": 1.8, "width": 0.8},
             "clearance": {"eps1": 0.1, "eps2": 0.1, "eps3": 0.2},
             "limits": {"v_max": 5.0, "omega_max": [1.0, 1.0, 1.0], "phi_max": 7 * math.pi / 18},
+            "model": "paper",
+            "car": settings_dict(CarSettings()),
         },
         "initial": {
             "ee": [5.0, 5.0],
@@ -61,8 +64,10 @@ _SCHEMA: dict[str, Any] = {
         "platform": {"length": None, "width": None},
         "clearance": {"eps1": None, "eps2": None, "eps3": None},
         "limits": {"v_max": None, "omega_max": None, "phi_max": None},
+        "model": None,
+        "car": {f.name: None for f in fields(CarSettings)},
     },
-    "initial": {"ee": None, "theta": None, "v0": None, "omega": None},
+    "initial": {"ee": None, "theta": None, "v0": None, "omega": None, "phi": None, "gear": None},
     "target": {"center": None, "radius": None},
     "workspace": {"width": None, "height": None},
     "obstacles": {
@@ -296,7 +301,8 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     cfg = _merge(default_scenario_dict(), raw)
     base = _robot_fields(cfg["robot"])
     n = base["links"].size
-    base["initial_state"] = _initial_state(cfg["initial"], n)
+    model = get_model(base["model"])
+    base["initial_state"] = _initial_state(cfg["initial"], raw.get("initial") or {}, n, model)
     base.update(_target_and_workspace(cfg, base))
     base.update(_gains(cfg["gains"], n))
     base["sim"] = _sim_settings(cfg["sim"])
@@ -334,7 +340,12 @@ def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
     phi_max = _positive(lim["phi_max"], "robot.limits.phi_max")
     if phi_max >= math.pi / 2:
         raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
+    model = robot["model"]
+    if model not in model_names():
+        raise ConfigError(f"robot.model: {_show(model)} is not one of {', '.join(model_names())}")
     return dict(
+        model=model,
+        car=_car_settings(robot["car"]),
         links=links,
         platform_length=_positive(robot["platform"]["length"], "robot.platform.length"),
         platform_width=_positive(robot["platform"]["width"], "robot.platform.width"),
@@ -345,14 +356,29 @@ def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
     )
 
 
-def _initial_state(init: Mapping[str, Any], n: int) -> np.ndarray:
-    """``initial:`` as the paper's state x = (x, y, θ0..θn, v0, ω0..ωn)."""
-    return np.concatenate([
+def _initial_state(
+    init: Mapping[str, Any], given: Mapping[str, Any], n: int, model: RobotModel
+) -> np.ndarray:
+    """``initial:`` as the model's state (the paper's x = (x, y, θ0..θn, v0, ω0..ωn); the car's
+    lists ω1..ωn and adds ``phi`` and ``gear``). ``given`` is what the config itself gave."""
+    labels = model.omega_labels(n)
+    omega = init["omega"] if "omega" in given else model.default_omega(init["omega"])
+    extras = {}
+    for key, default in model.initial_extras.items():
+        extras[key] = _number(init[key], f"initial.{key}") if key in init else default
+    for key in ("phi", "gear"):
+        if key in init and key not in model.initial_extras:
+            raise ConfigError(f"initial.{key}: only for robot.model: car (this is {model.name})")
+    if "gear" in extras and not -1.0 <= extras["gear"] <= 1.0:
+        gear = extras["gear"]
+        raise ConfigError(f"initial.gear: must be in [-1, 1] (1 forward, -1 reverse), got {gear:g}")
+    return model.initial_state(
         _vector(init["ee"], "initial.ee", 2),
         _vector(init["theta"], "initial.theta", n + 1, what=f" (θ0..θ{n})"),
-        [_number(init["v0"], "initial.v0")],
-        _vector(init["omega"], "initial.omega", n + 1, what=f" (ω0..ω{n})"),
-    ])  # fmt: skip
+        _number(init["v0"], "initial.v0"),
+        _vector(omega, "initial.omega", len(labels), what=f" ({labels[0]}..{labels[-1]})"),
+        extras,
+    )
 
 
 def _target_and_workspace(cfg: Mapping[str, Any], robot: Mapping[str, Any]) -> dict[str, Any]:
@@ -438,6 +464,20 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
     ]  # fmt: skip
 
 
+def _car_settings(block: Mapping[str, Any]) -> CarSettings:
+    """``robot.car:`` over the defaults: every constant positive, φ_s/φ_max < 1, k_s > 1."""
+    out = {name: _positive(value, f"robot.car.{name}") for name, value in block.items()}
+    if out["steer_limit"] >= 1.0:
+        raise ConfigError(
+            f"robot.car.steer_limit: must be < 1 (φ_s below the lock φ_max), got {out['steer_limit']:g}"
+        )
+    if out["gear_gain"] <= 1.0:
+        raise ConfigError(
+            f"robot.car.gear_gain: must be > 1 (the gear needs two stable states), got {out['gear_gain']:g}"
+        )
+    return CarSettings(**out)
+
+
 def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
     method = block["method"]
     if method not in _METHODS:
@@ -489,7 +529,8 @@ def body_name(m: int) -> str:
 
 def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
     """Human-readable reasons a state is outside D(L) (empty when every avoidance function > 0)."""
-    values = avoidance(scenario.params, state)
+    model = scenario.robot_model
+    values = model.avoidance(scenario, state)
     reasons: list[str] = []
     wall_names = ("left", "lower", "right", "upper")
     for m, k in zip(*np.nonzero(values["W"] <= 0), strict=True):
@@ -499,14 +540,10 @@ def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
     for m, k in zip(*np.nonzero(values["RO"] <= 0), strict=True):
         reasons.append(f"{body_name(m)} overlaps rod {k} (RO = {values['RO'][m, k]:.3g})")
     n = scenario.n
-    for i in np.nonzero(values["S"] <= 0)[0]:
-        if i == 2 * n - 2:
-            reasons.append("θ1 must lie in (−π/2, π/2)")
-        else:
-            m = i // 2 + 2
-            reasons.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
-    names = ["v0", "ω0"] + [f"ω{k}" for k in range(1, n + 1)]
-    bounds = scenario.nu_max
+    labels = model.singularity_labels(n)
+    reasons.extend(labels[i] for i in np.nonzero(values["S"] <= 0)[0])
+    names = model.nu_labels(n)
+    bounds = model.nu_bounds(scenario)
     for r in np.nonzero(values["U"] <= 0)[0]:
         reasons.append(f"|{names[r]}| must be < {bounds[r]:.4g}")
     return reasons

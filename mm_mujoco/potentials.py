@@ -233,9 +233,12 @@ def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]
 def state_minima(avoid_args: tuple, state: np.ndarray) -> np.ndarray:
     """(5,) minimum of each avoidance family at a state (+inf for an empty family), from the
     bound :func:`family_minima_kernel_args`."""
-    return np.array(
-        [v.min() if v.size else math.inf for v in _avoidance_kernel(state, *avoid_args)]
-    )
+    return minima_of(_avoidance_kernel(state, *avoid_args))
+
+
+def minima_of(values: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(5,) minimum of each family's values (+inf for an empty family)."""
+    return np.array([v.min() if v.size else math.inf for v in values])
 
 
 def family_minima(params: ControlParams, state: np.ndarray) -> np.ndarray:

@@ -84,11 +84,27 @@ class MujocoSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class CarSettings:
+    """The car model's steering servo and gear (``robot.car:``; issue 11, used when
+    ``robot.model`` is ``car``)."""
+
+    steer_limit: float = 0.95  # φ_s / φ_max: the servo's steering authority, < 1
+    steer_rate: float = 4.0  # [rad/s] ω_φ, the steering rate limit
+    steer_tau: float = 0.25  # [s] τ, the servo's time constant
+    steer_gain: float = 3.0  # k in φ_des = −σ φ_s tanh(k G_w / N)
+    gear_gain: float = 3.0  # k_s of the gear's Schmitt trigger, > 1 (two stable states)
+    gear_hysteresis: float = 1.0 / 3.0  # b_h: the gear flips when |G_v| / N exceeds ~0.43 b_h
+    gear_tau: float = 0.5  # [s] τ_s, the gear's time constant
+    eps: float = 0.05  # floor of N = |G_v| + |G_w| + eps |ee − p|
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     """A resolved scenario: robot, initial state, target, workspace, obstacles, gains, settings.
 
-    Angles are in radians, lengths in metres. Arrays are read-only. ``initial_state`` follows the
-    paper's state order x = (x, y, θ0..θn, v0, ω0..ωn) ∈ R^{2n+5} (paper-notes, "State").
+    Angles are in radians, lengths in metres. Arrays are read-only. ``initial_state`` is in the
+    kinematic model's state order (``robot.model``; ``robot_model.state_names``): for the paper's
+    model x = (x, y, θ0..θn, v0, ω0..ωn) ∈ R^{2n+5} (paper-notes, "State").
     """
 
     links: np.ndarray  # (n,) ℓ1..ℓn
@@ -118,6 +134,8 @@ class Scenario:
     sim: SimSettings = field(default_factory=SimSettings)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
     random_seed: int | None = None  # the Table II seed these obstacles came from (informational)
+    model: str = "paper"  # robot.model: the kinematic model (mm_mujoco.robot_models)
+    car: CarSettings = field(default_factory=CarSettings)
     params: ControlParams = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -133,6 +151,13 @@ class Scenario:
     def n(self) -> int:
         """Number of arm links."""
         return int(self.links.shape[0])
+
+    @property
+    def robot_model(self) -> Any:
+        """The :class:`~mm_mujoco.robot_models.RobotModel` named by ``model``."""
+        from .robot_models import get_model
+
+        return get_model(self.model)
 
     @property
     def lengths(self) -> np.ndarray:
@@ -202,8 +227,6 @@ def settings_dict(settings: Any) -> dict[str, Any]:
 
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The resolved YAML mapping: explicit obstacles, full gain lists, no ``random`` block."""
-    n = sc.n
-    x0 = sc.initial_state
     out: dict[str, Any] = {
         "robot": {
             "links": _floats(sc.links),
@@ -215,12 +238,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                 "phi_max": float(sc.phi_max),
             },
         },
-        "initial": {
-            "ee": _floats(x0[0:2]),
-            "theta": _floats(x0[2 : n + 3]),
-            "v0": float(x0[n + 3]),
-            "omega": _floats(x0[n + 4 :]),
-        },
+        "initial": sc.robot_model.initial_dict(sc),
         "target": {"center": _floats(sc.target_center), "radius": float(sc.target_radius)},
         "workspace": {"width": float(sc.workspace[0]), "height": float(sc.workspace[1])},
         "obstacles": {
@@ -251,6 +269,9 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         "sim": settings_dict(sc.sim),
         "mujoco": settings_dict(sc.mujoco),
     }
+    if sc.model != "paper":
+        # only a non-default model is written, so the paper model's scenario.yaml stays as it was
+        out["robot"].update(model=sc.model, car=settings_dict(sc.car))
     if sc.random_seed is not None:
         out["source"] = {"random_seed": int(sc.random_seed)}
     return out

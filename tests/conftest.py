@@ -34,14 +34,32 @@ def random_legal_states(scenario, count, seed=0):
     """States drawn around the workspace and inside D(L) (every avoidance function > 0)."""
     rng = np.random.default_rng(seed)
     n = scenario.n
+    model = scenario.robot_model
+    bounds = model.nu_bounds(scenario)
+    nu = model.nu_slice(n)
     states = []
     while len(states) < count:
-        x = np.empty(2 * n + 5)
+        x = np.empty(model.state_dim(n))
         x[:2] = rng.uniform(5, scenario.workspace - 5)
         x[2] = rng.uniform(-math.pi, math.pi)
         x[3] = rng.uniform(-1.4, 1.4)
         x[4 : n + 3] = rng.choice([-1, 1], n - 1) * rng.uniform(0.2, 2.9, n - 1)
-        x[n + 3 :] = rng.uniform(-0.8, 0.8, n + 2) * scenario.nu_max
+        x[nu] = rng.uniform(-0.8, 0.8, bounds.size) * bounds
+        if x.size > nu.stop:  # the car's steering angle and gear
+            x[nu.stop :] = [rng.uniform(-0.9, 0.9) * scenario.phi_max, rng.uniform(-1, 1)]
         if not domain_violations(scenario, x):
             states.append(x)
     return states
+
+
+def central_gradient(fn, x, h=1e-8):
+    """∂fn/∂x by central differences in long double, step h·max(1, |x_i|)."""
+    xl = x.astype(np.longdouble)
+    fd = np.empty(x.size)
+    for i in range(x.size):
+        step = np.longdouble(h) * max(1.0, abs(x[i]))
+        plus, minus = xl.copy(), xl.copy()
+        plus[i] += step
+        minus[i] -= step
+        fd[i] = float((fn(plus) - fn(minus)) / (2 * step))
+    return fd

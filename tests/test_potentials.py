@@ -2,12 +2,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import central_gradient, chain_config, random_legal_states
+from reference import lyapunov as reference_lyapunov
 
 import mm_mujoco as mm
 from mm_mujoco import potentials
-from reference import lyapunov as reference_lyapunov
-
-from conftest import chain_config, random_legal_states
 
 
 def test_kernel_L_equals_the_independent_reference(cluttered):
@@ -20,14 +19,7 @@ def test_gradient_matches_central_differences(cluttered):
     """∂L/∂x against central differences of the long-double reference at random legal states."""
     for x in random_legal_states(cluttered, 30, seed=1):
         grad = potentials.gradient(cluttered.params, x)
-        xl = x.astype(np.longdouble)
-        fd = np.empty_like(grad)
-        for i in range(x.size):
-            h = np.longdouble(1e-8) * max(1.0, abs(x[i]))
-            plus, minus = xl.copy(), xl.copy()
-            plus[i] += h
-            minus[i] -= h
-            fd[i] = float((reference_lyapunov(cluttered, plus) - reference_lyapunov(cluttered, minus)) / (2 * h))
+        fd = central_gradient(lambda s: reference_lyapunov(cluttered, s), x)
         np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(grad).max())
 
 

@@ -1,0 +1,129 @@
+"""The kinematic-model interface (issue 11): what a backend needs to know about a robot model.
+
+A model owns its state layout (``state_names``), its controls (``u_names``), the compiled kernels
+of its closed loop (B(q), G, u and any extra state dynamics), its avoidance functions and its
+at-rest rule. Backends bind a model's kernel arguments once per run (``kernel_args``) and call its
+kernels as ``kernel(state, *args)``: one compiled entry point per model, since numba cannot
+disk-cache a kernel that takes another function as an argument.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from typing import ClassVar
+
+import numpy as np
+
+from ..controller import ControlOutput
+from ..scenario import ControlParams, Scenario
+
+
+class RobotModel(ABC):
+    """A kinematic model of the mobile manipulator inside the Lyapunov construction."""
+
+    name: ClassVar[str]
+    #: extra ``initial:`` keys the model reads, with their defaults
+    initial_extras: ClassVar[Mapping[str, float]] = {}
+
+    # ------------------------------------------------------------ layout
+    @abstractmethod
+    def state_names(self, n: int) -> tuple[str, ...]:
+        """Names of the state columns, in order."""
+
+    @abstractmethod
+    def u_names(self, n: int) -> tuple[str, ...]:
+        """Names of the controls (accelerations of ν), in order."""
+
+    @abstractmethod
+    def omega_labels(self, n: int) -> tuple[str, ...]:
+        """The angular rates in ν (``initial.omega`` lists them)."""
+
+    def nu_labels(self, n: int) -> tuple[str, ...]:
+        """Labels of ν = (v0, ω…), the U avoidance functions' order."""
+        return ("v0", *self.omega_labels(n))
+
+    def nu_bounds(self, scenario: Scenario) -> np.ndarray:
+        """The bounds of |ν_r| (the U avoidance functions), in ν's order."""
+        return scenario.nu_max
+
+    def state_dim(self, n: int) -> int:
+        return len(self.state_names(n))
+
+    def nu_slice(self, n: int) -> slice:
+        """Where ν sits in the state (q = (x, y, θ0..θn) always comes first)."""
+        return slice(n + 3, n + 3 + len(self.nu_labels(n)))
+
+    @abstractmethod
+    def default_omega(self, paper_omega: list) -> list:
+        """``initial.omega`` when a config does not give it, from the paper's default ω0..ωn."""
+
+    @abstractmethod
+    def initial_state(self, ee, theta, v0: float, omega, extras: Mapping[str, float]) -> np.ndarray:
+        """The model's initial state from the ``initial:`` pieces (already validated)."""
+
+    @abstractmethod
+    def initial_dict(self, scenario: Scenario) -> dict:
+        """The ``initial:`` mapping that reproduces ``scenario.initial_state``."""
+
+    @abstractmethod
+    def paper_view(self, scenario: Scenario, states: np.ndarray) -> np.ndarray:
+        """States (T, dim) as the paper's x = (x, y, θ0..θn, v0, ω0..ωn) (T, 2n+5): the same
+        configuration, ω0 the yaw rate. Geometry consumers (figures, video, comparison) read it."""
+
+    # ------------------------------------------------------------ kernels
+    @abstractmethod
+    def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
+        """The arguments every kernel takes after the state, bound once per run. ``params``
+        replaces ``scenario.params`` (e.g. with an intermediate target)."""
+
+    rhs_kernel: ClassVar[Callable]  # ẋ(state, *args) of the closed loop
+    jacobian_kernel: ClassVar[Callable]  # ∂ẋ/∂x(state, *args)
+    control_kernel: ClassVar[Callable]  # (u, G, g, L, L̇)(state, *args)
+
+    @abstractmethod
+    def avoidance_args(self, args: tuple) -> tuple:
+        """The arguments of :meth:`family_minima` from the kernel arguments."""
+
+    @abstractmethod
+    def family_minima(self, avoid_args: tuple, state: np.ndarray) -> np.ndarray:
+        """(5,) minimum of each avoidance family W, EO, RO, S, U (+inf for an empty family)."""
+
+    @abstractmethod
+    def avoidance(self, scenario: Scenario, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Every avoidance function at a state, by family (W, EO, RO, S, U)."""
+
+    @abstractmethod
+    def singularity_labels(self, n: int) -> tuple[str, ...]:
+        """What each S function guards, in order (for domain-violation messages)."""
+
+    @abstractmethod
+    def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
+        """The full gradient ∂L/∂x at a state, in the state's order."""
+
+    def evaluate(self, args: tuple, state: np.ndarray) -> ControlOutput:
+        """u, G, g, L and L̇ at a state."""
+        u, big_g, g, value, ldot = self.control_kernel(np.asarray(state, dtype=float), *args)[:5]
+        return ControlOutput(u, big_g, g, float(value), float(ldot))
+
+    def rhs(self, args: tuple, state: np.ndarray) -> np.ndarray:
+        return self.rhs_kernel(np.asarray(state, dtype=float), *args)
+
+    def jacobian(self, args: tuple, state: np.ndarray) -> np.ndarray:
+        return self.jacobian_kernel(np.asarray(state, dtype=float), *args)
+
+    # ------------------------------------------------------------ outcomes
+    @abstractmethod
+    def delta(self, args: tuple) -> np.ndarray:
+        """δ of the model's ν (from the kernel arguments)."""
+
+    def at_rest(self, scenario: Scenario, state: np.ndarray) -> bool:
+        """Every |ν_r| below ``sim.speed_tol`` (the reached and stalled rules both need it)."""
+        nu = state[self.nu_slice(scenario.n)]
+        return bool(np.max(np.abs(nu)) < scenario.sim.speed_tol)
+
+    def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
+        """At rest (checked first, by :meth:`at_rest`) outside the target, and the quasi-static
+        velocity −G/δ the controller tends to is ≈ 0: every |G_r/δ_r| < ``sim.stall_tol``."""
+        big_g = self.control_kernel(state, *args)[1]
+        return bool(np.max(np.abs(big_g / self.delta(args))) < scenario.sim.stall_tol)

@@ -1,0 +1,83 @@
+"""The paper's model (Sec. II): q = (x, y, θ0..θn), ν = (v0, ω0..ωn), an independent yaw rate ω0.
+
+A thin wrapper over today's kernels in :mod:`mm_mujoco.controller` and :mod:`mm_mujoco.potentials`:
+the same compiled functions on the same arguments, so runs are bit-for-bit unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from .. import controller, potentials
+from ..scenario import DELTA_AT, ControlParams, Scenario
+from .base import RobotModel
+
+
+def theta_names(n: int) -> tuple[str, ...]:
+    return tuple(f"theta{k}" for k in range(n + 1))
+
+
+class PaperModel(RobotModel):
+    """System (2) of the paper with the Theorem 1 controller."""
+
+    name = "paper"
+
+    def state_names(self, n: int) -> tuple[str, ...]:
+        return ("x", "y", *theta_names(n), "v0", *(f"omega{k}" for k in range(n + 1)))
+
+    def u_names(self, n: int) -> tuple[str, ...]:
+        return tuple(f"u{r}" for r in range(1, n + 3))
+
+    def omega_labels(self, n: int) -> tuple[str, ...]:
+        return tuple(f"ω{k}" for k in range(n + 1))
+
+    def default_omega(self, paper_omega: list) -> list:
+        return list(paper_omega)
+
+    def initial_state(self, ee, theta, v0: float, omega, extras: Mapping[str, float]) -> np.ndarray:
+        return np.concatenate([ee, theta, [v0], omega])
+
+    def initial_dict(self, scenario: Scenario) -> dict:
+        n = scenario.n
+        x0 = scenario.initial_state
+        return {
+            "ee": x0[0:2].tolist(),
+            "theta": x0[2 : n + 3].tolist(),
+            "v0": float(x0[n + 3]),
+            "omega": x0[n + 4 :].tolist(),
+        }
+
+    def paper_view(self, scenario: Scenario, states: np.ndarray) -> np.ndarray:
+        return np.asarray(states, dtype=float)
+
+    def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
+        return tuple(scenario.params if params is None else params)
+
+    rhs_kernel = staticmethod(controller._rhs_kernel)
+    jacobian_kernel = staticmethod(controller._rhs_jacobian_kernel)
+    control_kernel = staticmethod(controller._control_kernel)
+
+    def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
+        return potentials.gradient(ControlParams(*args), state)
+
+    def delta(self, args: tuple) -> np.ndarray:
+        return args[DELTA_AT]
+
+    def avoidance_args(self, args: tuple) -> tuple:
+        return potentials.family_minima_kernel_args(ControlParams(*args))
+
+    def family_minima(self, avoid_args: tuple, state: np.ndarray) -> np.ndarray:
+        return potentials.state_minima(avoid_args, state)
+
+    def avoidance(self, scenario: Scenario, state: np.ndarray) -> dict[str, np.ndarray]:
+        return potentials.avoidance(scenario.params, state)
+
+    def singularity_labels(self, n: int) -> tuple[str, ...]:
+        labels = []
+        for i in range(2 * n - 1):
+            m = i // 2 + 2
+            labels.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
+        labels[-1] = "θ1 must lie in (−π/2, π/2)"
+        return tuple(labels)
