@@ -19,14 +19,25 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import ConfigError, DomainError, PlacementError, UnknownKeyError
-from .potentials import FAMILIES
+from . import yaml_io
+from .bounds import integer
+from .errors import ConfigError, PlacementError, UnknownKeyError
+from .platforms import get_platform
+from .potentials import FAMILIES, body_name, check_initial_domain, domain_violations
+from .random_layout import DEFAULTS as RANDOM_DEFAULTS
 from .robot_models import RobotModel, get_model, model_names
-from .scenario import CarSettings, MujocoSettings, Scenario, SimSettings, scenario_to_dict, settings_dict
+from .scenario import (
+    CarSettings,
+    MujocoSettings,
+    Scenario,
+    SimSettings,
+    scenario_to_dict,
+    settings_dict,
+    steps_per_sample,
+)
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
-_PLATFORMS = ("wheeled", "ideal")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -56,30 +67,37 @@ def default_scenario_dict() -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- schema of allowed keys
-# A mapping's schema lists its keys; leaves are None. Lists of mappings use a one-element list.
-_OBSTACLE_RANDOM = {"seed": None, "ellipses": None, "rods": None, "margin": None, "max_attempts": None}
-_SCHEMA: dict[str, Any] = {
-    "robot": {
-        "links": None,
-        "platform": {"length": None, "width": None},
-        "clearance": {"eps1": None, "eps2": None, "eps3": None},
-        "limits": {"v_max": None, "omega_max": None, "phi_max": None},
-        "model": None,
-        "car": {f.name: None for f in fields(CarSettings)},
-    },
-    "initial": {"ee": None, "theta": None, "v0": None, "omega": None, "phi": None, "gear": None},
-    "target": {"center": None, "radius": None},
-    "workspace": {"width": None, "height": None},
-    "obstacles": {
-        "ellipses": [{"center": None, "axes": None, "angle": None, "gamma": None}],
-        "rods": [{"start": None, "end": None, "sigma": None}],
-        "random": _OBSTACLE_RANDOM,
-    },
-    "gains": {"alpha": None, "xi": None, "beta": None, "delta": None},
-    "sim": {f.name: None for f in fields(SimSettings)},
-    "mujoco": {f.name: None for f in fields(MujocoSettings)},
+# The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
+# items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
+# are None; a list of mappings is a one-element list holding the item's schema.
+ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0}  # None: required
+ROD_ITEM = {"start": None, "end": None, "sigma": 0.5}
+_TEMPLATES: dict[str, Any] = {
+    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "random": RANDOM_DEFAULTS},
     "source": {"random_seed": None},
+    "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
 }
+
+
+def _schema_of(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {key: _schema_of(item) for key, item in value.items()}
+    if isinstance(value, list) and value and isinstance(value[0], Mapping):
+        return [_schema_of(value[0])]
+    return None
+
+
+def _with_templates(schema: dict[str, Any], templates: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(schema)
+    for key, template in templates.items():
+        if isinstance(template, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _with_templates(out[key], template)
+        else:
+            out[key] = _schema_of(template)
+    return out
+
+
+_SCHEMA: dict[str, Any] = _with_templates(_schema_of(default_scenario_dict()), _TEMPLATES)
 
 
 def _check_keys(value: Any, schema: Any, path: str) -> None:
@@ -138,11 +156,7 @@ def _non_negative(value: Any, path: str) -> float:
 
 
 def _integer(value: Any, path: str, minimum: int = 0) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-        raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
-    if value < minimum:
-        raise ConfigError(f"{path}: must be >= {minimum}, got {int(value)}")
-    return int(value)
+    return integer(value, path, minimum)  # finite, whole, and within int64 (bounds.py)
 
 
 def _vector(
@@ -181,28 +195,9 @@ def _is_nested(value: Sequence[Any]) -> bool:
 
 
 # ---------------------------------------------------------------- loading
-class _SafeLoader(yaml.SafeLoader):
-    """safe_load's loader: tags that construct objects are refused."""
-
-
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load`` semantics; every failure is a ConfigError."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such config file")
-    try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_SafeLoader)  # noqa: S506
-    except yaml.constructor.ConstructorError as exc:
-        mark = exc.problem_mark
-        where = f" (line {mark.line + 1})" if mark else ""
-        raise ConfigError(f"{path}: YAML tag not allowed{where}: {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    """Read a YAML mapping with the strict loader (:mod:`mm_mujoco.yaml_io`); errors are ConfigErrors."""
+    data = yaml_io.load_file(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -218,11 +213,16 @@ def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
 
 
 def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
-    """Set ``a.b.0.c`` in a nested mapping (list items by index), creating mappings as needed."""
+    """Set ``a.b.0.c`` in a nested mapping (list items by index).
+
+    A key the mapping lacks starts from its default (``robot.links.0`` on a config without
+    ``robot.links`` indexes the default links), else from an empty mapping.
+    """
     parts = dotted_key.split(".")
     if not dotted_key or any(not p for p in parts):
         raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
     node: Any = raw
+    default: Any = default_scenario_dict()
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         where = ".".join(parts[: i + 1])
@@ -233,11 +233,13 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
                 node[int(part)] = value
             else:
                 node = node[int(part)]
+            default = default[int(part)] if isinstance(default, list) and int(part) < len(default) else None
         elif isinstance(node, dict):
+            default = default.get(part) if isinstance(default, dict) else None
             if last:
                 node[part] = value
             else:
-                node = node.setdefault(part, {})
+                node = node.setdefault(part, copy.deepcopy(default) if default is not None else {})
         else:
             raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
 
@@ -247,11 +249,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ConfigError(f"--set {text!r}: expected key.path=value")
-    try:
-        parsed = yaml.load(value, Loader=_SafeLoader)  # noqa: S506
-    except yaml.YAMLError:
-        raise ConfigError(f"--set {key}: value {value!r} is not valid YAML") from None
-    return key.strip(), parsed
+    return key.strip(), yaml_io.loads(value, f"--set {key}")
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -307,7 +305,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     base.update(_gains(cfg["gains"], n))
     base["sim"] = _sim_settings(cfg["sim"])
     base["mujoco"] = _mujoco_settings(cfg["mujoco"])
-    _check_sampling(base["sim"], base["mujoco"])
+    steps_per_sample(base["sim"], base["mujoco"])
     ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
     rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
     random_block = cfg["obstacles"].get("random")
@@ -437,7 +435,7 @@ def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
         centers.append(_vector(item["center"], f"{path}.center", 2))
         axes.append(_vector(item["axes"], f"{path}.axes", 2, _positive, " (A, B)"))
         angles.append(_number(item["angle"], f"{path}.angle"))
-        gammas.append(_per_body(item.get("gamma", 3.0), f"{path}.gamma", n + 1))
+        gammas.append(_per_body(item.get("gamma", ELLIPSE_ITEM["gamma"]), f"{path}.gamma", n + 1))
     return [
         np.array(centers).reshape(-1, 2), np.array(axes).reshape(-1, 2),
         np.array(angles).reshape(-1), np.array(gammas).reshape(-1, n + 1),
@@ -457,7 +455,7 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
             raise ConfigError(f"{path}: start and end coincide ({start.tolist()}); a rod needs length")
         starts.append(start)
         ends.append(end)
-        sigmas.append(_per_body(item.get("sigma", 0.5), f"{path}.sigma", n + 1))
+        sigmas.append(_per_body(item.get("sigma", ROD_ITEM["sigma"]), f"{path}.sigma", n + 1))
     return [
         np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
         np.array(sigmas).reshape(-1, n + 1),
@@ -496,9 +494,7 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         path = f"mujoco.{f.name}"
         value = block[f.name]
         if f.name == "platform":
-            if value not in _PLATFORMS:
-                raise ConfigError(f"{path}: {_show(value)} is not one of {', '.join(_PLATFORMS)}")
-            values[f.name] = value
+            values[f.name] = get_platform(value, path).name
         elif isinstance(default, bool):
             if not isinstance(value, bool):
                 raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
@@ -512,51 +508,6 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
     return MujocoSettings(**values)
 
 
-def _check_sampling(sim: SimSettings, settings: MujocoSettings) -> None:
-    """The MuJoCo backend records every k-th physics step: output_dt must be k timesteps."""
-    ratio = sim.output_dt / settings.timestep
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"sim.output_dt: {sim.output_dt:g} must be a whole multiple of mujoco.timestep = "
-            f"{settings.timestep:g}"
-        )
-
-
-def body_name(m: int) -> str:
-    """'platform' for m = 0, 'link k' for m = k."""
-    return "platform" if m == 0 else f"link {m}"
-
-
-def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:
-    """Human-readable reasons a state is outside D(L) (empty when every avoidance function > 0)."""
-    model = scenario.robot_model
-    values = model.avoidance(scenario, state)
-    reasons: list[str] = []
-    wall_names = ("left", "lower", "right", "upper")
-    for m, k in zip(*np.nonzero(values["W"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} touches the {wall_names[k]} wall (W = {values['W'][m, k]:.3g})")
-    for m, l in zip(*np.nonzero(values["EO"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} overlaps ellipse {l} (EO = {values['EO'][m, l]:.3g})")
-    for m, k in zip(*np.nonzero(values["RO"] <= 0), strict=True):
-        reasons.append(f"{body_name(m)} overlaps rod {k} (RO = {values['RO'][m, k]:.3g})")
-    n = scenario.n
-    labels = model.singularity_labels(n)
-    reasons.extend(labels[i] for i in np.nonzero(values["S"] <= 0)[0])
-    names = model.nu_labels(n)
-    bounds = model.nu_bounds(scenario)
-    for r in np.nonzero(values["U"] <= 0)[0]:
-        reasons.append(f"|{names[r]}| must be < {bounds[r]:.4g}")
-    return reasons
-
-
-def check_initial_domain(scenario: Scenario) -> None:
-    """Raise DomainError when the initial state is outside the Lyapunov domain D(L)."""
-    reasons = domain_violations(scenario, scenario.initial_state)
-    if reasons:
-        more = f" (and {len(reasons) - 1} more)" if len(reasons) > 1 else ""
-        raise DomainError(f"initial: state outside the Lyapunov domain: {reasons[0]}{more}")
-
-
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write the resolved scenario as YAML (loading it back gives an equal Scenario)."""
     text = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False, default_flow_style=None, width=100)
@@ -567,6 +518,7 @@ __all__ = [
     "FAMILIES",
     "PAPER_CONFIG",
     "PlacementError",
+    "body_name",
     "bundled_config_path",
     "check_initial_domain",
     "default_scenario_dict",
