@@ -17,6 +17,7 @@ from numba import njit
 
 import mm_mujoco as mm
 from mm_mujoco import controller, ode
+from mm_mujoco.robot_models import model_of
 from mm_mujoco.robot_models.car import _car_control_kernel
 from mm_mujoco.scenario import scenario_to_dict
 
@@ -83,7 +84,7 @@ def _car_against_paper(sc) -> None:
     car_sc = mm.load_scenario(raw)
     reps = 2000
     setups = {
-        s.model: (s.robot_model, s.robot_model.kernel_args(s), s.initial_state.copy()) for s in (sc, car_sc)
+        s.model: (model_of(s), model_of(s).kernel_args(s), s.initial_state.copy()) for s in (sc, car_sc)
     }
     loops = {"paper": _paper_in_numba, "car": _car_in_numba}
     cases = {

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .robot_models import model_of
 from .scenario import Scenario
 
 
@@ -23,7 +24,7 @@ def column_names(scenario: Scenario) -> Columns:
     """The kinematic model's order (``robot.model``): for the paper's (system (2)) state
     x = (x, y, θ0..θn, v0, ω0..ωn) with (x, y) the end-effector, u = (u1, u2, u3..u_{n+2}) =
     (v̇0, ω̇0, ω̇1..ω̇n); the car's adds ``phi`` and ``gear`` and has no ω0 (nor u2)."""
-    model = scenario.robot_model
+    model = model_of(scenario)
     state = model.state_names(scenario.n)
     u = model.u_names(scenario.n)
     extras = {

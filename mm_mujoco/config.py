@@ -23,9 +23,9 @@ from . import yaml_io
 from .bounds import integer
 from .errors import ConfigError, PlacementError, UnknownKeyError
 from .platforms import get_platform
-from .potentials import FAMILIES, body_name, check_initial_domain, domain_violations
+from .potentials import FAMILIES, body_name
 from .random_layout import DEFAULTS as RANDOM_DEFAULTS
-from .robot_models import RobotModel, get_model, model_names
+from .robot_models import RobotModel, check_initial_domain, domain_violations, get_model, model_names
 from .scenario import (
     CarSettings,
     MujocoSettings,
@@ -301,6 +301,7 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     n = base["links"].size
     model = get_model(base["model"])
     base["initial_state"] = _initial_state(cfg["initial"], raw.get("initial") or {}, n, model)
+    base["state_names"] = model.state_names(n)
     base.update(_target_and_workspace(cfg, base))
     base.update(_gains(cfg["gains"], n))
     base["sim"] = _sim_settings(cfg["sim"])

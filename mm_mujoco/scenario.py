@@ -118,7 +118,7 @@ class Scenario:
     """A resolved scenario: robot, initial state, target, workspace, obstacles, gains, settings.
 
     Angles are in radians, lengths in metres. Arrays are read-only. ``initial_state`` is in the
-    kinematic model's state order (``robot.model``; ``robot_model.state_names``): for the paper's
+    kinematic model's state order (``robot.model``), named by ``state_names``: for the paper's
     model x = (x, y, θ0..θn, v0, ω0..ωn) ∈ R^{2n+5} (paper-notes, "State").
     """
 
@@ -146,6 +146,7 @@ class Scenario:
     xi: np.ndarray  # (2n-1,) S_1..S_{2n-1}
     beta: np.ndarray  # (n+2,) U_1..U_{n+2}
     delta: np.ndarray  # (n+2,) δ for v0, ω0..ωn
+    state_names: tuple[str, ...]  # the model's state layout (robot_models: RobotModel.state_names)
     sim: SimSettings = field(default_factory=SimSettings)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
     random_seed: int | None = None  # the Table II seed these obstacles came from (informational)
@@ -166,13 +167,6 @@ class Scenario:
     def n(self) -> int:
         """Number of arm links."""
         return int(self.links.shape[0])
-
-    @property
-    def robot_model(self) -> Any:
-        """The :class:`~mm_mujoco.robot_models.RobotModel` named by ``model``."""
-        from .robot_models import get_model
-
-        return get_model(self.model)
 
     @property
     def lengths(self) -> np.ndarray:
@@ -240,6 +234,18 @@ def settings_dict(settings: Any) -> dict[str, Any]:
     return {f.name: getattr(settings, f.name) for f in fields(settings)}
 
 
+def initial_dict(sc: Scenario) -> dict[str, Any]:
+    """The ``initial:`` mapping, read off ``initial_state`` by ``state_names``: ``ee`` (x, y),
+    ``theta`` and ``omega`` (every thetak, omegak), ``v0``, and any other state by its name."""
+    values = dict(zip(sc.state_names, sc.initial_state.tolist(), strict=True))
+    out: dict[str, Any] = {"ee": [values.pop("x"), values.pop("y")]}
+    out["theta"] = [values.pop(k) for k in sc.state_names if k.startswith("theta")]
+    out["v0"] = values.pop("v0")
+    out["omega"] = [values.pop(k) for k in sc.state_names if k.startswith("omega")]
+    out.update(values)
+    return out
+
+
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The resolved YAML mapping: explicit obstacles, full gain lists, no ``random`` block."""
     out: dict[str, Any] = {
@@ -253,7 +259,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                 "phi_max": float(sc.phi_max),
             },
         },
-        "initial": sc.robot_model.initial_dict(sc),
+        "initial": initial_dict(sc),
         "target": {"center": _floats(sc.target_center), "radius": float(sc.target_radius)},
         "workspace": {"width": float(sc.workspace[0]), "height": float(sc.workspace[1])},
         "obstacles": {

@@ -6,6 +6,7 @@ import pytest
 
 import mm_mujoco as mm
 from mm_mujoco.config import domain_violations
+from mm_mujoco.robot_models import model_of
 
 
 def pytest_configure(config):
@@ -41,7 +42,7 @@ def random_legal_states(scenario, count, seed=0):
     """States drawn around the workspace and inside D(L) (every avoidance function > 0)."""
     rng = np.random.default_rng(seed)
     n = scenario.n
-    model = scenario.robot_model
+    model = model_of(scenario)
     bounds = model.nu_bounds(scenario)
     nu = model.nu_slice(n)
     states = []

@@ -16,7 +16,7 @@ from mm_mujoco import controller
 from mm_mujoco.config import domain_violations
 from mm_mujoco.errors import ConfigError, DomainError, UnknownKeyError
 from mm_mujoco.kinematics import input_matrix
-from mm_mujoco.robot_models import CarModel, PaperModel, get_model, model_names
+from mm_mujoco.robot_models import CarModel, PaperModel, get_model, model_names, model_of
 from mm_mujoco.robot_models.car import car_input_matrix, car_params, steer_gear_rates
 
 CAR = get_model("car")
@@ -53,7 +53,7 @@ def test_registry_names_the_models_and_paper_is_the_default():
 
 
 def test_paper_model_runs_today_s_kernels_bit_for_bit(paper_scenario):
-    model = paper_scenario.robot_model
+    model = model_of(paper_scenario)
     args = model.kernel_args(paper_scenario)
     x = paper_scenario.initial_state
     np.testing.assert_array_equal(model.rhs(args, x), controller.closed_loop_rhs(paper_scenario.params, x))

@@ -63,10 +63,6 @@ class RobotModel(ABC):
         """The model's initial state from the ``initial:`` pieces (already validated)."""
 
     @abstractmethod
-    def initial_dict(self, scenario: Scenario) -> dict:
-        """The ``initial:`` mapping that reproduces ``scenario.initial_state``."""
-
-    @abstractmethod
     def paper_view(self, scenario: Scenario, states: np.ndarray) -> np.ndarray:
         """States (T, dim) as the paper's x = (x, y, θ0..θn, v0, ω0..ωn) (T, 2n+5): the same
         configuration, ω0 the yaw rate. Geometry consumers (figures, video, comparison) read it."""

@@ -224,13 +224,6 @@ class CarModel(RobotModel):
     def initial_state(self, ee, theta, v0: float, omega, extras: Mapping[str, float]) -> np.ndarray:
         return np.concatenate([ee, theta, [v0], omega, [extras["phi"], extras["gear"]]])
 
-    def initial_dict(self, scenario: Scenario) -> dict:
-        out = PaperModel.initial_dict(self, scenario)
-        x0 = scenario.initial_state
-        out["omega"] = x0[scenario.n + 4 : -2].tolist()
-        out.update(phi=float(x0[-2]), gear=float(x0[-1]))
-        return out
-
     def paper_view(self, scenario: Scenario, states: np.ndarray) -> np.ndarray:
         states = np.atleast_2d(np.asarray(states, dtype=float))
         n3 = scenario.n + 3

@@ -39,16 +39,6 @@ class PaperModel(RobotModel):
     def initial_state(self, ee, theta, v0: float, omega, extras: Mapping[str, float]) -> np.ndarray:
         return np.concatenate([ee, theta, [v0], omega])
 
-    def initial_dict(self, scenario: Scenario) -> dict:
-        n = scenario.n
-        x0 = scenario.initial_state
-        return {
-            "ee": x0[0:2].tolist(),
-            "theta": x0[2 : n + 3].tolist(),
-            "v0": float(x0[n + 3]),
-            "omega": x0[n + 4 :].tolist(),
-        }
-
     def paper_view(self, scenario: Scenario, states: np.ndarray) -> np.ndarray:
         return np.asarray(states, dtype=float)
 
