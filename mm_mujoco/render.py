@@ -21,6 +21,7 @@ robot snapshots from the ``overview`` camera, like the paper's Fig. 2).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import importlib
 import math
@@ -39,10 +40,12 @@ import numpy as np
 from . import names
 from .errors import RenderError
 from .results import Run, load_run
+from .rundir import atomic_file, temporary_name
 from .scenario import Scenario
 
 CAMERAS = names.CAMERAS
 GL_BACKENDS = ("egl", "osmesa")
+MAX_FRAMES = 108_000  # per camera: an hour of video at 30 fps
 DEFAULT_SIZE = (1280, 720)
 DEFAULT_FPS = 30
 # [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
@@ -139,6 +142,18 @@ def video_options(
         cameras=check_cameras(camera), size=parse_size(size), fps=int(fps), speed=float(speed),
         trail=bool(trail), discs=bool(discs), gl=gl,
     )  # fmt: skip
+
+
+def check_frame_count(options: VideoOptions, duration: float) -> int:
+    """Frames a video of ``duration`` simulated seconds gets; RenderError past :data:`MAX_FRAMES`
+    (``--speed 1e-300`` would otherwise render for ever)."""
+    frames = duration / options.frame_dt + 1.0
+    if not frames <= MAX_FRAMES:
+        raise RenderError(
+            f"--speed: {options.speed:g} sim s per video s at {options.fps} fps gives {frames:.3g} "
+            f"frames for {duration:g} s; at most {MAX_FRAMES} (raise --speed)"
+        )
+    return int(frames)
 
 
 def video_paths(out_dir: Path, cameras: Sequence[str]) -> list[Path]:
@@ -364,8 +379,9 @@ class Mp4Writer:
         import imageio_ffmpeg
 
         self.path = path
+        self._tmp = temporary_name(path)  # renamed to path once complete: never a truncated video.mp4
         self._writer = imageio_ffmpeg.write_frames(
-            str(path), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
+            str(self._tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
             macro_block_size=2, ffmpeg_log_level="error", output_params=["-vf", "vflip", *X264],
         )  # fmt: skip
         self._writer.send(None)  # starts ffmpeg
@@ -403,15 +419,22 @@ class Mp4Writer:
         except Exception as exc:  # noqa: BLE001
             self._error = self._error or exc
         if self._error is not None:
+            self._tmp.unlink(missing_ok=True)
             raise RenderError(f"video: ffmpeg failed writing {self.path.name}: {self._error}")
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Stop ffmpeg and delete the unfinished file (an error or interrupt mid-video)."""
+        self._error = self._error or RenderError("aborted")
+        with contextlib.suppress(RenderError):
+            self.close()
 
 
 def _write_png(path: Path, image: np.ndarray) -> Path:
     import imageio.v3 as iio
 
-    tmp = path.with_name(path.name + ".tmp.png")
-    iio.imwrite(tmp, image)
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        iio.imwrite(tmp, image)
     return path
 
 
@@ -591,10 +614,7 @@ class VideoRecorder:
     def close(self) -> None:
         """Release ffmpeg and GL (also after an error)."""
         for writer in self._writers:
-            try:
-                writer.close()
-            except RenderError:
-                pass
+            writer.abort()  # finish() closed the complete ones: what is left here is partial
         self._writers = []
         if self.renderer is not None:
             self.renderer.close()
@@ -663,6 +683,7 @@ def simulate_with_video(
 
     options = video_options(camera=camera, size=size, fps=fps, speed=speed, trail=trail,
                             discs=discs, gl=gl)  # fmt: skip
+    check_frame_count(options, scenario.sim.t_max)
     recorder = VideoRecorder(scenario, out_dir, options)
     read_v0: list[Callable[[Any], float | None]] = []
 
@@ -759,6 +780,7 @@ def render_run(
     if qpos.shape[1:] != (model.nq,):
         raise RenderError(f"run_dir: qpos has {qpos.shape[1]} columns, the model nq = {model.nq}")
     v0 = run.state[:, run.scenario.n + 3]
+    check_frame_count(options, run.t_final)
     total = count_frames(run.t, options.frame_dt)
     recorder = VideoRecorder(run.scenario, out_dir, options, total_frames=total, progress=progress)
     try:
