@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .robot_models import model_of
 from .scenario import Scenario
 
 
@@ -20,11 +21,12 @@ class Columns(NamedTuple):
 
 
 def column_names(scenario: Scenario) -> Columns:
-    """The paper's order (system (2)): state x = (x, y, θ0..θn, v0, ω0..ωn) with (x, y) the
-    end-effector; u = (u1, u2, u3..u_{n+2}) = (v̇0, ω̇0, ω̇1..ω̇n)."""
-    n = scenario.n
-    state = ("x", "y", *(f"theta{k}" for k in range(n + 1)), "v0", *(f"omega{k}" for k in range(n + 1)))
-    u = tuple(f"u{r}" for r in range(1, n + 3))
+    """The kinematic model's order (``robot.model``): for the paper's (system (2)) state
+    x = (x, y, θ0..θn, v0, ω0..ωn) with (x, y) the end-effector, u = (u1, u2, u3..u_{n+2}) =
+    (v̇0, ω̇0, ω̇1..ω̇n); the car's adds ``phi`` and ``gear`` and has no ω0 (nor u2)."""
+    model = model_of(scenario)
+    state = model.state_names(scenario.n)
+    u = model.u_names(scenario.n)
     extras = {
         "target": ("target_x", "target_y"),
         "nu_ref": ("v_ref", "omega_ref"),
