@@ -51,20 +51,20 @@ Metrics (the path metrics themselves are defined in :mod:`mm_mujoco.metrics`):
   the re-synchronisation times above LARGE_ERROR, the causes tallied by episode duration, and
   the episodes no indicator explains (``carried_over``, numbered from 1).
 
-The result types are in :mod:`mm_mujoco.fidelity_result` (re-exported here).
+The result types are in :mod:`mm_mujoco.fidelity_result`, the per-run signals (track, MuJoCo
+indicators) in :mod:`mm_mujoco.fidelity_signals`; both re-exported here.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from . import metrics
-from .controller import _control_kernel
 from .fidelity_result import (
     AngleError,
     Cause,
@@ -83,14 +83,23 @@ from .fidelity_result import (
     Pair,
     PathDistances,
     PathStats,
-    Physics,
+    Physics,  # noqa: F401  (re-exported)
     PlatformFidelity,
     Resync,
     RunBrief,
     Series,
     Timing,
 )
-from .kinematics import body_centres
+from .fidelity_signals import (  # re-exported: compare and the tests read them from here
+    STANDSTILL_SPEED,
+    Track,
+    commanded_speeds,  # noqa: F401  (re-exported)
+    physics_summary,
+    platform_centres,
+    signals_of,
+    track,
+    wrap,
+)
 from .ode import propagate
 from .potentials import FAMILIES, family_minima_kernel_args, state_minima
 from .results import Run, finite_or_none
@@ -102,7 +111,6 @@ LARGE_ERROR = 0.1  # [m] time-aligned end-effector error that makes a large devi
 MERGE_GAP = 1.0  # [s] large-deviation intervals closer than this are one episode
 LOOKBACK = 2.0  # [s] before an episode's threshold crossing, searched for its cause
 MAX_EPISODES = 6  # the largest episodes reported, by peak error
-STANDSTILL_SPEED = 0.05  # [m/s] |v0| below this counts as v0 ≈ 0
 SLIP_LIMIT = 0.05  # [m/s] lateral slip speed counted as slipping
 CAUSE_FRACTION = 0.1  # an indicator active this share of an episode's window is named a cause
 LAG_RATIO = 0.5  # off-path distance below this share of the aligned error: a time lag
@@ -112,39 +120,6 @@ ACCUMULATED_RATIO = 3.0  # aligned RMS over median resync error above this: dive
 # ---------------------------------------------------------------------------------------------
 # tracks and small helpers
 # ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Track:
-    """The finite prefix of a run: times, states, end-effector, platform centre p_0, heading θ0."""
-
-    t: np.ndarray
-    state: np.ndarray
-    ee: np.ndarray
-    centre: np.ndarray
-    heading: np.ndarray
-
-
-def track(run: Run) -> Track:
-    """The run up to its first non-finite state (a diverged run's end is left out)."""
-    finite = np.all(np.isfinite(run.state), axis=1)
-    count = int(np.argmin(finite)) if not finite.all() else finite.size
-    count = max(count, 1)  # a run always has its initial state
-    state = run.state[:count]
-    return Track(
-        t=run.t[:count], state=state, ee=state[:, :2], centre=platform_centres(run.scenario, state),
-        heading=np.unwrap(state[:, 2]),  # a backend may report θ0 wrapped to (−π, π]
-    )  # fmt: skip
-
-
-def platform_centres(scenario: Scenario, states: np.ndarray) -> np.ndarray:
-    """(T, 2) platform centre p_0 (eq. 3) at each state."""
-    n, lengths = scenario.n, scenario.lengths
-    return np.array([body_centres(np.ascontiguousarray(s[: n + 3]), lengths)[0] for s in states])
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
 def _median(values: np.ndarray) -> float | None:
@@ -186,7 +161,7 @@ def measure(
     centre_path = metrics.path_distances(ref.centre, other.centre, max_path_points)
     off_path, lag = metrics.lag_along_path(ref.t, ref.ee, other.t, other.ee)
     resync = resynchronised_error(mj_run, resync_count, resync_horizon)
-    signals, ode_signals = _signals(mj_run, other), _signals(ode_run, ref)
+    signals, ode_signals = signals_of(mj_run, other), signals_of(ode_run, ref)
     episodes, count = _episodes(ee, ref, other, off_path, lag, signals, ode_signals["turn"], resync)
     resync = replace(resync, origins=_model_error_origins(ref, other, signals, ode_signals["turn"], resync))
     ee_error = _error_stats(ee)
@@ -209,7 +184,7 @@ def measure(
                                finite_or_none(np.min(mj_run.minima[:, i]))) for i, f in enumerate(FAMILIES)},
         steering_beyond_fraction=Pair(metrics.time_fraction(ref.t, ode_signals["turn"]),
                                       metrics.time_fraction(other.t, signals["turn"])),
-        physics=_physics_summary(mj_run, other, signals),
+        physics=physics_summary(mj_run, other, signals),
         resync=resync,
         episodes=episodes,
         episode_count=count,
@@ -232,7 +207,7 @@ def _error_stats(err: metrics.AlignedError) -> ErrorStats:
 
 def _heading_error(ref: Track, other: Track) -> AngleError:
     grid = metrics.common_grid(ref.t, other.t)
-    diff = np.abs(_wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading)))
+    diff = np.abs(wrap(np.interp(grid, ref.t, ref.heading) - np.interp(grid, other.t, other.heading)))
     return AngleError(metrics.time_rms(grid, diff), float(diff.max()), float(diff[-1]))
 
 
@@ -288,71 +263,6 @@ def _judgement(ee: ErrorStats, frechet: float, resync: Resync, episodes: Sequenc
 # ---------------------------------------------------------------------------------------------
 
 
-def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
-    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ.
-
-    ν̇ = −(δ∘ν + G)/g (Theorem 1) relaxes ν to −G/δ; the wheeled backend's reference model
-    filters towards the same value before clamping ω_ref to the turn limit, so this is the
-    commanded yaw rate the steering would have to realise.
-    """
-    params = scenario.params
-    out = np.empty((states.shape[0], 2))
-    for i, state in enumerate(states):
-        out[i] = -_control_kernel(state, *params)[1][:2] / params.delta[:2]
-    return out
-
-
-def _extra(run: Run, name: str, count: int) -> np.ndarray | None:
-    values = run.extra_arrays.get(name)
-    return None if values is None else np.asarray(values)[:count]
-
-
-def _signals(run: Run, tr: Track) -> dict[str, Any]:
-    """Per-sample indicators on the run's samples (None where the backend does not record one)."""
-    sc, count = run.scenario, tr.t.size
-    commanded = commanded_speeds(sc, tr.state)
-    slip = _extra(run, "lateral_slip", count)
-    saturated = _extra(run, "saturated", count)
-    contacts = _extra(run, "contacts", count)
-    by_actuator = None if saturated is None else saturated.reshape(count, -1).astype(bool)
-    return {
-        "turn": metrics.steering_beyond(commanded[:, 0], commanded[:, 1], sc.platform_length, sc.phi_max),
-        "standstill": np.abs(tr.state[:, sc.n + 3]) < STANDSTILL_SPEED,
-        "slip": None if slip is None else np.abs(slip.astype(float)),
-        "saturated_by": by_actuator,
-        "saturated": None if by_actuator is None else by_actuator.any(axis=1),
-        "actuators": _actuator_names(run, None if by_actuator is None else by_actuator.shape[1]),
-        "contact": None if contacts is None else contacts.astype(float) > 0,
-    }
-
-
-def _actuator_names(run: Run, count: int | None) -> list[str]:
-    """Actuator names in index order (from the backend's per-actuator saturation summary)."""
-    names = list(run.extra_summary.get("saturation_by_actuator") or {})
-    if count is None:
-        return []
-    return names if len(names) == count else [f"actuator {a}" for a in range(count)]
-
-
-def _physics_summary(run: Run, tr: Track, signals: Mapping[str, Any]) -> Physics:
-    """Slip, saturation and contact of a MuJoCo run; the backend's per-physics-step counts
-    (``turn_limited_fraction``: the wheeled reference model clamped ω_ref) passed through."""
-    t = tr.t
-    slip, sat, contact = signals["slip"], signals["saturated"], signals["contact"]
-    extra = run.extra_summary
-    return Physics(
-        lateral_slip_max=None if slip is None else float(slip.max()),
-        lateral_slip_rms=None if slip is None else metrics.time_rms(t, slip),
-        saturation_fraction=None if sat is None else metrics.time_fraction(t, sat),
-        saturation_by_actuator=(None if sat is None else {
-            name: metrics.time_fraction(t, signals["saturated_by"][:, a])
-            for a, name in enumerate(signals["actuators"])}),
-        turn_limited_fraction=finite_or_none(extra.get("turn_limited_fraction")),
-        contact_samples=None if contact is None else int(np.count_nonzero(contact)),
-        platform=extra.get("platform"),
-    )  # fmt: skip
-
-
 # ---------------------------------------------------------------------------------------------
 # re-synchronised error
 # ---------------------------------------------------------------------------------------------
@@ -393,7 +303,7 @@ def _state_errors(scenario: Scenario, predicted: np.ndarray, actual: np.ndarray)
     return [
         float(np.linalg.norm(predicted[:2] - actual[:2])),
         float(np.linalg.norm(centres[0] - centres[1])),
-        float(abs(_wrap(predicted[2] - actual[2]))),
+        float(abs(wrap(predicted[2] - actual[2]))),
     ]
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 
@@ -37,6 +36,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
 )  # fmt: skip
 from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
+from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
 from .scenario import Scenario
@@ -149,21 +149,22 @@ def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
-    counts = loop.summary_counts()
-    summary: dict[str, Any] = {
-        "platform": loop.platform.name,
-        "timestep": h,
-        "control_every": scenario.mujoco.control_every,
-        "physics_steps": steps,
-        "controller_evaluations_per_step": counts.pop("controller_evaluations_per_step"),
-        "real_time_factor": steps * h / loop_wall if loop_wall > 0 else None,
-        **counts,
-        "max_contacts": int(rec.contacts[:count].max()),
-        **loop.platform.summary(loop, steps),
-    }
+    arrays = loop.arrays()
+    platform = loop.platform
+    recording = MujocoRecording(
+        platform=platform.name,
+        **{name: arrays.pop(name) for name in MujocoRecording.SAMPLE_ARRAYS},
+        platform_arrays=platform.recording_type(**arrays),
+        timestep=h,
+        control_every=scenario.mujoco.control_every,
+        physics_steps=steps,
+        real_time_factor=steps * h / loop_wall if loop_wall > 0 else None,
+        **loop.summary_counts(),
+        max_contacts=int(rec.contacts[:count].max()),
+        platform_summary=platform.summary(loop, steps),
+    )  # fmt: skip
     return Run(
         scenario=scenario, backend="mujoco", outcome=outcome, t=rec.t[:count].copy(),
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
-        wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=loop.arrays(), extra_summary=summary,
+        wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
     )  # fmt: skip

@@ -269,7 +269,7 @@ class ClosedLoop:
     def summary_counts(self) -> dict[str, Any]:
         """Counters and maxima of the run so far (the summary's loop part)."""
         st, steps = self.status, max(self.steps, 1)
-        names_ = [self.model.actuator(a).name for a in range(self.model.nu)]
+        names_ = self.platform.actuator_names(self.scenario.n)
         return {
             "controller_evaluations_per_step": st["evals"] / steps,
             "saturation_fraction": st["any_sat"] / steps,

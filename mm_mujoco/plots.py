@@ -186,7 +186,7 @@ def draw_robot(
 def describe_run(run: Run) -> str:
     """A one-line title fragment: backend and outcome, e.g. "ODE · reached at t = 112.3 s"."""
     backend = BACKEND_NAMES.get(run.backend, run.backend)
-    platform = run.extra_summary.get("platform")
+    platform = run.platform
     if platform:
         backend = f"{backend} ({platform})"
     text = f"{backend} · {run.outcome} at t = {_seconds(run.t_final)} s"

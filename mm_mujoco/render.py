@@ -393,8 +393,8 @@ def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, 
 
 
 def run_samples(run: Run, model: Any) -> Samples:
-    """The samples of a MuJoCo Run (``extra_arrays["qpos"]``) of ``model``."""
-    qpos = run.extra_arrays.get("qpos")
+    """The samples of a MuJoCo Run (``run.recording.qpos``) of ``model``."""
+    qpos = None if run.recording is None else run.recording.qpos
     if qpos is None:
         raise RenderError(f"run: no recorded qpos ({run.backend} run); render needs a MuJoCo run")
     if qpos.shape[1:] != (model.nq,):
@@ -458,7 +458,7 @@ def _run_model(run_dir: Path, run: Run) -> Any:
         return mujoco.MjModel.from_xml_path(str(xml))
     from .mjcf import compile_model
 
-    platform = run.extra_summary.get("platform", run.scenario.mujoco.platform)
+    platform = run.platform or run.scenario.mujoco.platform
     return compile_model(run.scenario, platform)
 
 
@@ -499,7 +499,7 @@ def render_run_dir(
     if missing:
         raise RenderError(f"run_dir: {run_dir} is not a run directory (no {', '.join(missing)})")
     run = load_run(run_dir)
-    if "qpos" not in run.extra_arrays:
+    if run.recording is None:
         raise RenderError(
             f"run_dir: {run_dir} has no recorded qpos ({run.backend} run); render needs a MuJoCo run"
         )
@@ -529,7 +529,7 @@ def render_run(
     progress: Progress | None = None,
     overlays: Sequence[Overlay] | None = None,
 ) -> VideoResult:
-    """Render an in-memory MuJoCo Run (``extra_arrays["qpos"]``) of ``model`` into ``out_dir``:
+    """Render an in-memory MuJoCo Run (``run.recording.qpos``) of ``model`` into ``out_dir``:
     the work of :func:`render_run_dir` (no refusal, no summary update)."""
     check_frame_count(options, run.t_final)
     samples = run_samples(run, model)

@@ -3,7 +3,8 @@
 Run directory contract (public: users script against these names):
 ``scenario.yaml`` (resolved), ``trajectory.npz`` (``t``, ``state``, ``u``, ``L``, ``Ldot``,
 ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` plus backend extras; ``state_names``,
-``u_names`` and ``<key>_names`` name the columns of the 2-D ones), ``summary.json`` (with its
+``u_names`` and ``<key>_names`` name the columns of the 2-D ones; a MuJoCo run's extras and summary
+keys are its :class:`~mm_mujoco.recording.MujocoRecording`), ``summary.json`` (with its
 ``provenance``), and ``figures/``. :func:`load_run` (``mm_mujoco.load_run``) reads one back.
 """
 
@@ -22,6 +23,7 @@ from .config import load_scenario, save_scenario
 from .outcomes import RUN_OUTCOMES, Outcome
 from .potentials import FAMILIES
 from .provenance import provenance
+from .recording import MujocoRecording
 from .rundir import atomic_file, write_atomic
 from .scenario import Scenario
 
@@ -47,6 +49,8 @@ class Run:
     minima: np.ndarray
     wall_time_s: float = 0.0
     message: str = ""
+    recording: MujocoRecording | None = None  # the MuJoCo backend's (None for the ODE)
+    # what else a run carries: the ODE solver's counts, route guidance's target and legs, videos
     extra_arrays: dict[str, np.ndarray] = field(default_factory=dict)
     extra_summary: dict[str, Any] = field(default_factory=dict)
 
@@ -58,6 +62,16 @@ class Run:
     def final_distance(self) -> float:
         """Distance of the last end-effector sample from the target centre [m]."""
         return float(np.hypot(*(self.state[-1, :2] - self.scenario.target_center)))
+
+    @property
+    def platform(self) -> str | None:
+        """The MuJoCo platform that ran (None for the ODE)."""
+        return None if self.recording is None else self.recording.platform
+
+    def extras(self) -> dict[str, np.ndarray]:
+        """Every per-sample array beyond the core ones: the recording's, then the other extras."""
+        recorded = {} if self.recording is None else self.recording.arrays()
+        return recorded | self.extra_arrays
 
     @property
     def columns(self) -> Columns:
@@ -75,7 +89,8 @@ class Run:
     def arrays(self) -> dict[str, np.ndarray]:
         core = {"t": self.t, "state": self.state, "u": self.u, "L": self.L, "Ldot": self.Ldot}
         core.update({f"min_{f}": self.minima[:, i] for i, f in enumerate(FAMILIES)})
-        return {**core, **self.extra_arrays, **_name_arrays(self.columns, self.extra_arrays)}
+        extras = self.extras()
+        return {**core, **extras, **_name_arrays(self.columns, extras)}
 
     def frame(self) -> dict[str, np.ndarray]:
         """Every per-sample signal as one named 1-D column of length T (pandas-free; ``pandas.DataFrame(
@@ -88,7 +103,7 @@ class Run:
         table.update(zip(cols.u, self.u.T, strict=True))
         table.update({"L": self.L, "Ldot": self.Ldot})
         table.update({f"min_{f}": self.minima[:, i] for i, f in enumerate(FAMILIES)})
-        for key, value in self.extra_arrays.items():
+        for key, value in self.extras().items():
             if value.ndim == 1:
                 table[key] = value
             else:
@@ -111,6 +126,8 @@ class Run:
             "samples": int(self.t.size),
             "random_seed": self.scenario.random_seed,
         }
+        if self.recording is not None:
+            out.update(self.recording.to_json())
         out.update(self.extra_summary)
         return out
 
@@ -187,9 +204,11 @@ def load_run(run_dir: str | Path) -> Run:
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
     known = {"backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
              "wall_time_s", "n_links", "samples", "random_seed", "provenance"}  # fmt: skip
+    rest = {k: v for k, v in summary.items() if k not in known}
+    recording = MujocoRecording.from_saved(arrays, rest) if summary["backend"] == "mujoco" else None
     return Run(
         scenario=scenario, backend=summary["backend"], outcome=Outcome(summary["outcome"]), minima=minima,
         wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
-        extra_arrays=arrays, extra_summary={k: v for k, v in summary.items() if k not in known},
+        recording=recording, extra_arrays=arrays, extra_summary=rest,
         **core,
     )  # fmt: skip

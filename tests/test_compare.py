@@ -11,6 +11,8 @@ import pytest
 import mm_mujoco as mm
 from mm_mujoco import compare, ode
 from mm_mujoco.controller import evaluate
+from mm_mujoco.platforms.ideal import IdealRecording
+from mm_mujoco.recording import MujocoRecording
 from mm_mujoco.results import write_run
 
 OFFSET = np.array([0.0, 0.3])  # [m]
@@ -37,8 +39,20 @@ def _fake(run, *, state=None, t=None, extra=None, hold=0):
         t[:hold] = dt * np.arange(hold)
     return dataclasses.replace(
         run, backend="mujoco", t=t, state=state, u=delay(run.u), L=delay(run.L),
-        Ldot=delay(run.Ldot), minima=delay(run.minima), extra_arrays=extra or {},
-        extra_summary={"platform": "fake"},
+        Ldot=delay(run.Ldot), minima=delay(run.minima), recording=_recording(run, t.size, extra or {}),
+    )  # fmt: skip
+
+
+def _recording(run, count, arrays):
+    """A MuJoCo recording of ``count`` samples: ``arrays`` given, the others zero (nothing happens)."""
+    one = {"qpos": (1,), "qvel": (1,), "ctrl": (1,), "u_applied": (run.scenario.n + 2,), "contacts": (),
+           "lateral_slip": (), "saturated": (1,)}  # fmt: skip
+    values = {name: np.zeros((count, *shape)) for name, shape in one.items()} | arrays
+    return MujocoRecording(
+        platform="ideal", **values, platform_arrays=IdealRecording(), timestep=0.002, control_every=1,
+        physics_steps=count, controller_evaluations_per_step=1.0, real_time_factor=None,
+        saturation_fraction=0.0, saturation_by_actuator={}, max_lateral_slip=0.0, max_slip_ratio=0.0,
+        max_contacts=0, platform_summary={},
     )  # fmt: skip
 
 

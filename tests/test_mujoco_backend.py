@@ -147,11 +147,11 @@ def test_arm_joints_achieve_a_commanded_acceleration_profile(platform, turning_c
 
 def test_ideal_lateral_slip_below_a_tenth_of_a_percent(paper_scenario):
     run = simulate(short(None, 5.0), "ideal")
-    slip, speed = np.abs(run.extra_arrays["lateral_slip"]), np.abs(run.state[:, paper_scenario.n + 3])
+    slip, speed = np.abs(run.recording.lateral_slip), np.abs(run.state[:, paper_scenario.n + 3])
     moving = speed > 0.1
     assert moving.sum() > 100
     assert np.max(slip[moving] / speed[moving]) < 1e-3
-    assert run.extra_summary["max_slip_ratio"] < 1e-3  # every step, not only the samples
+    assert run.recording.max_slip_ratio < 1e-3  # every step, not only the samples
 
 
 def test_runs_are_bit_identical():
@@ -170,12 +170,12 @@ def test_recorded_qpos_reproduces_the_recorded_state_and_sample_times(platform):
     run = simulate(sc, platform, on_sample=lambda i, t, m, d: seen.append((i, t, d.qpos.copy())))
     assert [i for i, _, _ in seen] == list(range(run.t.size))
     np.testing.assert_array_equal([t for _, t, _ in seen], run.t)
-    np.testing.assert_array_equal(np.array([q for _, _, q in seen]), run.extra_arrays["qpos"])
+    np.testing.assert_array_equal(np.array([q for _, _, q in seen]), run.recording.qpos)
     np.testing.assert_allclose(run.t, sc.sim.output_dt * np.arange(run.t.size), atol=1e-12)
     loop = ClosedLoop(sc, platform)
     for i in (0, run.t.size // 2, run.t.size - 1):
-        loop.data.qpos[:] = run.extra_arrays["qpos"][i]
-        loop.data.qvel[:] = run.extra_arrays["qvel"][i]
+        loop.data.qpos[:] = run.recording.qpos[i]
+        loop.data.qvel[:] = run.recording.qvel[i]
         mujoco.mj_forward(loop.model, loop.data)
         np.testing.assert_allclose(loop.read_state(), run.state[i], atol=1e-12)
 
@@ -190,8 +190,8 @@ def test_summary_reports_the_platform_and_the_physics():
     for key in ("saturation_fraction", "max_lateral_slip", "max_slip_ratio", "max_contacts"):
         assert key in s
     n_act = mjcf.compile_model(run.scenario).nu
-    assert run.extra_arrays["saturated"].shape == (run.t.size, n_act)
-    assert run.extra_arrays["ctrl"].shape == (run.t.size, n_act)
+    assert run.recording.saturated.shape == (run.t.size, n_act)
+    assert run.recording.ctrl.shape == (run.t.size, n_act)
 
 
 def test_a_run_round_trips_through_its_run_directory(tmp_path):
@@ -201,9 +201,44 @@ def test_a_run_round_trips_through_its_run_directory(tmp_path):
     write_run(run, tmp_path, figures=False)
     back = load_run(tmp_path)
     assert back.backend == "mujoco" and back.outcome == run.outcome
-    assert back.extra_summary["platform"] == "wheeled"
+    assert back.platform == "wheeled"
     for name, array in run.arrays().items():
         np.testing.assert_array_equal(back.arrays()[name], array)
+
+
+# the public run-directory contract of a wheeled run (README "Outputs"), in the order written
+WHEELED_NPZ = ("t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min_S", "min_U", "qpos",
+               "qvel", "ctrl", "u_applied", "contacts", "lateral_slip", "saturated", "nu_ref", "steer",
+               "state_names", "u_names", "u_applied_names", "nu_ref_names")  # fmt: skip
+WHEELED_SUMMARY = ("backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
+                   "wall_time_s", "n_links", "samples", "random_seed", "platform", "timestep",
+                   "control_every", "physics_steps", "controller_evaluations_per_step",
+                   "real_time_factor", "saturation_fraction", "saturation_by_actuator",
+                   "max_lateral_slip", "max_slip_ratio", "max_contacts", "turn_limited_fraction",
+                   "provenance")  # fmt: skip
+
+
+def test_the_recording_is_typed_and_keeps_the_file_names(tmp_path):
+    import dataclasses
+    import json
+
+    from mm_mujoco.platforms.wheeled import WheeledRecording
+    from mm_mujoco.results import jsonable, load_run, write_run
+
+    run = simulate(short(None, 0.2), "wheeled")
+    rec = run.recording
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rec.platform = "ideal"
+    assert isinstance(rec.platform_arrays, WheeledRecording) and "turn_limited_fraction" in rec.platform_summary
+    assert list(rec.saturation_by_actuator) == list(rec.actuators)  # one order: the platform's
+    write_run(run, tmp_path, figures=False)
+    with np.load(tmp_path / "trajectory.npz") as data:
+        assert tuple(data.files) == WHEELED_NPZ
+    assert tuple(json.loads((tmp_path / "summary.json").read_text())) == WHEELED_SUMMARY
+    back = load_run(tmp_path)
+    assert back.extra_arrays == {} and back.extra_summary == {}  # all of it in the typed record
+    assert back.recording.to_json() == jsonable(rec.to_json())
+    np.testing.assert_array_equal(back.recording.platform_arrays.nu_ref, rec.platform_arrays.nu_ref)
 
 
 @pytest.mark.parametrize("every", [1, 2, 5])
@@ -220,9 +255,9 @@ def test_the_controller_runs_every_control_every_steps(every):
 def test_actuator_saturation_is_recorded():
     run = simulate(short(None, 0.2, **{"mujoco.arm_torque_max": 1.0}), "ideal")
     arm = [mjcf.compile_model(run.scenario, "ideal").actuator(f"arm{k}").id for k in (1, 2, 3)]
-    assert run.extra_summary["saturation_fraction"] > 0
-    assert run.extra_arrays["saturated"][:, arm].any()
-    assert np.all(np.abs(run.extra_arrays["ctrl"][:, arm]) <= 1.0)
+    assert run.recording.saturation_fraction > 0
+    assert run.recording.saturated[:, arm].any()
+    assert np.all(np.abs(run.recording.ctrl[:, arm]) <= 1.0)
 
 
 def test_contact_with_a_wall_is_reported(paper_scenario):
@@ -257,7 +292,7 @@ def test_a_physical_contact_ends_the_run_as_collision(platform):
     run = simulate(sc, platform)
     assert run.outcome == "collision"
     assert run.message.startswith("contact chassis_box – ellipse0 at t = 0.000")
-    assert run.extra_arrays["contacts"][-1] > 0
+    assert run.recording.contacts[-1] > 0
 
 
 def test_a_mujoco_warning_ends_the_run_as_diverged(monkeypatch):
@@ -305,5 +340,5 @@ def test_closed_loop_runs_a_second_among_obstacles_without_warnings(cluttered, p
 def test_paper_scenario_reaches_the_target_without_contact(paper_scenario, platform):
     run = simulate(paper_scenario, platform)
     assert run.outcome == "reached", run.message
-    assert run.extra_summary["max_contacts"] == 0
+    assert run.recording.max_contacts == 0
     assert np.all(run.minima[:, :3] > 0)

@@ -56,6 +56,13 @@ def test_every_platform_provides_model_kernels_and_records(paper_scenario, name)
 
 
 @pytest.mark.parametrize("name", platform_names())
+def test_the_platform_knows_its_actuators_in_the_compiled_models_order(paper_scenario, name):
+    model = mjcf.compile_model(paper_scenario, name)
+    compiled = tuple(model.actuator(a).name for a in range(model.nu))
+    assert get_platform(name).actuator_names(paper_scenario.n) == compiled
+
+
+@pytest.mark.parametrize("name", platform_names())
 def test_the_names_the_code_reads_exist_in_every_model(paper_scenario, name):
     model = mjcf.compile_model(paper_scenario, name)
     assert model.body(names.CHASSIS) and model.body(names.ENVIRONMENT)

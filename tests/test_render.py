@@ -6,6 +6,7 @@ Videos are tiny (160x120 / 320x240) and runs short (sim.t_max = 2 s) to keep the
 from __future__ import annotations
 
 import ctypes.util
+import dataclasses
 import math
 import os
 import shutil
@@ -221,7 +222,7 @@ def test_robot_pixels_sit_where_the_overview_camera_projects_the_platform(video_
 
     model = compile_model(run.scenario)
     with render.FrameRenderer(model, SIZE) as renderer:
-        renderer.set_qpos(run.extra_arrays["qpos"][0])
+        renderer.set_qpos(run.recording.qpos[0])
         cam = renderer.camera_id("overview")
         renderer.update_scene(cam)
         ids = renderer.segmentation()
@@ -325,7 +326,7 @@ def test_render_refuses_a_run_without_qpos(video_run, tmp_path):
     from mm_mujoco.results import write_run
 
     run_dir = copy_run(out, tmp_path / "no_qpos")
-    stripped = type(run)(**{**run.__dict__, "extra_arrays": {}})
+    stripped = dataclasses.replace(run, recording=None)
     write_run(stripped, run_dir, figures=False)
     with pytest.raises(RenderError, match="no recorded qpos"):
         render.render_run_dir(run_dir)

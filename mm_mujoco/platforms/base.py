@@ -33,6 +33,8 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
+from .. import names
+
 _KERNELS: dict[type, dict[str, Callable[..., Any]]] = {}
 _HOOKS = ("heading", "control_start", "reference", "actuate", "record")
 
@@ -43,6 +45,8 @@ class Platform:
     name: ClassVar[str]
     description: ClassVar[str]
     extra_arrays: ClassVar[tuple[str, ...]] = ()  # names of the recording's fields, in order
+    summary_keys: ClassVar[tuple[str, ...]] = ()  # the keys of :meth:`summary`
+    gear_actuators: ClassVar[tuple[str, ...]] = ()  # actuators :meth:`add_running_gear` adds, in order
 
     def __repr__(self) -> str:
         return f"<platform {self.name}>"
@@ -73,11 +77,20 @@ class Platform:
         """Arrays for :attr:`extra_arrays`, one row per sample."""
         raise NotImplementedError
 
+    @property
+    def recording_type(self) -> type:
+        """The NamedTuple class of :meth:`allocate_recording` (fields :attr:`extra_arrays`)."""
+        return type(self.allocate_recording(0))
+
+    def actuator_names(self, n: int) -> tuple[str, ...]:
+        """Actuator names in the compiled model's order: the n arm actuators, then the running gear's."""
+        return (*(names.arm_actuator(k) for k in range(1, n + 1)), *self.gear_actuators)
+
     def set_reference(self, ps: NamedTuple, nu_ref: tuple[float, float]) -> None:
         """Override the reference model's platform speeds (v, ω) (tests, calibration)."""
 
     def summary(self, loop: Any, steps: int) -> dict[str, Any]:
-        """The platform's summary keys of a finished run."""
+        """The platform's summary (keys :attr:`summary_keys`) of a finished run."""
         return {}
 
 

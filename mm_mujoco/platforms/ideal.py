@@ -56,6 +56,7 @@ class IdealRecording(NamedTuple):
 class IdealPlatform(Platform):
     name = "ideal"
     description = "the chassis on planar joints (x, y, yaw), no sideslip by inverse dynamics"
+    gear_actuators = (X_ACTUATOR, Y_ACTUATOR, YAW_ACTUATOR)
 
     # ---------------------------------------------------------------- MJCF
     def add_chassis(self, builder: Any) -> Any:

@@ -91,6 +91,8 @@ class WheeledPlatform(Platform):
     name = "wheeled"
     description = "a car: driven rear wheels and Ackermann-steered front wheels on the ground"
     extra_arrays = WheeledRecording._fields
+    summary_keys = ("turn_limited_fraction",)
+    gear_actuators = (*DRIVE, *STEER)
 
     # ---------------------------------------------------------------- MJCF
     def add_chassis(self, builder: Any) -> Any:
