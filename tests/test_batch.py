@@ -373,16 +373,23 @@ def test_dask_executor_gives_the_same_rows_as_the_process_pool(reference, tmp_pa
 
 @pytest.mark.slow
 def test_dask_executor_kills_a_run_over_its_wall_limit(tmp_path):
+    """No wall-clock race: the run to kill never finishes (so it is over any limit on any
+    machine), and the runs that must pass finish a 1 s simulation under a 600 s limit."""
     distributed = pytest.importorskip("distributed")
-    batch = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
-             "run": {"backend": "ode", "wall_limit_s": 2}}  # fmt: skip
+    tight = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
+             "run": {"backend": "ode", "wall_limit_s": 1}}  # fmt: skip
+    loose = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0]},
+             "run": {"backend": "ode", "wall_limit_s": 600}}  # fmt: skip
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:  # fmt: skip
-        run_batch(batch, tmp_path, executor="dask", address=cluster.scheduler_address,
+        run_batch(tight, tmp_path / "tight", executor="dask", address=cluster.scheduler_address,
                   progress=False, runner=hanging)  # fmt: skip
-    rows = read_rows(tmp_path)  # the runs that finish went through a child process each
-    assert rows[2]["outcome"] == "timeout_wall"
-    assert all(r["outcome"] not in ("error", "timeout_wall") and r["t_final"] == 1.0 for r in rows[:2])
+        run_batch(loose, tmp_path / "loose", executor="dask", address=cluster.scheduler_address,
+                  progress=False)  # fmt: skip
+    assert read_rows(tmp_path / "tight")[2]["outcome"] == "timeout_wall"  # whatever runs 0-1 did
+    rows = read_rows(tmp_path / "loose")  # both went through a child process each
+    assert [r["outcome"] in ("error", "timeout_wall") for r in rows] == [False, False]
+    assert all(r["t_final"] == 1.0 for r in rows)
 
 
 @pytest.mark.slow
