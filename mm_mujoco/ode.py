@@ -6,6 +6,7 @@ The run ends with a recorded outcome, never an exception (the rules: :mod:`mm_mu
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -19,6 +20,9 @@ from .results import Run
 from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
+# The solver is stuck when this many steps advance the time by less than this in all: the
+# closed loop at a barrier (a normal step here is 1e-4..1e-1 s; stuck ones are 1e-12..1e-9 s).
+_STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
 __all__ = ["propagate", "simulate"]
 
 
@@ -37,30 +41,42 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
     )
     avoid_args = family_minima_kernel_args(params)
+    rules = outcomes.Rules(scenario)
     times = [0.0]
     states = [scenario.initial_state.copy()]
     next_sample = sim.output_dt
     outcome, message = None, ""
+    last = (0.0, scenario.initial_state.copy())  # the last finite step end
+    recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
     while outcome is None:
-        step_message = solver.step()
+        try:
+            step_message = solver.step()
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # BDF: NaN in its LU
+            step_message = f"{type(exc).__name__}: {exc}"
+            solver.status = "failed"
         t, x = solver.t, solver.y
-        if solver.status == "failed":
-            outcome, message = outcomes.solver_failure(t, step_message)
+        if solver.status == "failed" or not np.all(np.isfinite(x)):
+            outcome, message = _broken_step(step_message if solver.status == "failed" else None, last)
             break
+        last = (t, x.copy())
+        recent.append(t)
+        if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
+            ending = outcomes.barrier_reached(scenario, state_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
+            outcome, message = ending
         if next_sample <= t:
             dense = solver.dense_output()
             while next_sample <= t:
                 times.append(next_sample)
                 states.append(dense(next_sample))
                 next_sample = sim.output_dt * (len(times))
-        outcome = outcomes.classify(scenario, x, state_minima(avoid_args, x))
+        outcome = outcome or rules.check(t, x, state_minima(avoid_args, x))
         if outcome is None and solver.status == "finished":
             outcome = Outcome.TIMEOUT
         if progress is not None:
             progress(t)
-    if times[-1] < solver.t:
-        times.append(solver.t)
-        states.append(solver.y.copy())
+    if times[-1] < last[0]:
+        times.append(last[0])
+        states.append(last[1])
     t_arr = np.asarray(times)
     state_arr = np.asarray(states)
     u, lyap, ldot, minima = sample_signals(params, state_arr)
@@ -71,6 +87,14 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
         extra_summary={"solver": sim.method, "solver_steps": int(getattr(solver, "nfev", 0))},
     )  # fmt: skip
+
+
+def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[Outcome, str]:
+    """A step that failed or left the state non-finite: the run ends at the last finite step end
+    (which the caller records), as ``diverged``."""
+    if failure is not None:
+        return outcomes.solver_failure(last[0], failure)
+    return Outcome.DIVERGED, f"non-finite state after t = {last[0]:.6g} s (the last finite state is recorded)"
 
 
 def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarray:

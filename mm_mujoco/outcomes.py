@@ -68,6 +68,8 @@ CONSTRAINT_FAMILIES = (3, 4)  # S, U
 # The MuJoCo kernel's pre-check hands a slow state to classify when max|G/δ| < this × stall_tol
 # (G is evaluated at the controller's start state there, so it keeps a 100× margin).
 STALL_PRECHECK_MARGIN = 100.0
+ZERO_ULPS = 64.0  # a barrier within this many ulps of its terms' size has reached zero
+BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 if it is this near
 
 
 class Ending(NamedTuple):
@@ -92,16 +94,57 @@ def at_rest(scenario: Scenario, state: np.ndarray) -> bool:
     return bool(np.max(np.abs(state[scenario.n + 3 :])) < scenario.sim.speed_tol)
 
 
+def barrier_scales(scenario: Scenario) -> np.ndarray:
+    """(5,) the size of the terms each avoidance family W, EO, RO, S, U is a difference of:
+    W: positions ~ the workspace; EO: ½(Â + B̂ − 1) ~ 1; RO: ½(|p − c|² − r²) ~ r²; S: angles ~ π;
+    U: ½(ν_max² − ν²)."""
+    return np.array([
+        float(np.max(scenario.workspace)), 1.0, float(np.max(scenario.radii)) ** 2, math.pi,
+        0.5 * float(np.max(scenario.nu_max)) ** 2,
+    ])  # fmt: skip
+
+
+def barrier_floors(scenario: Scenario) -> np.ndarray:
+    """(5,) the value at or below which each family has reached zero.
+
+    In float64 a barrier can approach 0 only to within a few ulps of its terms' size: with
+    ``gains.delta: 100`` the paper run (LSODA) holds U at 8.9e-15 (1.4 ulp of ½ω0max²) while the
+    solver's step collapses to 1e-12 s, and the state then turns non-finite. Within
+    :data:`ZERO_ULPS` ulps of :func:`barrier_scales` the barrier is at zero.
+    """
+    return ZERO_ULPS * np.finfo(float).eps * barrier_scales(scenario)
+
+
+def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: float) -> Ending:
+    """ODE: the solver's steps collapsed (``step`` [s] on average) while approaching a barrier.
+
+    Near a barrier the closed loop becomes so stiff that the solver creeps towards zero without
+    ever stepping onto it (Radau with ``gains.delta: 100``: steps of 1e-10 s at U = 2.5e-6); the
+    family closest to zero relative to its scale is the one being reached.
+    """
+    relative = np.asarray(minima, dtype=float) / barrier_scales(scenario)
+    f = int(np.argmin(relative))
+    if relative[f] > BARRIER_NEAR:
+        return Ending(Outcome.DIVERGED, f"the solver's steps collapsed to {step:.2g} s at t = {t:.6g} s")
+    outcome = Outcome.COLLISION if f in COLLISION_FAMILIES else Outcome.CONSTRAINT_VIOLATION
+    return Ending(outcome, f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: "
+                           f"the solver's steps collapsed to {step:.2g} s")  # fmt: skip
+
+
 def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
     """The outcome a state ends the run with, or None to go on (both backends).
 
-    ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``.
+    ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
+    :func:`barrier_floors` value has reached zero. ``stalled`` here is the instantaneous
+    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``.
     """
     if not np.all(np.isfinite(state)):
         return Outcome.DIVERGED
-    if np.any(minima[list(COLLISION_FAMILIES)] <= 0):
+    floors = barrier_floors(scenario)
+    hit = minima <= floors
+    if np.any(hit[list(COLLISION_FAMILIES)]):
         return Outcome.COLLISION
-    if np.any(minima[list(CONSTRAINT_FAMILIES)] <= 0):
+    if np.any(hit[list(CONSTRAINT_FAMILIES)]):
         return Outcome.CONSTRAINT_VIOLATION
     if not at_rest(scenario, state):
         return None
@@ -111,6 +154,33 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outco
     if np.max(np.abs(big_g / scenario.params.delta)) < scenario.sim.stall_tol:
         return Outcome.STALLED
     return None
+
+
+class Rules:
+    """The outcome rules of one run, with their memory: since when the stall condition has held.
+
+    ``check(t, state, minima)`` is :func:`classify` except that ``stalled`` is returned only once
+    the condition has held without a break for ``sim.stall_dwell`` seconds; the caller must pass
+    every state it checks, in time order (a state not passed breaks the hold: ``interrupt()``).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.dwell = scenario.sim.stall_dwell
+        self.stall_since: float | None = None
+
+    def check(self, t: float, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
+        outcome = classify(self.scenario, state, minima)
+        if outcome != Outcome.STALLED:
+            self.stall_since = None
+            return outcome
+        if self.stall_since is None:
+            self.stall_since = t
+        return outcome if t - self.stall_since >= self.dwell else None
+
+    def interrupt(self) -> None:
+        """A state that was not checked (it could not end the run): the stall hold breaks."""
+        self.stall_since = None
 
 
 def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.ndarray, t: float) -> str:
@@ -123,7 +193,7 @@ def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.nda
     if outcome == Outcome.TIMEOUT:
         return f"t_max = {t:.1f} s reached {dist:.2f} m from the target"
     if outcome in (Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION):
-        fam = [FAMILIES[i] for i in range(5) if minima[i] <= 0]
+        fam = [FAMILIES[i] for i in range(5) if minima[i] <= barrier_floors(scenario)[i]]
         return f"avoidance function(s) {', '.join(fam)} ≤ 0 at t = {t:.3f} s"
     return f"non-finite state at t = {t:.3g} s"
 

@@ -60,6 +60,10 @@ class SimSettings:
     atol: float = 1e-10
     speed_tol: float = 1e-2  # reached/stalled: every |ν_r| below this
     stall_tol: float = 1e-4  # stalled: every |G_r/δ_r| below this, outside the target
+    # [s] stalled: ... and held that long without a break (|G/δ| dips below stall_tol while the
+    # links still settle, time constant ~26 s; over seeds 0-7 of the paper layout every dip that
+    # broke again ended within 20 s). 0 gives the instantaneous rule.
+    stall_dwell: float = 20.0
 
 
 @dataclass(frozen=True, slots=True)
