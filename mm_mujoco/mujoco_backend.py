@@ -35,7 +35,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
 from .results import Run
 from .rundir import write_atomic
@@ -94,6 +94,7 @@ def simulate(
     # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
     stride = sps if on_sample is not None else sps * PROGRESS_EVERY
     ending: Ending | None = None
+    rules = _Watch(scenario)
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
         code = loop.advance(min(next_return, k_max))
@@ -107,7 +108,7 @@ def simulate(
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        ending = _ending(scenario, loop, code, k >= k_max)
+        ending = _ending(scenario, loop, code, k >= k_max, rules)
         if ending is not None:
             loop.record_now()
         if k >= next_return:
@@ -124,7 +125,22 @@ def simulate(
     return _finish(scenario, loop, ending, loop_wall, start_wall)
 
 
-def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> Ending | None:
+class _Watch(Rules):
+    """The outcome rules over the kernel's CHECK returns: a physics step the kernel did not flag
+    (between two returns) could not end the run, so it breaks a stall's hold."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        self.last_k = -2
+
+    def check_step(self, k: int, t: float, state, minima) -> Outcome | None:
+        if k != self.last_k + 1:
+            self.interrupt()
+        self.last_k = k
+        return self.check(t, state, minima)
+
+
+def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool, rules: _Watch) -> Ending | None:
     """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
@@ -132,7 +148,7 @@ def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> 
     if code == NONFINITE:
         return non_finite(t)
     if code == CHECK or at_t_max:  # the kernel flags every state classify could end
-        outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
+        outcome = rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
         if outcome is None and at_t_max:
             outcome = Outcome.TIMEOUT
         return None if outcome is None else Ending(outcome, "")
