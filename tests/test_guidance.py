@@ -1,0 +1,194 @@
+"""The guidance config block, its registry, and guided legs in the ODE backend."""
+
+import numpy as np
+import pytest
+
+import mm_mujoco as mm
+from mm_mujoco import config
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.guidance import MODES, get_mode, mode_names
+from mm_mujoco.guidance import planner
+
+from conftest import chain_config
+
+
+def test_default_is_mode_none_with_no_waypoints(paper_scenario):
+    assert paper_scenario.guidance.mode == "none"
+    assert paper_scenario.guidance.waypoints.shape == (0, 2)
+    np.testing.assert_array_equal(get_mode("none").leg_targets(paper_scenario), [paper_scenario.target_center])
+
+
+def test_registry_names_every_mode():
+    assert mode_names() == ("none", "route") == tuple(MODES)
+    with pytest.raises(KeyError, match="guidance.mode"):
+        get_mode("zigzag")
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "fragment"),
+    [
+        ("guidance.mode", "zigzag", "guidance.mode"),
+        ("guidance.on_stall", "wait", "guidance.on_stall"),
+        ("guidance.grid", 0.0, "guidance.grid"),
+        ("guidance.grid", 20.0, "guidance.grid"),
+        ("guidance.margin", -1.0, "guidance.margin"),
+        ("guidance.spacing", "far", "guidance.spacing"),
+        ("guidance.switch_radius", -2, "guidance.switch_radius"),
+        ("guidance.waypoints", [[10.0, 10.0], [49.0, 45.0]], "only with guidance.mode: route"),
+        ("guidance.waypoints", "none", "guidance.waypoints"),
+        ("guidance.colour", 1, "guidance.colour"),
+    ],
+)
+def test_bad_guidance_is_one_line_naming_the_field(key, value, fragment):
+    with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")) as err:
+        mm.load_scenario(overrides=[(key, value)])
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("waypoints", "fragment"),
+    [([[10.0, 10.0], [40.0, 40.0]], "must be target.center"),
+     ([[60.0, 10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]: .* outside"),
+     ([[10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]")],
+)  # fmt: skip
+def test_recorded_waypoints_are_checked(waypoints, fragment):
+    with pytest.raises(ConfigError, match=fragment):
+        mm.load_scenario(overrides=[("guidance.mode", "route"), ("guidance.waypoints", waypoints)])
+
+
+def test_route_is_planned_once_and_recorded_so_a_rerun_does_not_replan(tmp_path, monkeypatch):
+    planned = mm.load_scenario(overrides=[("guidance.mode", "route")])
+    assert planned.guidance.planning_time_s is not None
+    assert planned.guidance.waypoints.shape[0] > 2
+    assert not planned.guidance.waypoints.flags.writeable
+    np.testing.assert_array_equal(planned.guidance.waypoints[-1], planned.target_center)
+    config.save_scenario(planned, tmp_path / "scenario.yaml")
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("replanned")
+
+    monkeypatch.setattr("mm_mujoco.guidance.modes.plan_route", refuse)
+    again = mm.load_scenario(tmp_path / "scenario.yaml")
+    assert again == planned and again.guidance.planning_time_s is None
+    np.testing.assert_array_equal(again.guidance.waypoints, planned.guidance.waypoints)
+
+
+def test_a_scenario_with_no_route_is_a_config_error():
+    raw = chain_config(3, obstacles={"rods": [{"start": [25.0, 0.0], "end": [25.0, 50.0]}]},
+                       guidance={"mode": "route"})  # fmt: skip
+    with pytest.raises(planner.NoRouteError, match="guidance: no route"):
+        mm.load_scenario(raw)
+
+
+# ---------------------------------------------------------------- guided legs in the ODE backend
+def wall_scene(mode, **guidance):
+    """A rod wall between start and target: the faithful controller stalls against it."""
+    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
+                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+                       guidance={"mode": mode, **guidance}, sim={"t_max": 400.0})  # fmt: skip
+    return mm.load_scenario(raw)
+
+
+@pytest.fixture(scope="module")
+def guided_run():
+    return simulate_ode(wall_scene("route"))
+
+
+def simulate_ode(scenario):
+    from mm_mujoco.guidance.ode_legs import simulate
+
+    return simulate(scenario)
+
+
+def leg_index(run):
+    return np.searchsorted(np.asarray(run.extra_summary["switch_times"]), run.t, side="left")
+
+
+def test_guided_run_reaches_the_target_through_its_legs(guided_run):
+    run = guided_run
+    waypoints = run.scenario.guidance.waypoints
+    assert run.outcome == "reached"
+    assert run.extra_summary["legs"] == len(waypoints) > 2
+    assert run.extra_summary["legs_completed"] == len(waypoints) - 1
+    assert run.extra_summary["skipped_legs"] == []
+    assert np.all(np.diff(run.extra_summary["switch_times"]) >= 0)
+    assert run.extra_summary["route_length"] > 16.0
+
+
+def test_target_per_sample_is_the_active_waypoint(guided_run):
+    run = guided_run
+    target = run.extra_arrays["target"]
+    assert target.shape == (run.t.size, 2)
+    np.testing.assert_array_equal(target, run.scenario.guidance.waypoints[leg_index(run)])
+    np.testing.assert_array_equal(target[-1], run.scenario.target_center)
+
+
+def test_hand_over_happens_at_the_switch_radius(guided_run):
+    run = guided_run
+    legs, radius = leg_index(run), run.scenario.guidance.switch_radius
+    dist = np.hypot(*(run.state[:, :2] - run.extra_arrays["target"]).T)
+    for j in range(legs.max()):
+        assert dist[legs == j].min() >= radius - 0.05  # still approaching p_j
+        first_next = np.argmax(legs == j + 1)
+        assert np.hypot(*(run.state[first_next, :2] - run.scenario.guidance.waypoints[j])) < radius + 0.05
+
+
+def test_lyapunov_never_rises_within_a_leg(guided_run):
+    """L of the active leg recomputed from the states (Theorem 1 holds leg by leg)."""
+    from mm_mujoco.controller import evaluate
+
+    run = guided_run
+    params = run.scenario.params
+    lyap = np.array([evaluate(params._replace(target=p), x).L
+                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
+    np.testing.assert_allclose(lyap, run.L, rtol=1e-12)
+    legs = leg_index(run)
+    for j in np.unique(legs):
+        values = lyap[legs == j]
+        assert np.all(np.diff(values) <= 1e-9 * np.maximum(1.0, np.abs(values[:-1])))
+
+
+@pytest.mark.slow
+def test_faithful_stalls_where_guided_arrives(guided_run):
+    assert simulate_ode(wall_scene("none")).outcome == "stalled"
+    assert guided_run.outcome == "reached"
+
+
+@pytest.mark.parametrize(("on_stall", "outcome"), [("skip", "reached"), ("stop", "stalled")])
+def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome):
+    # the first waypoint sits inside an ellipse: that leg can only stall
+    raw = chain_config(3, target={"center": [20.0, 8.0], "radius": 0.5},
+                       obstacles={"ellipses": [{"center": [12.0, 9.0], "axes": [1.0, 1.0], "angle": 0.0}]},
+                       guidance={"mode": "route", "waypoints": [[12.0, 9.0], [20.0, 8.0]],
+                                 "switch_radius": 0.5, "on_stall": on_stall},
+                       sim={"t_max": 300.0, "stall_tol": 1e-2, "speed_tol": 0.05})  # fmt: skip
+    run = simulate_ode(mm.load_scenario(raw))
+    assert run.outcome == outcome
+    if on_stall == "skip":
+        assert run.extra_summary["skipped_legs"] == [0] and len(run.extra_summary["switch_times"]) == 1
+    else:
+        assert run.extra_summary["legs_completed"] == 0 and "leg 1 of 2" in run.message
+
+
+def test_look_ahead_hands_over_to_the_farthest_waypoint_in_clear_sight():
+    from mm_mujoco.guidance.legs import Legs
+
+    raw = chain_config(3, target={"center": [40.0, 5.0], "radius": 0.5},
+                       guidance={"mode": "route", "lookahead": 10.0, "spacing": 3.0})  # fmt: skip
+    raw["initial"]["ee"] = [5.0, 5.0]
+    legs = Legs.of(mm.load_scenario(raw))
+    assert legs.hand_over(legs.scenario.initial_state, 0.0)
+    dist = np.hypot(*(legs.targets - [5.0, 5.0]).T)
+    assert legs.active == np.flatnonzero(dist <= 10.0).max()  # a straight, open route
+    assert legs.switch_times == [0.0] * legs.active
+
+
+def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run):
+    from mm_mujoco.guidance.planner import clearance, min_clearance_along
+
+    run = simulate_ode(wall_scene("route", lookahead=10.0))
+    assert run.outcome == "reached" and run.t_final < guided_run.t_final
+    clear = clearance(run.scenario, run.scenario.guidance.grid)
+    legs, target = leg_index(run), run.extra_arrays["target"]
+    for i in np.flatnonzero(np.diff(legs)) + 1:  # the first sample of each new leg
+        assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5
