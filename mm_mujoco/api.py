@@ -63,13 +63,15 @@ def execute(
     if video is not None and backend != "mujoco":
         raise ConfigError("video: needs backend='mujoco'")
     with RunDir(out_dir) as run_dir:
-        run = _run_into(run_dir.stage, scenario, backend, platform, video, figures, progress)
+        run = run_into(run_dir.stage, scenario, backend, platform, video, figures, progress)
         run_dir.commit()
     return run
 
 
-def _run_into(out: Path, scenario: Scenario, backend: str, platform: str | None,
-              video: dict[str, Any] | None, figures: bool, progress: Callable[[float], None] | None) -> Run:  # fmt: skip
+def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str | None = None,
+             video: dict[str, Any] | None = None, figures: bool = True,
+             progress: Callable[[float], None] | None = None) -> Run:  # fmt: skip
+    """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir)."""
     save_scenario(scenario, out / "scenario.yaml")
     if backend == "mujoco":
         from .mujoco_backend import write_model_xml

@@ -32,7 +32,7 @@ import json
 import os
 import time
 from collections import Counter
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,6 +67,7 @@ from .batch_workers import (
 from .errors import ConfigError
 from .outcomes import BATCH_FAILURES
 from .results import jsonable, write_json
+from .rundir import atomic_file, exclusive
 
 FAILED = tuple(str(o) for o in BATCH_FAILURES)  # outcomes of runs that did not finish a simulation
 
@@ -115,14 +116,12 @@ def _finished(out: Path, tasks: Sequence[Task]) -> dict[str, BatchRow]:
 def write_csv(path: Path, rows: Sequence[BatchRow], keys: Sequence[str]) -> None:
     """``results.csv``: run_id, the swept keys, the result fields (lists as JSON, None empty)."""
     columns = ["run_id", *keys, *RESULT_FIELDS]
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_file(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
             flat = row.to_json()
             writer.writerow([_csv_cell(flat.get(c)) for c in columns])
-    os.replace(tmp, path)
 
 
 def _csv_cell(value: Any) -> Any:
@@ -133,17 +132,29 @@ def _csv_cell(value: Any) -> Any:
     return value
 
 
-@contextlib.contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """One batch process per output directory (the lock dies with its process)."""
-    import fcntl
+def _locked(out: Path) -> contextlib.AbstractContextManager[None]:
+    """One batch process per output directory (the lock dies with its process; the lock file is
+    removed when the batch ends)."""
+    return exclusive(out / ".batch.lock", f"out_dir: {out}", by="batch")
 
-    with (out / ".batch.lock").open("w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise ConfigError(f"out_dir: another batch is running in {out}") from None
-        yield
+
+def drop_torn_line(path: Path) -> bool:
+    """Cut a torn last line (a kill or a full disk mid-append) off ``results.jsonl``.
+
+    Without this the next append is glued onto the fragment and both rows are lost; the run of
+    the torn row has no row now, so it runs again. Returns whether a line was dropped.
+    """
+    if not path.is_file():
+        return False
+    data = path.read_bytes()
+    head, _, last = data.rpartition(b"\n")
+    if not last:
+        return False
+    with path.open("r+b") as fh:
+        fh.truncate(len(head) + 1 if head or data.startswith(b"\n") else 0)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return True
 
 
 def _claim(out: Path, spec: BatchSpec, tasks: Sequence[Task]) -> None:
@@ -182,6 +193,8 @@ class BatchResult:
     wilson95: tuple[float, float]
     wall_time_s: float
     worker_start_s: list[float] = field(default_factory=list)  # process pool: spawn+import+warm-up
+    kept_failed: int = 0  # error/timeout_wall rows of earlier calls kept (not retried)
+    torn_line_dropped: bool = False  # results.jsonl ended in a torn line (its run was redone)
 
     @property
     def failed(self) -> int:
@@ -224,17 +237,21 @@ def execute_tasks(
     address: str | None = None,
     progress: bool = True,
     runner: Runner = run_task,
+    retry_errors: bool = False,
 ) -> tuple[int, list[float]]:
     """Run the tasks not yet finished in ``out_dir`` and append their rows to results.jsonl.
 
     ``runner`` is the function a worker calls per task (a module-level function, so that it can
-    be pickled to spawned processes); tests substitute one.
+    be pickled to spawned processes); tests substitute one. ``retry_errors`` runs again the
+    tasks recorded as ``error`` or ``timeout_wall`` (their new row supersedes the old one).
 
     Returns:
         (runs executed by this call, the process-pool workers' start times [s]).
     """
     out = Path(out_dir)
     done = _finished(out, tasks)
+    if retry_errors:
+        done = {k: row for k, row in done.items() if not outcomes.is_failure(row.outcome)}
     todo = [t for t in tasks if t.run_id not in done]
     recorder = _Recorder(out, len(tasks), done, progress)
     try:
@@ -266,6 +283,7 @@ def run_batch(
     address: str | None = None,
     progress: bool = True,
     runner: Runner = run_task,
+    retry_errors: bool = False,
 ) -> BatchResult:
     """Run (or resume) a batch into ``out_dir``: ``mm-mujoco batch BATCH.yaml --out DIR``.
 
@@ -282,6 +300,7 @@ def run_batch(
         address: a Dask scheduler address (``tcp://host:8786``); None starts a local cluster.
         progress: show a progress bar (only on a terminal).
         runner: the per-task function (tests substitute one).
+        retry_errors: run again the runs recorded as ``error`` or ``timeout_wall``.
 
     Raises:
         ConfigError: bad batch input, before any run starts (one line naming the axis and value).
@@ -296,24 +315,28 @@ def run_batch(
     tasks = expand(spec, out / "runs")
     validate(spec, tasks)
     (out / "runs").mkdir(parents=True, exist_ok=True)
+    ids = {t.run_id for t in tasks}
     with _locked(out):
         _claim(out, spec, tasks)
         _remove_tmp(out / "runs")  # left by a killed batch: never counted as done
+        torn = drop_torn_line(out / "results.jsonl")
+        before = {r["run_id"]: r["outcome"] for r in read_rows(out) if r["run_id"] in ids}
         try:
             executed, starts = execute_tasks(
                 tasks, out, workers=workers or default_workers(), executor=executor,
-                address=address, progress=progress, runner=runner,
+                address=address, progress=progress, runner=runner, retry_errors=retry_errors,
             )  # fmt: skip
         finally:
-            ids = {t.run_id for t in tasks}
             rows = [BatchRow.from_json(r) for r in read_rows(out) if r["run_id"] in ids]
-            write_csv(out / "results.csv", rows, spec.keys)
+            write_csv(out / "results.csv", rows, spec.keys)  # rebuilt from results.jsonl, whole
+            _remove_tmp(out / "runs")
         summary = write_report(out, spec, tasks, rows)
+    kept = 0 if retry_errors else sum(outcomes.is_failure(o) for o in before.values())
     return BatchResult(
         out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
         outcomes=dict(Counter(str(r.outcome) for r in rows)), success_rate=summary["success"]["rate"],
         wilson95=tuple(summary["success"]["wilson95"]), wall_time_s=time.perf_counter() - start,
-        worker_start_s=starts,
+        worker_start_s=starts, kept_failed=kept, torn_line_dropped=torn,
     )  # fmt: skip
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 from .api import BACKENDS
 from .config import load_scenario, load_yaml
+from .bounds import grid_size, range_length
 from .errors import ConfigError, UnknownKeyError
 from .outcomes import Outcome
 from .platforms import get_platform, platform_names
@@ -143,6 +144,7 @@ def _read_axes(sweep: Any, zipped: Any) -> tuple[Axis, ...]:
             continue
         seen.add(group)
         axes.append(Axis(group, tuple(zip(*(lists[k] for k in group), strict=True))))
+    grid_size(len(axis.values) for axis in axes)  # before any scenario is built or validated
     return tuple(axes)
 
 
@@ -164,6 +166,7 @@ def _expand_range(spec: Any, where: str) -> list[int]:
         raise ConfigError(
             f"{where}.range: expected [start, stop] or [start, stop, step] integers, got {spec!r}"
         )
+    range_length(spec, f"{where}.range")  # before building the list: [0, 10**12] is refused here
     return list(range(*spec))
 
 

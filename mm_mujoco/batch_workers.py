@@ -28,9 +28,10 @@ from typing import Any
 
 from .batch_spec import BatchRow, Task
 from .config import load_scenario
-from .errors import ConfigError
+from .errors import ConfigError, RunDirError
 from .outcomes import Outcome
 from .results import write_json
+from .rundir import RunDir, remove_leftovers
 
 ROW_FILE = "batch_row.json"
 TMP_PREFIX = ".tmp-"
@@ -46,39 +47,32 @@ Runner = Callable[[Task], BatchRow]
 
 
 def run_task(task: Task) -> BatchRow:
-    """Run one task into ``runs/<run_id>`` through :func:`mm_mujoco.api.execute`; its row.
+    """Run one task into ``runs/<run_id>`` as a :class:`~mm_mujoco.rundir.RunDir` transaction
+    (with its ``batch_row.json``); its row.
 
-    The run is written into a temporary sibling directory, and renamed when complete, so a run
-    directory either is complete or does not exist. An exception becomes an ``error`` row.
+    A run folder therefore either is complete or does not exist. An exception becomes an
+    ``error`` row.
     """
-    from .api import execute
+    from .api import run_into
 
     start = time.perf_counter()
-    runs = Path(task.runs_dir)
-    tmp = runs / f"{TMP_PREFIX}{task.run_id}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+    final = Path(task.runs_dir) / task.run_id
     try:
         scenario = load_scenario(task.base, overrides=task.overrides)
         opts = task.options
-        run = execute(scenario, tmp, backend=opts.backend, platform=opts.platform,
-                      video=opts.video, figures=opts.figures)  # fmt: skip
-        row = result_row(task, run.summary(), time.perf_counter() - start)
-        write_json(tmp / ROW_FILE, row.to_json())
-        return _publish(tmp, runs / task.run_id, row)
+        with RunDir(final) as run_dir:
+            run = run_into(run_dir.stage, scenario, backend=opts.backend, platform=opts.platform,
+                           video=opts.video, figures=opts.figures)  # fmt: skip
+            row = result_row(task, run.summary(), time.perf_counter() - start)
+            write_json(run_dir.path(ROW_FILE), row.to_json())
+            run_dir.commit()
+        return row
+    except RunDirError:
+        if (final / ROW_FILE).is_file():  # another process (a Dask retry) finished the same run
+            return BatchRow.from_json(json.loads((final / ROW_FILE).read_text()))
+        raise
     except Exception as exc:  # noqa: BLE001 -- any failure of one run is recorded, the batch goes on
-        shutil.rmtree(tmp, ignore_errors=True)
         return failed_row(task, Outcome.ERROR, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
-
-
-def _publish(tmp: Path, final: Path, row: BatchRow) -> BatchRow:
-    try:
-        os.rename(tmp, final)
-    except OSError:
-        existing = final / ROW_FILE
-        if not existing.is_file():
-            raise
-        shutil.rmtree(tmp, ignore_errors=True)  # another process finished the same run first
-        return BatchRow.from_json(json.loads(existing.read_text()))
-    return row
 
 
 def result_row(task: Task, summary: Mapping[str, Any], wall_time_s: float) -> BatchRow:
@@ -97,8 +91,10 @@ def failed_row(task: Task, outcome: str, message: str, wall_time_s: float) -> Ba
 
 
 def _remove_tmp(runs_dir: str | Path, run_id: str | None = None) -> None:
+    """What killed runs left in runs/ (staging folders, unheld locks): never counted as done."""
+    remove_leftovers(Path(runs_dir), run_id or "*")
     pattern = f"{TMP_PREFIX}{run_id}-*" if run_id else f"{TMP_PREFIX}*"
-    for path in Path(runs_dir).glob(pattern):
+    for path in Path(runs_dir).glob(pattern):  # the temporaries of earlier versions
         shutil.rmtree(path, ignore_errors=True)
 
 

@@ -117,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
     batch.add_argument("--executor", choices=("process", "dask"), default="process")
     batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
+    batch.add_argument("--retry-errors", action="store_true",
+                       help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)")  # fmt: skip
     return parser
 
 
@@ -210,16 +212,20 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     try:
         result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, progress=progress_enabled())  # fmt: skip
+                           address=args.address, progress=progress_enabled(),
+                           retry_errors=args.retry_errors)  # fmt: skip
     except KeyboardInterrupt as exc:
         print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
               file=sys.stderr)  # fmt: skip
         return interrupt_status(exc)
     low, high = result.wilson95
     counts = ", ".join(f"{name} {count}" for name, count in sorted(result.outcomes.items()) if count)
+    kept = (f"; {result.kept_failed} error/timeout_wall rows kept from before (--retry-errors reruns them)"
+            if result.kept_failed else "")  # fmt: skip
+    torn = "; a torn last line of results.jsonl was dropped and its run redone" if result.torn_line_dropped else ""
     print(
         f"batch: {result.total} runs ({result.executed} run now, {result.skipped} resumed); "
-        f"reached {result.success_rate:.1%} (95% CI {low:.1%}-{high:.1%}); {counts}; "
+        f"reached {result.success_rate:.1%} (95% CI {low:.1%}-{high:.1%}); {counts}{kept}{torn}; "
         f"results in {args.out}"
     )
     return EXIT_OK

@@ -28,13 +28,14 @@ import errno
 import os
 import shutil
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 
 from .errors import RunDirError
 
 RUN_MARKERS = ("scenario.yaml", "summary.json")  # a folder holding both is a run folder
+STAGING = ".staging-"  # in the name of every staging folder (``.D.staging-<pid>-<random>``)
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _AT_FDCWD = -100
 
@@ -104,11 +105,12 @@ def _holder(fd: int) -> str:
 class _Lock:
     """An exclusive, non-blocking ``flock`` on a lock file that the holder removes on release."""
 
-    def __init__(self, path: Path, what: Path) -> None:
+    def __init__(self, path: Path, what: str | Path, by: str = "run") -> None:
         self.path = path
+        self.by = by
         self.fd = self._acquire(what)
 
-    def _acquire(self, what: Path) -> int:
+    def _acquire(self, what: str | Path) -> int:
         import fcntl
 
         while True:
@@ -118,7 +120,7 @@ class _Lock:
             except BlockingIOError:
                 holder = _holder(fd)
                 os.close(fd)
-                raise RunDirError(f"{what} is in use by another run ({holder})") from None
+                raise RunDirError(f"{what} is in use by another {self.by} ({holder})") from None
             try:
                 same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
@@ -136,6 +138,34 @@ class _Lock:
             self.path.unlink()  # while still held: a waiter re-checks the inode (see _acquire)
         os.close(self.fd)
         self.fd = -1
+
+
+@contextlib.contextmanager
+def exclusive(lock_path: Path, what: str | Path, by: str = "run") -> Iterator[None]:
+    """Hold the lock file ``lock_path`` for the block (RunDirError naming the holder if taken);
+    the file is removed when the block ends."""
+    lock = _Lock(lock_path, what, by)
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def remove_leftovers(parent: Path, name: str = "*") -> None:
+    """Remove what killed runs (SIGKILL) left beside their folders in ``parent``: staging folders,
+    folders set aside mid-commit, and lock files no live process holds. ``name``: one folder's."""
+    import fcntl
+
+    for path in parent.glob(f".{name}.staging-*"):
+        shutil.rmtree(path, ignore_errors=True)
+    for path in parent.glob(f".{name}.lock"):
+        with contextlib.suppress(OSError):
+            fd = os.open(path, os.O_RDWR)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by a live run: OSError, kept
+                path.unlink()
+            finally:
+                os.close(fd)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,7 +233,7 @@ class RunDir:
             self._lock = _Lock(self.final.parent / f"{self._prefix}lock", self.shown)
             self._check_target()
             self._recover()
-            self.stage = self.final.parent / f"{self._prefix}staging-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            self.stage = self.final.parent / f".{self.final.name}{STAGING}{os.getpid()}-{uuid.uuid4().hex[:6]}"
             if self.update:
                 shutil.copytree(self.final, self.stage, copy_function=os.link)
             else:
@@ -284,8 +314,9 @@ class RunDir:
         old = sorted(parent.glob(f"{self._prefix}old-*"))
         if old and not self.final.exists():
             os.rename(old.pop(), self.final)
-        for leftover in [*old, *parent.glob(f"{self._prefix}staging-*")]:
+        for leftover in old:
             shutil.rmtree(leftover, ignore_errors=True)
+        remove_leftovers(parent, self.final.name)  # under our lock: any stage of this folder is stale
 
     def _rollback(self) -> None:
         if self.stage != self.final:
@@ -301,13 +332,5 @@ class RunDir:
         self._created = []
 
 
-def transaction(final: str | Path, work: Callable[[RunDir], object], *, update: bool = False) -> object:
-    """Run ``work(run_dir)`` inside a :class:`RunDir` and commit when it returns."""
-    with RunDir(final, update=update) as run_dir:
-        result = work(run_dir)
-        run_dir.commit()
-        return result
-
-
-__all__ = ["RUN_MARKERS", "RunDir", "atomic_file", "is_run_dir", "temporary_name", "transaction",
-           "write_atomic"]  # fmt: skip
+__all__ = ["RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive", "is_run_dir", "remove_leftovers",
+           "temporary_name", "write_atomic"]  # fmt: skip

@@ -17,9 +17,9 @@ import pytest
 import yaml
 
 import mm_mujoco
+from mm_mujoco.rundir import STAGING
 from mm_mujoco.batch import (
     ROW_FILE,
-    TMP_PREFIX,
     expand,
     load_batch,
     read_rows,
@@ -312,7 +312,7 @@ def test_a_run_over_its_wall_limit_is_killed_as_timeout_wall(tmp_path):
         rows[k]["outcome"] not in ("error", "timeout_wall") for k in ("run-0000", "run-0001", "run-0003")
     )
     assert time.perf_counter() - start < 120  # not the 600 s the run would hang
-    assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(TMP_PREFIX)]
+    assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(".")]  # no stage, no lock
 
 
 def _wait_for(predicate, timeout_s: float, what: str):
@@ -339,7 +339,7 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
     def partial_after_a_finished_run():
         if not read_rows(out):
             return None
-        return [p for p in runs.glob(f"{TMP_PREFIX}*") if (p / "trajectory.npz").is_file()]
+        return [p for p in runs.glob(f".*{STAGING}*") if (p / "trajectory.npz").is_file()]
 
     try:
         partial = _wait_for(partial_after_a_finished_run, 120, "a run in progress after a finished one")
@@ -350,14 +350,14 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
             proc.kill()
     time.sleep(1.5)  # the orphaned worker notices its parent died and exits
     done_before = {r["run_id"] for r in read_rows(out)}
-    assert partial[0].name.split("-", 1)[1].rsplit("-", 2)[0] not in done_before
-    finished_dirs = [p for p in runs.iterdir() if not p.name.startswith(TMP_PREFIX)]
+    assert partial[0].name[1:].split(STAGING)[0] not in done_before
+    finished_dirs = [p for p in runs.iterdir() if not p.name.startswith(".")]
     assert all((p / ROW_FILE).is_file() and (p / "summary.json").is_file() for p in finished_dirs)
 
     result = run_batch(path, out, workers=1, progress=False)
     assert result.executed == 4 - len({p.name for p in finished_dirs} | done_before)
     assert timing_free(read_rows(out)) == timing_free(reference[1])
-    assert not list(runs.glob(f"{TMP_PREFIX}*"))
+    assert not [p for p in runs.iterdir() if p.name.startswith(".")]
 
 
 @pytest.mark.slow
