@@ -65,6 +65,7 @@ from .batch_workers import (
     run_task,
 )
 from .errors import ConfigError
+from .html_report import write_index
 from .outcomes import BATCH_FAILURES
 from .results import jsonable, write_json
 from .rundir import atomic_file, exclusive
@@ -331,6 +332,7 @@ def run_batch(
             write_csv(out / "results.csv", rows, spec.keys)  # rebuilt from results.jsonl, whole
             _remove_tmp(out / "runs")
         summary = write_report(out, spec, tasks, rows)
+        write_index(out)  # index.html: the batch at a glance, linking each run's page
     kept = 0 if retry_errors else sum(outcomes.is_failure(o) for o in before.values())
     return BatchResult(
         out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
