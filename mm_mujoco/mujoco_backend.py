@@ -19,7 +19,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 
@@ -35,8 +34,9 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
+from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
 from .scenario import Scenario
@@ -88,7 +88,7 @@ def simulate(
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
-    legs = Legs.of(scenario)
+    legs = Legs.of(scenario, rules_type=_Watch)
     _follow(loop, legs)
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
@@ -136,19 +136,35 @@ def _follow(loop: ClosedLoop, legs: Legs) -> None:
     loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
 
 
+class _Watch(Rules):
+    """The outcome rules over the kernel's CHECK returns: a physics step the kernel did not flag
+    (between two returns) could not end the run, so it breaks a stall's hold."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        self.last_k = -2
+
+    def check_step(self, k: int, t: float, state, minima) -> Outcome | None:
+        if k != self.last_k + 1:
+            self.interrupt()
+        self.last_k = k
+        return self.check(t, state, minima)
+
+
 def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_max: bool) -> Ending | None:
     """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe.
 
     A guided run hands over to its next leg here (:meth:`~mm_mujoco.guidance.legs.Legs.step_end`
-    with the active leg's outcome rules; the kernel flags every state those could end)."""
+    with the active leg's rules, ``legs.rules``; the kernel flags every state those could end)."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
         return contact(loop.contact_names(), t)
     if code == NONFINITE:
         return non_finite(t)
-    check = code == CHECK or at_t_max
-    minima = state_minima(loop.avoid_args, loop.state) if check else None
-    ending, next_leg = legs.step_end(loop.state, t, minima, check=check)
+    outcome = None
+    if code == CHECK or at_t_max:
+        outcome = legs.rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
+    ending, next_leg = legs.step_end(loop.state, t, outcome)
     if next_leg:
         _follow(loop, legs)
     if ending is None and at_t_max:
@@ -167,22 +183,23 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
-    counts = loop.summary_counts()
-    summary: dict[str, Any] = {
-        "platform": loop.platform.name,
-        "timestep": h,
-        "control_every": scenario.mujoco.control_every,
-        "physics_steps": steps,
-        "controller_evaluations_per_step": counts.pop("controller_evaluations_per_step"),
-        "real_time_factor": steps * h / loop_wall if loop_wall > 0 else None,
-        **counts,
-        "max_contacts": int(rec.contacts[:count].max()),
-        **loop.platform.summary(loop, steps),
-        **legs.summary(),
-    }
+    arrays = loop.arrays()
+    platform = loop.platform
+    recording = MujocoRecording(
+        platform=platform.name,
+        **{name: arrays.pop(name) for name in MujocoRecording.SAMPLE_ARRAYS},
+        platform_arrays=platform.recording_type(**arrays),
+        timestep=h,
+        control_every=scenario.mujoco.control_every,
+        physics_steps=steps,
+        real_time_factor=steps * h / loop_wall if loop_wall > 0 else None,
+        **loop.summary_counts(),
+        max_contacts=int(rec.contacts[:count].max()),
+        platform_summary=platform.summary(loop, steps),
+    )  # fmt: skip
     return Run(
         scenario=scenario, backend="mujoco", outcome=outcome, t=times,
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
-        wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=loop.arrays() | legs.arrays(times), extra_summary=summary,
+        wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
+        extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
     )  # fmt: skip

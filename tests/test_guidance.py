@@ -251,7 +251,7 @@ def test_mujoco_guided_run_arrives_like_the_ode(platform, guided_run):
     run = mujoco_backend.simulate(guided_run.scenario, platform)
     assert run.outcome == guided_run.outcome == "reached"
     assert run.extra_summary["legs_completed"] == guided_run.extra_summary["legs_completed"]
-    assert run.extra_summary["max_contacts"] == 0
+    assert run.summary()["max_contacts"] == 0
 
 
 @pytest.mark.slow

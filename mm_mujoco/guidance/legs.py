@@ -36,10 +36,17 @@ class Legs:
     skipped: list[int] = field(default_factory=list)
     _leg_scenarios: dict[int, Scenario] = field(default_factory=dict, repr=False)
     _clearance: Clearance | None = field(default=None, repr=False)
+    rules_type: type[outcomes.Rules] = outcomes.Rules
+    rules: outcomes.Rules = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rules = self.rules_type(self.leg_scenario())
 
     @classmethod
-    def of(cls, scenario: Scenario) -> Legs:
-        return cls(scenario, get_mode(scenario.guidance.mode).leg_targets(scenario))
+    def of(cls, scenario: Scenario, rules_type: type[outcomes.Rules] = outcomes.Rules) -> Legs:
+        """The legs of a run; ``rules_type`` holds the outcome rules of each leg in turn (the
+        active leg's is :attr:`rules`, fresh at every hand-over)."""
+        return cls(scenario, get_mode(scenario.guidance.mode).leg_targets(scenario), rules_type=rules_type)
 
     @property
     def is_final(self) -> bool:
@@ -101,28 +108,28 @@ class Legs:
         """Hand over to the next leg at time t."""
         self.switch_times.append(float(t))
         self.active += 1
+        self.rules = self.rules_type(self.leg_scenario())
 
-    def step_end(self, state: np.ndarray, t: float, minima: np.ndarray, check: bool = True
-                 ) -> tuple[Ending | None, bool]:  # fmt: skip
-        """After a step ending at ``state``: (how the run ends or None, whether a new leg starts).
+    def step_end(self, state: np.ndarray, t: float, outcome: Outcome | None) -> tuple[Ending | None, bool]:
+        """After a step ending at ``state`` that the active leg's rules (:attr:`rules`) judged
+        ``outcome``: (how the run ends or None, whether a new leg starts).
 
-        An intermediate leg hands over inside the switch radius or in sight (:meth:`hand_over`),
-        or when it comes to rest: at its waypoint, or stalled under ``on_stall: skip``; stalled
-        under ``stop`` it ends the run. The outcome rules (:func:`mm_mujoco.outcomes.classify`)
-        are those of the active leg's problem; ``check=False`` looks only for a hand-over (for a
-        backend that prefilters the states it could end).
+        A failure ends the run whatever the leg. An intermediate leg hands over inside the switch
+        radius or in sight (:meth:`hand_over`), or when it comes to rest: at its waypoint, or
+        stalled under ``on_stall: skip``; stalled under ``stop`` it ends the run. The final leg
+        ends as the paper's problem does.
         """
+        if outcome not in (None, Outcome.REACHED, Outcome.STALLED):
+            return Ending(outcome, ""), False
         if self.hand_over(state, t):
             return None, True
-        if not check:
+        if outcome is None:
             return None, False
-        outcome = outcomes.classify(self.leg_scenario(), state, minima)
-        if self.is_final or outcome not in (Outcome.REACHED, Outcome.STALLED):
-            return (None if outcome is None else Ending(outcome, "")), False
-        if outcome == Outcome.REACHED:
-            self.advance(t)
-            return None, True
-        if self.on_stall(t):
+        if self.is_final:
+            return Ending(outcome, ""), False
+        if outcome == Outcome.REACHED or self.on_stall(t):
+            if outcome == Outcome.REACHED:
+                self.advance(t)
             return None, True
         dist = math.dist(state[:2], self.target)
         return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
