@@ -8,7 +8,9 @@
   largest allowed speed within the damping time 1/δ_r; Theorem 1's u stays far inside it on the bundled
   runs). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
 - **Observation**: a dict of named float64 arrays — ``state`` (2n+5), its parts ``ee`` (2), ``theta``
-  (n+1), ``nu`` (n+2), ``target`` (2), ``distance`` (end-effector to target centre [m]), ``L`` (the
+  (n+1), ``nu`` (n+2), ``target`` (2: the active target the controller steers to, a route's current
+  waypoint when the backend follows one, else the target centre), ``distance`` (end-effector to the
+  target centre [m]), ``L`` (the
   Lyapunov function), ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` (the minimum of each
   avoidance family; +inf for a family the scenario has none of) and ``time`` [s].
 - **Reward**: −ΔL per step by default (``L`` before the step minus ``L`` after it: positive while L
@@ -200,7 +202,7 @@ class MobileManipulatorEnv(dm_env.Environment):
                    "time": self._stepper.t}  # fmt: skip
         obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[n + 3 :].copy(),
                "control_state": self._stepper.control_state(),
-               "target": np.array(sc.target_center, dtype=float)}  # fmt: skip
+               "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
 

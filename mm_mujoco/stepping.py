@@ -53,6 +53,11 @@ class Stepper(Protocol):
         """The episode has ended."""
         ...
 
+    @property
+    def target(self) -> np.ndarray:
+        """The active target (2,) the controller steers to now."""
+        ...
+
 
 SUBSTEPS = 4  # RK4 steps per control interval (ideal model)
 
@@ -139,6 +144,10 @@ class IdealStepper:
     def finish(self) -> None:
         """The episode has ended (nothing to record: the environment's observations are the record)."""
 
+    @property
+    def target(self) -> np.ndarray:
+        return self.scenario.target_center
+
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
         self.state = _held_rk4(self.state, u, self._lengths, self.dt, SUBSTEPS)
@@ -177,6 +186,11 @@ class MujocoStepper:
     def finish(self) -> None:
         """Record the last instant as ``mm-mujoco run`` does at its end (``loop.recording``)."""
         self.loop.record_now()
+
+    @property
+    def target(self) -> np.ndarray:
+        """The loop's active target (moved along a route by the guidance, when there is one)."""
+        return np.array(self.loop.target)
 
     def control_state(self) -> np.ndarray:
         start = np.array(self.loop.state)
