@@ -39,7 +39,7 @@ def main(argv=None):
     start = time.perf_counter()
     decrease = run_episode(env, LbcsPolicy(scenario))
     print(f"environment: {env.outcome} — {env.message} (L fell by {decrease:.4g}; "
-          f"{time.perf_counter() - start:.1f} s wall)")
+          f"{env.clipped_steps} clipped actions; {time.perf_counter() - start:.1f} s wall)")
     run = api.simulate(scenario, args.backend, platform=args.platform)
     print(f"mm-mujoco run: {run.outcome} — {run.message}")
     return 0 if env.outcome == run.outcome else 1

@@ -5,14 +5,15 @@
 - **Action**: the paper's control u = (u1, u2, u3..u_{n+2}) — the accelerations (v̇0, ω̇0, ω̇1..ω̇n) of
   system (2) — held for one control interval (:func:`mm_mujoco.stepping.control_interval`, 2 ms by
   default), declared as a ``BoundedArray`` with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the
-  largest allowed speed within the damping time 1/δ_r; Theorem 1's u stays far inside it on the bundled
-  runs). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
+  largest allowed speed within the damping time 1/δ_r; LbcsPolicy was never clipped over the paper
+  episode). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
 - **Observation**: a dict of named float64 arrays — ``state`` (2n+5), its parts ``ee`` (2), ``theta``
-  (n+1), ``nu`` (n+2), ``target`` (2: the active target the controller steers to, a route's current
-  waypoint when the backend follows one, else the target centre), ``distance`` (end-effector to the
-  target centre [m]), ``L`` (the
-  Lyapunov function), ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` (the minimum of each
-  avoidance family; +inf for a family the scenario has none of) and ``time`` [s].
+  (n+1), ``nu`` (n+2); ``control_state`` (2n+5: where the controller starts a period, the measured
+  configuration with the platform's reference speeds on the ``wheeled`` car, else ``state``);
+  ``target`` (2: the active target the controller steers to, a route's current waypoint when the
+  backend follows one, else the target centre), ``distance`` (end-effector to the target centre [m]),
+  ``L`` (the Lyapunov function), ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` (the minimum
+  of each avoidance family; +inf for a family the scenario has none of) and ``time`` [s].
 - **Reward**: −ΔL per step by default (``L`` before the step minus ``L`` after it: positive while L
   falls, as Theorem 1 makes it); pass ``reward=f(previous, current, outcome)`` to replace it.
 - **Episode end**: the outcomes of ``mm-mujoco run`` — ``reached``, ``stalled``, ``collision``,
