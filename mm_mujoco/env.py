@@ -40,6 +40,8 @@ from . import outcomes
 from .config import load_scenario
 from .controller import evaluate
 from .errors import ConfigError
+from .guidance.legs import Legs
+from .guidance.ode_legs import leg_end
 from .outcomes import Outcome
 from .platforms import get_platform
 from .potentials import FAMILIES, family_minima_kernel_args, state_minima
@@ -114,6 +116,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         self._bound = action_bounds(self.scenario)
         self._max_steps = max(1, math.ceil(self.scenario.sim.t_max / self._stepper.dt - 1e-9))
         self._observation: Observation | None = None
+        self._legs = Legs.of(self.scenario)
         self._needs_reset = True
         self.outcome: Outcome | None = None
         self.message = ""
@@ -122,6 +125,8 @@ class MobileManipulatorEnv(dm_env.Environment):
     # ------------------------------------------------------------------ dm_env interface
     def reset(self) -> dm_env.TimeStep:
         self._stepper.reset()
+        self._legs = Legs.of(self.scenario)
+        self._stepper.set_target(self._legs.target)
         self.outcome, self.message, self.clipped_steps = None, "", 0
         self._needs_reset = False
         self._observation = self._observe()
@@ -133,9 +138,9 @@ class MobileManipulatorEnv(dm_env.Environment):
         u = self._clip(action)
         previous = self._observation
         ending = self._stepper.step(u)
+        outcome, message = self._ending(ending)  # may hand over to the next leg of a route
         current = self._observe()
         self._observation = current
-        outcome, message = self._ending(ending, current)
         reward = self._reward(previous, current, outcome)
         if outcome is None:
             return dm_env.transition(reward, current)
@@ -196,8 +201,8 @@ class MobileManipulatorEnv(dm_env.Environment):
     def _observe(self) -> Observation:
         sc, x = self.scenario, np.array(self._stepper.state, dtype=float)
         n = sc.n
-        minima = state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
-        lyap = evaluate(sc.params, x).L if np.all(np.isfinite(x)) else math.nan
+        minima = self._minima(x)
+        lyap = evaluate(self._legs.leg_scenario().params, x).L if np.all(np.isfinite(x)) else math.nan
         scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
                    "time": self._stepper.t}  # fmt: skip
@@ -207,15 +212,21 @@ class MobileManipulatorEnv(dm_env.Environment):
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
 
-    def _ending(self, ending: outcomes.Ending | None, obs: Observation) -> tuple[Outcome | None, str]:
-        """The backend's own ending, else the shared rules of ``mm-mujoco run``, else the timeout."""
+    def _minima(self, x: np.ndarray) -> np.ndarray:
+        return state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+
+    def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
+        """The backend's own ending, else the rules of ``mm-mujoco run`` (route legs handed over as
+        the guided run does, :func:`mm_mujoco.guidance.ode_legs.leg_end`), else the timeout."""
         if ending is not None:
             return ending.outcome, ending.message
-        sc, x, t = self.scenario, obs["state"], self._stepper.t
-        minima = np.array([obs[f"min_{f}"] for f in FAMILIES])
-        outcome = outcomes.classify(sc, x, minima)
+        sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
+        minima = self._minima(x)
+        outcome, message, next_leg = leg_end(self._legs, x, t, minima)
+        if next_leg:
+            self._stepper.set_target(self._legs.target)
         if outcome is None and self._stepper.steps >= self._max_steps:
             outcome = Outcome.TIMEOUT
         if outcome is None:
             return None, ""
-        return outcome, outcomes.describe(outcome, sc, x, minima, t)
+        return outcome, message or outcomes.describe(outcome, sc, x, minima, t)

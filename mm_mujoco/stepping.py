@@ -58,6 +58,10 @@ class Stepper(Protocol):
         """The active target (2,) the controller steers to now."""
         ...
 
+    def set_target(self, target: np.ndarray) -> None:
+        """Hand the controller a new active target (the next waypoint of a route)."""
+        ...
+
 
 SUBSTEPS = 4  # RK4 steps per control interval (ideal model)
 
@@ -122,6 +126,7 @@ class IdealStepper:
         self.dt = control_interval(scenario)
         self._lengths = scenario.params.lengths
         self._physics: Any = None
+        self._target = np.array(scenario.target_center, dtype=float)
         self.reset()
 
     @property
@@ -146,7 +151,10 @@ class IdealStepper:
 
     @property
     def target(self) -> np.ndarray:
-        return self.scenario.target_center
+        return self._target
+
+    def set_target(self, target: np.ndarray) -> None:
+        self._target = np.array(target, dtype=float)
 
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
@@ -191,6 +199,9 @@ class MujocoStepper:
     def target(self) -> np.ndarray:
         """The loop's active target (moved along a route by the guidance, when there is one)."""
         return np.array(self.loop.target)
+
+    def set_target(self, target: np.ndarray) -> None:
+        self.loop.target[:] = target
 
     def control_state(self) -> np.ndarray:
         start = np.array(self.loop.state)

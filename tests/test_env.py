@@ -144,3 +144,26 @@ def test_render_shows_the_scene_posed_at_the_state():
     assert first.shape == (120, 160, 3) and first.dtype == np.uint8 and first.std() > 5
     assert not np.array_equal(env.physics.data.qpos, qpos_before)  # posed at the new state
     assert env.render(height=120, width=160, camera_id="track").shape == (120, 160, 3)
+
+
+def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does():
+    """A rod wall between start and target (tests/test_guidance.py): the guided ODE run hands over at
+    each waypoint; the environment hands the policy the same waypoints at nearly the same times
+    (within the zero-order hold's drift, 0.2 s over the first three legs)."""
+    from conftest import chain_config
+
+    from mm_mujoco.guidance.ode_legs import simulate as simulate_guided
+
+    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
+                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+                       guidance={"mode": "route"}, sim={"t_max": 45.0})  # fmt: skip
+    sc = mm.load_scenario(raw)
+    run = simulate_guided(sc)
+    env = MobileManipulatorEnv(sc, backend="ode")
+    steps = episode(env, LbcsPolicy(sc))
+    targets = [tuple(s.observation["target"]) for s in steps]
+    visited = list(dict.fromkeys(targets))  # in order of first appearance
+    expected = [tuple(p) for p in sc.guidance.waypoints[: len(visited)]]
+    assert len(visited) == len(run.extra_summary["switch_times"]) + 1 == 4 and visited == expected
+    switches = [env.control_interval * targets.index(p) for p in visited[1:]]
+    np.testing.assert_allclose(switches, run.extra_summary["switch_times"], atol=0.2)
