@@ -19,7 +19,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 
@@ -35,8 +34,9 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
+from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
 from .scenario import Scenario
@@ -94,6 +94,7 @@ def simulate(
     # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
     stride = sps if on_sample is not None else sps * PROGRESS_EVERY
     ending: Ending | None = None
+    rules = _Watch(scenario)
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
         code = loop.advance(min(next_return, k_max))
@@ -107,7 +108,7 @@ def simulate(
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        ending = _ending(scenario, loop, code, k >= k_max)
+        ending = _ending(scenario, loop, code, k >= k_max, rules)
         if ending is not None:
             loop.record_now()
         if k >= next_return:
@@ -124,7 +125,22 @@ def simulate(
     return _finish(scenario, loop, ending, loop_wall, start_wall)
 
 
-def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> Ending | None:
+class _Watch(Rules):
+    """The outcome rules over the kernel's CHECK returns: a physics step the kernel did not flag
+    (between two returns) could not end the run, so it breaks a stall's hold."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        self.last_k = -2
+
+    def check_step(self, k: int, t: float, state, minima) -> Outcome | None:
+        if k != self.last_k + 1:
+            self.interrupt()
+        self.last_k = k
+        return self.check(t, state, minima)
+
+
+def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool, rules: _Watch) -> Ending | None:
     """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
@@ -132,7 +148,7 @@ def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> 
     if code == NONFINITE:
         return non_finite(t)
     if code == CHECK or at_t_max:  # the kernel flags every state classify could end
-        outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
+        outcome = rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
         if outcome is None and at_t_max:
             outcome = Outcome.TIMEOUT
         return None if outcome is None else Ending(outcome, "")
@@ -149,21 +165,22 @@ def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
-    counts = loop.summary_counts()
-    summary: dict[str, Any] = {
-        "platform": loop.platform.name,
-        "timestep": h,
-        "control_every": scenario.mujoco.control_every,
-        "physics_steps": steps,
-        "controller_evaluations_per_step": counts.pop("controller_evaluations_per_step"),
-        "real_time_factor": steps * h / loop_wall if loop_wall > 0 else None,
-        **counts,
-        "max_contacts": int(rec.contacts[:count].max()),
-        **loop.platform.summary(loop, steps),
-    }
+    arrays = loop.arrays()
+    platform = loop.platform
+    recording = MujocoRecording(
+        platform=platform.name,
+        **{name: arrays.pop(name) for name in MujocoRecording.SAMPLE_ARRAYS},
+        platform_arrays=platform.recording_type(**arrays),
+        timestep=h,
+        control_every=scenario.mujoco.control_every,
+        physics_steps=steps,
+        real_time_factor=steps * h / loop_wall if loop_wall > 0 else None,
+        **loop.summary_counts(),
+        max_contacts=int(rec.contacts[:count].max()),
+        platform_summary=platform.summary(loop, steps),
+    )  # fmt: skip
     return Run(
         scenario=scenario, backend="mujoco", outcome=outcome, t=rec.t[:count].copy(),
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
-        wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=loop.arrays(), extra_summary=summary,
+        wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
     )  # fmt: skip
