@@ -53,6 +53,15 @@ class Stepper(Protocol):
         """The episode has ended."""
         ...
 
+    @property
+    def target(self) -> np.ndarray:
+        """The active target (2,) the controller steers to now."""
+        ...
+
+    def set_target(self, target: np.ndarray) -> None:
+        """Hand the controller a new active target (the next waypoint of a route)."""
+        ...
+
 
 SUBSTEPS = 4  # RK4 steps per control interval (ideal model)
 
@@ -117,6 +126,7 @@ class IdealStepper:
         self.dt = control_interval(scenario)
         self._lengths = scenario.params.lengths
         self._physics: Any = None
+        self._target = np.array(scenario.target_center, dtype=float)
         self.reset()
 
     @property
@@ -138,6 +148,13 @@ class IdealStepper:
 
     def finish(self) -> None:
         """The episode has ended (nothing to record: the environment's observations are the record)."""
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._target
+
+    def set_target(self, target: np.ndarray) -> None:
+        self._target = np.array(target, dtype=float)
 
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
@@ -177,6 +194,14 @@ class MujocoStepper:
     def finish(self) -> None:
         """Record the last instant as ``mm-mujoco run`` does at its end (``loop.recording``)."""
         self.loop.record_now()
+
+    @property
+    def target(self) -> np.ndarray:
+        """The loop's active target (moved along a route by the guidance, when there is one)."""
+        return np.array(self.loop.target)
+
+    def set_target(self, target: np.ndarray) -> None:
+        self.loop.target[:] = target
 
     def control_state(self) -> np.ndarray:
         start = np.array(self.loop.state)
