@@ -250,6 +250,27 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     return fig
 
 
+def side_by_side_figure(runs: Sequence[Run], titles: Sequence[str]) -> Figure:
+    """The same layout run several ways (e.g. faithful and guided), one workspace panel each:
+    obstacles, target, the planned route if any, end-effector and platform-centre paths."""
+    fig = Figure(figsize=(5.2 * len(runs), 5.9), layout="constrained")
+    axes = fig.subplots(1, len(runs), squeeze=False)[0]
+    for ax, run, title in zip(axes, runs, titles, strict=True):
+        sc = run.scenario
+        draw_workspace(ax, sc)
+        draw_route(ax, sc)
+        keep = _stride_indices(run.t.size, PATH_POINTS)
+        states = run.state[keep]
+        platform = np.array([body_centres(np.ascontiguousarray(x[: sc.n + 3]), sc.lengths)[0] for x in states])
+        ax.plot(*platform.T, "--", color="tab:orange", lw=1.0, zorder=4, label="platform-centre path")
+        ax.plot(*states[:, :2].T, "-", color="tab:blue", lw=1.3, zorder=4, label="end-effector path")
+        ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9, label="end")
+        ax.set_title(f"{title}\n{describe_run(run)}", fontsize=9)
+    handles = {label: h for ax in axes for h, label in zip(*ax.get_legend_handles_labels(), strict=True)}
+    workspace_legend(fig, list(handles.values()), list(handles), loc="outside lower center", ncol=4, frameon=False)
+    return fig
+
+
 def _draw_snapshots(
     ax: Axes, scenario: Scenario, states: np.ndarray, times: np.ndarray, platform: np.ndarray,
     picks: Sequence[int],

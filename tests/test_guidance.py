@@ -264,3 +264,14 @@ def test_comparison_works_on_a_guided_run(tmp_path):
     ideal = json.loads((tmp_path / "fidelity.json").read_text())["platforms"]["ideal"]
     assert ideal["outcome"] == {"ode": "reached", "mujoco": "reached", "agree": True}
     assert ideal["resync"]["stats"]["ee"]["median"] < 1e-3  # [m] over 0.5 s, towards the active leg
+
+
+def test_side_by_side_figure_draws_one_panel_per_run(guided_run):
+    from mm_mujoco import plots
+    from mm_mujoco.guidance.figures import ROUTE_GID
+
+    faithful = simulate_ode(wall_scene("none", t_max=5.0))
+    fig = plots.side_by_side_figure([faithful, guided_run], ["faithful", "guided"])
+    assert len(fig.axes) == 2
+    routes = [[a.get_gid() for a in ax.get_children()].count(ROUTE_GID) for ax in fig.axes]
+    assert routes == [0, 2]

@@ -1,8 +1,9 @@
 # The paper's scenario (Table II) with route guidance (issue 10): layout seed 0, where the paper's
 # controller stalls ~49 m short of the target and the guided one arrives.
 #   mm-mujoco run configs/paper_guided.yaml --out runs/paper_guided
-# t_max is 1500 s, not the paper's 600 s: guided runs arrive later (they slow at every waypoint),
-# and the paper's t_max would turn slow arrivals into timeouts.
+# t_max is 1500 s, not the paper's 600 s: guided runs arrive later than faithful ones (they slow
+# near every waypoint; seeds 0-99 arrived by 354 s with lookahead 15 and by 853 s without), and
+# the paper's t_max must not turn a slow arrival into a timeout.
 robot:
   links: [0.8, 0.8, 0.8]
   platform: {length: 1.8, width: 0.8}
@@ -21,5 +22,5 @@ guidance:
   margin: 0.75         # [m] obstacles inflated by the platform's protective radius r0 plus this
   spacing: 3.0         # [m] a waypoint every this much arc length along the route
   switch_radius: 1.5   # [m] an intermediate target is handed over when |ee − p_j| is below this
-  lookahead: 0.0       # [m] also hand over to a next waypoint in clear sight this close (0: off)
+  lookahead: 15.0      # [m] also hand over to a next waypoint in clear sight this close (0: off)
   on_stall: skip       # skip: a stalled intermediate leg hands over to the next waypoint | stop
