@@ -275,3 +275,26 @@ def test_side_by_side_figure_draws_one_panel_per_run(guided_run):
     assert len(fig.axes) == 2
     routes = [[a.get_gid() for a in ax.get_children()].count(ROUTE_GID) for ax in fig.axes]
     assert routes == [0, 2]
+
+
+def test_route_overlay_draws_the_route_and_marks_the_active_waypoint(guided_run):
+    from mm_mujoco import render_overlays
+    from mm_mujoco.guidance.overlay import ACTIVE_RGBA, RouteOverlay
+    from mm_mujoco.mujoco_loop import load_physics
+    from mm_mujoco.render_scene import Geom, Polyline
+
+    scenario = guided_run.scenario
+    model, _ = load_physics(scenario, "ideal")
+    assert any(isinstance(o, RouteOverlay) for o in render_overlays.default_overlays(scenario, model))
+    assert not any(isinstance(o, RouteOverlay)
+                   for o in render_overlays.default_overlays(wall_scene("none"), model))  # fmt: skip
+    samples = render_overlays.Samples(scenario, guided_run.t, np.zeros((guided_run.t.size, 1)),
+                                      np.zeros((guided_run.t.size, 3)), None, guided_run.extra_arrays)  # fmt: skip
+    overlay = RouteOverlay(scenario)
+    i = guided_run.t.size // 2
+    geoms = overlay.frame(samples, i).geoms
+    assert len(geoms) <= overlay.max_geoms
+    assert isinstance(geoms[0], Polyline) and len(geoms[0].points) == len(scenario.guidance.waypoints) + 1
+    active = [g for g in geoms if isinstance(g, Geom) and g.rgba == ACTIVE_RGBA]
+    assert len(active) == 1
+    np.testing.assert_allclose(active[0].pos[:2], guided_run.extra_arrays["target"][i])
