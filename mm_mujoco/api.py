@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .config import save_scenario
 from .errors import ConfigError
 from .results import Run, write_run
 from .rundir import RunDir
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from .video_options import VideoOptions
 
 BACKENDS = ("ode", "mujoco")
 
@@ -44,9 +47,10 @@ def execute(
     *,
     backend: str = "ode",
     platform: str | None = None,
-    video: dict[str, Any] | None = None,
+    video: VideoOptions | Mapping[str, Any] | None = None,
     figures: bool = True,
     progress: Callable[[float], None] | None = None,
+    render_progress: Any = None,
 ) -> Run:
     """Run a scenario into the run folder ``out_dir``: scenario.yaml, trajectory.npz,
     summary.json, figures/ (and model.xml, video.mp4 for the MuJoCo backend when asked).
@@ -55,22 +59,29 @@ def execute(
     staged beside it, and the folder is replaced whole once the run has ended with a recorded
     outcome; on any exception or interrupt it is left as it was.
 
-    ``video`` holds render options (camera, size, fps, speed, trail, discs); None for no video.
+    ``video`` is a :class:`~mm_mujoco.video_options.VideoOptions` (or a mapping of its keywords:
+    camera, size, fps, speed, trail, discs, …), checked before anything is written; None for no
+    video. ``render_progress`` is told the frames done.
 
     Raises:
         RunDirError: ``out_dir`` is in use by another run, a file, a non-run folder or read-only.
     """
     if video is not None and backend != "mujoco":
         raise ConfigError("video: needs backend='mujoco'")
+    if video is not None:
+        from .video_options import resolve_options
+
+        video = resolve_options(video)
     with RunDir(out_dir) as run_dir:
-        run = run_into(run_dir.stage, scenario, backend, platform, video, figures, progress)
+        run = run_into(run_dir.stage, scenario, backend, platform, video, figures, progress, render_progress)
         run_dir.commit()
     return run
 
 
 def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str | None = None,
-             video: dict[str, Any] | None = None, figures: bool = True,
-             progress: Callable[[float], None] | None = None) -> Run:  # fmt: skip
+             video: VideoOptions | Mapping[str, Any] | None = None, figures: bool = True,
+             progress: Callable[[float], None] | None = None,
+             render_progress: Any = None) -> Run:  # fmt: skip
     """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir)."""
     save_scenario(scenario, out / "scenario.yaml")
     if backend == "mujoco":
@@ -79,8 +90,11 @@ def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str 
         write_model_xml(scenario, out / "model.xml", platform=platform)  # compiles: fails before the run
     if video is not None:
         from .render import simulate_with_video
+        from .video_options import resolve_options
 
-        run = simulate_with_video(scenario, out, platform=platform, progress=progress, **video)
+        options = resolve_options(video)
+        run = simulate_with_video(scenario, out, platform=platform, progress=progress,
+                                  render_progress=render_progress, options=options)  # fmt: skip
     else:
         run = simulate(scenario, backend, platform=platform, progress=progress)
     write_run(run, out)

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from .cli_support import OneLineParser, interrupt_status, signals_as_exceptions
 from .errors import MmError
 from .platforms import platform_names
 from .progress import Progress, progress_enabled, run_outcome
+
+if TYPE_CHECKING:
+    from .video_options import VideoOptions
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -134,19 +138,15 @@ def _default_out(args: argparse.Namespace, suffix: str) -> Path:
     return Path("runs") / f"{stem}-{suffix}"
 
 
-def _video_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The render options, every one checked now: a bad one fails before anything is written."""
-    from .render import parse_size, video_options
+def _video_options(args: argparse.Namespace) -> VideoOptions:
+    """The one VideoOptions of the command, every option checked now (before anything is written)."""
+    from .video_options import video_options
 
-    options = {
-        "layout": args.layout, "camera": None if args.camera is None else tuple(args.camera),
-        "size": parse_size(args.size), "fps": args.fps, "speed": args.speed, "trail": args.trail,
-        "discs": args.discs, "workers": args.render_workers,
-    }  # fmt: skip
-    if getattr(args, "force", False):
-        options["force"] = True
-    video_options(**options)
-    return options
+    return video_options(
+        layout=args.layout, camera=None if args.camera is None else tuple(args.camera), size=args.size,
+        fps=args.fps, speed=args.speed, trail=args.trail, discs=args.discs, workers=args.render_workers,
+        force=getattr(args, "force", False),
+    )  # fmt: skip
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -158,11 +158,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     video = _video_options(args) if args.video else None
     suffix = args.backend if args.backend == "ode" else f"mujoco-{args.platform or scenario.mujoco.platform}"
     out = args.out or _default_out(args, suffix)
-    if video is not None:
-        video["render_progress"] = Progress("render", 0, "frames")
+    frames = None if video is None else Progress("render", 0, "frames")
     with Progress(args.backend, scenario.sim.t_max, "sim s", bound=True) as progress:
         run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
-                      figures=args.figures, progress=progress)  # fmt: skip
+                      figures=args.figures, progress=progress, render_progress=frames)  # fmt: skip
         progress.close(run_outcome(run))
     print(
         f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
@@ -191,7 +190,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .render import render_run_dir
 
     options = _video_options(args)
-    paths = render_run_dir(args.run_dir, progress=Progress("render", 0, "frames"), **options)
+    paths = render_run_dir(args.run_dir, progress=Progress("render", 0, "frames"), options=options)
     print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
@@ -232,16 +231,30 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 # Library errors name the keyword argument (``size: ...``); the command names its flag (``--size``).
-_OPTIONS = ("video", "backend", "platform", "camera", "size", "fps", "speed", "workers", "executor", "address")
+_OPTIONS = ("video", "backend", "platform", "camera", "size", "fps", "speed", "workers", "executor",
+            "address", "layout", "force")  # fmt: skip
 _FLAGS = {name: f"--{name}" for name in _OPTIONS} | {"out_dir": "--out"}
+_VIDEO_FLAGS = {"workers": "--render-workers"}  # run and render: workers are the render workers
+_KEYWORD = re.compile(r"\b([a-z_]+)=(?:'([^']*)'|(\w+))")  # camera=NAME, layout='split', force=True
 
 
-def as_flags(message: str) -> str:
-    """A library error message in the command's words: the option it names becomes its flag."""
+def as_flags(message: str, verb: str | None = None) -> str:
+    """A library error message in the command's words: the option it names becomes its flag, and
+    so do keyword phrases in it (``force=True`` → ``--force``, ``layout='split'`` → ``--layout split``)."""
+    flags = _FLAGS | (_VIDEO_FLAGS if verb in ("run", "render") else {})
     name, sep, rest = message.partition(":")
-    if not sep or name not in _FLAGS:
+    if not sep:
         return message
-    return _FLAGS[name] + sep + rest.replace("out_dir", "--out").replace("backend='mujoco'", "--backend mujoco")
+    if name in flags:
+        name, rest = flags[name], rest.replace("out_dir", "--out")
+    return name + sep + _KEYWORD.sub(lambda m: _flag_phrase(m, flags), rest)
+
+
+def _flag_phrase(match: re.Match[str], flags: dict[str, str]) -> str:
+    key, value = match.group(1), match.group(2) if match.group(2) is not None else match.group(3)
+    if key not in flags:
+        return match.group(0)
+    return flags[key] if value == "True" else f"{flags[key]} {value}"
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -279,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with signals_as_exceptions():  # SIGTERM/SIGHUP unwind like Ctrl-C: every clean-up runs
             return _VERBS[args.verb](args)
     except MmError as exc:
-        print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc))}", file=sys.stderr)
+        print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc), args.verb)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:
         print(f"mm-mujoco {args.verb}: interrupted ({exc or 'Ctrl-C'}) after "

@@ -27,8 +27,8 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from . import names
 from .errors import RenderError
 from .progress import Progress, run_outcome
 from .render_encode import Mp4Writer, write_png
-from .render_frames import Drawing, FrameSource, check_workers
+from .render_frames import Drawing, FrameSource
 from .render_overlays import (
     Overlay,
     OverlayItems,
@@ -64,22 +64,27 @@ from .render_scene import (
 )  # fmt: skip
 from .results import Run, load_run, write_json
 from .scenario import Scenario
+from .video_options import (  # re-exported (__all__): render's documented option API
+    CAMERAS,
+    DEFAULT_FPS,
+    DEFAULT_LAYOUT,
+    DEFAULT_SPEED,
+    VideoOptions,
+    check_cameras,
+    check_frame_count,
+    parse_size,
+    resolve_options,
+    video_options,
+)
 
 __all__ = [
     "CAMERAS", "GL_BACKENDS", "LAYOUTS", "FrameRenderer", "Geom", "LegendEntry", "Overlay", "OverlayItems",
     "Polyline", "Samples",
     "VideoOptions", "default_overlays", "make_gl_context", "render_run", "render_run_dir",
     "simulate_with_video", "video_options",
+    "DEFAULT_FPS", "DEFAULT_LAYOUT", "DEFAULT_SPEED", "check_cameras", "parse_size",  # video_options
 ]  # fmt: skip
 
-CAMERAS = names.CAMERAS
-DEFAULT_LAYOUT = "split"
-DEFAULT_SIZE = (1280, 720)
-DEFAULT_FPS = 30
-# [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
-DEFAULT_SPEED = 4.0
-MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
-MAX_FRAMES = 108_000  # per video: an hour at 30 fps, a bound that a tiny --speed cannot make endless
 KEYFRAME_CAMERA = names.OVERVIEW
 V0_COLUMN = 3  # v0 is state column n + 3 (the paper's order)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
@@ -88,130 +93,6 @@ GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
 # ---------------------------------------------------------------------------------------------
 # options
 # ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class VideoOptions:
-    """Validated render options; ``speed`` is simulated seconds per video second.
-
-    ``layout`` split or inset makes ``video.mp4``; ``single`` makes one ``video-<camera>.mp4``
-    per camera in ``cameras``. ``workers`` render processes (1: this process); ``force`` lets
-    :func:`render_run_dir` replace existing videos.
-    """
-
-    layout: str = DEFAULT_LAYOUT
-    cameras: tuple[str, ...] = ()
-    size: tuple[int, int] = DEFAULT_SIZE  # (width, height) [px]
-    fps: int = DEFAULT_FPS
-    speed: float = DEFAULT_SPEED
-    trail: bool = True
-    discs: bool = False
-    gl: str | None = None
-    workers: int = 1
-    force: bool = False
-
-    @property
-    def frame_dt(self) -> float:
-        """Simulated time between two frames [s]."""
-        return self.speed / self.fps
-
-    def videos(self) -> list[str]:
-        """The video files these options write, one per layout drawn."""
-        if self.layout == "single":
-            return [f"video-{camera}.mp4" for camera in self.cameras]
-        return ["video.mp4"]
-
-    def posters(self) -> list[str]:
-        if self.layout == "single":
-            return [f"poster-{camera}.png" for camera in self.cameras]
-        return ["poster.png"]
-
-    def stills(self) -> list[str]:
-        """Posters, and keyframes.png with the layout video."""
-        return self.posters() + ([] if self.layout == "single" else ["keyframes.png"])
-
-
-def parse_size(text: str | Sequence[int]) -> tuple[int, int]:
-    """``"1280x720"`` (or a (w, h) pair) → (1280, 720); even sides from 16 to 4096 px (yuv420p)."""
-    if isinstance(text, str):
-        parts = text.lower().replace("×", "x").split("x")
-        try:
-            w, h = (int(p) for p in parts)
-        except ValueError:
-            raise RenderError(f"--size: {text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
-    else:
-        try:
-            w, h = (int(v) for v in text)
-        except (TypeError, ValueError):
-            raise RenderError(f"--size: {text!r} is not a (width, height) pair") from None
-    for side in (w, h):
-        if not 16 <= side <= MAX_SIZE or side % 2:
-            raise RenderError(f"--size: {w}x{h} needs even sides from 16 to {MAX_SIZE} px (H.264 yuv420p)")
-    return w, h
-
-
-def check_cameras(camera: str | Iterable[str]) -> tuple[str, ...]:
-    """The camera names, each one of :data:`CAMERAS`, no repeats, at least one."""
-    chosen = (camera,) if isinstance(camera, str) else tuple(camera)
-    if not chosen:
-        raise RenderError(f"--camera: give at least one of {', '.join(CAMERAS)}")
-    for name in chosen:
-        if name not in CAMERAS:
-            raise RenderError(f"--camera: {name!r} is not one of {', '.join(CAMERAS)}")
-    if len(set(chosen)) != len(chosen):
-        raise RenderError(f"--camera: {', '.join(chosen)} names a camera twice")
-    return chosen
-
-
-def _check_layout(layout: str | None, camera: str | Iterable[str] | None) -> tuple[str, tuple[str, ...]]:
-    """(layout, cameras): ``--camera`` alone means single-camera videos."""
-    if layout is None:
-        layout = "single" if camera is not None else DEFAULT_LAYOUT
-    if layout not in LAYOUTS:
-        raise RenderError(f"--layout: {layout!r} is not one of {', '.join(LAYOUTS)}")
-    if layout != "single":
-        if camera is not None:
-            raise RenderError(f"--camera: names single-camera videos; --layout {layout} draws "
-                              "overview and chase together (drop one of the two)")  # fmt: skip
-        return layout, ()
-    return layout, check_cameras((names.OVERVIEW,) if camera is None else camera)
-
-
-def video_options(
-    *,
-    layout: str | None = None,
-    camera: str | Iterable[str] | None = None,
-    size: str | Sequence[int] = DEFAULT_SIZE,
-    fps: int = DEFAULT_FPS,
-    speed: float | None = None,
-    trail: bool = True,
-    discs: bool = False,
-    gl: str | None = None,
-    workers: int | None = 1,
-    force: bool = False,
-) -> VideoOptions:
-    """Check every option up front (before any simulation); RenderError names the bad one.
-
-    ``camera`` without ``layout`` means ``layout="single"``; ``workers`` None means one per
-    available core.
-    """
-    if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 240:
-        raise RenderError(f"--fps: {fps!r} is not a whole number of frames per second in 1..240")
-    speed = DEFAULT_SPEED if speed is None else speed
-    if (
-        isinstance(speed, bool)
-        or not isinstance(speed, (int, float))
-        or not math.isfinite(speed)
-        or speed <= 0
-    ):
-        raise RenderError(f"--speed: {speed!r} is not a positive number of sim seconds per second")
-    if gl is not None and gl not in GL_BACKENDS:
-        raise RenderError(f"gl: {gl!r} is not one of {', '.join(GL_BACKENDS)}")
-    layout, cameras = _check_layout(layout, camera)
-    return VideoOptions(
-        layout=layout, cameras=cameras, size=parse_size(size), fps=int(fps), speed=float(speed),
-        trail=bool(trail), discs=bool(discs), gl=gl, workers=check_workers(workers), force=bool(force),
-    )  # fmt: skip
 
 
 def frames_due(t: float, frames_done: int, frame_dt: float) -> int:
@@ -240,18 +121,6 @@ def frame_schedule(times: Sequence[float], frame_dt: float) -> list[tuple[int, i
 def count_frames(times: Sequence[float], frame_dt: float) -> int:
     """Frames a video of samples at ``times`` [s] gets (see :func:`frame_schedule`)."""
     return sum(repeat for _, repeat in frame_schedule(times, frame_dt))
-
-
-def check_frame_count(options: VideoOptions, duration: float) -> int:
-    """Frames a video of ``duration`` simulated seconds gets; RenderError past :data:`MAX_FRAMES`
-    (``--speed 1e-300`` would otherwise render for ever)."""
-    frames = duration / options.frame_dt + 1.0
-    if not frames <= MAX_FRAMES:
-        raise RenderError(
-            f"--speed: {options.speed:g} sim s per video s at {options.fps} fps gives {frames:.3g} "
-            f"frames for {duration:g} s; at most {MAX_FRAMES} (raise --speed)"
-        )
-    return int(frames)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -411,7 +280,8 @@ def simulate_with_video(
     progress: Callable[[float], None] | None = None,
     render_progress: Progress | None = None,
     overlays: Sequence[Overlay] | None = None,
-    **options: Any,
+    options: VideoOptions | None = None,
+    **keywords: Any,
 ) -> Run:
     """Run the MuJoCo backend, then render its video into ``out_dir`` (``video.mp4``,
     ``poster.png``, ``keyframes.png`` by default). The trajectory is the one
@@ -420,8 +290,9 @@ def simulate_with_video(
     while the simulation runs.
 
     Args:
-        options: those of :func:`video_options` (layout, camera, size, fps, speed, trail, discs,
-            gl, workers); an existing video is replaced (a run owns its folder).
+        options: the checked :class:`VideoOptions` (the command line's), or else ``keywords``,
+            those of :func:`video_options` (layout, camera, size, fps, speed, trail, discs, gl,
+            workers); an existing video is replaced (a run owns its folder).
         overlays: drawn over the model (None: :func:`default_overlays`).
         render_progress: told the frames done (a bar on a terminal, lines elsewhere).
 
@@ -434,7 +305,7 @@ def simulate_with_video(
     from .mjcf import compile_model
     from .mujoco_backend import simulate
 
-    opts = video_options(**{"force": True, **options})
+    opts = replace(resolve_options(options, **keywords), force=True)
     check_frame_count(opts, scenario.sim.t_max)
     gl_order(opts.gl)  # a bad MUJOCO_GL fails now, before the simulation
     model = compile_model(scenario, platform or scenario.mujoco.platform)
@@ -468,8 +339,8 @@ def _refuse_existing(out: Path, options: VideoOptions, shown: Path | None = None
         return
     present = [name for name in options.videos() if (out / name).exists()]
     if present:
-        raise RenderError(f"{(shown or out) / present[0]}: exists; --force replaces it "
-                          "(or --camera NAME writes video-NAME.mp4 beside it)")  # fmt: skip
+        raise RenderError(f"{(shown or out) / present[0]}: exists; force=True replaces it "
+                          "(or camera=NAME writes video-NAME.mp4 beside it)")  # fmt: skip
 
 
 def render_run_dir(
@@ -478,21 +349,22 @@ def render_run_dir(
     progress: Progress | None = None,
     out_dir: str | Path | None = None,
     overlays: Sequence[Overlay] | None = None,
-    **options: Any,
+    options: VideoOptions | None = None,
+    **keywords: Any,
 ) -> list[Path]:
     """Render a finished MuJoCo run directory from its recorded ``qpos`` (no simulation).
 
-    ``options`` as :func:`video_options`; the same frames as :func:`simulate_with_video` for the
-    same options. An existing video of the same name is refused unless ``force=True``. Afterwards
-    ``summary.json`` (``videos``) lists the videos in the folder. ``progress`` is told the frames
-    done (None: silent); ``out_dir`` defaults to the run directory. Returns
-    the files written (videos, then posters and ``keyframes.png``).
+    ``options`` a :class:`VideoOptions`, or else ``keywords`` as :func:`video_options`; the same
+    frames as :func:`simulate_with_video` for the same options. An existing video of the same name
+    is refused unless ``force=True``. Afterwards ``summary.json`` (``videos``) lists the videos in
+    the folder. ``progress`` is told the frames done (None: silent); ``out_dir`` defaults to the
+    run directory. Returns the files written (videos, then posters and ``keyframes.png``).
 
     Raises:
         RenderError: a bad option, not a MuJoCo run directory, a video that exists, no GL context,
             ffmpeg failing.
     """
-    opts = video_options(**options)
+    opts = resolve_options(options, **keywords)
     run_dir = Path(run_dir)
     missing = [f for f in ("scenario.yaml", "summary.json", "trajectory.npz")
                if not (run_dir / f).is_file()]  # fmt: skip

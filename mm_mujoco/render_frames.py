@@ -36,11 +36,11 @@ def available_cores() -> int:
 
 
 def check_workers(workers: Any) -> int:
-    """``--render-workers``: a whole number ≥ 1 (None: :func:`available_cores`)."""
+    """``workers`` (``--render-workers``): a whole number ≥ 1 (None: :func:`available_cores`)."""
     if workers is None:
         return available_cores()
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or not 1 <= workers <= 256:
-        raise RenderError(f"--render-workers: {workers!r} is not a whole number of processes in 1..256")
+        raise RenderError(f"workers: {workers!r} is not a whole number of processes in 1..256")
     return int(workers)
 
 

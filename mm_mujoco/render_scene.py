@@ -162,7 +162,7 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fo
                       (0, 0, w, h), legend_rect=(w - iw - pad, h - h // 2, iw, h // 2 - pad),
                       borders=(frame,))  # fmt: skip
     if name != "split":
-        raise RenderError(f"--layout: {name!r} is not one of {', '.join(LAYOUTS)}")
+        raise RenderError(f"layout: {name!r} is not one of {', '.join(LAYOUTS)}")
     left = int(w * SPLIT_LEFT)
     right = w - left
     close_h = int(h * SPLIT_CLOSE)
@@ -272,7 +272,7 @@ class FrameRenderer:
         cam = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, name)
         if cam < 0:
             names = [self.model.camera(i).name for i in range(self.model.ncam)]
-            raise RenderError(f"--camera: the model has no camera {name!r} (it has {names})")
+            raise RenderError(f"camera: the model has no camera {name!r} (it has {names})")
         return cam
 
     def set_qpos(self, qpos: np.ndarray) -> None:

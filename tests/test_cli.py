@@ -94,3 +94,25 @@ def test_library_errors_name_the_option_and_the_command_its_flag(tmp_path):
     assert as_flags(str(caught.value)) == "--video: needs --backend mujoco"
     assert as_flags("workers: expected a positive integer, got 0") == "--workers: expected a positive integer, got 0"
     assert as_flags("gains.delta: must be > 0, got -1") == "gains.delta: must be > 0, got -1"
+    # the video verbs' workers are the render workers; keyword phrases become flags too
+    assert as_flags("workers: 0 is not a whole number", "render") == "--render-workers: 0 is not a whole number"
+    assert as_flags("camera: names single-camera videos; layout='split' draws", "run") == (
+        "--camera: names single-camera videos; --layout split draws")
+    assert as_flags("/r/video.mp4: exists; force=True replaces it (or camera=NAME writes it)") == (
+        "/r/video.mp4: exists; --force replaces it (or --camera NAME writes it)")
+
+
+def test_the_command_builds_one_video_options_and_passes_it_down(tmp_path, monkeypatch):
+    """render: the checked VideoOptions reaches render_run_dir as it is (no keywords to check again)."""
+    from mm_mujoco import cli, render
+
+    seen = {}
+
+    def fake_render_run_dir(run_dir, *, progress=None, options=None, **keywords):
+        seen.update(options=options, keywords=keywords)
+        return []
+
+    monkeypatch.setattr(render, "render_run_dir", fake_render_run_dir)
+    assert cli.main(["render", str(tmp_path), "--size", "64x48", "--fps", "12", "--render-workers", "1"]) == 0
+    assert seen["keywords"] == {}
+    assert seen["options"] == render.video_options(size=(64, 48), fps=12, workers=1)

@@ -81,12 +81,12 @@ def test_parse_size_reads_width_by_height(text, expected):
 
 @pytest.mark.parametrize("text", ["1280", "wide x tall", "1281x720", "1280x8", "9000x720", "0x0"])
 def test_parse_size_rejects_bad_sizes_naming_the_option(text):
-    with pytest.raises(RenderError, match="--size"):
+    with pytest.raises(RenderError, match="^size: "):
         render.parse_size(text)
 
 
 def test_unknown_camera_lists_the_valid_names():
-    with pytest.raises(RenderError, match="--camera: 'top' is not one of overview, track, chase"):
+    with pytest.raises(RenderError, match="^camera: 'top' is not one of overview, track, chase"):
         render.check_cameras(["overview", "top"])
 
 
@@ -104,7 +104,7 @@ def test_unknown_camera_lists_the_valid_names():
     ],
 )
 def test_bad_video_options_name_the_option(option, value):
-    with pytest.raises(RenderError, match=f"{option.replace('workers', 'render-workers')}"):
+    with pytest.raises(RenderError, match=f"^{option}: "):  # the library's name; the CLI maps it
         render.video_options(**{option: value})
 
 
@@ -114,12 +114,27 @@ def test_camera_alone_means_single_camera_videos_named_after_the_camera():
     assert options.videos() == ["video-chase.mp4", "video-track.mp4"]
     assert options.posters() == ["poster-chase.png", "poster-track.png"]
     assert render.video_options().videos() == ["video.mp4"]
-    with pytest.raises(RenderError, match="--camera: names single-camera videos; --layout split"):
+    with pytest.raises(RenderError, match="^camera: names single-camera videos; layout='split'"):
         render.video_options(layout="split", camera="chase")
 
 
+def test_video_options_live_in_their_module_and_render_re_exports_them():
+    from mm_mujoco import video_options
+
+    assert render.VideoOptions is video_options.VideoOptions
+    assert render.video_options is video_options.video_options and render.parse_size is video_options.parse_size
+
+
+def test_options_come_from_one_source():
+    options = render.video_options(size=(64, 48))
+    assert render.resolve_options(options) is options  # passed down as built, not checked again
+    assert render.resolve_options({"size": "64x48"}) == options == render.resolve_options(None, size="64x48")
+    with pytest.raises(RenderError, match="^options: give VideoOptions or keywords \\(fps\\), not both"):
+        render.resolve_options(options, fps=10)
+
+
 def test_bad_options_fail_before_simulating(short_scenario, tmp_path):
-    with pytest.raises(RenderError, match="--size"):
+    with pytest.raises(RenderError, match="^size: "):
         render.simulate_with_video(short_scenario, tmp_path, size="1280x")
     assert not any(tmp_path.iterdir())
 
@@ -590,7 +605,7 @@ def test_an_overlay_hook_adds_geoms_text_and_a_legend_entry(video_run, tmp_path)
 @pytest.mark.slow
 def test_a_tiny_speed_is_refused_before_rendering(video_run, tmp_path):
     _, out = video_run
-    with pytest.raises(RenderError, match="--speed: 1e-300 sim s per video s"):
+    with pytest.raises(RenderError, match="^speed: 1e-300 sim s per video s"):
         render.render_run_dir(out, speed=1e-300, out_dir=tmp_path)
     assert list(tmp_path.iterdir()) == []
 
