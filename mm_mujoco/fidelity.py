@@ -296,13 +296,14 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
     usable = np.count_nonzero(tr.t <= tr.t[-1] - horizon + 1e-9)
     picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
     avoid_args = family_minima_kernel_args(scenario.params)
+    targets = run.extra_arrays.get("target")  # a guided run: propagate towards the active leg's
     times, errors, skipped = [], [], 0
     for i in picks:
         start = tr.state[i]
         if np.any(state_minima(avoid_args, start) <= 0):
             skipped += 1
             continue
-        predicted = propagate(scenario, start, horizon)
+        predicted = propagate(scenario, start, horizon, None if targets is None else targets[i])
         actual = metrics.interpolate(tr.t, tr.state, np.array([tr.t[i] + horizon]))[0]
         errors.append(_state_errors(scenario, predicted, actual))
         times.append(float(tr.t[i]))
