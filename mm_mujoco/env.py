@@ -41,7 +41,6 @@ from .config import load_scenario
 from .controller import evaluate
 from .errors import ConfigError
 from .guidance.legs import Legs
-from .guidance.ode_legs import leg_end
 from .outcomes import Outcome
 from .platforms import get_platform
 from .potentials import FAMILIES, family_minima_kernel_args, state_minima
@@ -217,12 +216,14 @@ class MobileManipulatorEnv(dm_env.Environment):
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
         """The backend's own ending, else the rules of ``mm-mujoco run`` (route legs handed over as
-        the guided run does, :func:`mm_mujoco.guidance.ode_legs.leg_end`), else the timeout."""
+        the guided run does, :meth:`mm_mujoco.guidance.legs.Legs.step_end`), else the timeout."""
         if ending is not None:
             return ending.outcome, ending.message
         sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
         minima = self._minima(x)
-        outcome, message, next_leg = leg_end(self._legs, x, t, minima)
+        judged = self._legs.rules.check(t, x, minima)  # the active leg's rules (stall dwell included)
+        ending, next_leg = self._legs.step_end(x, t, judged)
+        outcome, message = (None, "") if ending is None else ending
         if next_leg:
             self._stepper.set_target(self._legs.target)
         if outcome is None and self._stepper.steps >= self._max_steps:
