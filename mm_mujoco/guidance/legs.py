@@ -2,9 +2,11 @@
 
 Leg j is the paper's LbCS problem with the target p replaced by the waypoint p_j (Theorem 1
 holds within each leg, so L never rises within a leg). An intermediate leg hands over when
-|ee − p_j| < switch_radius (several at once if the next ones are that close too); a stalled
-intermediate leg hands over (``on_stall: skip``) or ends the run as ``stalled`` (``stop``).
-The final leg keeps the paper's target disc and at-rest rule.
+|ee − p_j| < switch_radius (several at once if the next ones are that close too) or, with
+``lookahead`` > 0, to each next waypoint in clear sight within that distance (a farther target
+pulls harder: the speed the controller settles to grows with |ee − p|); a stalled intermediate
+leg hands over (``on_stall: skip``) or ends the run as ``stalled`` (``stop``). The final leg
+keeps the paper's target disc and at-rest rule. The backend integrates; this class decides.
 """
 
 from __future__ import annotations
