@@ -139,6 +139,40 @@ class TextOverlay:
         return OverlayItems(rows=tuple(rows))
 
 
+# ---------------------------------------------------------------- route guidance (issue 10)
+ROUTE_RGBA = (0.55, 0.3, 0.85, 0.9)
+ACTIVE_RGBA = (0.75, 0.45, 1.0, 1.0)
+_ROUTE_WIDTH = 1 / 400  # route line width [px] per pixel of frame height
+_ROUTE_MARK = 0.006  # waypoint marker radius, × the workspace's larger side
+_ROUTE_LIFT = 0.02  # [m] above the ground
+
+
+class RouteOverlay:
+    """The route (start → waypoints), its waypoints, and the active target of each sample
+    (``target`` in the run's arrays; none marked when the run did not record it)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        waypoints = scenario.guidance.waypoints
+        line = np.vstack([scenario.initial_state[:2], waypoints])
+        self._line = Polyline(np.column_stack([line, np.full(len(line), _ROUTE_LIFT)]), _ROUTE_WIDTH, ROUTE_RGBA)
+        self._radius = _ROUTE_MARK * float(np.max(scenario.workspace))
+        self._marks = tuple(Geom("sphere", (self._radius,) * 3, (float(x), float(y), _ROUTE_LIFT), ROUTE_RGBA)
+                            for x, y in waypoints[:-1])  # fmt: skip
+        self.max_geoms = len(line) + len(self._marks) + 1
+
+    def legend(self) -> Sequence[LegendEntry]:
+        return [LegendEntry("planned route, active waypoint", ROUTE_RGBA)]
+
+    def frame(self, samples: Samples, index: int) -> OverlayItems:
+        geoms: list[Geom | Polyline] = [self._line, *self._marks]
+        target = samples.arrays.get("target")
+        if target is not None:
+            x, y = (float(v) for v in target[index])
+            big = 1.6 * self._radius
+            geoms.append(Geom("sphere", (big, big, big), (x, y, _ROUTE_LIFT + big), ACTIVE_RGBA))
+        return OverlayItems(tuple(geoms))
+
+
 def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list[Overlay]:
     """The built-in overlays, in drawing order (add a new built-in here)."""
     import mujoco
@@ -148,8 +182,6 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
     if trail:
         overlays.insert(1, TrailOverlay(scenario))
     if scenario.guidance.waypoints.size:  # a guided run: its route and active waypoint (issue 10)
-        from .guidance.overlay import RouteOverlay
-
         overlays.insert(1, RouteOverlay(scenario))
     return overlays
 

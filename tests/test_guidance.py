@@ -279,7 +279,7 @@ def test_side_by_side_figure_draws_one_panel_per_run(guided_run):
 
 def test_route_overlay_draws_the_route_and_marks_the_active_waypoint(guided_run):
     from mm_mujoco import render_overlays
-    from mm_mujoco.guidance.overlay import ACTIVE_RGBA, RouteOverlay
+    from mm_mujoco.render_overlays import ACTIVE_RGBA, RouteOverlay
     from mm_mujoco.mujoco_loop import load_physics
     from mm_mujoco.render_scene import Geom, Polyline
 
