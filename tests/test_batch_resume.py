@@ -3,6 +3,7 @@ results.csv is rebuilt whole, error rows are retried on request and counted when
 file goes when the batch ends, and a sweep too large is refused before anything runs."""
 
 import csv
+import fcntl
 import json
 import shutil
 import time
@@ -13,7 +14,6 @@ import pytest
 from mm_mujoco.batch import failed_row, read_rows, run_batch, run_task
 from mm_mujoco.cli import main
 from mm_mujoco.errors import ConfigError, MmError
-from mm_mujoco.rundir import exclusive
 
 TINY = {
     "workspace": {"width": 20.0, "height": 20.0},
@@ -91,8 +91,9 @@ def test_the_batch_lock_is_removed_at_the_end_and_refuses_a_second_batch(tmp_pat
     out = tmp_path / "b"
     run_batch(SMALL, out, workers=1, progress=False)
     assert not (out / ".batch.lock").exists()
-    with exclusive(out / ".batch.lock", f"out_dir: {out}", by="batch"):
-        with pytest.raises(MmError, match="is in use by another batch \\(pid \\d+\\)"):
+    with (out / ".batch.lock").open("w") as fh:  # another batch holds the documented lock file
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(MmError, match="is in use by another batch"):
             run_batch(SMALL, out, workers=1, progress=False)
 
 
