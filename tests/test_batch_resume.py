@@ -45,11 +45,11 @@ def test_a_torn_last_line_is_dropped_and_its_run_redone(tmp_path):
     jsonl.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # killed mid-append
     shutil.rmtree(out / "runs" / "run-0003")  # (with its folder, so that the run must run again)
     result = run_batch(SMALL, out, workers=1, progress=False)
-    assert result.torn_line_dropped and (result.executed, result.skipped) == (1, 3)
     rows = read_rows(out)
     assert [r["run_id"] for r in rows] == ["run-0000", "run-0001", "run-0002", "run-0003"]
     assert _csv_ids(out) == [r["run_id"] for r in rows]  # rebuilt from results.jsonl, whole
     assert all(line.endswith(b"\n") for line in jsonl.read_bytes().splitlines(keepends=True))
+    assert (result.executed, result.skipped) == (1, 3) and result.torn_line_dropped
 
 
 def test_error_rows_are_kept_and_counted_or_retried_on_request(tmp_path, capsys):
@@ -101,7 +101,7 @@ def test_the_batch_lock_is_removed_at_the_end_and_refuses_a_second_batch(tmp_pat
     "sweep, message",
     [
         ({"source.random_seed": {"range": [0, 10**12]}}, "1e\\+12 values; a batch holds at most 10000 runs"),
-        ({"gains.delta": {"range": [1, 501]}, "initial.v0": {"range": [0, 400]}}, "200000 runs; a batch holds at most 10000"),
+        ({"gains.delta": {"range": [1, 501]}, "sim.t_max": {"range": [1, 401]}}, "200000 runs; a batch holds at most 10000"),
     ],
 )  # fmt: skip
 def test_a_sweep_too_large_is_refused_at_once(tmp_path, sweep, message):
