@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import outcomes
+from ..controller import sample_signals
 from ..kinematics import body_centres
+from ..outcomes import Ending, Outcome
 from ..scenario import Scenario
 from . import get_mode
 from .planner import Clearance, clearance, min_clearance_along, polyline_length
@@ -33,10 +36,17 @@ class Legs:
     skipped: list[int] = field(default_factory=list)
     _leg_scenarios: dict[int, Scenario] = field(default_factory=dict, repr=False)
     _clearance: Clearance | None = field(default=None, repr=False)
+    rules_type: type[outcomes.Rules] = outcomes.Rules
+    rules: outcomes.Rules = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rules = self.rules_type(self.leg_scenario())
 
     @classmethod
-    def of(cls, scenario: Scenario) -> Legs:
-        return cls(scenario, get_mode(scenario.guidance.mode).leg_targets(scenario))
+    def of(cls, scenario: Scenario, rules_type: type[outcomes.Rules] = outcomes.Rules) -> Legs:
+        """The legs of a run; ``rules_type`` holds the outcome rules of each leg in turn (the
+        active leg's is :attr:`rules`, fresh at every hand-over)."""
+        return cls(scenario, get_mode(scenario.guidance.mode).leg_targets(scenario), rules_type=rules_type)
 
     @property
     def is_final(self) -> bool:
@@ -98,14 +108,65 @@ class Legs:
         """Hand over to the next leg at time t."""
         self.switch_times.append(float(t))
         self.active += 1
+        self.rules = self.rules_type(self.leg_scenario())
 
-    def summary(self, route_start: np.ndarray) -> dict[str, Any]:
+    def step_end(self, state: np.ndarray, t: float, outcome: Outcome | None) -> tuple[Ending | None, bool]:
+        """After a step ending at ``state`` that the active leg's rules (:attr:`rules`) judged
+        ``outcome``: (how the run ends or None, whether a new leg starts).
+
+        A failure ends the run whatever the leg. An intermediate leg hands over inside the switch
+        radius or in sight (:meth:`hand_over`), or when it comes to rest: at its waypoint, or
+        stalled under ``on_stall: skip``; stalled under ``stop`` it ends the run. The final leg
+        ends as the paper's problem does.
+        """
+        if outcome not in (None, Outcome.REACHED, Outcome.STALLED):
+            return Ending(outcome, ""), False
+        if self.hand_over(state, t):
+            return None, True
+        if outcome is None:
+            return None, False
+        if self.is_final:
+            return Ending(outcome, ""), False
+        if outcome == Outcome.REACHED or self.on_stall(t):
+            if outcome == Outcome.REACHED:
+                self.advance(t)
+            return None, True
+        dist = math.dist(state[:2], self.target)
+        return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
+                      f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
+
+    def leg_of(self, t: np.ndarray) -> np.ndarray:
+        """The leg active at each sample time: a sample at a switch time still belongs to the
+        leg that ended there (its u was computed for that leg's target)."""
+        return np.searchsorted(np.asarray(self.switch_times, dtype=float), t, side="left")
+
+    def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
+        """u, L, L̇ and the family minima per sample, each under its own leg's controller
+        (so L is the active leg's: it never rises within a leg and jumps at a switch)."""
+        legs = self.leg_of(t)
+        if legs.max(initial=0) == 0:
+            return sample_signals(self.leg_scenario(0).params, states)
+        parts = [(legs == j, sample_signals(self.leg_scenario(int(j)).params, states[legs == j]))
+                 for j in np.unique(legs)]  # fmt: skip
+        out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
+        for rows, values in parts:
+            for array, value in zip(out, values, strict=True):
+                array[rows] = value
+        return tuple(out)
+
+    def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
+        if self.scenario.guidance.mode == "none":
+            return {}
+        return {"target": np.asarray(self.targets, dtype=float)[self.leg_of(t)]}
+
+    def summary(self) -> dict[str, Any]:
         """``summary.json`` keys of a guided run (empty for mode none)."""
         guidance = self.scenario.guidance
         if guidance.mode == "none":
             return {}
-        polyline = np.vstack([np.asarray(route_start, dtype=float).reshape(1, 2), self.targets])
         # the route as the controller follows it: start, then waypoint to waypoint
+        polyline = np.vstack([self.scenario.initial_state[:2], self.targets])
         return {
             "guidance": guidance.mode,
             "legs": int(len(self.targets)),
@@ -115,8 +176,3 @@ class Legs:
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
-
-
-def targets_per_sample(targets: np.ndarray, leg_of_sample: np.ndarray) -> np.ndarray:
-    """``trajectory.npz`` key ``target`` (T, 2): the active target at each sample."""
-    return np.asarray(targets, dtype=float)[np.asarray(leg_of_sample, dtype=int)]
