@@ -12,10 +12,9 @@ import numpy as np
 from scipy import integrate
 
 from . import outcomes
-from .controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
 from .outcomes import Outcome
-from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
+from .robot_models import model_of
 from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
@@ -25,18 +24,19 @@ __all__ = ["propagate", "simulate"]
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
     """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc)."""
     start_wall = time.perf_counter()
-    params = scenario.params
+    model = model_of(scenario)  # robot.model: its compiled closed loop, bound once
+    args = model.kernel_args(scenario)
     sim = scenario.sim
     solver = _SOLVERS[sim.method](
-        lambda t, x: _rhs_kernel(x, *params),
+        lambda t, x: model.rhs_kernel(x, *args),
         0.0,
         scenario.initial_state.copy(),
         sim.t_max,
         rtol=sim.rtol,
         atol=sim.atol,
-        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
     )
-    avoid_args = family_minima_kernel_args(params)
+    avoid_args = model.avoidance_args(args)
     times = [0.0]
     states = [scenario.initial_state.copy()]
     next_sample = sim.output_dt
@@ -53,7 +53,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 times.append(next_sample)
                 states.append(dense(next_sample))
                 next_sample = sim.output_dt * (len(times))
-        outcome = outcomes.classify(scenario, x, state_minima(avoid_args, x))
+        outcome = outcomes.classify(scenario, x, model.family_minima(avoid_args, x))
         if outcome is None and solver.status == "finished":
             outcome = Outcome.TIMEOUT
         if progress is not None:
@@ -63,7 +63,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         states.append(solver.y.copy())
     t_arr = np.asarray(times)
     state_arr = np.asarray(states)
-    u, lyap, ldot, minima = sample_signals(params, state_arr)
+    u, lyap, ldot, minima = model.sample_signals(args, state_arr)
     if not message:
         message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
@@ -78,12 +78,13 @@ def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarr
 
     Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state.
     """
-    params = scenario.params
+    model = model_of(scenario)
+    args = model.kernel_args(scenario)
     sim = scenario.sim
     result = integrate.solve_ivp(
-        lambda t, x: _rhs_kernel(x, *params), (0.0, horizon), np.asarray(state, dtype=float),
+        lambda t, x: model.rhs_kernel(x, *args), (0.0, horizon), np.asarray(state, dtype=float),
         method=sim.method, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
     )  # fmt: skip
     if not result.success:
         return np.full_like(np.asarray(state, dtype=float), np.nan)

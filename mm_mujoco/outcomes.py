@@ -23,8 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .controller import _control_kernel
 from .potentials import FAMILIES
+from .robot_models import model_of
 from .scenario import Scenario
 
 
@@ -89,7 +89,7 @@ def is_failure(outcome: str) -> bool:
 
 def at_rest(scenario: Scenario, state: np.ndarray) -> bool:
     """Every speed |ν_r| below sim.speed_tol (the pre-condition of reached and stalled)."""
-    return bool(np.max(np.abs(state[scenario.n + 3 :])) < scenario.sim.speed_tol)
+    return model_of(scenario).at_rest(scenario, state)
 
 
 def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
@@ -107,8 +107,8 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outco
         return None
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
         return Outcome.REACHED
-    big_g = _control_kernel(state, *scenario.params)[1]
-    if np.max(np.abs(big_g / scenario.params.delta)) < scenario.sim.stall_tol:
+    model = model_of(scenario)  # its rule: |G/δ| small (the car: and φ̇, σ̇ at rest)
+    if model.stalled(scenario, model.kernel_args(scenario), state):
         return Outcome.STALLED
     return None
 

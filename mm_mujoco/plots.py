@@ -2,7 +2,10 @@
 
 ``run_figures(run, out_dir)`` writes ``workspace.png`` (Fig. 2), ``lyapunov.png`` (Fig. 3),
 ``platform_velocities.png`` (Fig. 4), ``link_rates.png`` (Fig. 5), ``orientations.png`` (Fig. 6),
-``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8).
+``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a car-model run (issue 11)
+also ``steering.png`` (steering angle φ, gear σ, reversing shaded). The figures read the run in the
+paper's layout (:func:`paper_layout`): for the car ω0 is its yaw rate v0 tan φ/ℓ0 and u2 its yaw
+acceleration, by differences of the samples.
 ``draw_workspace`` and ``draw_robot`` are the building blocks other figures (batch, compare) reuse.
 
 Only ``matplotlib.figure.Figure`` + the Agg canvas are used, never pyplot: nothing registers a
@@ -11,6 +14,7 @@ global figure or changes the backend, so calls do not leak into each other or in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,6 +34,7 @@ from matplotlib.path import Path as MplPath
 from .errors import RenderError
 from .kinematics import body_centres
 from .results import Run
+from .robot_models import model_of
 from .rundir import atomic_file
 from .scenario import Scenario
 
@@ -45,6 +50,8 @@ STYLE = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid"
 
 _SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
+STEERING_STATES = {"phi", "gear"}  # a model with these states gets the steering figure
+STEERING_FILE = "steering.png"
 FIGURE_FILES = (
     "workspace.png",
     "lyapunov.png",
@@ -201,8 +208,10 @@ def describe_run(run: Run) -> str:
 
 
 def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
-    """Write the paper's Figs 2–8 for ``run`` into ``out_dir`` as PNGs; returns the paths written."""
+    """Write the paper's Figs 2–8 for ``run`` into ``out_dir`` as PNGs (and ``steering.png`` for a
+    model that steers); returns the paths written."""
     _check_run(run)
+    view = paper_layout(run)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     builders = (workspace_figure, lyapunov_figure, platform_velocities_figure, link_rates_figure,
@@ -210,8 +219,52 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
     written = []
     with matplotlib.rc_context(STYLE):
         for name, build in zip(FIGURE_FILES, builders, strict=True):
-            written.append(save_figure(build(run), out / name))
+            written.append(save_figure(build(view), out / name))
+        if STEERING_STATES <= set(run.state_names):
+            written.append(save_figure(steering_figure(run), out / STEERING_FILE))
     return written
+
+
+def paper_layout(run: Run) -> Run:
+    """The run with ``state`` and ``u`` in the paper's layout (x, y, θ0..θn, v0, ω0..ωn), (u1..u_{n+2})
+    (the run itself for the paper's model)."""
+    model = model_of(run.scenario)
+    state = model.paper_view(run.scenario, run.state)
+    if state is run.state:
+        return run
+    return dataclasses.replace(run, state=state, u=model.paper_u(run.scenario, run.t, run.state, run.u))
+
+
+def steering_figure(run: Run) -> Figure:
+    """The car's steering angle φ against its servo authority φ_s and lock φ_max, and its gear σ
+    with the reversing intervals (v0 < 0) shaded (issue 11)."""
+    sc = run.scenario
+    names = run.state_names
+    phi, gear = run.state[:, names.index("phi")], run.state[:, names.index("gear")]
+    v0 = run.state[:, names.index("v0")]
+    fig = Figure(figsize=(8.0, 6.4))
+    grid = _grid(fig, 2, top=0.7)
+    top = fig.add_subplot(grid[0, 0])
+    bottom = fig.add_subplot(grid[1, 0], sharex=top)
+    _line(top, run.t, phi, color="tab:blue", label="φ")
+    for level, style, label in ((sc.car.steer_limit * sc.phi_max, ":", "±φ_s"), (sc.phi_max, "--", "±φ_max")):
+        for sign in (1, -1):
+            top.axhline(sign * level, color="0.4", ls=style, lw=0.8, label=label if sign > 0 else None)
+    top.set_ylabel("steering angle φ [rad]")
+    _line(bottom, run.t, gear, color="tab:green", label="gear σ (+1 forward, −1 reverse)")
+    bottom.set_ylim(-1.15, 1.15)
+    reversing = v0 < 0
+    if np.any(reversing):
+        for ax in (top, bottom):
+            ax.fill_between(run.t, 0, 1, where=reversing, transform=ax.get_xaxis_transform(),
+                            color="tab:red", alpha=0.12, lw=0, label="reversing (v₀ < 0)")  # fmt: skip
+    bottom.set_ylabel("gear σ")
+    bottom.set_xlabel("t [s]")
+    share = float(np.mean(reversing)) if reversing.size else 0.0
+    fig.suptitle(f"Steering and gear of the car ({share:.0%} of the samples reversing)\n{describe_run(run)}")
+    for ax in (top, bottom):
+        ax.legend(loc="upper right")
+    return fig
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
@@ -479,11 +532,13 @@ def _padded_range(values: np.ndarray) -> tuple[float, float]:
 
 
 def _check_run(run: Run) -> None:
-    """The arrays must fit the scenario's n; a mismatch is a RenderError naming the array."""
+    """The arrays must fit the scenario's n and model; a mismatch is a RenderError naming the array."""
     n, count = run.scenario.n, run.t.size
     if count == 0:
         raise RenderError("run.t: no samples to plot")
-    expected = {"state": (count, 2 * n + 5), "u": (count, n + 2), "L": (count,), "Ldot": (count,)}
+    model = model_of(run.scenario)
+    expected = {"state": (count, model.state_dim(n)), "u": (count, len(model.u_names(n))), "L": (count,),
+                "Ldot": (count,)}  # fmt: skip
     for name, shape in expected.items():
         actual = np.shape(getattr(run, name))
         if actual != shape:

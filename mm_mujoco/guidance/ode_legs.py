@@ -8,20 +8,20 @@ from collections.abc import Callable
 import numpy as np
 
 from .. import outcomes
-from ..controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
 from ..ode import _SOLVERS
 from ..outcomes import Outcome
-from ..potentials import family_minima_kernel_args, state_minima
 from ..results import Run
+from ..robot_models import model_of
 from ..scenario import Scenario
 from .legs import Legs, targets_per_sample
 
 
 def _solver(scenario: Scenario, t0: float, x0: np.ndarray):
-    params, sim = scenario.params, scenario.sim
+    model, sim = model_of(scenario), scenario.sim
+    args = model.kernel_args(scenario)  # the leg's: its target is the leg's waypoint
     return _SOLVERS[sim.method](
-        lambda t, x: _rhs_kernel(x, *params), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+        lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
     )  # fmt: skip
 
 
@@ -29,7 +29,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     start_wall = time.perf_counter()
     sim = scenario.sim
     legs = Legs.of(scenario)
-    avoid_args = family_minima_kernel_args(scenario.params)
+    model = model_of(scenario)
+    avoid_args = model.avoidance_args(model.kernel_args(scenario))  # the same for every leg
     times, states, leg_of = [0.0], [scenario.initial_state.copy()], [0]
     next_sample = sim.output_dt
     outcome, message, nfev = None, "", 0
@@ -52,7 +53,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                     next_sample = sim.output_dt * (len(times))
             if progress is not None:
                 progress(t)
-            outcome, message, next_leg = leg_end(legs, x, t, state_minima(avoid_args, x))
+            outcome, message, next_leg = leg_end(legs, x, t, model.family_minima(avoid_args, x))
             if next_leg and solver.status != "finished":
                 break
             if outcome is None and solver.status == "finished":
@@ -103,10 +104,12 @@ def leg_end(legs: Legs, x: np.ndarray, t: float, minima: np.ndarray) -> tuple[st
 
 def _leg_signals(legs: Legs, states: np.ndarray, leg_of: np.ndarray):
     """u, L, L̇, minima per sample, each under the controller of the sample's leg."""
-    u = np.empty((states.shape[0], legs.scenario.delta.shape[0]))
+    model = model_of(legs.scenario)
+    u = np.empty((states.shape[0], model.delta(model.kernel_args(legs.scenario)).shape[0]))
     lyap, ldot = np.empty(states.shape[0]), np.empty(states.shape[0])
     minima = np.empty((states.shape[0], 5))
     for j in np.unique(leg_of):
         rows = leg_of == j
-        u[rows], lyap[rows], ldot[rows], minima[rows] = sample_signals(legs.leg_scenario(j).params, states[rows])
+        args = model.kernel_args(legs.leg_scenario(j))
+        u[rows], lyap[rows], ldot[rows], minima[rows] = model.sample_signals(args, states[rows])
     return u, lyap, ldot, minima

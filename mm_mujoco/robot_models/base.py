@@ -67,6 +67,11 @@ class RobotModel(ABC):
         """States (T, dim) as the paper's x = (x, y, θ0..θn, v0, ω0..ωn) (T, 2n+5): the same
         configuration, ω0 the yaw rate. Geometry consumers (figures, video, comparison) read it."""
 
+    def paper_u(self, scenario: Scenario, t: np.ndarray, states: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Controls (T, |ν|) as the paper's u (T, n+2); a model without ω0 fills u2 with the yaw
+        acceleration ω̇0 of its own motion."""
+        return np.asarray(u, dtype=float)
+
     # ------------------------------------------------------------ kernels
     @abstractmethod
     def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
@@ -107,6 +112,19 @@ class RobotModel(ABC):
 
     def jacobian(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return self.jacobian_kernel(np.asarray(state, dtype=float), *args)
+
+    def sample_signals(self, args: tuple, states: np.ndarray) -> tuple[np.ndarray, ...]:
+        """u (T, |ν|), L (T,), L̇ (T,) and family minima (T, 5) at each sampled state."""
+        count = states.shape[0]
+        u = np.empty((count, self.delta(args).shape[0]))
+        lyap = np.empty(count)
+        ldot = np.empty(count)
+        minima = np.empty((count, 5))
+        avoid_args = self.avoidance_args(args)
+        for i in range(count):
+            u[i], _, _, lyap[i], ldot[i] = self.control_kernel(states[i], *args)[:5]
+            minima[i] = self.family_minima(avoid_args, states[i])
+        return u, lyap, ldot, minima
 
     # ------------------------------------------------------------ outcomes
     @abstractmethod

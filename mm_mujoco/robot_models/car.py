@@ -230,6 +230,13 @@ class CarModel(RobotModel):
         yaw_rate = states[:, n3] * np.tan(states[:, -2]) / scenario.platform_length
         return np.concatenate([states[:, : n3 + 1], yaw_rate[:, None], states[:, n3 + 1 : -2]], axis=1)
 
+    def paper_u(self, scenario: Scenario, t: np.ndarray, states: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """u2 is the car's yaw acceleration d/dt (v0 tan φ / ℓ0), by differences of the samples
+        (not a control: the car steers through φ)."""
+        yaw_rate = self.paper_view(scenario, states)[:, scenario.n + 4]
+        yaw_accel = np.gradient(yaw_rate, t) if len(t) > 1 else np.zeros(len(t))
+        return np.concatenate([u[:, :1], yaw_accel[:, None], u[:, 1:]], axis=1)
+
     def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
         constants = _read_only(np.array(car_params(scenario), dtype=float))
         return (constants, *without_omega0(scenario.params if params is None else params))

@@ -49,6 +49,9 @@ class PaperModel(RobotModel):
     jacobian_kernel = staticmethod(controller._rhs_jacobian_kernel)
     control_kernel = staticmethod(controller._control_kernel)
 
+    def sample_signals(self, args: tuple, states: np.ndarray) -> tuple[np.ndarray, ...]:
+        return controller.sample_signals(ControlParams(*args), states)
+
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return potentials.gradient(ControlParams(*args), state)
 
