@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from . import names
+from .errors import ConfigError
 from .mujoco_kernel import (
     CHECK,
     CONTACT,
@@ -38,6 +39,7 @@ from .mujoco_kernel import (
 from .platforms import Platform, get_platform
 from .platforms.base import copy_rows
 from .potentials import family_minima_kernel_args
+from .robot_models import model_of
 from .scenario import Scenario, steps_per_sample
 
 __all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
@@ -97,6 +99,9 @@ class ClosedLoop:
     """
 
     def __init__(self, scenario: Scenario, platform: str | None = None, capacity: int | None = None) -> None:
+        if "mujoco" not in model_of(scenario).backends:
+            raise ConfigError(f"robot.model: {scenario.model} runs in the ODE backend only (the MuJoCo "
+                              "platforms track the paper model's state)")  # fmt: skip
         self.scenario = scenario
         self.platform = resolve_platform(scenario, platform)
         self.model, self.data = load_physics(scenario, self.platform.name)

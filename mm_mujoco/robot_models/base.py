@@ -23,6 +23,8 @@ class RobotModel(ABC):
     """A kinematic model of the mobile manipulator inside the Lyapunov construction."""
 
     name: ClassVar[str]
+    #: the backends that run the model (``api.BACKENDS`` names)
+    backends: ClassVar[tuple[str, ...]] = ("ode", "mujoco")
     #: extra ``initial:`` keys the model reads, with their defaults
     initial_extras: ClassVar[Mapping[str, float]] = {}
 

@@ -204,6 +204,7 @@ class CarModel(RobotModel):
     """The car: steering angle φ and gear σ as states the Lyapunov argument does not need."""
 
     name = "car"
+    backends = ("ode",)  # the MuJoCo platforms do not track φ and σ yet
     initial_extras = {"phi": 0.0, "gear": 1.0}
 
     def state_names(self, n: int) -> tuple[str, ...]:
