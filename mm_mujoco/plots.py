@@ -32,6 +32,7 @@ from matplotlib.patches import Circle, Ellipse, PathPatch, Polygon, Rectangle
 from matplotlib.path import Path as MplPath
 
 from .errors import RenderError
+from .guidance.figures import draw_route, mark_switches, switch_times
 from .kinematics import body_centres
 from .results import Run
 from .robot_models import model_of
@@ -285,6 +286,7 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     fig = Figure(figsize=(7.0, 7.6))
     ax = fig.add_subplot(_grid(fig, 1, top=0.65, bottom=1.25)[0, 0])
     draw_workspace(ax, sc)
+    draw_route(ax, sc)
     keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
     keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
     if keep.size:
@@ -298,6 +300,27 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
         ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9, label="end")
     fig.suptitle(f"Fig. 2 — trajectory of the {sc.n}MM\n{describe_run(run)}")
     workspace_legend(fig, *ax.get_legend_handles_labels(), loc="lower center", ncol=3, frameon=False)
+    return fig
+
+
+def side_by_side_figure(runs: Sequence[Run], titles: Sequence[str]) -> Figure:
+    """The same layout run several ways (e.g. faithful and guided), one workspace panel each:
+    obstacles, target, the planned route if any, end-effector and platform-centre paths."""
+    fig = Figure(figsize=(5.2 * len(runs), 5.9), layout="constrained")
+    axes = fig.subplots(1, len(runs), squeeze=False)[0]
+    for ax, run, title in zip(axes, runs, titles, strict=True):
+        sc = run.scenario
+        draw_workspace(ax, sc)
+        draw_route(ax, sc)
+        keep = _stride_indices(run.t.size, PATH_POINTS)
+        states = run.state[keep]
+        platform = np.array([body_centres(np.ascontiguousarray(x[: sc.n + 3]), sc.lengths)[0] for x in states])
+        ax.plot(*platform.T, "--", color="tab:orange", lw=1.0, zorder=4, label="platform-centre path")
+        ax.plot(*states[:, :2].T, "-", color="tab:blue", lw=1.3, zorder=4, label="end-effector path")
+        ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9, label="end")
+        ax.set_title(f"{title}\n{describe_run(run)}", fontsize=9)
+    handles = {label: h for ax in axes for h, label in zip(*ax.get_legend_handles_labels(), strict=True)}
+    workspace_legend(fig, list(handles.values()), list(handles), loc="outside lower center", ncol=4, frameon=False)
     return fig
 
 
@@ -379,6 +402,11 @@ def lyapunov_figure(run: Run) -> Figure:
     _symlog_to_data(bottom, run.Ldot)
     bottom.set_ylabel("dL/dt [m²/s]")
     bottom.set_xlabel("t [s]")
+    switches = switch_times(run.extra_summary)
+    if switches.size:  # a guided run: L is the active leg's, and jumps where a leg starts
+        top.set_ylabel("L of the active leg [m²]")
+        for ax in (top, bottom):
+            mark_switches(ax, switches, label=ax is top)
     for ax in (top, bottom):
         ax.legend(loc="upper right")
     return fig
