@@ -24,6 +24,7 @@ from .render_scene import (
     FrameSpec,
     Geom,
     LegendEntry,
+    OverlayItems,  # re-exported; lives in render_scene so guidance/overlay needs no import loop
     Polyline,
     geom_colour,
     obstacle_geoms,
@@ -52,14 +53,6 @@ class Samples:
     ee: np.ndarray
     v0: np.ndarray | None
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class OverlayItems:
-    """An overlay's part of one frame: scene geoms (drawn in every panel) and text rows."""
-
-    geoms: tuple[Geom | Polyline, ...] = ()
-    rows: tuple[tuple[str, str], ...] = ()
 
 
 class Overlay(Protocol):

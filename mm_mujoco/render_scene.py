@@ -70,6 +70,14 @@ class Polyline:
 
 
 @dataclass(frozen=True)
+class OverlayItems:
+    """An overlay's part of one frame: scene geoms (drawn in every panel) and text rows."""
+
+    geoms: tuple[Geom | Polyline, ...] = ()
+    rows: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
 class LegendEntry:
     label: str
     rgba: tuple[float, float, float, float]

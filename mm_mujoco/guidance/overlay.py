@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..render_scene import Geom, LegendEntry, Polyline
+from ..render_scene import Geom, LegendEntry, OverlayItems, Polyline
 from ..scenario import Scenario
 
 ROUTE_RGBA = (0.55, 0.3, 0.85, 0.9)
@@ -33,9 +33,7 @@ class RouteOverlay:
     def legend(self) -> Sequence[LegendEntry]:
         return [LegendEntry("planned route, active waypoint", ROUTE_RGBA)]
 
-    def frame(self, samples, index: int):  # Samples -> OverlayItems (render_overlays' types)
-        from ..render_overlays import OverlayItems
-
+    def frame(self, samples, index: int) -> OverlayItems:  # samples: render_overlays.Samples
         geoms: list = [self._line, *self._marks]
         target = samples.arrays.get("target")
         if target is not None:
