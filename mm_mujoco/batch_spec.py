@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from .api import BACKENDS
-from .config import load_scenario, load_yaml
 from .bounds import grid_size, range_length
+from .config import load_scenario, load_yaml
 from .errors import ConfigError, UnknownKeyError
 from .outcomes import Outcome
 from .platforms import get_platform, platform_names

@@ -17,7 +17,6 @@ import pytest
 import yaml
 
 import mm_mujoco
-from mm_mujoco.rundir import STAGING
 from mm_mujoco.batch import (
     ROW_FILE,
     expand,
@@ -30,6 +29,7 @@ from mm_mujoco.batch import (
 from mm_mujoco.batch_report import summarize, wilson_interval
 from mm_mujoco.config import bundled_config_path
 from mm_mujoco.errors import ConfigError, UnknownKeyError
+from mm_mujoco.rundir import STAGING
 
 # A tiny scenario: no obstacles, 20 m workspace, 1 s simulated (a run is ~0.1 s of wall time).
 TINY = {

@@ -45,3 +45,17 @@ def test_the_module_map_matches_the_tree():
     tree, mapped = _tree(), _mapped()
     assert tree - mapped == set(), "modules missing from the README module map"
     assert mapped - tree == set(), "mapped modules that do not exist"
+
+
+def _subpackage_entries() -> dict[str, str]:
+    """``pkg/`` → the text of its parentheses in the map (where the table lists its modules)."""
+    text = README.read_text(encoding="utf-8").split("### Module map", 1)[1].split("\n#", 1)[0]
+    return {m.group(1): m.group(2) for m in re.finditer(r"`([a-z_]+)/` \(((?:[^()]|\([^()]*\))*)\)", text)}
+
+
+def test_the_map_names_every_module_of_a_subpackage():
+    entries = _subpackage_entries()
+    for package in sorted(p.parent.name for p in PACKAGE.glob("*/__init__.py")):
+        named = set(re.findall(r"`([a-z_]+)`", entries.get(package, "")))
+        modules = {p.stem for p in (PACKAGE / package).glob("*.py") if p.stem != "__init__"}
+        assert modules - named == set(), f"{package}/: modules missing from the README module map"
