@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -24,6 +25,7 @@ from .errors import RenderError
 from .render_scene import FrameRenderer, FrameSpec, Layout, LegendEntry
 
 CHUNK_FRAMES = 4  # frames per task: few enough to keep workers level, enough to amortise the IPC
+START_TIMEOUT_S = 300.0  # [s] the longest a worker waits for the others to start
 AHEAD_PER_WORKER = 3  # tasks in flight per worker (bounds the parent's memory: ~3 × 4 × 2.7 MB)
 
 
@@ -73,7 +75,7 @@ class Drawing:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(drawing: Drawing) -> None:
+def _init_worker(drawing: Drawing, ready: Any) -> None:
     # one llvmpipe thread per worker: the workers already fill the cores
     os.environ.setdefault("LP_NUM_THREADS", "1")
     try:
@@ -81,6 +83,10 @@ def _init_worker(drawing: Drawing) -> None:
         _WORKER["drawing"] = drawing
     except Exception as exc:  # noqa: BLE001 — reported by the first task, as a RenderError
         _WORKER["error"] = f"{exc}"
+    try:  # every worker up before any takes a task: the warm-up tasks then mean "all ready"
+        ready.wait(timeout=START_TIMEOUT_S)
+    except threading.BrokenBarrierError:
+        pass  # a worker that never came up: its pool reports it (BrokenProcessPool)
 
 
 def _worker_renderer() -> tuple[Drawing, FrameRenderer]:
@@ -124,8 +130,9 @@ class FrameSource:
         self._warm: list[Future[str]] = []
         if workers > 1:
             context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
+            ready = context.Barrier(workers)
             self._pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                                             initargs=(drawing,))  # fmt: skip
+                                             initargs=(drawing, ready))  # fmt: skip
             self._warm = [self._pool.submit(_ready) for _ in range(workers)]
         else:
             self._renderer = drawing.renderer()
