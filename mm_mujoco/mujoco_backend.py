@@ -19,11 +19,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 
-from .controller import sample_signals
+from .guidance.legs import Legs
 from .mujoco_loop import (  # codes and the loop re-exported: the backend's public surface
     CHECK,
     CONTACT,
@@ -35,8 +34,9 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, classify, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
 from .potentials import state_minima
+from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
 from .scenario import Scenario
@@ -88,11 +88,15 @@ def simulate(
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
+    legs = Legs.of(scenario, rules_type=_Watch)
+    _follow(loop, legs)
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
-    # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
-    stride = sps if on_sample is not None else sps * PROGRESS_EVERY
+    # return to Python at every sample only for a callback or a look-ahead (a guided run looks
+    # for a waypoint in sight); progress every PROGRESS_EVERY samples
+    every_sample = on_sample is not None or scenario.guidance.lookahead > 0 and not legs.is_final
+    stride = sps if every_sample else sps * PROGRESS_EVERY
     ending: Ending | None = None
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
@@ -107,7 +111,9 @@ def simulate(
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        ending = _ending(scenario, loop, code, k >= k_max)
+        ending = _ending(scenario, loop, legs, code, k >= k_max)
+        if legs.is_final and on_sample is None:
+            stride = sps * PROGRESS_EVERY  # the final leg looks for no waypoint in sight
         if ending is not None:
             loop.record_now()
         if k >= next_return:
@@ -121,49 +127,79 @@ def simulate(
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, ending, loop_wall, start_wall)
+    return _finish(scenario, loop, legs, ending, loop_wall, start_wall)
 
 
-def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool) -> Ending | None:
-    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
+def _follow(loop: ClosedLoop, legs: Legs) -> None:
+    """Point the loop at the active leg: its target, and HANDOVER returns on intermediate legs."""
+    loop.target[:] = legs.target
+    loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
+
+
+class _Watch(Rules):
+    """The outcome rules over the kernel's CHECK returns: a physics step the kernel did not flag
+    (between two returns) could not end the run, so it breaks a stall's hold."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        self.last_k = -2
+
+    def check_step(self, k: int, t: float, state, minima) -> Outcome | None:
+        if k != self.last_k + 1:
+            self.interrupt()
+        self.last_k = k
+        return self.check(t, state, minima)
+
+
+def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_max: bool) -> Ending | None:
+    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe.
+
+    A guided run hands over to its next leg here (:meth:`~mm_mujoco.guidance.legs.Legs.step_end`
+    with the active leg's rules, ``legs.rules``; the kernel flags every state those could end)."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
         return contact(loop.contact_names(), t)
     if code == NONFINITE:
         return non_finite(t)
-    if code == CHECK or at_t_max:  # the kernel flags every state classify could end
-        outcome = classify(scenario, loop.state, state_minima(loop.avoid_args, loop.state))
-        if outcome is None and at_t_max:
-            outcome = Outcome.TIMEOUT
-        return None if outcome is None else Ending(outcome, "")
-    return None
+    outcome = None
+    if code == CHECK or at_t_max:
+        outcome = legs.rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
+    ending, next_leg = legs.step_end(loop.state, t, outcome)
+    if next_leg:
+        _follow(loop, legs)
+    if ending is None and at_t_max:
+        ending = Ending(Outcome.TIMEOUT, "")
+    return ending
 
 
-def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
+def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     count = loop.samples
     rec = loop.recording
     states = rec.state[:count].copy()
-    u, lyap, ldot, minima = sample_signals(scenario.params, states)
+    times = rec.t[:count].copy()
+    u, lyap, ldot, minima = legs.signals(times, states)
     outcome, message = ending
     if not message:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
-    counts = loop.summary_counts()
-    summary: dict[str, Any] = {
-        "platform": loop.platform.name,
-        "timestep": h,
-        "control_every": scenario.mujoco.control_every,
-        "physics_steps": steps,
-        "controller_evaluations_per_step": counts.pop("controller_evaluations_per_step"),
-        "real_time_factor": steps * h / loop_wall if loop_wall > 0 else None,
-        **counts,
-        "max_contacts": int(rec.contacts[:count].max()),
-        **loop.platform.summary(loop, steps),
-    }
+    arrays = loop.arrays()
+    platform = loop.platform
+    recording = MujocoRecording(
+        platform=platform.name,
+        **{name: arrays.pop(name) for name in MujocoRecording.SAMPLE_ARRAYS},
+        platform_arrays=platform.recording_type(**arrays),
+        timestep=h,
+        control_every=scenario.mujoco.control_every,
+        physics_steps=steps,
+        real_time_factor=steps * h / loop_wall if loop_wall > 0 else None,
+        **loop.summary_counts(),
+        max_contacts=int(rec.contacts[:count].max()),
+        platform_summary=platform.summary(loop, steps),
+    )  # fmt: skip
     return Run(
-        scenario=scenario, backend="mujoco", outcome=outcome, t=rec.t[:count].copy(),
+        scenario=scenario, backend="mujoco", outcome=outcome, t=times,
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
-        wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=loop.arrays(), extra_summary=summary,
+        wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
+        extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
     )  # fmt: skip

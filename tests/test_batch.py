@@ -17,9 +17,9 @@ import pytest
 import yaml
 
 import mm_mujoco
+from mm_mujoco.rundir import STAGING
 from mm_mujoco.batch import (
     ROW_FILE,
-    TMP_PREFIX,
     expand,
     load_batch,
     read_rows,
@@ -312,7 +312,7 @@ def test_a_run_over_its_wall_limit_is_killed_as_timeout_wall(tmp_path):
         rows[k]["outcome"] not in ("error", "timeout_wall") for k in ("run-0000", "run-0001", "run-0003")
     )
     assert time.perf_counter() - start < 120  # not the 600 s the run would hang
-    assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(TMP_PREFIX)]
+    assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(".")]  # no stage, no lock
 
 
 def _wait_for(predicate, timeout_s: float, what: str):
@@ -339,7 +339,7 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
     def partial_after_a_finished_run():
         if not read_rows(out):
             return None
-        return [p for p in runs.glob(f"{TMP_PREFIX}*") if (p / "trajectory.npz").is_file()]
+        return [p for p in runs.glob(f".*{STAGING}*") if (p / "trajectory.npz").is_file()]
 
     try:
         partial = _wait_for(partial_after_a_finished_run, 120, "a run in progress after a finished one")
@@ -350,14 +350,14 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
             proc.kill()
     time.sleep(1.5)  # the orphaned worker notices its parent died and exits
     done_before = {r["run_id"] for r in read_rows(out)}
-    assert partial[0].name.split("-", 1)[1].rsplit("-", 2)[0] not in done_before
-    finished_dirs = [p for p in runs.iterdir() if not p.name.startswith(TMP_PREFIX)]
+    assert partial[0].name[1:].split(STAGING)[0] not in done_before
+    finished_dirs = [p for p in runs.iterdir() if not p.name.startswith(".")]
     assert all((p / ROW_FILE).is_file() and (p / "summary.json").is_file() for p in finished_dirs)
 
     result = run_batch(path, out, workers=1, progress=False)
     assert result.executed == 4 - len({p.name for p in finished_dirs} | done_before)
     assert timing_free(read_rows(out)) == timing_free(reference[1])
-    assert not list(runs.glob(f"{TMP_PREFIX}*"))
+    assert not [p for p in runs.iterdir() if p.name.startswith(".")]
 
 
 @pytest.mark.slow
@@ -373,16 +373,23 @@ def test_dask_executor_gives_the_same_rows_as_the_process_pool(reference, tmp_pa
 
 @pytest.mark.slow
 def test_dask_executor_kills_a_run_over_its_wall_limit(tmp_path):
+    """No wall-clock race: the run to kill never finishes (so it is over any limit on any
+    machine), and the runs that must pass finish a 1 s simulation under a 600 s limit."""
     distributed = pytest.importorskip("distributed")
-    batch = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
-             "run": {"backend": "ode", "wall_limit_s": 2}}  # fmt: skip
+    tight = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
+             "run": {"backend": "ode", "wall_limit_s": 1}}  # fmt: skip
+    loose = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0]},
+             "run": {"backend": "ode", "wall_limit_s": 600}}  # fmt: skip
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:  # fmt: skip
-        run_batch(batch, tmp_path, executor="dask", address=cluster.scheduler_address,
+        run_batch(tight, tmp_path / "tight", executor="dask", address=cluster.scheduler_address,
                   progress=False, runner=hanging)  # fmt: skip
-    rows = read_rows(tmp_path)  # the runs that finish went through a child process each
-    assert rows[2]["outcome"] == "timeout_wall"
-    assert all(r["outcome"] not in ("error", "timeout_wall") and r["t_final"] == 1.0 for r in rows[:2])
+        run_batch(loose, tmp_path / "loose", executor="dask", address=cluster.scheduler_address,
+                  progress=False)  # fmt: skip
+    assert read_rows(tmp_path / "tight")[2]["outcome"] == "timeout_wall"  # whatever runs 0-1 did
+    rows = read_rows(tmp_path / "loose")  # both went through a child process each
+    assert [r["outcome"] in ("error", "timeout_wall") for r in rows] == [False, False]
+    assert all(r["t_final"] == 1.0 for r in rows)
 
 
 @pytest.mark.slow

@@ -1,4 +1,6 @@
-"""The guidance config block, its registry, and guided legs in the ODE backend."""
+"""The guidance config block, its registry, and guided legs in both backends (ODE, MuJoCo)."""
+
+import json
 
 import numpy as np
 import pytest
@@ -81,11 +83,11 @@ def test_a_scenario_with_no_route_is_a_config_error():
 
 
 # ---------------------------------------------------------------- guided legs in the ODE backend
-def wall_scene(mode, **guidance):
+def wall_scene(mode, t_max=400.0, **guidance):
     """A rod wall between start and target: the faithful controller stalls against it."""
     raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
                        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": mode, **guidance}, sim={"t_max": 400.0})  # fmt: skip
+                       guidance={"mode": mode, **guidance}, sim={"t_max": t_max})  # fmt: skip
     return mm.load_scenario(raw)
 
 
@@ -95,9 +97,9 @@ def guided_run():
 
 
 def simulate_ode(scenario):
-    from mm_mujoco.guidance.ode_legs import simulate
+    from mm_mujoco import ode
 
-    return simulate(scenario)
+    return ode.simulate(scenario)
 
 
 def leg_index(run):
@@ -192,3 +194,84 @@ def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run
     legs, target = leg_index(run), run.extra_arrays["target"]
     for i in np.flatnonzero(np.diff(legs)) + 1:  # the first sample of each new leg
         assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5
+
+
+def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_path):
+    from mm_mujoco import api, ode, results
+
+    first = api.execute(wall_scene("route", lookahead=10.0), tmp_path / "run", figures=False)
+    back = results.load_run(tmp_path / "run")
+    np.testing.assert_array_equal(back.extra_arrays["target"], first.extra_arrays["target"])
+    for key in ("legs", "switch_times", "skipped_legs", "route_length", "planning_time_s"):
+        assert key in back.extra_summary
+    assert back.extra_summary["planning_time_s"] > 0
+    rerun = ode.simulate(mm.load_scenario(tmp_path / "run" / "scenario.yaml"))  # no replanning
+    np.testing.assert_array_equal(rerun.state, first.state)
+    assert rerun.extra_summary["switch_times"] == first.extra_summary["switch_times"]
+
+
+def test_figures_show_the_route_and_the_leg_switches(guided_run):
+    from mm_mujoco import plots
+    from mm_mujoco.guidance.figures import ROUTE_GID, SWITCH_GID
+
+    def gids(fig):
+        return [a.get_gid() for ax in fig.axes for a in ax.get_children()]
+
+    workspace = gids(plots.workspace_figure(guided_run))
+    assert workspace.count(ROUTE_GID) == 2  # the route line and the waypoint markers
+    lyapunov = gids(plots.lyapunov_figure(guided_run))
+    switches = np.unique(guided_run.extra_summary["switch_times"]).size
+    assert lyapunov.count(SWITCH_GID) == 2 * switches  # on the L and the L̇ panel
+    unguided = simulate_ode(mm.load_scenario(overrides=[("sim.t_max", 1.0)]))
+    assert ROUTE_GID not in gids(plots.workspace_figure(unguided))
+    assert SWITCH_GID not in gids(plots.lyapunov_figure(unguided))
+
+
+# ---------------------------------------------------------------- guided legs in the MuJoCo backend
+@pytest.mark.parametrize("platform", ["ideal", "wheeled"])
+def test_mujoco_hands_over_at_the_switch_radius_and_records_the_target(platform):
+    from mm_mujoco import mujoco_backend
+
+    scenario = wall_scene("route", t_max=30.0)
+    run = mujoco_backend.simulate(scenario, platform)
+    switches = run.extra_summary["switch_times"]
+    assert run.outcome == "timeout" and len(switches) >= 2
+    np.testing.assert_array_equal(run.extra_arrays["target"], scenario.guidance.waypoints[leg_index(run)])
+    for j, t_switch in enumerate(switches):
+        before = np.flatnonzero(run.t <= t_switch)[-1]  # the last sample of leg j (≤ 0.02 s earlier)
+        dist = np.hypot(*(run.state[before, :2] - scenario.guidance.waypoints[j]))
+        assert dist < scenario.guidance.switch_radius + 0.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("platform", ["ideal", "wheeled"])
+def test_mujoco_guided_run_arrives_like_the_ode(platform, guided_run):
+    from mm_mujoco import mujoco_backend
+
+    run = mujoco_backend.simulate(guided_run.scenario, platform)
+    assert run.outcome == guided_run.outcome == "reached"
+    assert run.extra_summary["legs_completed"] == guided_run.extra_summary["legs_completed"]
+    assert run.summary()["max_contacts"] == 0
+
+
+@pytest.mark.slow
+def test_comparison_works_on_a_guided_run(tmp_path):
+    """The fidelity comparison of a guided scenario: both backends run the legs, and the
+    re-synchronised ODE steers to the active leg's target (so the error stays small)."""
+    from mm_mujoco import compare
+
+    compare.compare(wall_scene("route", lookahead=10.0), tmp_path, platforms=("ideal",))
+    ideal = json.loads((tmp_path / "fidelity.json").read_text())["platforms"]["ideal"]
+    assert ideal["outcome"] == {"ode": "reached", "mujoco": "reached", "agree": True}
+    assert ideal["resync"]["stats"]["ee"]["median"] < 1e-3  # [m] over 0.5 s, towards the active leg
+
+
+def test_side_by_side_figure_draws_one_panel_per_run(guided_run):
+    from mm_mujoco import plots
+    from mm_mujoco.guidance.figures import ROUTE_GID
+
+    faithful = simulate_ode(wall_scene("none", t_max=5.0))
+    fig = plots.side_by_side_figure([faithful, guided_run], ["faithful", "guided"])
+    assert len(fig.axes) == 2
+    routes = [[a.get_gid() for a in ax.get_children()].count(ROUTE_GID) for ax in fig.axes]
+    assert routes == [0, 2]
