@@ -24,6 +24,7 @@ from .render_scene import (
     FrameSpec,
     Geom,
     LegendEntry,
+    OverlayItems,  # re-exported; lives in render_scene so guidance/overlay needs no import loop
     Polyline,
     geom_colour,
     obstacle_geoms,
@@ -52,14 +53,6 @@ class Samples:
     ee: np.ndarray
     v0: np.ndarray | None
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class OverlayItems:
-    """An overlay's part of one frame: scene geoms (drawn in every panel) and text rows."""
-
-    geoms: tuple[Geom | Polyline, ...] = ()
-    rows: tuple[tuple[str, str], ...] = ()
 
 
 class Overlay(Protocol):
@@ -147,6 +140,10 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
     overlays: list[Overlay] = [TargetOverlay(scenario, has_disc), TextOverlay()]
     if trail:
         overlays.insert(1, TrailOverlay(scenario))
+    if scenario.guidance.waypoints.size:  # a guided run: its route and active waypoint (issue 10)
+        from .guidance.overlay import RouteOverlay
+
+        overlays.insert(1, RouteOverlay(scenario))
     return overlays
 
 
