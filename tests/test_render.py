@@ -529,7 +529,7 @@ def test_render_camera_writes_its_own_file_refuses_to_replace_and_keeps_the_list
     assert videos["video.mp4"]["layout"] == "split" and videos["video.mp4"]["size"] == list(SIZE)
     # a second render of the same camera is refused, nothing written; --force replaces it
     stamp = (run_dir / "video-chase.mp4").stat().st_mtime_ns
-    with pytest.raises(RenderError, match="video-chase.mp4: exists; --force replaces it"):
+    with pytest.raises(RenderError, match="video-chase.mp4: exists; force=True replaces it"):
         render.render_run_dir(run_dir, camera="chase", size=(320, 240))
     assert (run_dir / "video-chase.mp4").stat().st_mtime_ns == stamp
     render.render_run_dir(run_dir, camera="chase", size=(320, 240), speed=8.0, force=True)
