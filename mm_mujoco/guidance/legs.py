@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from .. import outcomes
-from ..controller import sample_signals
 from ..kinematics import body_centres
 from ..outcomes import Ending, Outcome
+from ..robot_models import model_of
 from ..scenario import Scenario
 from . import get_mode
 from .planner import Clearance, clearance, min_clearance_along, polyline_length
@@ -145,8 +145,8 @@ class Legs:
         (so L is the active leg's: it never rises within a leg and jumps at a switch)."""
         legs = self.leg_of(t)
         if legs.max(initial=0) == 0:
-            return sample_signals(self.leg_scenario(0).params, states)
-        parts = [(legs == j, sample_signals(self.leg_scenario(int(j)).params, states[legs == j]))
+            return _signals(self.leg_scenario(0), states)
+        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j]))
                  for j in np.unique(legs)]  # fmt: skip
         out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
         for rows, values in parts:
@@ -176,3 +176,9 @@ class Legs:
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
+
+
+def _signals(scenario: Scenario, states: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u, L, L̇, minima at the states under the scenario's own model and target."""
+    model = model_of(scenario)
+    return model.sample_signals(model.kernel_args(scenario), states)
