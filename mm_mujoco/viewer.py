@@ -14,6 +14,7 @@ import logging
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -72,8 +73,11 @@ def check_display() -> None:
         raise NoDisplayError("no display: DISPLAY is not set (run on a desktop, or under xvfb-run)")
     import glfw
 
-    if not glfw.init():  # an unreachable DISPLAY: fail here, not in the viewer's thread
-        raise NoDisplayError(f"no display: cannot open {os.environ.get('DISPLAY', 'the display')}")
+    with warnings.catch_warnings():  # GLFW's own multi-line warning: the one line below says it
+        warnings.simplefilter("ignore", glfw.GLFWError)
+        opened = glfw.init()  # an unreachable DISPLAY: fail here, not in the viewer's thread
+    if not opened:
+        raise NoDisplayError(f"no display: cannot open {display or 'the display'}")
     glfw.terminate()
 
 

@@ -27,6 +27,28 @@ def test_without_a_display_it_says_so_in_one_line_and_exits_2():
     assert result.stderr.strip().count("\n") == 0 and "no display" in result.stderr
 
 
+def test_an_unreachable_display_is_one_line_and_exit_2():
+    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
+                            capture_output=True, text=True, env={**os.environ, "DISPLAY": ":987"},
+                            timeout=120)  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and "cannot open :987" in result.stderr
+
+
+def test_keys_pause_reset_and_change_speed_as_in_mujocos_viewer():
+    from mm_mujoco.viewer import KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS, KEY_SPACE, _Keys
+
+    keys = _Keys(speed=1.0)
+    keys.on_key(KEY_SPACE)
+    keys.on_key(KEY_EQUAL)
+    keys.on_key(KEY_EQUAL)
+    keys.on_key(KEY_MINUS)
+    keys.on_key(KEY_BACKSPACE)
+    assert keys.paused and keys.reset and keys.speed == 2.0
+    keys.on_key(KEY_SPACE)
+    assert not keys.paused
+
+
 def test_bad_duration_is_named():
     result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "-1"],
                             capture_output=True, text=True, timeout=120)  # fmt: skip
