@@ -56,8 +56,9 @@ def wrap(angle: np.ndarray) -> np.ndarray:
     return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
-def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
-    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ.
+def commanded_speeds(scenario: Scenario, states: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+    """(T, 2) the platform speeds (v0, ω0) the controller drives towards at each state, −G/δ
+    (towards each sample's active target for a guided run, ``targets`` (T, 2)).
 
     ν̇ = −(δ∘ν + G)/g (Theorem 1) relaxes ν to −G/δ; the wheeled backend's reference model
     filters towards the same value before clamping ω_ref to the turn limit, so this is the
@@ -66,7 +67,8 @@ def commanded_speeds(scenario: Scenario, states: np.ndarray) -> np.ndarray:
     params = scenario.params
     out = np.empty((states.shape[0], 2))
     for i, state in enumerate(states):
-        out[i] = -_control_kernel(state, *params)[1][:2] / params.delta[:2]
+        leg = params if targets is None else params._replace(target=targets[i])
+        out[i] = -_control_kernel(state, *leg)[1][:2] / params.delta[:2]
     return out
 
 
@@ -78,7 +80,7 @@ def _extra(run: Run, name: str, count: int) -> np.ndarray | None:
 def signals_of(run: Run, tr: Track) -> dict[str, Any]:
     """Per-sample indicators on the run's samples (None where the backend does not record one)."""
     sc, count = run.scenario, tr.t.size
-    commanded = commanded_speeds(sc, tr.state)
+    commanded = commanded_speeds(sc, tr.state, _extra(run, "target", count))
     slip = _extra(run, "lateral_slip", count)
     saturated = _extra(run, "saturated", count)
     contacts = _extra(run, "contacts", count)

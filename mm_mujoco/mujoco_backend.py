@@ -22,7 +22,7 @@ from pathlib import Path
 
 import mujoco
 
-from .controller import sample_signals
+from .guidance.legs import Legs
 from .mujoco_loop import (  # codes and the loop re-exported: the backend's public surface
     CHECK,
     CONTACT,
@@ -88,13 +88,16 @@ def simulate(
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
+    legs = Legs.of(scenario, rules_type=_Watch)
+    _follow(loop, legs)
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
-    # return to Python at every sample only for a callback; progress every PROGRESS_EVERY samples
-    stride = sps if on_sample is not None else sps * PROGRESS_EVERY
+    # return to Python at every sample only for a callback or a look-ahead (a guided run looks
+    # for a waypoint in sight); progress every PROGRESS_EVERY samples
+    every_sample = on_sample is not None or scenario.guidance.lookahead > 0 and not legs.is_final
+    stride = sps if every_sample else sps * PROGRESS_EVERY
     ending: Ending | None = None
-    rules = _Watch(scenario)
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
         code = loop.advance(min(next_return, k_max))
@@ -108,7 +111,9 @@ def simulate(
                 loop.reset_to_initial()
                 loop.record_now()
             break
-        ending = _ending(scenario, loop, code, k >= k_max, rules)
+        ending = _ending(scenario, loop, legs, code, k >= k_max)
+        if legs.is_final and on_sample is None:
+            stride = sps * PROGRESS_EVERY  # the final leg looks for no waypoint in sight
         if ending is not None:
             loop.record_now()
         if k >= next_return:
@@ -122,7 +127,13 @@ def simulate(
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, ending, loop_wall, start_wall)
+    return _finish(scenario, loop, legs, ending, loop_wall, start_wall)
+
+
+def _follow(loop: ClosedLoop, legs: Legs) -> None:
+    """Point the loop at the active leg: its target, and HANDOVER returns on intermediate legs."""
+    loop.target[:] = legs.target
+    loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
 
 
 class _Watch(Rules):
@@ -140,26 +151,33 @@ class _Watch(Rules):
         return self.check(t, state, minima)
 
 
-def _ending(scenario: Scenario, loop: ClosedLoop, code: int, at_t_max: bool, rules: _Watch) -> Ending | None:
-    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe."""
+def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_max: bool) -> Ending | None:
+    """How the run ends after the kernel returned ``code`` (None: go on); message "" to describe.
+
+    A guided run hands over to its next leg here (:meth:`~mm_mujoco.guidance.legs.Legs.step_end`
+    with the active leg's rules, ``legs.rules``; the kernel flags every state those could end)."""
     t = loop.k * scenario.mujoco.timestep
     if code == CONTACT:
         return contact(loop.contact_names(), t)
     if code == NONFINITE:
         return non_finite(t)
-    if code == CHECK or at_t_max:  # the kernel flags every state classify could end
-        outcome = rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
-        if outcome is None and at_t_max:
-            outcome = Outcome.TIMEOUT
-        return None if outcome is None else Ending(outcome, "")
-    return None
+    outcome = None
+    if code == CHECK or at_t_max:
+        outcome = legs.rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
+    ending, next_leg = legs.step_end(loop.state, t, outcome)
+    if next_leg:
+        _follow(loop, legs)
+    if ending is None and at_t_max:
+        ending = Ending(Outcome.TIMEOUT, "")
+    return ending
 
 
-def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
+def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     count = loop.samples
     rec = loop.recording
     states = rec.state[:count].copy()
-    u, lyap, ldot, minima = sample_signals(scenario.params, states)
+    times = rec.t[:count].copy()
+    u, lyap, ldot, minima = legs.signals(times, states)
     outcome, message = ending
     if not message:
         message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
@@ -180,7 +198,8 @@ def _finish(scenario, loop, ending, loop_wall, start_wall) -> Run:
         platform_summary=platform.summary(loop, steps),
     )  # fmt: skip
     return Run(
-        scenario=scenario, backend="mujoco", outcome=outcome, t=rec.t[:count].copy(),
+        scenario=scenario, backend="mujoco", outcome=outcome, t=times,
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
         wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
+        extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
     )  # fmt: skip

@@ -13,8 +13,9 @@ import numpy as np
 from scipy import integrate
 
 from . import outcomes
-from .controller import _rhs_jacobian_kernel, _rhs_kernel, sample_signals
-from .outcomes import Outcome
+from .controller import _rhs_jacobian_kernel, _rhs_kernel
+from .guidance.legs import Legs
+from .outcomes import Ending, Outcome
 from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
 from .scenario import Scenario
@@ -26,66 +27,76 @@ _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
 __all__ = ["propagate", "simulate"]
 
 
-def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
-    """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc)."""
-    start_wall = time.perf_counter()
-    params = scenario.params
-    sim = scenario.sim
-    solver = _SOLVERS[sim.method](
-        lambda t, x: _rhs_kernel(x, *params),
-        0.0,
-        scenario.initial_state.copy(),
-        sim.t_max,
-        rtol=sim.rtol,
-        atol=sim.atol,
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray) -> integrate.OdeSolver:
+    params, sim = scenario.params, scenario.sim
+    return _SOLVERS[sim.method](
+        lambda t, x: _rhs_kernel(x, *params), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
         jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
-    )
-    avoid_args = family_minima_kernel_args(params)
-    rules = outcomes.Rules(scenario)
+    )  # fmt: skip
+
+
+def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
+    """Integrate system (2) from ``scenario.initial_state`` until an outcome (see module doc).
+
+    A guided run (``guidance.mode: route``) is integrated leg by leg: each leg is system (2)
+    under Theorem 1 with the target moved to its waypoint, started from where the last one
+    ended (:mod:`mm_mujoco.guidance.legs`); unguided, the one leg is the paper's problem.
+    """
+    start_wall = time.perf_counter()
+    sim = scenario.sim
+    legs = Legs.of(scenario)
+    avoid_args = family_minima_kernel_args(scenario.params)
     times = [0.0]
     states = [scenario.initial_state.copy()]
     next_sample = sim.output_dt
-    outcome, message = None, ""
+    ending, steps = None, 0
     last = (0.0, scenario.initial_state.copy())  # the last finite step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
-    while outcome is None:
-        try:
-            step_message = solver.step()
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # BDF: NaN in its LU
-            step_message = f"{type(exc).__name__}: {exc}"
-            solver.status = "failed"
-        t, x = solver.t, solver.y
-        if solver.status == "failed" or not np.all(np.isfinite(x)):
-            outcome, message = _broken_step(step_message if solver.status == "failed" else None, last)
-            break
-        last = (t, x.copy())
-        recent.append(t)
-        if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
-            ending = outcomes.barrier_reached(scenario, state_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
-            outcome, message = ending
-        if next_sample <= t:
-            dense = solver.dense_output()
-            while next_sample <= t:
-                times.append(next_sample)
-                states.append(dense(next_sample))
-                next_sample = sim.output_dt * (len(times))
-        outcome = outcome or rules.check(t, x, state_minima(avoid_args, x))
-        if outcome is None and solver.status == "finished":
-            outcome = Outcome.TIMEOUT
-        if progress is not None:
-            progress(t)
+    while ending is None:
+        solver = _solver(legs.leg_scenario(), *last)
+        next_leg = False
+        while ending is None and not next_leg:
+            try:
+                step_message = solver.step()
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # BDF: NaN in its LU
+                step_message = f"{type(exc).__name__}: {exc}"
+                solver.status = "failed"
+            t, x = solver.t, solver.y
+            if solver.status == "failed" or not np.all(np.isfinite(x)):
+                ending = Ending(*_broken_step(step_message if solver.status == "failed" else None, last))
+                break
+            last = (t, x.copy())
+            recent.append(t)
+            if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
+                ending = outcomes.barrier_reached(scenario, state_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
+            if next_sample <= t:
+                dense = solver.dense_output()
+                while next_sample <= t:
+                    times.append(next_sample)
+                    states.append(dense(next_sample))
+                    next_sample = sim.output_dt * (len(times))
+            if ending is None:
+                outcome = legs.rules.check(t, x, state_minima(avoid_args, x))
+                ending, next_leg = legs.step_end(x, t, outcome)
+            if ending is None and solver.status == "finished":
+                ending = Ending(Outcome.TIMEOUT, "")
+            if progress is not None:
+                progress(t)
+        steps += int(getattr(solver, "nfev", 0))
     if times[-1] < last[0]:
         times.append(last[0])
         states.append(last[1])
     t_arr = np.asarray(times)
     state_arr = np.asarray(states)
-    u, lyap, ldot, minima = sample_signals(params, state_arr)
+    u, lyap, ldot, minima = legs.signals(t_arr, state_arr)
+    outcome, message = ending
     if not message:
         message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_summary={"solver": sim.method, "solver_steps": int(getattr(solver, "nfev", 0))},
+        extra_arrays=legs.arrays(t_arr),
+        extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
     )  # fmt: skip
 
 
@@ -97,12 +108,13 @@ def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[O
     return Outcome.DIVERGED, f"non-finite state after t = {last[0]:.6g} s (the last finite state is recorded)"
 
 
-def propagate(scenario: Scenario, state: np.ndarray, horizon: float) -> np.ndarray:
+def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None) -> np.ndarray:
     """Integrate the ideal closed loop from ``state`` for ``horizon`` seconds; the end state.
 
-    Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state.
+    Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state
+    (``target``: the active leg's target of a guided run; default the scenario's).
     """
-    params = scenario.params
+    params = scenario.params if target is None else scenario.params._replace(target=np.asarray(target, float))
     sim = scenario.sim
     result = integrate.solve_ivp(
         lambda t, x: _rhs_kernel(x, *params), (0.0, horizon), np.asarray(state, dtype=float),
