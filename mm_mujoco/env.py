@@ -41,7 +41,6 @@ from .config import load_scenario
 from .controller import evaluate
 from .errors import ConfigError
 from .guidance.legs import Legs
-from .guidance.ode_legs import leg_end
 from .outcomes import Outcome
 from .platforms import get_platform
 from .potentials import FAMILIES, family_minima_kernel_args, state_minima
@@ -216,17 +215,18 @@ class MobileManipulatorEnv(dm_env.Environment):
         return state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
-        """The backend's own ending, else the rules of ``mm-mujoco run`` (route legs handed over as
-        the guided run does, :func:`mm_mujoco.guidance.ode_legs.leg_end`), else the timeout."""
+        """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,
+        ``legs.rules``, and a route's hand-overs, :meth:`~mm_mujoco.guidance.legs.Legs.step_end`),
+        else the timeout. Every state is checked, in time order, as the rules require."""
         if ending is not None:
             return ending.outcome, ending.message
         sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
         minima = self._minima(x)
-        outcome, message, next_leg = leg_end(self._legs, x, t, minima)
+        ending, next_leg = self._legs.step_end(x, t, self._legs.rules.check(t, x, minima))
         if next_leg:
             self._stepper.set_target(self._legs.target)
-        if outcome is None and self._stepper.steps >= self._max_steps:
-            outcome = Outcome.TIMEOUT
-        if outcome is None:
+        if ending is None and self._stepper.steps >= self._max_steps:
+            ending = outcomes.Ending(Outcome.TIMEOUT, "")
+        if ending is None:
             return None, ""
-        return outcome, message or outcomes.describe(outcome, sc, x, minima, t)
+        return ending.outcome, ending.message or outcomes.describe(ending.outcome, sc, x, minima, t)

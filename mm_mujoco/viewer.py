@@ -27,6 +27,7 @@ from .scenario import Scenario
 log = logging.getLogger(__name__)
 
 FRAME_S = 1.0 / 60.0  # wall time between viewer syncs
+SETTLE_S = 15.0  # re-aim the camera this long after opening (the viewer's loading resets it)
 MAX_STEP_WALL_S = 0.1  # at most this much wall time stepping per frame (no spiral when behind)
 ROUTE_RGBA = np.array([0.1, 0.45, 0.95, 0.9], dtype=np.float32)
 ROUTE_WIDTH = 0.06  # [m]
@@ -140,11 +141,15 @@ def view(
     # the scene fills the window; Tab / Shift+Tab show MuJoCo's side panels, as in its own viewer
     with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
                                       show_right_ui=False) as viewer:  # fmt: skip
-        _show_scene(viewer, model, scenario)
         opened = last = time.monotonic()
         sim_goal = 0.0
         while viewer.is_running() and (duration is None or time.monotonic() - opened < duration):
             now = time.monotonic()
+            # the viewer's render thread resets the camera when it finishes loading, some time after
+            # launch_passive returns: aim again whenever that happened within the first seconds
+            reset = viewer.cam.type != mujoco.mjtCamera.mjCAMERA_FIXED
+            if frames == 0 or (now - opened < SETTLE_S and reset):
+                _show_scene(viewer, model, scenario)
             if keys.reset:
                 step, sim_goal, keys.reset = env.reset(), 0.0, False
             if not keys.paused and not step.last():

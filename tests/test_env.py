@@ -152,7 +152,7 @@ def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does():
     (within the zero-order hold's drift, 0.2 s over the first three legs)."""
     from conftest import chain_config
 
-    from mm_mujoco.guidance.ode_legs import simulate as simulate_guided
+    from mm_mujoco.ode import simulate as simulate_guided
 
     raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
                        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},

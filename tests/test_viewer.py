@@ -102,8 +102,8 @@ def test_the_viewer_window_shows_robot_and_obstacles(tmp_path):
     try:
         seen = {"floor": 0.0, "obstacles": 0.0, "robot": 0.0}
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and viewer.poll() is None and seen["floor"] < 0.05:
-            time.sleep(2)  # until the window shows the scene, not black or "LOADING..."
+        while time.monotonic() < deadline and viewer.poll() is None and min(seen.values()) == 0.0:
+            time.sleep(2)  # until the window shows the scene, not black, "LOADING..." or a first view
             subprocess.run(["import", "-display", display, "-window", "root", str(shot)], check=True,
                            timeout=30)  # fmt: skip
             seen = scene_pixels(iio.imread(shot))
