@@ -13,11 +13,10 @@ import numpy as np
 from scipy import integrate
 
 from . import outcomes
-from .controller import _rhs_jacobian_kernel, _rhs_kernel
 from .guidance.legs import Legs
 from .outcomes import Ending, Outcome
-from .potentials import family_minima_kernel_args, state_minima
 from .results import Run
+from .robot_models import model_of
 from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
@@ -28,10 +27,11 @@ __all__ = ["propagate", "simulate"]
 
 
 def _solver(scenario: Scenario, t0: float, x0: np.ndarray) -> integrate.OdeSolver:
-    params, sim = scenario.params, scenario.sim
+    model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
+    args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     return _SOLVERS[sim.method](
-        lambda t, x: _rhs_kernel(x, *params), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+        lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
     )  # fmt: skip
 
 
@@ -45,7 +45,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     start_wall = time.perf_counter()
     sim = scenario.sim
     legs = Legs.of(scenario)
-    avoid_args = family_minima_kernel_args(scenario.params)
+    model = model_of(scenario)
+    avoid_args = model.avoidance_args(model.kernel_args(scenario))  # the same for every leg
     times = [0.0]
     states = [scenario.initial_state.copy()]
     next_sample = sim.output_dt
@@ -68,7 +69,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             last = (t, x.copy())
             recent.append(t)
             if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
-                ending = outcomes.barrier_reached(scenario, state_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
+                ending = outcomes.barrier_reached(scenario, model.family_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
             if next_sample <= t:
                 dense = solver.dense_output()
                 while next_sample <= t:
@@ -76,7 +77,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                     states.append(dense(next_sample))
                     next_sample = sim.output_dt * (len(times))
             if ending is None:
-                outcome = legs.rules.check(t, x, state_minima(avoid_args, x))
+                outcome = legs.rules.check(t, x, model.family_minima(avoid_args, x))
                 ending, next_leg = legs.step_end(x, t, outcome)
             if ending is None and solver.status == "finished":
                 ending = Ending(Outcome.TIMEOUT, "")
@@ -115,11 +116,13 @@ def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.
     (``target``: the active leg's target of a guided run; default the scenario's).
     """
     params = scenario.params if target is None else scenario.params._replace(target=np.asarray(target, float))
+    model = model_of(scenario)
+    args = model.kernel_args(scenario, params)
     sim = scenario.sim
     result = integrate.solve_ivp(
-        lambda t, x: _rhs_kernel(x, *params), (0.0, horizon), np.asarray(state, dtype=float),
+        lambda t, x: model.rhs_kernel(x, *args), (0.0, horizon), np.asarray(state, dtype=float),
         method=sim.method, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: _rhs_jacobian_kernel(x, *params),
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
     )  # fmt: skip
     if not result.success:
         return np.full_like(np.asarray(state, dtype=float), np.nan)
