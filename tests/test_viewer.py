@@ -108,10 +108,12 @@ def test_the_viewer_window_shows_robot_and_obstacles(tmp_path):
                            timeout=30)  # fmt: skip
             seen = scene_pixels(iio.imread(shot))
     finally:
-        viewer.terminate()
-        _, err = viewer.communicate(timeout=30)
-        server.terminate()
-        server.wait(timeout=30)
+        try:
+            viewer.kill()
+            _, err = viewer.communicate(timeout=30)
+        finally:  # never leave the X server running
+            server.kill()
+            server.wait(timeout=30)
     # the window is 2/3 of the 1280x720 screen: the floor ~ 18 %, 20 ellipses ~ 1.3 %, the car ~ 0.02 %
     assert seen["floor"] > 0.05, f"no scene in the screenshot ({seen}); the viewer said: {err[-500:]}"
     assert seen["obstacles"] > 0.005, f"no obstacles in the screenshot ({seen})"
