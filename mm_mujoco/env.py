@@ -215,19 +215,18 @@ class MobileManipulatorEnv(dm_env.Environment):
         return state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
-        """The backend's own ending, else the rules of ``mm-mujoco run`` (route legs handed over as
-        the guided run does, :meth:`mm_mujoco.guidance.legs.Legs.step_end`), else the timeout."""
+        """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,
+        ``legs.rules``, and a route's hand-overs, :meth:`~mm_mujoco.guidance.legs.Legs.step_end`),
+        else the timeout. Every state is checked, in time order, as the rules require."""
         if ending is not None:
             return ending.outcome, ending.message
         sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
         minima = self._minima(x)
-        judged = self._legs.rules.check(t, x, minima)  # the active leg's rules (stall dwell included)
-        ending, next_leg = self._legs.step_end(x, t, judged)
-        outcome, message = (None, "") if ending is None else ending
+        ending, next_leg = self._legs.step_end(x, t, self._legs.rules.check(t, x, minima))
         if next_leg:
             self._stepper.set_target(self._legs.target)
-        if outcome is None and self._stepper.steps >= self._max_steps:
-            outcome = Outcome.TIMEOUT
-        if outcome is None:
+        if ending is None and self._stepper.steps >= self._max_steps:
+            ending = outcomes.Ending(Outcome.TIMEOUT, "")
+        if ending is None:
             return None, ""
-        return outcome, message or outcomes.describe(outcome, sc, x, minima, t)
+        return ending.outcome, ending.message or outcomes.describe(ending.outcome, sc, x, minima, t)

@@ -3,6 +3,7 @@ results.csv is rebuilt whole, error rows are retried on request and counted when
 file goes when the batch ends, and a sweep too large is refused before anything runs."""
 
 import csv
+import fcntl
 import json
 import shutil
 import time
@@ -13,7 +14,6 @@ import pytest
 from mm_mujoco.batch import failed_row, read_rows, run_batch, run_task
 from mm_mujoco.cli import main
 from mm_mujoco.errors import ConfigError, MmError
-from mm_mujoco.rundir import exclusive
 
 TINY = {
     "workspace": {"width": 20.0, "height": 20.0},
@@ -45,11 +45,11 @@ def test_a_torn_last_line_is_dropped_and_its_run_redone(tmp_path):
     jsonl.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # killed mid-append
     shutil.rmtree(out / "runs" / "run-0003")  # (with its folder, so that the run must run again)
     result = run_batch(SMALL, out, workers=1, progress=False)
-    assert result.torn_line_dropped and (result.executed, result.skipped) == (1, 3)
     rows = read_rows(out)
     assert [r["run_id"] for r in rows] == ["run-0000", "run-0001", "run-0002", "run-0003"]
     assert _csv_ids(out) == [r["run_id"] for r in rows]  # rebuilt from results.jsonl, whole
     assert all(line.endswith(b"\n") for line in jsonl.read_bytes().splitlines(keepends=True))
+    assert (result.executed, result.skipped) == (1, 3) and result.torn_line_dropped
 
 
 def test_error_rows_are_kept_and_counted_or_retried_on_request(tmp_path, capsys):
@@ -91,8 +91,9 @@ def test_the_batch_lock_is_removed_at_the_end_and_refuses_a_second_batch(tmp_pat
     out = tmp_path / "b"
     run_batch(SMALL, out, workers=1, progress=False)
     assert not (out / ".batch.lock").exists()
-    with exclusive(out / ".batch.lock", f"out_dir: {out}", by="batch"):
-        with pytest.raises(MmError, match="is in use by another batch \\(pid \\d+\\)"):
+    with (out / ".batch.lock").open("w") as fh:  # another batch holds the documented lock file
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(MmError, match="is in use by another batch"):
             run_batch(SMALL, out, workers=1, progress=False)
 
 
@@ -100,7 +101,7 @@ def test_the_batch_lock_is_removed_at_the_end_and_refuses_a_second_batch(tmp_pat
     "sweep, message",
     [
         ({"source.random_seed": {"range": [0, 10**12]}}, "1e\\+12 values; a batch holds at most 10000 runs"),
-        ({"gains.delta": {"range": [1, 501]}, "initial.v0": {"range": [0, 400]}}, "200000 runs; a batch holds at most 10000"),
+        ({"gains.delta": {"range": [1, 501]}, "sim.t_max": {"range": [1, 401]}}, "200000 runs; a batch holds at most 10000"),
     ],
 )  # fmt: skip
 def test_a_sweep_too_large_is_refused_at_once(tmp_path, sweep, message):
