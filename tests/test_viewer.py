@@ -27,6 +27,28 @@ def test_without_a_display_it_says_so_in_one_line_and_exits_2():
     assert result.stderr.strip().count("\n") == 0 and "no display" in result.stderr
 
 
+def test_an_unreachable_display_is_one_line_and_exit_2():
+    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
+                            capture_output=True, text=True, env={**os.environ, "DISPLAY": ":987"},
+                            timeout=120)  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and "cannot open :987" in result.stderr
+
+
+def test_keys_pause_reset_and_change_speed_as_in_mujocos_viewer():
+    from mm_mujoco.viewer import KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS, KEY_SPACE, _Keys
+
+    keys = _Keys(speed=1.0)
+    keys.on_key(KEY_SPACE)
+    keys.on_key(KEY_EQUAL)
+    keys.on_key(KEY_EQUAL)
+    keys.on_key(KEY_MINUS)
+    keys.on_key(KEY_BACKSPACE)
+    assert keys.paused and keys.reset and keys.speed == 2.0
+    keys.on_key(KEY_SPACE)
+    assert not keys.paused
+
+
 def test_bad_duration_is_named():
     result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "-1"],
                             capture_output=True, text=True, timeout=120)  # fmt: skip
@@ -80,16 +102,18 @@ def test_the_viewer_window_shows_robot_and_obstacles(tmp_path):
     try:
         seen = {"floor": 0.0, "obstacles": 0.0, "robot": 0.0}
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and viewer.poll() is None and seen["floor"] < 0.05:
-            time.sleep(2)  # until the window shows the scene, not black or "LOADING..."
+        while time.monotonic() < deadline and viewer.poll() is None and min(seen.values()) == 0.0:
+            time.sleep(2)  # until the window shows the scene, not black, "LOADING..." or a first view
             subprocess.run(["import", "-display", display, "-window", "root", str(shot)], check=True,
                            timeout=30)  # fmt: skip
             seen = scene_pixels(iio.imread(shot))
     finally:
-        viewer.terminate()
-        _, err = viewer.communicate(timeout=30)
-        server.terminate()
-        server.wait(timeout=30)
+        try:
+            viewer.kill()
+            _, err = viewer.communicate(timeout=30)
+        finally:  # never leave the X server running
+            server.kill()
+            server.wait(timeout=30)
     # the window is 2/3 of the 1280x720 screen: the floor ~ 18 %, 20 ellipses ~ 1.3 %, the car ~ 0.02 %
     assert seen["floor"] > 0.05, f"no scene in the screenshot ({seen}); the viewer said: {err[-500:]}"
     assert seen["obstacles"] > 0.005, f"no obstacles in the screenshot ({seen})"
