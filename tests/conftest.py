@@ -71,3 +71,17 @@ def central_gradient(fn, x, h=1e-8):
         minus[i] -= step
         fd[i] = float((fn(plus) - fn(minus)) / (2 * step))
     return fd
+
+
+def leg_index(run):
+    """The leg each sample belongs to (route guidance), from the run's switch times."""
+    return np.searchsorted(np.asarray(run.extra_summary["switch_times"]), run.t, side="left")
+
+
+def assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap):
+    """L recomputed from the states equals the recorded L, and never rises within a leg."""
+    np.testing.assert_allclose(lyap, run.L, rtol=1e-12)
+    legs = leg_index(run)
+    for j in np.unique(legs):
+        values = lyap[legs == j]
+        assert np.all(np.diff(values) <= 1e-9 * np.maximum(1.0, np.abs(values[:-1])))

@@ -8,7 +8,7 @@ from mm_mujoco import api
 from mm_mujoco.results import load_run, write_run
 from mm_mujoco.robot_models import get_model
 
-from conftest import chain_config
+from conftest import assert_lyapunov_recomputed_and_monotone_per_leg, chain_config
 
 CAR = get_model("car")
 
@@ -28,10 +28,6 @@ def car_run():
     return api.simulate(car_wall_scene("route"), "ode")
 
 
-def leg_index(run):
-    return np.searchsorted(np.asarray(run.extra_summary["switch_times"]), run.t, side="left")
-
-
 def test_guided_car_reaches_the_target_through_its_legs(car_run):
     assert car_run.outcome == "reached", car_run.message
     assert car_run.state.shape[1] == 2 * 3 + 6
@@ -46,11 +42,7 @@ def test_lyapunov_never_rises_within_a_leg(car_run):
     sc = run.scenario
     lyap = np.array([CAR.evaluate(CAR.kernel_args(sc, sc.params._replace(target=p)), x).L
                      for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
-    np.testing.assert_allclose(lyap, run.L, rtol=1e-12)
-    legs = leg_index(run)
-    for j in np.unique(legs):
-        values = lyap[legs == j]
-        assert np.all(np.diff(values) <= 1e-9 * np.maximum(1.0, np.abs(values[:-1])))
+    assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
 
 
 def test_the_car_turns_only_as_a_car_can(car_run):

@@ -11,7 +11,7 @@ from mm_mujoco.errors import ConfigError
 from mm_mujoco.guidance import MODES, get_mode, mode_names
 from mm_mujoco.guidance import planner
 
-from conftest import chain_config
+from conftest import assert_lyapunov_recomputed_and_monotone_per_leg, chain_config, leg_index
 
 
 def test_default_is_mode_none_with_no_waypoints(paper_scenario):
@@ -102,10 +102,6 @@ def simulate_ode(scenario):
     return ode.simulate(scenario)
 
 
-def leg_index(run):
-    return np.searchsorted(np.asarray(run.extra_summary["switch_times"]), run.t, side="left")
-
-
 def test_guided_run_reaches_the_target_through_its_legs(guided_run):
     run = guided_run
     waypoints = run.scenario.guidance.waypoints
@@ -143,11 +139,7 @@ def test_lyapunov_never_rises_within_a_leg(guided_run):
     params = run.scenario.params
     lyap = np.array([evaluate(params._replace(target=p), x).L
                      for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
-    np.testing.assert_allclose(lyap, run.L, rtol=1e-12)
-    legs = leg_index(run)
-    for j in np.unique(legs):
-        values = lyap[legs == j]
-        assert np.all(np.diff(values) <= 1e-9 * np.maximum(1.0, np.abs(values[:-1])))
+    assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
 
 
 @pytest.mark.slow
