@@ -40,7 +40,7 @@ from .scenario import (
 
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
-_ON_STALL = ("skip", "stop")
+_ON_STALL = ("skip", "stop", "detour")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -529,8 +529,9 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
     lookahead = _non_negative(block["lookahead"], "guidance.lookahead")
+    patience = _non_negative(block["patience"], "guidance.patience")
     return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, lookahead=lookahead,
-                            waypoints=waypoints, **values)  # fmt: skip
+                            patience=patience, waypoints=waypoints, **values)  # fmt: skip
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:

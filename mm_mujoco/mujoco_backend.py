@@ -93,9 +93,9 @@ def simulate(
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
-    # return to Python at every sample only for a callback or a look-ahead (a guided run looks
-    # for a waypoint in sight); progress every PROGRESS_EVERY samples
-    every_sample = on_sample is not None or scenario.guidance.lookahead > 0 and not legs.is_final
+    # return to Python at every sample only for a callback or a guided leg that watches them (a
+    # waypoint in sight, the patience rule); progress every PROGRESS_EVERY samples
+    every_sample = on_sample is not None or legs.watches_samples
     stride = sps if every_sample else sps * PROGRESS_EVERY
     ending: Ending | None = None
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0

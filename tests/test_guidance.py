@@ -31,11 +31,14 @@ def test_registry_names_every_mode():
     [
         ("guidance.mode", "zigzag", "guidance.mode"),
         ("guidance.on_stall", "wait", "guidance.on_stall"),
+        ("guidance.on_stall", "detours", "detour"),
         ("guidance.grid", 0.0, "guidance.grid"),
         ("guidance.grid", 20.0, "guidance.grid"),
         ("guidance.margin", -1.0, "guidance.margin"),
         ("guidance.spacing", "far", "guidance.spacing"),
         ("guidance.switch_radius", -2, "guidance.switch_radius"),
+        ("guidance.patience", -5.0, "guidance.patience"),
+        ("guidance.patience", "long", "guidance.patience"),
         ("guidance.waypoints", [[10.0, 10.0], [49.0, 45.0]], "only with guidance.mode: route"),
         ("guidance.waypoints", "none", "guidance.waypoints"),
         ("guidance.colour", 1, "guidance.colour"),
@@ -162,6 +165,79 @@ def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome
         assert run.extra_summary["skipped_legs"] == [0] and len(run.extra_summary["switch_times"]) == 1
     else:
         assert run.extra_summary["legs_completed"] == 0 and "leg 1 of 2" in run.message
+
+
+def patient_legs(on_stall, patience=5.0):
+    from mm_mujoco.guidance.legs import Legs
+
+    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
+                       guidance={"mode": "route", "patience": patience, "on_stall": on_stall})  # fmt: skip
+    raw["initial"]["ee"] = [20.0, 20.0]  # in the open: every detour candidate is clear
+    return Legs.of(mm.load_scenario(raw))
+
+
+def test_a_leg_with_no_progress_for_the_patience_is_skipped():
+    """A car that cannot turn to its waypoint is never at rest by the stall rule (it circles,
+    or waits for a yaw rate it cannot make): the patience rule hands over all the same."""
+    legs = patient_legs("skip")
+    state = legs.scenario.initial_state.copy()
+    x0 = state[0]
+    for k, t in enumerate(np.arange(0.0, 5.0, 0.5)):  # 4.5 s of ±0.02 m: no progress by PROGRESS_TOL
+        state[0] = x0 + 0.02 * (-1) ** k
+        assert legs.step_end(state, float(t), None) == (None, False)
+    assert legs.step_end(state, 5.0, None) == (None, True)
+    assert legs.active == 1 and legs.skipped == legs.no_progress == [0] and legs.switch_times == [5.0]
+    assert legs.summary()["no_progress_legs"] == [0]
+    # the clock restarts with the next leg, and real progress keeps it going
+    for t in np.arange(5.5, 20.0, 0.5):
+        state[0] += 0.1
+        assert legs.step_end(state, float(t), None) == (None, False)
+    assert legs.active == 1
+
+
+def test_no_progress_under_on_stall_stop_ends_the_run_stalled():
+    legs = patient_legs("stop")
+    state = legs.scenario.initial_state.copy()
+    assert legs.step_end(state, 0.0, None) == (None, False)
+    ending, next_leg = legs.step_end(state, 5.0, None)
+    assert ending.outcome == "stalled" and not next_leg
+    assert "no progress in leg 1 of" in ending.message and "for 5 s" in ending.message
+    assert legs.no_progress == [0] and legs.skipped == []
+
+
+def test_on_stall_detour_drives_ahead_then_retries_the_waypoint():
+    """A waypoint abeam of a stopped car: the detour point is ahead (the car turns while driving
+    there), in clear sight, nearest the waypoint; then the same waypoint is the target again."""
+    from mm_mujoco.guidance.legs import DETOUR_BEARINGS
+
+    legs = patient_legs("detour")
+    state = legs.scenario.initial_state.copy()
+    waypoints = legs.targets.copy()
+    state[2] = np.pi / 2  # heading +y, the route runs along +x: the waypoint is abeam
+    assert legs.step_end(state, 0.0, None) == (None, False)
+    assert legs.step_end(state, 5.0, None) == (None, True)
+    reach = 2.0 * legs.scenario.guidance.switch_radius
+    detour = legs.target
+    assert legs.active == 1 and legs.detours == [1] and legs.skipped == [] and legs.no_progress == [0]
+    assert np.hypot(*(detour - state[:2])) == pytest.approx(reach)
+    bearing = np.arctan2(detour[1] - state[1], detour[0] - state[0]) - state[2]
+    ahead_right = min(a for a in DETOUR_BEARINGS if abs(a) < np.pi / 2)
+    assert bearing == pytest.approx(ahead_right)  # ahead, and turned the most towards the waypoint
+    np.testing.assert_array_equal(legs.targets[2], waypoints[0])  # then the waypoint again
+    np.testing.assert_array_equal(legs.targets[3:], waypoints[1:])
+    np.testing.assert_array_equal(legs.arrays(np.array([1.0, 6.0]))["target"], [waypoints[0], detour])
+    # a detour leg with no progress is skipped, not detoured again
+    assert legs.step_end(state, 5.5, None) == (None, False)
+    assert legs.step_end(state, 10.5, None) == (None, True)
+    assert legs.active == 2 and legs.skipped == [1] and legs.detours == [1]
+    assert legs.summary()["detour_legs"] == [1] and legs.summary()["legs"] == len(waypoints) + 2
+
+
+def test_patience_zero_never_hands_over():
+    legs = patient_legs("skip", patience=0.0)
+    state = legs.scenario.initial_state.copy()
+    assert all(legs.step_end(state, float(t), None) == (None, False) for t in range(0, 1000, 50))
+    assert legs.active == 0 and not legs.watches_samples
 
 
 def test_look_ahead_hands_over_to_the_farthest_waypoint_in_clear_sight():

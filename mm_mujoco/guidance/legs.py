@@ -5,8 +5,14 @@ holds within each leg, so L never rises within a leg). An intermediate leg hands
 |ee − p_j| < switch_radius (several at once if the next ones are that close too) or, with
 ``lookahead`` > 0, to each next waypoint in clear sight within that distance (a farther target
 pulls harder: the speed the controller settles to grows with |ee − p|); a stalled intermediate
-leg hands over (``on_stall: skip``) or ends the run as ``stalled`` (``stop``). The final leg
-keeps the paper's target disc and at-rest rule. The backend integrates; this class decides.
+leg hands over (``on_stall: skip``), ends the run as ``stalled`` (``stop``), or (``detour``)
+hands over to a detour point in clear sight ahead of or behind the platform and then retries its
+waypoint (a car cannot yaw at rest: a waypoint abeam of a stopped car holds it forever, G = Bᵀ∇L
+asking only for a yaw rate; driving to a point ahead turns it). With ``patience`` > 0 an
+intermediate leg whose distance to its waypoint has not set a new low (by PROGRESS_TOL) for that
+long counts as stalled too (such a car is never at rest by the stall rule's measure). Each leg,
+detours included, is the paper's problem with a fixed target. The final leg keeps the paper's
+target disc and at-rest rule. The backend integrates; this class decides.
 """
 
 from __future__ import annotations
@@ -26,6 +32,11 @@ from ..scenario import Scenario
 from . import get_mode
 from .planner import Clearance, clearance, min_clearance_along, polyline_length
 
+# [m] an intermediate leg makes progress when |ee − p_j| falls this far below its lowest so far
+PROGRESS_TOL = 0.05
+# bearings [rad] of the detour candidates from the platform heading: ahead first, then behind
+DETOUR_BEARINGS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60, 180, 150, -150, 120, -120))
+
 
 @dataclass
 class Legs:
@@ -40,6 +51,9 @@ class Legs:
     _clearance: Clearance | None = field(default=None, repr=False)
     rules_type: type[outcomes.Rules] = outcomes.Rules
     rules: outcomes.Rules = field(init=False, repr=False)
+    no_progress: list[int] = field(default_factory=list)  # legs ended by the patience rule
+    detours: list[int] = field(default_factory=list)  # legs whose target is a detour point
+    _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
 
     def __post_init__(self) -> None:
         self.rules = self.rules_type(self.leg_scenario())
@@ -76,7 +90,9 @@ class Legs:
         while not self.is_final and math.dist(ee, self.target) < guidance.switch_radius:
             self.advance(t)
             moved = True
-        while not self.is_final and self._in_sight(state, self.targets[self.active + 1]):
+        # a detour leg looks no further: its next target is the waypoint the car could not turn to
+        while (not self.is_final and self.active not in self.detours
+               and self._in_sight(state, self.targets[self.active + 1])):  # fmt: skip
             self.advance(t)
             moved = True
         return moved
@@ -91,26 +107,83 @@ class Legs:
         if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
             return False
         if self._clearance is None:
-            self._clearance = clearance(self.scenario, guidance.grid)
+            self._clearance = clearance(self.scenario, guidance.grid)  # the route's clearance
         route = min_clearance_along(self._clearance, np.array([ee, self.target, point]))
-        need = min(route, float(self.scenario.radii[0]) + guidance.margin)
-        platform = body_centres(np.ascontiguousarray(state[: self.scenario.n + 3]), self.scenario.params.lengths)[0]
-        return all(min_clearance_along(self._clearance, np.array([start, point])) >= need
-                   for start in (ee, platform))  # fmt: skip
+        return self._clear_lines(state, point, min(route, self._inflation))
 
-    def on_stall(self, t: float) -> bool:
-        """An intermediate leg stalled: True if the run goes on with the next leg (``skip``)."""
-        if self.is_final or self.scenario.guidance.on_stall != "skip":
+    @property
+    def _inflation(self) -> float:
+        return float(self.scenario.radii[0]) + self.scenario.guidance.margin
+
+    def _clear_lines(self, state: np.ndarray, point: np.ndarray, need: float) -> bool:
+        """The straight lines to ``point`` from the end-effector and from the platform centre
+        keep at least ``need`` of clearance."""
+        if self._clearance is None:
+            self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
+        q = np.ascontiguousarray(state[: self.scenario.n + 3])
+        platform = body_centres(q, self.scenario.params.lengths)[0]
+        return all(min_clearance_along(self._clearance, np.array([start, point])) >= need
+                   for start in (state[:2], platform))  # fmt: skip
+
+    def _detour_point(self, state: np.ndarray) -> np.ndarray | None:
+        """Of the points 2·switch_radius from the end-effector at DETOUR_BEARINGS from the
+        platform heading θ0, inside the workspace with both lines to them clear of the
+        inflation, the one nearest the active waypoint (None if none is clear)."""
+        reach = 2.0 * self.scenario.guidance.switch_radius
+        heading = float(state[2])
+        points = [state[:2] + reach * np.array([math.cos(heading + a), math.sin(heading + a)])
+                  for a in DETOUR_BEARINGS]  # fmt: skip
+        clear = [p for p in points if np.all(p > 0) and np.all(p < self.scenario.workspace)
+                 and self._clear_lines(state, p, self._inflation)]  # fmt: skip
+        return min(clear, key=lambda p: math.dist(p, self.target)) if clear else None
+
+    @property
+    def watches_samples(self) -> bool:
+        """Whether the active leg's hand-over needs a look at every sample (a look-ahead or the
+        patience rule), not only at the outcome rules' checks."""
+        guidance = self.scenario.guidance
+        return not self.is_final and (guidance.lookahead > 0 or guidance.patience > 0)
+
+    def out_of_patience(self, state: np.ndarray, t: float) -> bool:
+        """An intermediate leg's distance to its waypoint set no new low for ``patience`` s."""
+        patience = self.scenario.guidance.patience
+        if patience <= 0 or self.is_final:
             return False
-        self.skipped.append(self.active)
+        dist = math.dist(state[:2], self.target)
+        if dist < self._best[0] - PROGRESS_TOL:
+            self._best = (dist, float(t))
+        return t - self._best[1] >= patience
+
+    def on_stall(self, state: np.ndarray, t: float) -> bool:
+        """An intermediate leg stalled: True if the run goes on (``skip``: with the next leg;
+        ``detour``: with a detour point, then this waypoint again, or as skip when no detour point
+        is clear or the stalled leg is a detour itself)."""
+        mode = self.scenario.guidance.on_stall
+        if self.is_final or mode == "stop":
+            return False
+        detour = mode == "detour" and self.active not in self.detours
+        point = self._detour_point(state) if detour else None
+        if point is None:
+            self.skipped.append(self.active)
+        else:
+            self._insert_detour(point)
         self.advance(t)
         return True
+
+    def _insert_detour(self, point: np.ndarray) -> None:
+        """Put ``point`` and then the active waypoint again after the active leg (legs already run
+        keep their indices, so :meth:`leg_of` still maps every past sample to its target)."""
+        j = self.active
+        self.targets = np.vstack([self.targets[: j + 1], [point], self.targets[j:]])
+        self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+        self.detours.append(j + 1)
 
     def advance(self, t: float) -> None:
         """Hand over to the next leg at time t."""
         self.switch_times.append(float(t))
         self.active += 1
         self.rules = self.rules_type(self.leg_scenario())
+        self._best = (math.inf, float(t))
 
     def step_end(self, state: np.ndarray, t: float, outcome: Outcome | None) -> tuple[Ending | None, bool]:
         """After a step ending at ``state`` that the active leg's rules (:attr:`rules`) judged
@@ -118,24 +191,36 @@ class Legs:
 
         A failure ends the run whatever the leg. An intermediate leg hands over inside the switch
         radius or in sight (:meth:`hand_over`), or when it comes to rest: at its waypoint, or
-        stalled under ``on_stall: skip``; stalled under ``stop`` it ends the run. The final leg
-        ends as the paper's problem does.
+        stalled under ``on_stall: skip``; stalled under ``stop`` it ends the run. Out of patience
+        (:meth:`out_of_patience`) counts as stalled. The final leg ends as the paper's problem does.
         """
         if outcome not in (None, Outcome.REACHED, Outcome.STALLED):
             return Ending(outcome, ""), False
         if self.hand_over(state, t):
             return None, True
+        if outcome is None and self.out_of_patience(state, t):
+            return self._no_progress(state, t)
         if outcome is None:
             return None, False
         if self.is_final:
             return Ending(outcome, ""), False
-        if outcome == Outcome.REACHED or self.on_stall(t):
+        if outcome == Outcome.REACHED or self.on_stall(state, t):
             if outcome == Outcome.REACHED:
                 self.advance(t)
             return None, True
         dist = math.dist(state[:2], self.target)
         return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
                       f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
+
+    def _no_progress(self, state: np.ndarray, t: float) -> tuple[Ending | None, bool]:
+        """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`)."""
+        self.no_progress.append(self.active)
+        if self.on_stall(state, t):
+            return None, True
+        dist = math.dist(state[:2], self.target)
+        patience = self.scenario.guidance.patience
+        return Ending(Outcome.STALLED, f"no progress in leg {self.active + 1} of {len(self.targets)} for "
+                      f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s"), False  # fmt: skip
 
     def leg_of(self, t: np.ndarray) -> np.ndarray:
         """The leg active at each sample time: a sample at a switch time still belongs to the
@@ -175,6 +260,8 @@ class Legs:
             "legs_completed": int(self.active),
             "switch_times": list(self.switch_times),
             "skipped_legs": list(self.skipped),
+            "no_progress_legs": list(self.no_progress),
+            "detour_legs": list(self.detours),
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
