@@ -528,10 +528,9 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
     waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
-    lookahead = _non_negative(block["lookahead"], "guidance.lookahead")
-    patience = _non_negative(block["patience"], "guidance.patience")
-    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, lookahead=lookahead,
-                            patience=patience, waypoints=waypoints, **values)  # fmt: skip
+    more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints,
+                            **values, **more)  # fmt: skip
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:

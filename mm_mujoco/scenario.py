@@ -122,6 +122,7 @@ class GuidanceSettings:
     spacing: float = 3.0  # [m] a waypoint every this much arc length
     switch_radius: float = 1.5  # [m] hand-over when |ee − p_j| is below this
     lookahead: float = 0.0  # [m] also hand over to a next waypoint in clear sight this close; 0: off
+    stretch: float = 0.0  # [m] an intermediate leg aims this far beyond its waypoint; 0: at it
     patience: float = 0.0  # [s] an intermediate leg with no progress this long counts as stalled; 0: off
     on_stall: str = "skip"  # skip | stop | detour
     waypoints: np.ndarray = field(default_factory=_no_waypoints)

@@ -53,10 +53,32 @@ class Legs:
     rules: outcomes.Rules = field(init=False, repr=False)
     no_progress: list[int] = field(default_factory=list)  # legs ended by the patience rule
     detours: list[int] = field(default_factory=list)  # legs whose target is a detour point
+    aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
 
     def __post_init__(self) -> None:
+        self.aims = [self._aim(self.scenario.initial_state)]
         self.rules = self.rules_type(self.leg_scenario())
+
+    def _aim(self, state: np.ndarray) -> np.ndarray:
+        """The controller target of the active leg begun at ``state``: an intermediate waypoint
+        moved ``stretch`` further along the line from the end-effector through it (inside the
+        workspace), so the pull stays strong up to the hand-over (the speed the controller settles
+        to grows with |ee − p|); the waypoint itself for the final leg or ``stretch`` 0. Fixed for
+        the leg: each leg stays the paper's problem with a constant target (Theorem 1)."""
+        stretch, point = self.scenario.guidance.stretch, self.targets[self.active]
+        away = point - state[:2]
+        norm = float(np.hypot(*away))
+        if self.is_final or stretch <= 0.0 or norm < 1e-9:
+            return np.array(point, dtype=float)
+        return np.clip(point + stretch * away / norm, 0.5, self.scenario.workspace - 0.5)
+
+    def _passed(self, ee: np.ndarray) -> bool:
+        """With a stretched target: the end-effector has passed the active waypoint (it is
+        beyond the line through the waypoint square to the leg's aim)."""
+        if self.scenario.guidance.stretch <= 0.0 or self.is_final:
+            return False
+        return float(np.dot(ee - self.waypoint, self.target - self.waypoint)) > 0.0
 
     @classmethod
     def of(cls, scenario: Scenario, rules_type: type[outcomes.Rules] = outcomes.Rules) -> Legs:
@@ -70,6 +92,13 @@ class Legs:
 
     @property
     def target(self) -> np.ndarray:
+        """The active leg's controller target: its waypoint, or with ``stretch`` > 0 a point
+        that far beyond it (:meth:`_aim`)."""
+        return self.aims[self.active]
+
+    @property
+    def waypoint(self) -> np.ndarray:
+        """The active leg's waypoint (what the hand-over rules measure against)."""
         return self.targets[self.active]
 
     def leg_scenario(self, j: int | None = None) -> Scenario:
@@ -78,7 +107,7 @@ class Legs:
         if j == len(self.targets) - 1:
             return self.scenario  # the final leg is the paper's problem itself
         if j not in self._leg_scenarios:
-            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.targets[j])
+            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.aims[j])
         return self._leg_scenarios[j]
 
     def hand_over(self, state: np.ndarray, t: float) -> bool:
@@ -87,13 +116,13 @@ class Legs:
         guidance = self.scenario.guidance
         ee = state[:2]
         moved = False
-        while not self.is_final and math.dist(ee, self.target) < guidance.switch_radius:
-            self.advance(t)
+        while not self.is_final and math.dist(ee, self.waypoint) < guidance.switch_radius or self._passed(ee):
+            self.advance(t, state)
             moved = True
         # a detour leg looks no further: its next target is the waypoint the car could not turn to
         while (not self.is_final and self.active not in self.detours
                and self._in_sight(state, self.targets[self.active + 1])):  # fmt: skip
-            self.advance(t)
+            self.advance(t, state)
             moved = True
         return moved
 
@@ -108,7 +137,7 @@ class Legs:
             return False
         if self._clearance is None:
             self._clearance = clearance(self.scenario, guidance.grid)  # the route's clearance
-        route = min_clearance_along(self._clearance, np.array([ee, self.target, point]))
+        route = min_clearance_along(self._clearance, np.array([ee, self.waypoint, point]))
         return self._clear_lines(state, point, min(route, self._inflation))
 
     @property
@@ -135,21 +164,21 @@ class Legs:
                   for a in DETOUR_BEARINGS]  # fmt: skip
         clear = [p for p in points if np.all(p > 0) and np.all(p < self.scenario.workspace)
                  and self._clear_lines(state, p, self._inflation)]  # fmt: skip
-        return min(clear, key=lambda p: math.dist(p, self.target)) if clear else None
+        return min(clear, key=lambda p: math.dist(p, self.waypoint)) if clear else None
 
     @property
     def watches_samples(self) -> bool:
-        """Whether the active leg's hand-over needs a look at every sample (a look-ahead or the
-        patience rule), not only at the outcome rules' checks."""
+        """Whether the active leg's hand-over needs a look at every sample (a look-ahead, a
+        stretched target, the patience rule), not only at the outcome rules' checks."""
         guidance = self.scenario.guidance
-        return not self.is_final and (guidance.lookahead > 0 or guidance.patience > 0)
+        return not self.is_final and max(guidance.lookahead, guidance.stretch, guidance.patience) > 0
 
     def out_of_patience(self, state: np.ndarray, t: float) -> bool:
         """An intermediate leg's distance to its waypoint set no new low for ``patience`` s."""
         patience = self.scenario.guidance.patience
         if patience <= 0 or self.is_final:
             return False
-        dist = math.dist(state[:2], self.target)
+        dist = math.dist(state[:2], self.waypoint)
         if dist < self._best[0] - PROGRESS_TOL:
             self._best = (dist, float(t))
         return t - self._best[1] >= patience
@@ -167,7 +196,7 @@ class Legs:
             self.skipped.append(self.active)
         else:
             self._insert_detour(point)
-        self.advance(t)
+        self.advance(t, state)
         return True
 
     def _insert_detour(self, point: np.ndarray) -> None:
@@ -178,10 +207,11 @@ class Legs:
         self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
         self.detours.append(j + 1)
 
-    def advance(self, t: float) -> None:
-        """Hand over to the next leg at time t."""
+    def advance(self, t: float, state: np.ndarray) -> None:
+        """Hand over to the next leg at time t, at ``state``."""
         self.switch_times.append(float(t))
         self.active += 1
+        self.aims.append(self._aim(state))
         self.rules = self.rules_type(self.leg_scenario())
         self._best = (math.inf, float(t))
 
@@ -206,9 +236,9 @@ class Legs:
             return Ending(outcome, ""), False
         if outcome == Outcome.REACHED or self.on_stall(state, t):
             if outcome == Outcome.REACHED:
-                self.advance(t)
+                self.advance(t, state)
             return None, True
-        dist = math.dist(state[:2], self.target)
+        dist = math.dist(state[:2], self.waypoint)
         return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
                       f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
 
@@ -217,7 +247,7 @@ class Legs:
         self.no_progress.append(self.active)
         if self.on_stall(state, t):
             return None, True
-        dist = math.dist(state[:2], self.target)
+        dist = math.dist(state[:2], self.waypoint)
         patience = self.scenario.guidance.patience
         return Ending(Outcome.STALLED, f"no progress in leg {self.active + 1} of {len(self.targets)} for "
                       f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s"), False  # fmt: skip
@@ -245,7 +275,7 @@ class Legs:
         """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
         if self.scenario.guidance.mode == "none":
             return {}
-        return {"target": np.asarray(self.targets, dtype=float)[self.leg_of(t)]}
+        return {"target": np.asarray(self.aims, dtype=float)[self.leg_of(t)]}
 
     def summary(self) -> dict[str, Any]:
         """``summary.json`` keys of a guided run (empty for mode none)."""

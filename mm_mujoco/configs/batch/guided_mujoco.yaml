@@ -1,0 +1,12 @@
+# Route guidance in the MuJoCo backend (issue 10): the 100 Table II layouts of paper_seeds.yaml,
+# each run on the ideal platform (the ideal model in MuJoCo: compare its outcomes with the guided
+# ODE's, guided_vs_faithful.yaml's route half) and on the wheeled car (rear-wheel drive,
+# Ackermann steering: its turn limit and its contacts are what this batch measures).
+#   mm-mujoco batch configs/batch/guided_mujoco.yaml --out runs/guided_mujoco --workers 2
+base: ../paper_guided.yaml
+sweep:
+  obstacles.random.seed: {range: [0, 100]}
+  mujoco.platform: [ideal, wheeled]
+run:
+  backend: mujoco
+  wall_limit_s: 900
