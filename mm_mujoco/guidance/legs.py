@@ -62,16 +62,26 @@ class Legs:
 
     def _aim(self, state: np.ndarray) -> np.ndarray:
         """The controller target of the active leg begun at ``state``: an intermediate waypoint
-        moved ``stretch`` further along the line from the end-effector through it (inside the
-        workspace), so the pull stays strong up to the hand-over (the speed the controller settles
-        to grows with |ee − p|); the waypoint itself for the final leg or ``stretch`` 0. Fixed for
-        the leg: each leg stays the paper's problem with a constant target (Theorem 1)."""
+        moved up to ``stretch`` further along the line from the end-effector through it, so the
+        pull stays strong up to the hand-over (the speed the controller settles to grows with
+        |ee − p|). The longest of stretch, stretch/2, stretch/4 whose point is inside the workspace
+        and in clear sight as a look-ahead's must be (:meth:`_clear_lines`), else the waypoint
+        itself (always for the final leg). Fixed for the leg: each leg stays the paper's problem
+        with a constant target (Theorem 1)."""
         stretch, point = self.scenario.guidance.stretch, self.targets[self.active]
         away = point - state[:2]
         norm = float(np.hypot(*away))
         if self.is_final or stretch <= 0.0 or norm < 1e-9:
             return np.array(point, dtype=float)
-        return np.clip(point + stretch * away / norm, 0.5, self.scenario.workspace - 0.5)
+        if self._clearance is None:
+            self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
+        need = min(min_clearance_along(self._clearance, np.array([state[:2], point])), self._inflation)
+        for length in (stretch, stretch / 2, stretch / 4):
+            aim = point + length * away / norm
+            inside = np.all(aim > 0) and np.all(aim < self.scenario.workspace)
+            if inside and self._clear_lines(state, aim, need):
+                return aim
+        return np.array(point, dtype=float)
 
     def _passed(self, ee: np.ndarray) -> bool:
         """With a stretched target: the end-effector has passed the active waypoint (it is
