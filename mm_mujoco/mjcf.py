@@ -49,6 +49,7 @@ from .mjcf_parts import (
     yaw_quat,
 )
 from .platforms import Platform, get_platform, platform_names
+from .robot_models import model_of
 from .scenario import Scenario
 from .vehicle import wheel_offsets
 
@@ -313,7 +314,7 @@ class _InitialMotion:
 
     def __init__(self, sc: Scenario) -> None:
         n = sc.n
-        x0 = sc.initial_state
+        x0 = model_of(sc).initial_paper_state(sc)  # ω0 the yaw rate for every model
         self.sc = sc
         self.theta0 = float(x0[2])
         self.v0 = float(x0[n + 3])

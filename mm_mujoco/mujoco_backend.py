@@ -35,7 +35,6 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     resolve_platform,
 )  # fmt: skip
 from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
-from .potentials import state_minima
 from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
@@ -163,7 +162,8 @@ def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_ma
         return non_finite(t)
     outcome = None
     if code == CHECK or at_t_max:
-        outcome = legs.rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
+        minima = loop.robot.family_minima(loop.avoid_args, loop.state)
+        outcome = legs.rules.check_step(loop.k, t, loop.state, minima)
     ending, next_leg = legs.step_end(loop.state, t, outcome)
     if next_leg:
         _follow(loop, legs)

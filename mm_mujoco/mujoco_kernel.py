@@ -34,11 +34,10 @@ import numpy as np
 from numba import njit
 
 from . import mjlib
-from .controller import _control_kernel
 from .outcomes import STALL_PRECHECK_MARGIN
 from .platforms.base import actuate, control_start, heading, record, reference
-from .potentials import _avoidance_kernel
-from .scenario import DELTA_AT, NU_MAX_AT
+from .robot_models.loop import advance as advance_model
+from .robot_models.loop import avoidance, bounds, control, read_speeds, remember
 
 mjlib.load()
 
@@ -115,13 +114,13 @@ class LoopState(NamedTuple):
     """What changes from step to step (arrays, written in place by the kernel)."""
 
     status: np.ndarray  # (1,) STATUS
-    u: np.ndarray  # (n+2,) u applied (held between controller evaluations)
+    u: np.ndarray  # (|ν|,) u applied (held between controller evaluations)
     target: np.ndarray  # (2,) active target centre: the controller's params.target
-    state: np.ndarray  # (2n+5,) paper state measured at this step
+    state: np.ndarray  # (dim,) the model's state at this step: measured, and its own extra states
     sat: np.ndarray  # (nu,) actuator saturated at this step
     sat_counts: np.ndarray  # (nu,) steps each actuator was saturated
-    start: np.ndarray  # (2n+5,) scratch: the controller's start state
-    scratch: np.ndarray  # (2n+5,) scratch of _velocity_flow
+    start: np.ndarray  # (dim,) scratch: the controller's start state
+    scratch: np.ndarray  # (dim,) scratch of _velocity_flow
 
 
 class Recording(NamedTuple):
@@ -138,19 +137,21 @@ class Recording(NamedTuple):
     saturated: np.ndarray
 
     @classmethod
-    def allocate(cls, model: mujoco.MjModel, n: int, capacity: int) -> Recording:
+    def allocate(cls, model: mujoco.MjModel, dim: int, n_nu: int, capacity: int) -> Recording:
+        """Rows for ``capacity`` samples of a model state of ``dim`` entries with |ν| = ``n_nu``."""
         c = capacity
         return cls(
-            np.empty(c), np.empty((c, 2 * n + 5)), np.empty((c, model.nq)), np.empty((c, model.nv)),
-            np.empty((c, model.nu)), np.empty((c, n + 2)), np.empty(c, dtype=np.int32), np.empty(c),
+            np.empty(c), np.empty((c, dim)), np.empty((c, model.nq)), np.empty((c, model.nv)),
+            np.empty((c, model.nu)), np.empty((c, n_nu)), np.empty(c, dtype=np.int32), np.empty(c),
             np.empty((c, model.nu), dtype=np.bool_),
         )  # fmt: skip
 
 
 # ---------------------------------------------------------------- kernels
 @njit(cache=True)
-def _read_state(lay, pm, views, st, state):
-    """Paper state from mjData (after mj_step1 or mj_forward); θ0 unwrapped against st.theta0."""
+def _read_state(lay, pm, mk, views, st, state):
+    """The model's measured state from mjData (after mj_step1 or mj_forward): q here, ν by the
+    model's hook; θ0 unwrapped against st.theta0. The model's own extra states stay."""
     n = lay.n
     state[0] = views.site_xpos[lay.ee, 0]
     state[1] = views.site_xpos[lay.ee, 1]
@@ -159,14 +160,12 @@ def _read_state(lay, pm, views, st, state):
     state[2] = yaw
     for k in range(n):
         state[3 + k] = views.qpos[lay.arm_qpos[k]]
-        state[n + 4 + 1 + k] = views.qvel[lay.arm_dof[k]]
-    state[n + 3] = views.sensordata[lay.vel]
-    state[n + 4] = views.sensordata[lay.angvel + 2]
+    read_speeds(mk, lay, views, state)
 
 
 @njit(cache=True)
-def _read_state_now(lay, pm, views, ls):
-    _read_state(lay, pm, views, ls.status[0], ls.state)
+def _read_state_now(lay, pm, mk, views, ls):
+    _read_state(lay, pm, mk, views, ls.status[0], ls.state)
 
 
 @njit(cache=True)
@@ -176,8 +175,8 @@ def _actuate_now(m_addr, d_addr, lay, views, ls, pm, ps, u):
 
 
 @njit(cache=True)
-def _any_avoidance_violated(state, avoid_args):
-    walls, eo, ro, sing, ubound = _avoidance_kernel(state, *avoid_args)
+def _any_avoidance_violated(mk, state, avoid_args):
+    walls, eo, ro, sing, ubound = avoidance(mk, state, avoid_args)
     return (
         _nonpositive(walls) or _nonpositive(eo) or _nonpositive(ro) or _nonpositive(sing)
         or _nonpositive(ubound)
@@ -193,27 +192,29 @@ def _nonpositive(values):
 
 
 @njit(cache=True)
-def _velocity_flow(start, scratch, horizon, params):
+def _velocity_flow(mk, n3, start, scratch, horizon, params):
     """Mean acceleration over ``horizon`` of ν̇ = u(q, ν) (Theorem 1) at the frozen measured q.
 
     The controller's velocity dynamics are as stiff as the physics step (δ h = 1 for δ = 500):
     one Euler step of the large accelerations at the start can throw a speed past its bound
     ν_max. Explicit sub-steps never move a speed more than half its margin to the bound it heads
     for, so no U barrier is crossed within a step; once u is moderate a step is one evaluation.
-    Returns (u_mean (n+2,), number of controller evaluations, max |G_r/δ_r| at ``start``).
+    ν sits after the n3 entries of q; the model's extra states (after ν) stay frozen over the
+    period. Returns (u_mean (|ν|,), number of controller evaluations, max |G_r/δ_r| at ``start``);
+    the model remembers what its extra states need from the evaluation at ``start``.
     """
-    nu_max, delta = params[NU_MAX_AT], params[DELTA_AT]
+    nu_max, delta = bounds(mk, params)
     n_nu = nu_max.shape[0]
-    n3 = start.shape[0] - n_nu
     scratch[:] = start
     remaining = horizon
     floor = horizon / 64.0
     evals = 0
     stall = 0.0
     while remaining > 1e-12 * horizon:
-        u, big_g = _control_kernel(scratch, *params)[:2]
+        u, big_g, g_v, g_w = control(mk, scratch, params)
         if evals == 0:
             stall = np.max(np.abs(big_g / delta))
+            remember(mk, scratch, params, g_v, g_w)
         evals += 1
         tau = remaining
         for r in range(n_nu):
@@ -226,7 +227,7 @@ def _velocity_flow(start, scratch, horizon, params):
         for r in range(n_nu):
             scratch[n3 + r] += tau * u[r]
         remaining -= tau
-    return (scratch[n3:] - start[n3:]) / horizon, evals, stall
+    return (scratch[n3 : n3 + n_nu] - start[n3 : n3 + n_nu]) / horizon, evals, stall
 
 
 @njit(cache=True)
@@ -238,12 +239,15 @@ def _warned(warning):
 
 
 @njit(cache=True)
-def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avoid_args):
-    """Read the state, evaluate the controller (every ``lay.every`` steps), actuate, count."""
+def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args):
+    """Read the state, step the model's extra states, evaluate the controller (every
+    ``lay.every`` steps), actuate, count."""
     n = lay.n
     st = ls.status[0]
     state, u, sat = ls.state, ls.u, ls.sat
-    _read_state(lay, pm, views, st, state)
+    _read_state(lay, pm, mk, views, st, state)
+    if st.evals > 0:  # the extra states (φ, σ) move over the step just taken, by the held G
+        advance_model(mk, state, consts.h)
     for i in range(state.shape[0]):
         if not math.isfinite(state[i]):
             return NONFINITE
@@ -252,7 +256,7 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avo
         start = ls.start
         start[:] = state
         control_start(pm, ps, start)
-        u_mean, evals, stall = _velocity_flow(start, ls.scratch, consts.h * lay.every, params)
+        u_mean, evals, stall = _velocity_flow(mk, n + 3, start, ls.scratch, consts.h * lay.every, params)
         st.g_max = stall
         u[:] = u_mean
         st.evals += evals
@@ -272,8 +276,8 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avo
     st.steps += 1
     if views.sensordata[lay.contact] > 0:
         return CONTACT
-    if _any_avoidance_violated(state, avoid_args) or (
-        _slow(lay, consts, state) and _may_end(consts, ls, state)
+    if _any_avoidance_violated(mk, state, avoid_args) or (
+        _slow(lay, consts, state, u.shape[0]) and _may_end(consts, ls, state)
     ):
         return CHECK
     if st.handover_radius > 0.0 and _to_target(ls, state) < st.handover_radius:
@@ -282,9 +286,9 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avo
 
 
 @njit(cache=True)
-def _slow(lay, consts, state):
+def _slow(lay, consts, state, n_nu):
     n = lay.n
-    for r in range(n + 2):
+    for r in range(n_nu):
         if abs(state[n + 3 + r]) >= consts.speed_tol:
             return False
     return True
@@ -332,7 +336,7 @@ def _record_sample(rec, prec, k, consts, lay, views, ls, pm, ps):
 
 
 @njit(cache=True)
-def _advance(m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, ps, params,
+def _advance(m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, ps, mk, params,
              avoid_args, rec, prec):  # fmt: skip
     """Step the closed loop from step k, recording samples; return (k, code), mjData after mj_step1.
 
@@ -352,7 +356,7 @@ def _advance(m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, p
         mjlib.mj_step1(m_addr, d_addr)
         if _warned(warning):
             return k, WARNING
-        code = _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, params, avoid_args)
+        code = _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args)
         if k == st.next_sample and code != NONFINITE and st.samples < rec.t.shape[0]:
             _record_sample(rec, prec, k, consts, lay, views, ls, pm, ps)
             st.next_sample += st.per_sample

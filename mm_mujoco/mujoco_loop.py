@@ -17,7 +17,6 @@ import mujoco
 import numpy as np
 
 from . import names
-from .errors import ConfigError
 from .mujoco_kernel import (
     CHECK,
     CONTACT,
@@ -38,7 +37,6 @@ from .mujoco_kernel import (
 )  # fmt: skip
 from .platforms import Platform, get_platform
 from .platforms.base import copy_rows
-from .potentials import family_minima_kernel_args
 from .robot_models import model_of
 from .scenario import Scenario, steps_per_sample
 
@@ -79,14 +77,16 @@ def _layout(model: mujoco.MjModel, scenario: Scenario) -> Layout:
 
 def _loop_state(model: mujoco.MjModel, scenario: Scenario) -> LoopState:
     x0 = scenario.initial_state
+    n_nu = len(model_of(scenario).nu_labels(scenario.n))
     status = np.zeros(1, STATUS)
     status["theta0"] = x0[2]
     status["target_radius"] = scenario.target_radius
     status["last"] = -1
     status["per_sample"] = steps_per_sample(scenario.sim, scenario.mujoco)
+    # the state starts at x0: the model's extra states (not measured) go on from there
     return LoopState(
-        status, np.zeros(scenario.n + 2), np.array(scenario.target_center, dtype=float),
-        np.empty(x0.size), np.zeros(model.nu, dtype=np.bool_), np.zeros(model.nu, dtype=np.int64),
+        status, np.zeros(n_nu), np.array(scenario.target_center, dtype=float),
+        x0.copy(), np.zeros(model.nu, dtype=np.bool_), np.zeros(model.nu, dtype=np.int64),
         np.empty(x0.size), np.empty(x0.size),
     )  # fmt: skip
 
@@ -99,10 +99,8 @@ class ClosedLoop:
     """
 
     def __init__(self, scenario: Scenario, platform: str | None = None, capacity: int | None = None) -> None:
-        if "mujoco" not in model_of(scenario).backends:
-            raise ConfigError(f"robot.model: {scenario.model} runs in the ODE backend only (the MuJoCo "
-                              "platforms track the paper model's state)")  # fmt: skip
         self.scenario = scenario
+        self.robot = robot = model_of(scenario)
         self.platform = resolve_platform(scenario, platform)
         self.model, self.data = load_physics(scenario, self.platform.name)
         m, d = self.model, self.data
@@ -112,17 +110,18 @@ class ClosedLoop:
                                 float(scenario.sim.stall_tol))  # fmt: skip
         self.views = views(d)
         self.ls = _loop_state(m, scenario)
-        self.pmodel = self.platform.kernel_model(m, d, scenario)
+        self.pmodel = self.platform.loop_model(m, d, scenario)
         self.pstate = self.platform.kernel_state(m, scenario)
         # the controller reads the active target from the loop state (a caller may move it)
-        self.params = tuple(scenario.params._replace(target=self.ls.target))
-        self.avoid_args = family_minima_kernel_args(scenario.params)
+        self.params = robot.kernel_args(scenario, scenario.params._replace(target=self.ls.target))
+        self.mk = robot.loop_model(self.params)
+        self.avoid_args = robot.avoidance_args(robot.kernel_args(scenario))
         self.k = 0
         self.pending = False
         if capacity is None:
             k_max = round(scenario.sim.t_max / scenario.mujoco.timestep)
             capacity = k_max // int(self.status["per_sample"]) + 2
-        self.recording = Recording.allocate(m, scenario.n, capacity)
+        self.recording = Recording.allocate(m, self.ls.state.size, self.ls.u.size, capacity)
         self.precording = self.platform.allocate_recording(capacity)
 
     # ---------------------------------------------------------------- views of the state
@@ -169,14 +168,14 @@ class ClosedLoop:
         """
         self.k, code = _advance(
             *self.addresses, self.k + self.pending, k_return, self.pending, self.layout,
-            self.consts, self.views, self.ls, self.pmodel, self.pstate, self.params,
+            self.consts, self.views, self.ls, self.pmodel, self.pstate, self.mk, self.params,
             self.avoid_args, self.recording, self.precording,
         )  # fmt: skip
         self.pending = code != WARNING
         return code
 
     def step_control(self, u: np.ndarray) -> int:
-        """Apply the accelerations u (n+2,) for one control period in place of the controller.
+        """Apply the accelerations u (|ν|,) for one control period in place of the controller.
 
         Runs ``mujoco.control_every`` physics steps through the platform's reference model and
         actuation (recording samples as :meth:`advance` does) and completes the last one, so
@@ -217,7 +216,7 @@ class ClosedLoop:
 
     def read_state(self) -> np.ndarray:
         """The paper state of mjData as it is now (after mj_step1 or mj_forward)."""
-        _read_state_now(self.layout, self.pmodel, self.views, self.ls)
+        _read_state_now(self.layout, self.pmodel, self.mk, self.views, self.ls)
         return self.ls.state.copy()
 
     def step_with(self, u: np.ndarray, nu_ref: tuple[float, float] | None = None) -> np.ndarray:

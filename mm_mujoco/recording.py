@@ -19,7 +19,7 @@ import numpy as np
 @dataclass(frozen=True)
 class MujocoRecording:
     """A MuJoCo run's recording. Per sample (T rows): ``qpos`` (T, nq), ``qvel`` (T, nv), ``ctrl``
-    (T, nu), ``u_applied`` (T, n+2) the u the controller applied, ``contacts`` (T,) robot contacts,
+    (T, nu), ``u_applied`` (T, |ν|) the u the controller applied, ``contacts`` (T,) robot contacts,
     ``lateral_slip`` (T,) rear-axle sideways speed [m/s], ``saturated`` (T, nu) bool per actuator
     (columns in :attr:`actuators` order), ``platform_arrays`` the platform's recording tuple.
     Per run: the physics step, control ratio, step count, controller evaluations per step, real-time
@@ -61,7 +61,8 @@ class MujocoRecording:
         """Actuator names in column order of ``ctrl``/``saturated``, from the platform object."""
         from .platforms import get_platform
 
-        return get_platform(self.platform).actuator_names(self.u_applied.shape[1] - 2)
+        platform = get_platform(self.platform)
+        return platform.actuator_names(self.ctrl.shape[1] - len(platform.gear_actuators))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The ``trajectory.npz`` extras: the common per-sample arrays, then the platform's."""

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .robot_models import model_of
 from .scenario import Scenario
 
 WHEEL_NAMES = ("rear_left", "rear_right", "front_left", "front_right")
@@ -40,7 +41,8 @@ def steer_limit(scenario: Scenario) -> float:
 def initial_curvature(scenario: Scenario) -> float:
     """Rear-axle path curvature ω0/v0 of the initial state, limited to ±κ_max (0 at rest)."""
     n = scenario.n
-    v0, w0 = scenario.initial_state[n + 3], scenario.initial_state[n + 4]
+    x0 = model_of(scenario).initial_paper_state(scenario)  # ω0 the yaw rate for every model
+    v0, w0 = x0[n + 3], x0[n + 4]
     if abs(v0) < 1e-9:
         return 0.0
     kappa_max = max_curvature(scenario)

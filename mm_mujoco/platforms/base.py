@@ -5,6 +5,11 @@ A platform object owns its piece of the MJCF (:meth:`Platform.add_chassis`,
 constants, its actuation kernel, its extra recorded arrays and its summary keys;
 :mod:`mm_mujoco.platforms` holds the registry.
 
+Robot models. A platform runs each ``robot.model`` in :attr:`Platform.robot_variants` (a registry
+by model name): :meth:`Platform.loop_model` wraps :meth:`Platform.kernel_model` into that model's
+tuple, whose own type selects kernels written for the model's state and u (the paper's
+x = (…, v0, ω0, ω1..ωn), u = (v̇0, ω̇0, …); the car's without ω0, with φ, σ last).
+
 Kernels. The control loop (:mod:`mm_mujoco.mujoco_kernel`) is one numba function for every
 platform; it calls the hooks below, which numba resolves at compile time by the type of the
 platform's model tuple (its ``Model`` NamedTuple class). Each platform thus gets one compiled,
@@ -26,7 +31,7 @@ files of :mod:`mm_mujoco.mujoco_kernel` (or touch that file).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -34,6 +39,7 @@ from numba import njit
 from numba.extending import overload
 
 from .. import names
+from ..errors import ConfigError
 
 _KERNELS: dict[type, dict[str, Callable[..., Any]]] = {}
 _HOOKS = ("heading", "control_start", "reference", "actuate", "record")
@@ -47,6 +53,8 @@ class Platform:
     extra_arrays: ClassVar[tuple[str, ...]] = ()  # names of the recording's fields, in order
     summary_keys: ClassVar[tuple[str, ...]] = ()  # the keys of :meth:`summary`
     gear_actuators: ClassVar[tuple[str, ...]] = ()  # actuators :meth:`add_running_gear` adds, in order
+    #: ``robot.model`` name → (the paper model's kernel tuple, scenario) → that model's tuple
+    robot_variants: ClassVar[Mapping[str, Callable[[Any, Any], NamedTuple]]] = {}
 
     def __repr__(self) -> str:
         return f"<platform {self.name}>"
@@ -68,6 +76,14 @@ class Platform:
     def kernel_model(self, model: Any, data: Any, scenario: Any) -> NamedTuple:
         """The platform's read-only kernel input (addresses by name, constants)."""
         raise NotImplementedError
+
+    def loop_model(self, model: Any, data: Any, scenario: Any) -> NamedTuple:
+        """:meth:`kernel_model` for the scenario's robot model (:attr:`robot_variants`)."""
+        try:
+            variant = self.robot_variants[scenario.model]
+        except KeyError:
+            raise ConfigError(f"robot.model: {scenario.model!r} does not run on the {self.name} platform") from None
+        return variant(self.kernel_model(model, data, scenario), scenario)
 
     def kernel_state(self, model: Any, scenario: Any) -> NamedTuple:
         """The platform's changing state at the scenario's initial state."""

@@ -7,6 +7,9 @@ the acceleration that brings its velocity to (v0 + h u1) e(θ0 + h ω0') after t
 τ = M q̈_des + c(q, q̇) − f_passive from the mass matrix and bias forces ``mj_step1`` computed
 (what ``mj_inverse`` returns for this contact-free model, without a second collision pass); arm
 torques beyond their limit are clipped and the remaining joints re-solved around them.
+
+The car model (``robot.model: car``) has no ω0: the yaw rate after the step is the car's own,
+ω0' = v0' tan φ / ℓ0 with φ the model's steering angle, and the yaw joint is driven to it.
 """
 
 from __future__ import annotations
@@ -49,6 +52,13 @@ class IdealState(NamedTuple):
     mass: np.ndarray  # (nv, nv) M
 
 
+class IdealCarModel(NamedTuple):
+    """Kernel input for the car model: its type selects the car's kernels (module doc)."""
+
+    base: IdealModel
+    wheelbase: float  # ℓ0 [m]
+
+
 class IdealRecording(NamedTuple):
     """No arrays beyond the common ones."""
 
@@ -57,6 +67,10 @@ class IdealPlatform(Platform):
     name = "ideal"
     description = "the chassis on planar joints (x, y, yaw), no sideslip by inverse dynamics"
     gear_actuators = (X_ACTUATOR, Y_ACTUATOR, YAW_ACTUATOR)
+    robot_variants = {
+        "paper": lambda pm, scenario: pm,
+        "car": lambda pm, scenario: IdealCarModel(pm, float(scenario.platform_length)),
+    }
 
     # ---------------------------------------------------------------- MJCF
     def add_chassis(self, builder: Any) -> Any:
@@ -125,21 +139,37 @@ def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     the free joints F then follow from M_FF a_F + M_FS a_S = τ_F − c_F with the saturated joints'
     accelerations a_S = M_SS⁻¹ (τ_S − c_S − M_SF a_F) (so the platform keeps rolling without slip).
     """
-    qvel, ctrl, bias, passive = views.qvel, views.ctrl, views.qfrc_bias, views.qfrc_passive
-    qacc, force, mass = ps.qacc, ps.force, ps.mass
     n = lay.n
     h = pm.h
-    nv = qacc.shape[0]
-    qacc[:] = 0.0
     v_next = state[n + 3] + h * u[0]
     w_next = state[n + 4] + h * u[1]
-    heading = state[2] + h * w_next
-    dx, dy, dyaw = pm.x_dof, pm.y_dof, pm.yaw_dof
+    _platform_qacc(pm, ps, views, state[2], v_next, w_next, u[1])
+    for k in range(n):
+        ps.qacc[lay.arm_dof[k]] = u[2 + k]
+    _apply_forces(pm, ps, m_addr, d_addr, lay, views, sat)
+
+
+@njit(cache=True)
+def _platform_qacc(pm, ps, views, theta0, v_next, w_next, yaw_acc):
+    """q̈_des of the platform joints (the others 0): the rear axle to v' e(θ0 + h ω0') after the
+    step, the yaw at ``yaw_acc``."""
+    qvel, qacc, h = views.qvel, ps.qacc, pm.h
+    qacc[:] = 0.0
+    heading = theta0 + h * w_next
+    dx, dy = pm.x_dof, pm.y_dof
     qacc[dx] = (v_next * math.cos(heading) - qvel[dx]) / h
     qacc[dy] = (v_next * math.sin(heading) - qvel[dy]) / h
-    qacc[dyaw] = u[1]
-    for k in range(n):
-        qacc[lay.arm_dof[k]] = u[2 + k]
+    qacc[pm.yaw_dof] = yaw_acc
+
+
+@njit(cache=True)
+def _apply_forces(pm, ps, m_addr, d_addr, lay, views, sat):
+    """τ = M q̈_des + c − f_passive into ctrl, arm torques held at their limit (module doc)."""
+    ctrl, bias, passive = views.ctrl, views.qfrc_bias, views.qfrc_passive
+    qacc, force, mass = ps.qacc, ps.force, ps.mass
+    n = lay.n
+    nv = qacc.shape[0]
+    dx, dy, dyaw = pm.x_dof, pm.y_dof, pm.yaw_dof
     mj_fullM(m_addr, d_addr, mass.ctypes.data)
     for i in range(nv):  # τ = M q̈ + c − f_passive (loops: no allocation on the common path)
         total = bias[i] - passive[i]
@@ -190,3 +220,28 @@ def _record(pm, ps, prec, i):
 
 register_kernels(IdealModel, heading=_heading, control_start=_control_start, reference=_reference,
                  actuate=_actuate, record=_record)  # fmt: skip
+
+
+# ---------------------------------------------------------------- kernels of the car model
+@njit(cache=True)
+def _car_heading(pm, views, prev):
+    return views.qpos[pm.base.yaw_qpos]
+
+
+@njit(cache=True)
+def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
+    """The car's inverse dynamics: v0' = v0 + h u1, yaw rate after the step ω0' = v0' tan φ / ℓ0
+    (the car model's φ), the arm at u3..u_{n+2} (the car's u = (u1, u3..))."""
+    base, n = pm.base, lay.n
+    h = base.h
+    v_next = state[n + 3] + h * u[0]
+    w_next = v_next * math.tan(state[-2]) / pm.wheelbase
+    yaw_acc = (w_next - views.qvel[base.yaw_dof]) / h
+    _platform_qacc(base, ps, views, state[2], v_next, w_next, yaw_acc)
+    for k in range(n):
+        ps.qacc[lay.arm_dof[k]] = u[1 + k]
+    _apply_forces(base, ps, m_addr, d_addr, lay, views, sat)
+
+
+register_kernels(IdealCarModel, heading=_car_heading, control_start=_control_start, reference=_reference,
+                 actuate=_car_actuate, record=_record)  # fmt: skip

@@ -10,6 +10,11 @@ a_lat/|v_ref|); Ackermann steering for the curvature ω_ref/v_ref (held while |v
 speed floor, rate limited), rear-wheel torques = feed-forward m u1 r/2 plus speed feedback,
 clipped at the torque limit and near the friction limit; the arm by implicit joint velocity
 servos tracking ω_ref,k += h u_k (kept within τ_max/kv of the measured ω_k).
+
+The car model (``robot.model: car``) has its own steering: the front wheels follow its φ
+(Ackermann per wheel for the bicycle curvature tan φ/ℓ0; φ is rate-limited by the model's own
+servo, so neither the speed floor nor this platform's rate limit applies), the reference model
+integrates v_ref only (ω_ref = v_ref tan φ/ℓ0 is recorded), drive and arm as above.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from numba import njit
 from .. import names
 from ..mjcf_parts import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT, yaw_quat
 from ..vehicle import WHEEL_NAMES, ackermann, initial_curvature, max_curvature, steer_limit, wheel_offsets
+from ..robot_models import model_of
 from .base import Platform, clip, register_kernels
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature
@@ -82,6 +88,12 @@ class WheeledState(NamedTuple):
     arm_ref: np.ndarray  # (n,) the arm servos' velocity references
 
 
+class WheeledCarModel(NamedTuple):
+    """Kernel input for the car model: its type selects the car's kernels (module doc)."""
+
+    base: WheeledModel
+
+
 class WheeledRecording(NamedTuple):
     nu_ref: np.ndarray  # (T, 2) v_ref, ω_ref
     steer: np.ndarray  # (T,) bicycle steering angle [rad]
@@ -93,6 +105,7 @@ class WheeledPlatform(Platform):
     extra_arrays = WheeledRecording._fields
     summary_keys = ("turn_limited_fraction",)
     gear_actuators = (*DRIVE, *STEER)
+    robot_variants = {"paper": lambda pm, scenario: pm, "car": lambda pm, scenario: WheeledCarModel(pm)}
 
     # ---------------------------------------------------------------- MJCF
     def add_chassis(self, builder: Any) -> Any:
@@ -157,7 +170,7 @@ class WheeledPlatform(Platform):
         )  # fmt: skip
 
     def kernel_state(self, model: Any, scenario: Any) -> WheeledState:
-        n, x0 = scenario.n, scenario.initial_state
+        n, x0 = scenario.n, model_of(scenario).initial_paper_state(scenario)
         ref = np.zeros(1, REFERENCE)
         kappa, turn = initial_curvature(scenario), abs(x0[n + 3]) * max_curvature(scenario)
         ref["v_ref"] = x0[n + 3]
@@ -264,22 +277,34 @@ def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     rate_limited = abs(change) > step
     sat[sl] = rate_limited
     sat[sr] = rate_limited
-    # rear wheels: feed-forward m_eff u1 plus feedback on the rear-axle speed, shared equally
-    force = pm.effective_mass * (u[0] + (v_ref - state[n + 3]) / pm.drive_time_constant)
+    _drive(pm, ctrl, sat, u[0], v_ref, state[n + 3])
+    _arm_servos(pm, ps, lay, ctrl, act_force, sat, state, u, n + 5, 2)
+
+
+@njit(cache=True)
+def _drive(pm, ctrl, sat, u_v, v_ref, v):
+    """Rear wheels: feed-forward m_eff u1 plus feedback on the rear-axle speed, shared equally."""
+    force = pm.effective_mass * (u_v + (v_ref - v) / pm.drive_time_constant)
     torque = 0.5 * force * pm.wheel_radius
     limit = pm.torque_limit
     for a in (pm.drive_left, pm.drive_right):
         sat[a] = abs(torque) > limit
         ctrl[a] = clip(torque, limit)
-    # arm: implicit velocity servos on the reference ω_ref += h u (a steady disturbance torque
-    # costs a velocity offset τ/kv, not an acceleration error), ω_ref kept within the force
-    # limit's reach of the measured ω (no wind-up); saturation seen in the last step's force
+
+
+@njit(cache=True)
+def _arm_servos(pm, ps, lay, ctrl, act_force, sat, state, u, omega_at, u_at):
+    """Arm: implicit velocity servos on the reference ω_ref += h u (a steady disturbance torque
+    costs a velocity offset τ/kv, not an acceleration error), ω_ref kept within the force
+    limit's reach of the measured ω (no wind-up); saturation seen in the last step's force.
+    ω_k sits at ``state[omega_at + k]``, its u at ``u[u_at + k]`` (the model's layout)."""
+    h = pm.h
     limit = pm.arm_torque_max
     reach = limit / pm.arm_kv
-    for k in range(n):
+    for k in range(lay.n):
         a = lay.arm_act[k]
-        measured = state[n + 5 + k]
-        arm = ps.arm_ref[k] + h * u[2 + k]
+        measured = state[omega_at + k]
+        arm = ps.arm_ref[k] + h * u[u_at + k]
         arm = min(measured + reach, max(measured - reach, arm))
         ps.arm_ref[k] = arm
         ctrl[a] = arm
@@ -296,3 +321,48 @@ def _record(pm, ps, prec, i):
 
 register_kernels(WheeledModel, heading=_heading, control_start=_control_start, reference=_reference,
                  actuate=_actuate, record=_record)  # fmt: skip
+
+
+# ---------------------------------------------------------------- kernels of the car model
+@njit(cache=True)
+def _car_heading(pm, views, prev):
+    return _heading(pm.base, views, prev)
+
+
+@njit(cache=True)
+def _car_control_start(pm, ps, start):
+    """The reference speeds (v_ref, the arm's) in the car's state (v0, ω1..ωn, φ, σ)."""
+    n = ps.arm_ref.shape[0]
+    n3 = start.shape[0] - n - 3
+    start[n3] = ps.ref[0].v_ref
+    start[n3 + 1 : n3 + 1 + n] = ps.arm_ref
+
+
+@njit(cache=True)
+def _car_reference(pm, ps, u):
+    """v_ref += h u1 (the car turns by φ, not by a reference yaw rate)."""
+    ref = ps.ref[0]
+    ref.v_ref = ref.v_ref + pm.base.h * u[0]
+
+
+@njit(cache=True)
+def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
+    """Front wheels at the car model's φ (Ackermann), rear-wheel torques for v_ref, arm servos."""
+    base, ref, n = pm.base, ps.ref[0], lay.n
+    ctrl = views.ctrl
+    phi = state[-2]
+    kappa = math.tan(phi) / base.wheelbase
+    ref.steer = phi
+    ref.kappa = kappa
+    ref.w_ref = ref.v_ref * kappa
+    left, right = ackermann(kappa, base.wheelbase, base.track)
+    ctrl[base.steer_left] = left
+    ctrl[base.steer_right] = right
+    sat[base.steer_left] = False  # the model's servo limits the rate, never this platform
+    sat[base.steer_right] = False
+    _drive(base, ctrl, sat, u[0], ref.v_ref, state[n + 3])
+    _arm_servos(base, ps, lay, ctrl, views.actuator_force, sat, state, u, n + 4, 1)
+
+
+register_kernels(WheeledCarModel, heading=_car_heading, control_start=_car_control_start,
+                 reference=_car_reference, actuate=_car_actuate, record=_record)  # fmt: skip

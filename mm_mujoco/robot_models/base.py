@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -69,6 +69,11 @@ class RobotModel(ABC):
         """States (T, dim) as the paper's x = (x, y, θ0..θn, v0, ω0..ωn) (T, 2n+5): the same
         configuration, ω0 the yaw rate. Geometry consumers (figures, video, comparison) read it."""
 
+    def initial_paper_state(self, scenario: Scenario) -> np.ndarray:
+        """The initial state as the paper's x (2n+5,) (:meth:`paper_view`): what the MuJoCo
+        model's initial positions and velocities are built from."""
+        return self.paper_view(scenario, scenario.initial_state[None, :])[0]
+
     def paper_u(self, scenario: Scenario, t: np.ndarray, states: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Controls (T, |ν|) as the paper's u (T, n+2); a model without ω0 fills u2 with the yaw
         acceleration ω̇0 of its own motion."""
@@ -79,6 +84,11 @@ class RobotModel(ABC):
     def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
         """The arguments every kernel takes after the state, bound once per run. ``params``
         replaces ``scenario.params`` (e.g. with an intermediate target)."""
+
+    @abstractmethod
+    def loop_model(self, args: tuple) -> NamedTuple:
+        """The model's tuple in the compiled MuJoCo loop, from its kernel arguments: its type picks
+        the model's loop hooks (:mod:`mm_mujoco.robot_models.loop`)."""
 
     rhs_kernel: ClassVar[Callable]  # ẋ(state, *args) of the closed loop
     jacobian_kernel: ClassVar[Callable]  # ∂ẋ/∂x(state, *args)

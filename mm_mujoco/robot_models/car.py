@@ -34,8 +34,9 @@ from numba import njit
 
 from ..kinematics import input_matrix
 from ..potentials import FAMILIES, _avoidance_kernel, _lyapunov_kernel, family_minima_kernel_args, minima_of
-from ..scenario import DELTA_AT, LENGTHS_AT, ControlParams, Scenario
+from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 from .base import RobotModel
+from .loop import register_loop_kernels
 from .paper import PaperModel, theta_names
 
 TARGET_AT = ControlParams._fields.index("target")
@@ -88,6 +89,12 @@ def steer_gear_rates(phi, sigma, g_v, g_w, floor, car):
 
 
 @njit(cache=True)
+def _floor(car, state, target):
+    """The floor of N, scaled to the attraction term |ee − p| (module doc)."""
+    return car[EPS_AT] * math.hypot(state[0] - target[0], state[1] - target[1]) + 1e-300
+
+
+@njit(cache=True)
 def _car_control_kernel(state, car, *params):
     """u, G, g, L, L̇ of the car at a state (as the paper model's control kernel returns them),
     then the paper's generalised forces G_v, G_w that steer and shift (the rhs reads them)."""
@@ -136,9 +143,7 @@ def _car_rhs_kernel(state, car, *params):
             total += b_car[i, j] * state[n3 + j]
         out[i] = total
     out[n3 : n3 + n_nu] = u
-    # the floor of N, scaled to the attraction term |ee − p| (module doc)
-    floor = car[EPS_AT] * math.hypot(state[0] - target[0], state[1] - target[1]) + 1e-300
-    phi_dot, sigma_dot = steer_gear_rates(state[-2], state[-1], g_v, g_w, floor, car)
+    phi_dot, sigma_dot = steer_gear_rates(state[-2], state[-1], g_v, g_w, _floor(car, state, target), car)
     out[-2] = phi_dot
     out[-1] = sigma_dot
     return out
@@ -204,7 +209,6 @@ class CarModel(RobotModel):
     """The car: steering angle φ and gear σ as states the Lyapunov argument does not need."""
 
     name = "car"
-    backends = ("ode",)  # the MuJoCo platforms do not track φ and σ yet
     initial_extras = {"phi": 0.0, "gear": 1.0}
 
     def state_names(self, n: int) -> tuple[str, ...]:
@@ -242,6 +246,9 @@ class CarModel(RobotModel):
         constants = _read_only(np.array(car_params(scenario), dtype=float))
         return (constants, *without_omega0(scenario.params if params is None else params))
 
+    def loop_model(self, args: tuple) -> CarLoop:
+        return CarLoop(args[0], np.array([0.0, 0.0, 1.0]))
+
     rhs_kernel = staticmethod(_car_rhs_kernel)
     jacobian_kernel = staticmethod(_car_jacobian_kernel)
     control_kernel = staticmethod(_car_control_kernel)
@@ -276,3 +283,61 @@ class CarModel(RobotModel):
             return False
         rates = self.rhs_kernel(state, *args)[-2:]
         return bool(np.max(np.abs(rates)) < scenario.sim.speed_tol)
+
+
+# ---------------------------------------------------------------- MuJoCo loop hooks (robot_models.loop)
+# positions in the car's kernel arguments (the car constants first, then ControlParams)
+_ARG_NU_MAX, _ARG_DELTA, _ARG_TARGET = 1 + NU_MAX_AT, 1 + DELTA_AT, 1 + TARGET_AT
+
+
+class CarLoop(NamedTuple):
+    """The car's φ and σ are model states integrated in the loop (the platform tracks them)."""
+
+    car: np.ndarray  # CarParams as floats (the kernel arguments' first)
+    held: np.ndarray  # (3,) G_v, G_w and the floor of N at the last controller evaluation
+
+
+@njit(cache=True)
+def _loop_read_speeds(mk, lay, views, state):
+    """v0 (rear-axle velocimeter), ω1..ωn (hinges); φ, σ stay the loop's own."""
+    n = lay.n
+    state[n + 3] = views.sensordata[lay.vel]
+    for k in range(n):
+        state[n + 4 + k] = views.qvel[lay.arm_dof[k]]
+
+
+@njit(cache=True)
+def _loop_control(mk, state, args):
+    u, big_g, _, _, _, g_v, g_w = _car_control_kernel(state, *args)
+    return u, big_g, g_v, g_w
+
+
+@njit(cache=True)
+def _loop_bounds(mk, args):
+    return args[_ARG_NU_MAX], args[_ARG_DELTA]
+
+
+@njit(cache=True)
+def _loop_remember(mk, state, args, g_v, g_w):
+    """G_v, G_w and the floor of N at the controller's start state, held for the period."""
+    mk.held[0] = g_v
+    mk.held[1] = g_w
+    mk.held[2] = _floor(mk.car, state, args[_ARG_TARGET])
+
+
+@njit(cache=True)
+def _loop_advance(mk, state, h):
+    """One Euler step of the steering servo and the gear (module doc) with the held G."""
+    held = mk.held
+    phi_dot, sigma_dot = steer_gear_rates(state[-2], state[-1], held[0], held[1], held[2], mk.car)
+    state[-2] += h * phi_dot
+    state[-1] += h * sigma_dot
+
+
+@njit(cache=True)
+def _loop_avoidance(mk, state, avoid_args):
+    return _car_avoidance_kernel(state, *avoid_args)
+
+
+register_loop_kernels(CarLoop, read_speeds=_loop_read_speeds, control=_loop_control, bounds=_loop_bounds,
+                      remember=_loop_remember, advance=_loop_advance, avoidance=_loop_avoidance)  # fmt: skip

@@ -7,12 +7,15 @@ the same compiled functions on the same arguments, so runs are bit-for-bit uncha
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from .. import controller, potentials
-from ..scenario import DELTA_AT, ControlParams, Scenario
+from ..scenario import DELTA_AT, NU_MAX_AT, ControlParams, Scenario
 from .base import RobotModel
+from .loop import register_loop_kernels
 
 
 def theta_names(n: int) -> tuple[str, ...]:
@@ -45,6 +48,9 @@ class PaperModel(RobotModel):
     def kernel_args(self, scenario: Scenario, params: ControlParams | None = None) -> tuple:
         return tuple(scenario.params if params is None else params)
 
+    def loop_model(self, args: tuple) -> PaperLoop:
+        return PaperLoop()
+
     rhs_kernel = staticmethod(controller._rhs_kernel)
     jacobian_kernel = staticmethod(controller._rhs_jacobian_kernel)
     control_kernel = staticmethod(controller._control_kernel)
@@ -74,3 +80,48 @@ class PaperModel(RobotModel):
             labels.append(f"θ{m} must satisfy 0 < |θ{m}| < π (a singular arm pose)")
         labels[-1] = "θ1 must lie in (−π/2, π/2)"
         return tuple(labels)
+
+
+# ---------------------------------------------------------------- MuJoCo loop hooks (robot_models.loop)
+class PaperLoop(NamedTuple):
+    """Nothing: the paper model's state is all measured."""
+
+
+@njit(cache=True)
+def _loop_read_speeds(mk, lay, views, state):
+    """v0 (rear-axle velocimeter), ω0 (chassis yaw rate), ω1..ωn (hinges)."""
+    n = lay.n
+    state[n + 3] = views.sensordata[lay.vel]
+    state[n + 4] = views.sensordata[lay.angvel + 2]
+    for k in range(n):
+        state[n + 5 + k] = views.qvel[lay.arm_dof[k]]
+
+
+@njit(cache=True)
+def _loop_control(mk, state, args):
+    u, big_g = controller._control_kernel(state, *args)[:2]
+    return u, big_g, 0.0, 0.0
+
+
+@njit(cache=True)
+def _loop_bounds(mk, args):
+    return args[NU_MAX_AT], args[DELTA_AT]
+
+
+@njit(cache=True)
+def _loop_remember(mk, state, args, g_v, g_w):
+    """No extra states."""
+
+
+@njit(cache=True)
+def _loop_advance(mk, state, h):
+    """No extra states."""
+
+
+@njit(cache=True)
+def _loop_avoidance(mk, state, avoid_args):
+    return potentials._avoidance_kernel(state, *avoid_args)
+
+
+register_loop_kernels(PaperLoop, read_speeds=_loop_read_speeds, control=_loop_control, bounds=_loop_bounds,
+                      remember=_loop_remember, advance=_loop_advance, avoidance=_loop_avoidance)  # fmt: skip
