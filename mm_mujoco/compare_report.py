@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from .fidelity import LARGE_ERROR, fmt, length, pct, times, track
 from .fidelity_result import Episode, Fidelity, Origin, PlatformFidelity
-from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
+from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, paper_layout, save_figure
 from .potentials import FAMILIES
 from .results import Run
 
@@ -149,8 +149,11 @@ def lyapunov_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]
 
 def speeds_controls_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) -> Figure:
     """v0, ω0 and the controls u1..u_{n+2} of every run overlaid; control axes are clipped to
-    the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest)."""
+    the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest). Runs of
+    another model are drawn in the paper's layout (the car: ω0 its yaw rate v0 tan φ/ℓ0)."""
     n = ode_run.scenario.n
+    ode_run = paper_layout(ode_run)
+    mj_runs = {key: paper_layout(run) for key, run in mj_runs.items()}
     rows = [("$v_0$ [m/s]", lambda r: r.state[:, n + 3], False),
             (r"$\omega_0$ [rad/s]", lambda r: r.state[:, n + 4], False),
             (r"$u_1 = \dot v_0$ [m/s²]", lambda r: r.u[:, 0], True),

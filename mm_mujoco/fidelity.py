@@ -101,8 +101,9 @@ from .fidelity_signals import (  # re-exported: compare and the tests read them 
     wrap,
 )
 from .ode import propagate
-from .potentials import FAMILIES, family_minima_kernel_args, state_minima
+from .potentials import FAMILIES
 from .results import Run, finite_or_none
+from .robot_models import model_of
 from .scenario import Scenario
 
 RESYNC_COUNT = 50  # K
@@ -295,12 +296,13 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
     scenario = run.scenario
     usable = np.count_nonzero(tr.t <= tr.t[-1] - horizon + 1e-9)
     picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
-    avoid_args = family_minima_kernel_args(scenario.params)
+    model = model_of(scenario)
+    avoid_args = model.avoidance_args(model.kernel_args(scenario))
     targets = run.extra_arrays.get("target")  # a guided run: propagate towards the active leg's
     times, errors, skipped = [], [], 0
     for i in picks:
         start = tr.state[i]
-        if np.any(state_minima(avoid_args, start) <= 0):
+        if np.any(model.family_minima(avoid_args, start) <= 0):
             skipped += 1
             continue
         predicted = propagate(scenario, start, horizon, None if targets is None else targets[i])

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from . import metrics
-from .controller import _control_kernel
 from .fidelity_result import Physics
 from .kinematics import body_centres
 from .results import Run, finite_or_none
+from .robot_models import model_of
 from .scenario import Scenario
 
 STANDSTILL_SPEED = 0.05  # [m/s] |v0| below this counts as v0 ≈ 0
@@ -65,10 +65,11 @@ def commanded_speeds(scenario: Scenario, states: np.ndarray, targets: np.ndarray
     commanded yaw rate the steering would have to realise.
     """
     params = scenario.params
+    model = model_of(scenario)
     out = np.empty((states.shape[0], 2))
     for i, state in enumerate(states):
         leg = params if targets is None else params._replace(target=targets[i])
-        out[i] = -_control_kernel(state, *leg)[1][:2] / params.delta[:2]
+        out[i] = model.commanded_platform_speeds(scenario, model.kernel_args(scenario, leg), state)
     return out
 
 

@@ -95,10 +95,3 @@ def test_car_figures_read_the_paper_layout_and_add_the_steering_figure(car_run, 
     yaw_rate = car_run.state[:, 6] * np.tan(car_run.state[:, -2]) / car_run.scenario.platform_length
     np.testing.assert_array_equal(view.state[:, n + 4], yaw_rate)
     np.testing.assert_array_equal(view.u[:, [0, 2, 3, 4]], car_run.u)
-
-
-def test_the_mujoco_backend_refuses_the_car_model_in_one_line():
-    from mm_mujoco.errors import ConfigError
-
-    with pytest.raises(ConfigError, match=r"robot\.model: car runs in the ODE backend only"):
-        api.simulate(car_wall_scene("none"), "mujoco")

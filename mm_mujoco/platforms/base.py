@@ -82,7 +82,8 @@ class Platform:
         try:
             variant = self.robot_variants[scenario.model]
         except KeyError:
-            raise ConfigError(f"robot.model: {scenario.model!r} does not run on the {self.name} platform") from None
+            message = f"robot.model: {scenario.model!r} does not run on the {self.name} platform"
+            raise ConfigError(message) from None
         return variant(self.kernel_model(model, data, scenario), scenario)
 
     def kernel_state(self, model: Any, scenario: Any) -> NamedTuple:

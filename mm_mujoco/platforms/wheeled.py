@@ -27,8 +27,8 @@ from numba import njit
 
 from .. import names
 from ..mjcf_parts import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT, yaw_quat
-from ..vehicle import WHEEL_NAMES, ackermann, initial_curvature, max_curvature, steer_limit, wheel_offsets
 from ..robot_models import model_of
+from ..vehicle import WHEEL_NAMES, ackermann, initial_curvature, max_curvature, steer_limit, wheel_offsets
 from .base import Platform, clip, register_kernels
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature

@@ -119,6 +119,11 @@ class RobotModel(ABC):
         u, big_g, g, value, ldot = self.control_kernel(np.asarray(state, dtype=float), *args)[:5]
         return ControlOutput(u, big_g, g, float(value), float(ldot))
 
+    def commanded_platform_speeds(self, scenario: Scenario, args: tuple, state: np.ndarray) -> np.ndarray:
+        """(v0, ω0) the controller drives the platform towards at a state: ν̇ = −(δ∘ν + G)/g
+        relaxes ν to −G/δ (the paper's model: both; a model without ω0 gives its own yaw rate)."""
+        return -self.control_kernel(state, *args)[1][:2] / self.delta(args)[:2]
+
     def rhs(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return self.rhs_kernel(np.asarray(state, dtype=float), *args)
 

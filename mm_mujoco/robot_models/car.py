@@ -253,6 +253,12 @@ class CarModel(RobotModel):
     jacobian_kernel = staticmethod(_car_jacobian_kernel)
     control_kernel = staticmethod(_car_control_kernel)
 
+    def commanded_platform_speeds(self, scenario: Scenario, args: tuple, state: np.ndarray) -> np.ndarray:
+        """v0 → −G_1/δ_1 and the yaw rate the car makes at that speed, v0 tan φ / ℓ0 (never
+        beyond the lock: the car steers, it is not commanded a yaw rate)."""
+        v0 = -self.control_kernel(state, *args)[1][0] / self.delta(args)[0]
+        return np.array([v0, v0 * math.tan(state[-2]) / scenario.platform_length])
+
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         """(∂L/∂q, g∘ν, 0, 0): L does not depend on φ or σ."""
         state = np.asarray(state, dtype=float)
