@@ -282,7 +282,7 @@ class _Builder:
             joint = body.add("joint", name=names.joint(k), type="hinge", axis=[0, 0, 1],
                              range=list(limits[k - 1]), armature=ARMATURE)  # fmt: skip
             self.qpos.append(float(sc.initial_state[2 + k]))
-            self.qvel.append(float(sc.initial_state[n + 4 + k]))
+            self.qvel.append(float(self.init.arm_rates[k - 1]))
             half = capsule_half_length(sc, k)
             body.add("geom", name=names.link(k), type="capsule", size=[s.link_radius],
                      fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0], density=s.link_density,
@@ -319,6 +319,7 @@ class _InitialMotion:
         self.theta0 = float(x0[2])
         self.v0 = float(x0[n + 3])
         self.omega0 = float(x0[n + 4])
+        self.arm_rates = x0[n + 5 :]  # ω1..ωn
         heading = np.array([math.cos(self.theta0), math.sin(self.theta0)])
         normal = np.array([-heading[1], heading[0]])
         self.centre = body_centres(np.ascontiguousarray(x0[: n + 3]), sc.params.lengths)[0]

@@ -11,6 +11,7 @@ import numpy as np
 
 from .env import ScenarioSource, action_bounds, resolve_scenario
 from .mujoco_kernel import _velocity_flow
+from .robot_models import model_of
 from .stepping import control_interval
 
 
@@ -28,12 +29,16 @@ class LbcsPolicy:
     def __init__(self, scenario: ScenarioSource = None) -> None:
         self.scenario = resolve_scenario(scenario)
         self._horizon = control_interval(self.scenario)
-        self._scratch = np.empty(2 * self.scenario.n + 5)
+        self._model = model_of(self.scenario)
+        self._scratch = np.empty(self._model.state_dim(self.scenario.n))
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        params = self.scenario.params._replace(target=np.asarray(observation["target"], dtype=float))
+        sc = self.scenario
+        params = sc.params._replace(target=np.asarray(observation["target"], dtype=float))
+        args = self._model.kernel_args(sc, params)
         start = np.ascontiguousarray(observation["control_state"], dtype=float)
-        return _velocity_flow(start, self._scratch, self._horizon, tuple(params))[0]
+        mk = self._model.loop_model(args)
+        return _velocity_flow(mk, sc.n + 3, start, self._scratch, self._horizon, args)[0]
 
 
 class ProportionalPolicy:

@@ -117,10 +117,10 @@ class WheeledPlatform(Platform):
         return body
 
     def add_arm_actuator(self, builder: Any, k: int, joint: Any) -> None:
-        sc, s = builder.sc, builder.sc.mujoco
+        s = builder.sc.mujoco
         builder.root.actuator.add("velocity", name=names.arm_actuator(k), joint=joint, kv=s.arm_kv,
                                   forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
-        builder.ctrl.append(float(sc.initial_state[sc.n + 4 + k]))
+        builder.ctrl.append(float(builder.init.arm_rates[k - 1]))
 
     def add_running_gear(self, builder: Any, chassis: Any) -> None:
         sc, s = builder.sc, builder.sc.mujoco
