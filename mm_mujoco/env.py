@@ -18,8 +18,10 @@
   falls, as Theorem 1 makes it); pass ``reward=f(previous, current, outcome)`` to replace it.
 - **Episode end**: the outcomes of ``mm-mujoco run`` — ``reached``, ``stalled``, ``collision``,
   ``constraint_violation``, ``diverged`` end it as a termination (discount 0); ``timeout`` (sim.t_max)
-  as a truncation (discount 1). ``outcome`` and ``message`` say which. ``step()`` after the last step
-  starts a new episode, as dm_env requires.
+  as a truncation (discount 1). ``outcome`` and ``message`` say which, ``t_final`` when (for a stall
+  when the robot came to rest, :func:`mm_mujoco.outcomes.final_time`, from the configurations the
+  environment keeps every ``sim.output_dt``). ``step()`` after the last step starts a new episode,
+  as dm_env requires.
 - ``physics`` (the dm_control ``Physics``) and ``render()`` give RGB frames from any camera.
 
 ``seed`` replaces ``obstacles.random.seed``: a new Table II layout (the scenario needs a ``random`` block).
@@ -114,11 +116,15 @@ class MobileManipulatorEnv(dm_env.Environment):
         self._avoid_args = family_minima_kernel_args(self.scenario.params)
         self._bound = action_bounds(self.scenario)
         self._max_steps = max(1, math.ceil(self.scenario.sim.t_max / self._stepper.dt - 1e-9))
+        self._per_sample = max(1, round(self.scenario.sim.output_dt / self._stepper.dt))
+        # t and q every sim.output_dt: when a stall came to rest (outcomes.final_time)
+        self._samples: tuple[list[float], list[np.ndarray]] = ([], [])
         self._observation: Observation | None = None
         self._legs = Legs.of(self.scenario)
         self._needs_reset = True
         self.outcome: Outcome | None = None
         self.message = ""
+        self.t_final: float | None = None
         self.clipped_steps = 0
 
     # ------------------------------------------------------------------ dm_env interface
@@ -126,9 +132,11 @@ class MobileManipulatorEnv(dm_env.Environment):
         self._stepper.reset()
         self._legs = Legs.of(self.scenario)
         self._stepper.set_target(self._legs.target)
-        self.outcome, self.message, self.clipped_steps = None, "", 0
+        self.outcome, self.message, self.t_final, self.clipped_steps = None, "", None, 0
         self._needs_reset = False
         self._observation = self._observe()
+        self._samples = ([], [])
+        self._keep_sample(always=True)
         return dm_env.restart(self._observation)
 
     def step(self, action: Any) -> dm_env.TimeStep:
@@ -137,6 +145,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         u = self._clip(action)
         previous = self._observation
         ending = self._stepper.step(u)
+        self._keep_sample()
         outcome, message = self._ending(ending)  # may hand over to the next leg of a route
         current = self._observe()
         self._observation = current
@@ -211,6 +220,12 @@ class MobileManipulatorEnv(dm_env.Environment):
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
 
+    def _keep_sample(self, always: bool = False) -> None:
+        """Keep the configuration every ``sim.output_dt`` (and at the end), as a run records it."""
+        if always or self._stepper.steps % self._per_sample == 0:
+            self._samples[0].append(self._stepper.t)
+            self._samples[1].append(np.array(self._stepper.state[: self.scenario.n + 3], dtype=float))
+
     def _minima(self, x: np.ndarray) -> np.ndarray:
         return state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
 
@@ -219,6 +234,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         ``legs.rules``, and a route's hand-overs, :meth:`~mm_mujoco.guidance.legs.Legs.step_end`),
         else the timeout. Every state is checked, in time order, as the rules require."""
         if ending is not None:
+            self.t_final = self._stepper.t
             return ending.outcome, ending.message
         sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
         minima = self._minima(x)
@@ -229,4 +245,9 @@ class MobileManipulatorEnv(dm_env.Environment):
             ending = outcomes.Ending(Outcome.TIMEOUT, "")
         if ending is None:
             return None, ""
-        return ending.outcome, ending.message or outcomes.describe(ending.outcome, sc, x, minima, t)
+        if self._samples[0][-1] != t:
+            self._keep_sample(always=True)
+        times, configs = (np.array(part) for part in self._samples)
+        self.t_final = outcomes.final_time(ending.outcome, sc, times, configs, self._legs.switch_times)
+        message = ending.message or outcomes.describe(ending.outcome, sc, x, minima, t, self.t_final)
+        return ending.outcome, message

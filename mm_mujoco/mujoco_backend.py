@@ -34,7 +34,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
+from .outcomes import Ending, Outcome, Rules, contact, mujoco_warning, non_finite
 from .potentials import state_minima
 from .recording import MujocoRecording
 from .results import Run
@@ -179,8 +179,6 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     times = rec.t[:count].copy()
     u, lyap, ldot, minima = legs.signals(times, states)
     outcome, message = ending
-    if not message:
-        message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
     arrays = loop.arrays()
@@ -202,4 +200,4 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
         wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
         extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
-    )  # fmt: skip
+    ).described()  # fmt: skip

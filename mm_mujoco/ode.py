@@ -91,14 +91,12 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     state_arr = np.asarray(states)
     u, lyap, ldot, minima = legs.signals(t_arr, state_arr)
     outcome, message = ending
-    if not message:
-        message = outcomes.describe(outcome, scenario, state_arr[-1], minima[-1], t_arr[-1])
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
         extra_arrays=legs.arrays(t_arr),
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
-    )  # fmt: skip
+    ).described()  # fmt: skip
 
 
 def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[Outcome, str]:

@@ -4,7 +4,9 @@ A run ends with a recorded outcome, never an exception (Theorem 1's conditions, 
 
 - ``reached``: end-effector in the target disc and every |ν_r| < sim.speed_tol;
 - ``stalled``: the same speeds and every |G_r/δ_r| < sim.stall_tol outside the target (the
-  quasi-static velocity −G/δ the controller tends to is ~0: a local minimum of L);
+  quasi-static velocity −G/δ the controller tends to is ~0: a local minimum of L), held for
+  sim.stall_dwell; those two only decide when the run stops. Its ``t_final`` is when it came to
+  rest (:func:`rest_index`), a time that does not move with them;
 - ``collision``: a W, EO or RO avoidance function ≤ 0 (and, in MuJoCo, any physical contact);
 - ``constraint_violation``: an S or U avoidance function ≤ 0;
 - ``timeout``: sim.t_max reached;
@@ -70,6 +72,10 @@ CONSTRAINT_FAMILIES = (3, 4)  # S, U
 STALL_PRECHECK_MARGIN = 100.0
 ZERO_ULPS = 64.0  # a barrier within this many ulps of its terms' size has reached zero
 BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 if it is this near
+# [m, rad] a stalled run came to rest at the first sample after which every coordinate of its
+# configuration q stays this close to where the run ends. Independent of sim.stall_tol: halving
+# that moves the end by ~2e-5 (paper seeds 1, 7) and this onset by 0 samples (with 1e-3 here: by 4 and 2).
+REST_DISTANCE = 1e-2
 
 
 class Ending(NamedTuple):
@@ -183,13 +189,43 @@ class Rules:
         self.stall_since = None
 
 
-def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.ndarray, t: float) -> str:
-    """A one-line description of how a run ended (both backends)."""
+def rest_index(scenario: Scenario, states: np.ndarray, start: int = 0) -> int:
+    """The sample a run came to rest at: the first one from ``start`` on after which every
+    configuration coordinate q = (x, y, θ0..θn) stays within :data:`REST_DISTANCE` of its value
+    at the last sample.
+
+    A stall settles exponentially (the links with time constant g/δ ≈ 26 s), so any threshold on
+    a decaying quantity moves with the threshold; this one compares positions with where the run
+    ends, which the stop rule (sim.stall_tol, sim.stall_dwell) moves by far less than the distance.
+    """
+    q = np.asarray(states)[start:, : scenario.n + 3]
+    away = np.nonzero(np.max(np.abs(q - q[-1]), axis=1) > REST_DISTANCE)[0]
+    return start + (int(away[-1]) + 1 if away.size else 0)
+
+
+def final_time(outcome: str, scenario: Scenario, t: np.ndarray, states: np.ndarray,
+               switch_times: Sequence[float] = ()) -> float:  # fmt: skip
+    """A run's ``t_final``: its last sample, or for a stall the time it came to rest
+    (:func:`rest_index` over the samples of the last leg: from a guided run's last hand-over)."""
+    t = np.asarray(t)
+    if t.size == 0:
+        return 0.0
+    if outcome != Outcome.STALLED:
+        return float(t[-1])
+    start = int(np.searchsorted(t, switch_times[-1], side="left")) if len(switch_times) else 0
+    return float(t[rest_index(scenario, states, start)])
+
+
+def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.ndarray, t: float,
+             t_rest: float | None = None) -> str:  # fmt: skip
+    """A one-line description of how a run ended (both backends); ``t`` is when it stopped,
+    ``t_rest`` when a stalled one came to rest (:func:`final_time`)."""
     dist = math.hypot(*(state[:2] - scenario.target_center))
     if outcome == Outcome.REACHED:
         return f"end-effector in the target at t = {t:.2f} s"
     if outcome == Outcome.STALLED:
-        return f"stalled {dist:.2f} m from the target at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"
+        rest = "" if t_rest is None else f"at rest since t = {t_rest:.2f} s, "
+        return f"stalled {dist:.2f} m from the target, {rest}stopped at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"
     if outcome == Outcome.TIMEOUT:
         return f"t_max = {t:.1f} s reached {dist:.2f} m from the target"
     if outcome in (Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION):

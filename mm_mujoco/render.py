@@ -403,7 +403,7 @@ def render_run(
 ) -> VideoResult:
     """Render an in-memory MuJoCo Run (``run.recording.qpos``) of ``model`` into ``out_dir``:
     the work of :func:`render_run_dir` (no refusal, no summary update)."""
-    check_frame_count(options, run.t_final)
+    check_frame_count(options, run.t_end)
     samples = run_samples(run, model)
     overlays = default_overlays(run.scenario, model, options.trail) if overlays is None else list(overlays)
     with FrameSource(make_drawing(model, run.scenario, options, overlays), options.workers) as source:

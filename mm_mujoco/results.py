@@ -20,7 +20,7 @@ import numpy as np
 
 from .columns import Columns, column_names
 from .config import load_scenario, save_scenario
-from .outcomes import RUN_OUTCOMES, Outcome
+from .outcomes import RUN_OUTCOMES, Outcome, describe, final_time
 from .potentials import FAMILIES
 from .provenance import provenance
 from .recording import MujocoRecording
@@ -55,8 +55,23 @@ class Run:
     extra_summary: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def t_final(self) -> float:
+    def t_end(self) -> float:
+        """The last sample's time: when the run stopped."""
         return float(self.t[-1]) if self.t.size else 0.0
+
+    @property
+    def t_final(self) -> float:
+        """When the run ended: its outcome's time, for a stall when it came to rest
+        (:func:`~mm_mujoco.outcomes.final_time`; the samples after it stay recorded)."""
+        switches = self.extra_summary.get("switch_times") or ()
+        return final_time(self.outcome, self.scenario, self.t, self.state, switches)
+
+    def described(self) -> Run:
+        """This run, its message (when empty) the one-line description of how it ended."""
+        if not self.message:
+            last = (self.state[-1], self.minima[-1])
+            self.message = describe(self.outcome, self.scenario, *last, self.t_end, self.t_final)
+        return self
 
     @property
     def final_distance(self) -> float:
@@ -119,6 +134,7 @@ class Run:
             "outcome": str(self.outcome),
             "message": self.message,
             "t_final": self.t_final,
+            "t_end": self.t_end,
             "final_distance": self.final_distance,
             "min_avoidance": min_avoid,
             "wall_time_s": float(self.wall_time_s),
@@ -202,7 +218,7 @@ def load_run(run_dir: str | Path) -> Run:
         arrays = {k: data[k] for k in data.files if not k.endswith("_names")}  # Run.columns names them
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
-    known = {"backend", "outcome", "message", "t_final", "final_distance", "min_avoidance",
+    known = {"backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
              "wall_time_s", "n_links", "samples", "random_seed", "provenance"}  # fmt: skip
     rest = {k: v for k, v in summary.items() if k not in known}
     recording = MujocoRecording.from_saved(arrays, rest) if summary["backend"] == "mujoco" else None
