@@ -3,8 +3,9 @@
 An :class:`Overlay` turns the run's samples into each frame's scene geoms and text rows, in the
 parent process; the frames are then drawn anywhere (:mod:`mm_mujoco.render_frames`). Built in
 (:func:`default_overlays`): the target beacon, the end-effector path, the paper's text (t,
-distance to the target, v0). Further overlays (route waypoints, steering and gear) implement the
-protocol and are passed as ``overlays=`` to the render entry points, or added to
+distance to the target, v0), the route of a guided run, and the overlays of the robot model
+(:data:`mm_mujoco.render_steering.MODEL_OVERLAYS`: the car's steering and gear). Further overlays
+implement the protocol and are passed as ``overlays=`` to the render entry points, or added to
 :func:`default_overlays` when they belong in every video.
 """
 
@@ -29,6 +30,8 @@ from .render_scene import (
     geom_colour,
     obstacle_geoms,
 )
+from .render_steering import MODEL_OVERLAYS
+from .robot_models import model_of
 from .scenario import Scenario
 
 TRAIL_CAP = 4000  # at most this many trail segments (user geoms) per frame
@@ -144,6 +147,8 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
         from .guidance.overlay import RouteOverlay
 
         overlays.insert(1, RouteOverlay(scenario))
+    state_names = model_of(scenario).state_names(scenario.n)
+    overlays += [make(scenario, state_names) for make in MODEL_OVERLAYS.get(scenario.model, ())]
     return overlays
 
 

@@ -141,3 +141,57 @@ def test_guided_car_in_wheeled_mujoco_reaches_through_its_legs():
     assert run.extra_summary["legs_completed"] == run.extra_summary["legs"] - 1
     np.testing.assert_array_equal(run.extra_arrays["target"][-1], scenario.guidance.waypoints[-1])
     assert run.summary()["max_contacts"] == 0
+
+
+# ---------------------------------------------------------------- video: steering and gear
+def test_the_steering_overlay_shows_phi_and_the_gear_of_each_sample(mj_runs):
+    from mm_mujoco import render
+    from mm_mujoco.fidelity_signals import platform_centres, wrap
+    from mm_mujoco.mujoco_loop import load_physics
+    from mm_mujoco.render_steering import FORWARD_RGBA, REVERSE_RGBA, SteeringOverlay
+
+    run = mj_runs["wheeled"]
+    sc = run.scenario
+    model, _ = load_physics(sc, "wheeled")
+    steering = [o for o in render.default_overlays(sc, model) if isinstance(o, SteeringOverlay)]
+    assert len(steering) == 1
+    samples = render.run_samples(run, model)
+    reversing = int(np.argmax(run.state[:, -1] < -0.5))
+    for i, word, rgba in ((reversing, "REVERSE", REVERSE_RGBA), (run.t.size - 1, "forward", FORWARD_RGBA)):
+        state = run.state[i]
+        items = steering[0].frame(samples, i)
+        rows = dict(items.rows)
+        assert rows["gear"].startswith(word)
+        assert rows["steering angle"].startswith(f"{math.degrees(state[-2]):+.1f} deg")
+        (line,) = items.geoms
+        assert line.rgba == rgba
+        start, end = line.points[:, :2]
+        assert abs(wrap(math.atan2(*(end - start)[::-1]) - state[2] - state[-2])) < 1e-9  # along θ0 + φ
+        centre = platform_centres(sc, state[None, :])[0]
+        assert np.hypot(*(start - centre)) == pytest.approx(sc.platform_length / 2)  # the front axle
+    paper = mm.load_scenario()
+    paper_model, _ = load_physics(paper, "wheeled")
+    assert not any(isinstance(o, SteeringOverlay) for o in render.default_overlays(paper, paper_model))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_reversing_is_visible_in_the_video(tmp_path):
+    """Red steering-line pixels in every frame while the gear is in reverse, none once it drives
+    forward again (the line is cyan then)."""
+    import dataclasses
+
+    from test_render import decode
+
+    from mm_mujoco import render
+
+    sc = near_scene()
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, t_max=8.0))
+    run = render.simulate_with_video(sc, tmp_path, size=(320, 240), fps=10, speed=2.0)
+    frames = decode(tmp_path / "video.mp4")[0].astype(int)
+    r, g, b = frames[..., 0], frames[..., 1], frames[..., 2]
+    red = np.count_nonzero((r > 170) & (g < 90) & (b < 90), axis=(1, 2))
+    frame_t = np.arange(len(frames)) * 0.2  # [s] of simulated time (fps 10, speed 2)
+    gear = np.interp(frame_t, run.t, run.state[:, -1])
+    assert np.all(red[(gear < -0.8)] > 0) and np.count_nonzero(gear < -0.8) >= 5
+    assert np.all(red[(gear > 0.9) & (frame_t > 5.0)] == 0)
