@@ -6,6 +6,11 @@ scenario into run directories under ``out_dir`` (``ode/``, ``mujoco_<platform>/`
 ``fidelity.md`` and ``figures/`` (:mod:`mm_mujoco.compare_report`). :func:`recompare` redoes the
 comparison from run directories written earlier; :func:`compare_runs` is one platform's
 ``fidelity.json`` mapping for two runs in memory.
+
+A comparison folder is a transaction as a run folder is (:class:`~mm_mujoco.rundir.RunDir`): it is
+locked, written in a staging folder beside it, and replaces the old folder whole only once every
+run and the report are written; a failed or interrupted comparison leaves the old one untouched,
+and a non-empty folder that is not a comparison (no scenario.yaml and fidelity.json) is refused.
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ from .fidelity_result import Fidelity
 from .html_report import write_index
 from .platforms import get_platform, platform_names
 from .provenance import provenance
-from .results import Run, load_run, prepare_run_dir, write_json
+from .results import Run, load_run, write_json
+from .rundir import COMPARE_MARKERS, RunDir, write_atomic
 from .scenario import Scenario
 
 PLATFORMS = platform_names()
@@ -64,27 +70,48 @@ def compare(
 
     Writes ``out_dir/scenario.yaml``, the run directories ``ode/`` and ``mujoco_<platform>/``
     (with their own figures when ``run_figures``), then ``fidelity.json``, ``fidelity.md`` and
-    ``figures/``. Returns the ``fidelity.json`` data.
+    ``figures/``, all in one transaction (module doc). Returns the ``fidelity.json`` data.
+
+    Raises:
+        RunDirError: ``out_dir`` is in use, a file, a non-empty folder that is not a comparison,
+            or read-only (before anything is written).
     """
-    from .api import execute
+    from .api import run_into
+    from .config import save_scenario
 
     chosen = check_platforms(platforms)
-    out = prepare_run_dir(out_dir, scenario)
-    ode_run = execute(scenario, out / "ode", backend="ode", figures=run_figures, progress=progress)
-    mj_runs = {
-        p: execute(scenario, out / f"mujoco_{p}", backend="mujoco", platform=p,
-                   figures=run_figures, progress=progress)
-        for p in chosen
-    }  # fmt: skip
-    return write_comparison(ode_run, mj_runs, out, resync_count=resync_count,
-                            resync_horizon=resync_horizon)  # fmt: skip
+    with _folder(out_dir) as folder:
+        out = folder.stage
+        save_scenario(scenario, out / "scenario.yaml")
+
+        def one(name: str, backend: str, platform: str | None = None) -> Run:
+            (out / name).mkdir()
+            return run_into(out / name, scenario, backend, platform, figures=run_figures,
+                            progress=progress)  # fmt: skip
+
+        ode_run = one("ode", "ode")
+        mj_runs = {p: one(f"mujoco_{p}", "mujoco", p) for p in chosen}
+        data = write_comparison(ode_run, mj_runs, out, resync_count=resync_count,
+                                resync_horizon=resync_horizon)  # fmt: skip
+        folder.commit()
+    return data
+
+
+def _folder(out_dir: str | Path, update: bool = False) -> RunDir:
+    # recompare needs only the runs: a folder holding an ODE run folder ode/
+    markers = ("ode/scenario.yaml", "ode/summary.json") if update else COMPARE_MARKERS
+    return RunDir(out_dir, update=update, markers=markers, kind="comparison folder")
 
 
 def recompare(out_dir: str | Path, **options: Any) -> dict[str, Any]:
-    """Redo the comparison from the run directories a :func:`compare` call left in ``out_dir``."""
-    out = Path(out_dir)
-    mj_runs = {p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()}
-    return write_comparison(load_run(out / "ode"), mj_runs, out, **options)
+    """Redo the comparison from the run directories a :func:`compare` call left in ``out_dir``
+    (a transaction too: the folder is replaced whole once the new report is written)."""
+    with _folder(out_dir, update=True) as folder:
+        out = folder.stage
+        mj_runs = {p: load_run(out / f"mujoco_{p}") for p in PLATFORMS if (out / f"mujoco_{p}").is_dir()}
+        data = write_comparison(load_run(out / "ode"), mj_runs, out, **options)
+        folder.commit()
+    return data
 
 
 def write_comparison(
@@ -97,7 +124,7 @@ def write_comparison(
     data = {**result.to_json(), "provenance": provenance()}
     write_json(out / "fidelity.json", data)
     figures = fidelity_figures(result, ode_run, mj_runs, out / "figures")
-    (out / "fidelity.md").write_text(fidelity_markdown(result, [f.relative_to(out) for f in figures]))
+    write_atomic(out / "fidelity.md", fidelity_markdown(result, [f.relative_to(out) for f in figures]))
     write_index(out)  # index.html: the verdicts, the report, the figures and each run's page
     return data
 

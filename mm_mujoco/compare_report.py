@@ -116,7 +116,8 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
                  label=f"{p}: re-synchronised error (h = {res.horizon_s:g} s)")  # fmt: skip
         finite = values[np.isfinite(values)]
         if finite.size:
-            bins = np.geomspace(max(finite.min(), floor), max(finite.max(), floor * 10), 25)
+            low = max(finite.min(), floor)  # one value (a short run, one re-sync): a decade above it
+            bins = np.geomspace(low, max(finite.max(), low * 10), 25)
             bottom.hist(finite, bins=bins, color=colour, alpha=0.55, label=p)
     top.axhline(LARGE_ERROR, color="0.4", lw=0.7, ls="--", label=f"large deviation ({LARGE_ERROR:g} m)")
     top.set_yscale("log")
@@ -128,7 +129,8 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
     bottom.set_xscale("log")
     bottom.set_xlabel("re-synchronised end-effector error [m]")
     bottom.set_ylabel("count")
-    bottom.legend(loc="upper right")
+    if bottom.patches:  # a run too short for a re-synchronisation has no distribution
+        bottom.legend(loc="upper right")
     return fig
 
 

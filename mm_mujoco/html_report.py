@@ -17,6 +17,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .rundir import published_name
+
 INDEX = "index.html"
 MAX_RUN_LINKS = 200  # a batch page links at most this many run folders (the CSV has all)
 
@@ -70,7 +72,7 @@ def write_index(folder: str | Path) -> Path:
     folder = Path(folder)
     kind = folder_kind(folder)
     body = {"run": _run_body, "compare": _compare_body, "batch": _batch_body}[kind](folder)
-    page = _page(f"{folder.name} — mm_mujoco {kind}", body + _files_section(folder))
+    page = _page(f"{published_name(folder)} — mm_mujoco {kind}", body + _files_section(folder))
     tmp = folder / f".{INDEX}.part"
     tmp.write_text(page, encoding="utf-8")
     tmp.replace(folder / INDEX)
@@ -266,7 +268,7 @@ def _run_body(folder: Path) -> str:
     summary = json.loads((folder / "summary.json").read_text())
     backend = summary.get("backend", "?")
     platform = summary.get("platform")
-    title = f"{folder.name}: {backend}" + (f" ({platform})" if platform else "")
+    title = f"{published_name(folder)}: {backend}" + (f" ({platform})" if platform else "")
     numbers = [
         ("outcome", summary.get("outcome")),
         ("final time [s]", summary.get("t_final")),
@@ -301,7 +303,7 @@ def _compare_body(folder: Path) -> str:
     text = md.read_text(encoding="utf-8") if md.is_file() else ""
     runs = sorted(p.name for p in folder.iterdir() if p.is_dir() and (p / "summary.json").is_file())
     return (
-        f"<h1>{html.escape(folder.name)}: MuJoCo against the ideal ODE model</h1>"
+        f"<h1>{html.escape(published_name(folder))}: MuJoCo against the ideal ODE model</h1>"
         + _compare_verdicts(text) + markdown_html(_drop_title(text)) + _figures_section(folder)
         + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else "")
     )  # fmt: skip
@@ -342,7 +344,7 @@ def _batch_body(folder: Path) -> str:
     )
     links = "".join(_run_link(folder, row) for row in rows[:MAX_RUN_LINKS])
     return (
-        f"<h1>{html.escape(folder.name)}: batch</h1>"
+        f"<h1>{html.escape(published_name(folder))}: batch</h1>"
         + verdict
         + report
         + _figures_section(folder)

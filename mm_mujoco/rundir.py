@@ -11,8 +11,8 @@ Rules (public; the README states them too):
   ``renameat2(RENAME_EXCHANGE)``, else two renames). A folder therefore always holds exactly one
   run: a rerun replaces it whole, and a failed or interrupted rerun leaves it untouched.
 * **Refusals.** ``D`` that is an existing file, a non-empty folder that is not a run folder (no
-  ``scenario.yaml`` and ``summary.json``), or a folder that is not writable is refused before
-  anything is written.
+  ``scenario.yaml`` and ``summary.json``; a comparison's: ``scenario.yaml`` and ``fidelity.json``),
+  or a folder that is not writable is refused before anything is written.
 * **No partial file under a final name.** :func:`atomic_file` writes to a hidden temporary beside the
   target and renames it into place after an fsync; every exit path (exception, Ctrl-C, SIGTERM turned
   into an exception by the CLI) removes the temporary, and a transaction that does not commit removes
@@ -35,6 +35,7 @@ from types import TracebackType
 from .errors import RunDirError
 
 RUN_MARKERS = ("scenario.yaml", "summary.json")  # a folder holding both is a run folder
+COMPARE_MARKERS = ("scenario.yaml", "fidelity.json")  # ... a comparison folder (mm-mujoco compare)
 STAGING = ".staging-"  # in the name of every staging folder (``.D.staging-<pid>-<random>``)
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _AT_FDCWD = -100
@@ -173,9 +174,18 @@ def remove_leftovers(parent: Path, name: str = "*") -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def is_run_dir(path: Path) -> bool:
-    """Whether ``path`` is a folder a run wrote (it holds scenario.yaml and summary.json)."""
-    return all((path / name).is_file() for name in RUN_MARKERS)
+def is_run_dir(path: Path, markers: tuple[str, ...] = RUN_MARKERS) -> bool:
+    """Whether ``path`` is a folder a run wrote (it holds scenario.yaml and summary.json; a
+    comparison: :data:`COMPARE_MARKERS`)."""
+    return all((path / name).is_file() for name in markers)
+
+
+def published_name(folder: Path) -> str:
+    """The name ``folder`` is published under: ``D`` for its staging folder ``.D.staging-…``."""
+    name = folder.name
+    if name.startswith(".") and STAGING in name:
+        return name[1 : name.rindex(STAGING)]
+    return name
 
 
 def _exchange(a: Path, b: Path) -> bool:
@@ -206,17 +216,21 @@ class RunDir:
     Leaving the block without :meth:`commit` (an exception, an interrupt) discards the staging
     folder and leaves ``final`` as it was. ``update=True`` starts the stage as a hard-linked copy
     of the existing run (for verbs that add files to a finished run); writers must then replace
-    files (as :func:`atomic_file` does), never write into one in place.
+    files (as :func:`atomic_file` does), never write into one in place. ``markers`` are the files
+    that make an existing folder one this transaction may replace (:data:`RUN_MARKERS`, or
+    :data:`COMPARE_MARKERS` for a comparison), ``kind`` its name in the refusal.
 
     Raises:
         RunDirError: ``final`` is in use, an existing file, a non-empty non-run folder, or not
             writable (before anything is written).
     """
 
-    def __init__(self, final: str | Path, *, update: bool = False) -> None:
+    def __init__(self, final: str | Path, *, update: bool = False, markers: tuple[str, ...] = RUN_MARKERS,
+                 kind: str = "run folder") -> None:  # fmt: skip
         self.final = Path(os.path.realpath(final))
         self.shown = Path(final)
         self.update = update
+        self.markers, self.kind = markers, kind
         self.stage = self.final
         self._lock: _Lock | None = None
         self._created: list[Path] = []
@@ -286,13 +300,13 @@ class RunDir:
             raise RunDirError(f"{shown}: is an existing file, not a run folder")
         if not final.is_dir():
             if self.update:
-                raise RunDirError(f"{shown}: no such run folder")
+                raise RunDirError(f"{shown}: no such {self.kind}")
             return
         if not os.access(final, os.W_OK | os.X_OK):
             raise RunDirError(f"{shown}: the output folder is not writable")
-        if any(final.iterdir()) and not is_run_dir(final):
+        if any(final.iterdir()) and not is_run_dir(final, self.markers):
             raise RunDirError(
-                f"{shown}: not empty and not a run folder (no {' and '.join(RUN_MARKERS)}); "
+                f"{shown}: not empty and not a {self.kind} (no {' and '.join(self.markers)}); "
                 "choose a new or empty folder"
             )
 
@@ -332,5 +346,5 @@ class RunDir:
         self._created = []
 
 
-__all__ = ["RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive", "is_run_dir", "remove_leftovers",
-           "temporary_name", "write_atomic"]  # fmt: skip
+__all__ = ["COMPARE_MARKERS", "RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive", "is_run_dir",
+           "published_name", "remove_leftovers", "temporary_name", "write_atomic"]  # fmt: skip
