@@ -22,6 +22,7 @@ from matplotlib.patches import Rectangle
 import mm_mujoco as mm
 import mm_mujoco.compare_report
 import mm_mujoco.plots
+from mm_mujoco.rundir import published_name
 
 PAD = 1.0  # [px] rounding slack
 
@@ -39,7 +40,7 @@ def outputs(tmp_path_factory):
     def keep(fig, path):
         FigureCanvasAgg(fig)
         fig.canvas.draw()
-        figures[f"{path.parent.parent.name}/{path.name}"] = _snapshot(fig)
+        figures[f"{published_name(path.parent.parent)}/{path.name}"] = _snapshot(fig)  # written in a stage
         return real(fig, path)
 
     monkey.setattr(mm_mujoco.plots, "save_figure", keep)
