@@ -73,15 +73,20 @@ def _python_calls(kernel, x, args, reps):
         kernel(x, *args)
 
 
+def car_twin(sc):
+    """The scenario with the car model: the same layout and pose (the car has no ω0)."""
+    raw = scenario_to_dict(sc)
+    raw["robot"]["model"] = "car"
+    raw["initial"]["omega"] = raw["initial"]["omega"][1:]
+    return mm.load_scenario(raw)
+
+
 def _car_against_paper(sc) -> None:
     """Issue 11: one car-model evaluation against one paper-model evaluation, same layout and
     pose, from Python (the ODE's calls) and from compiled code (the MuJoCo loop's). Timed in CPU
     time of this thread (time spent descheduled on a shared machine does not count); the two
     models alternate over 30 rounds and each keeps its best round."""
-    raw = scenario_to_dict(sc)
-    raw["robot"]["model"] = "car"
-    raw["initial"]["omega"] = raw["initial"]["omega"][1:]
-    car_sc = mm.load_scenario(raw)
+    car_sc = car_twin(sc)
     reps = 2000
     setups = {
         s.model: (model_of(s), model_of(s).kernel_args(s), s.initial_state.copy()) for s in (sc, car_sc)

@@ -5,6 +5,11 @@
    compiled loop the backend uses), per platform. Target: closed loop ≥ 50 % of physics-only.
 2. The bundled paper scenario in the ``wheeled`` variant, start to outcome, on one core.
    Target: ≥ 50× real time (simulated seconds per second of loop wall time).
+3. The closed loop with the car model against the paper model's, per platform (issue 11): the
+   same layout and pose, the first N physics steps, thread CPU time, the two alternating over
+   the repeats and each keeping its best. No target: the two robots move differently, so the
+   physics costs differ (MuJoCo's solver iterations per step are printed); the target on the
+   car controller's own cost is bench_core's.
 
 Usage: python benchmarks/bench_mujoco.py [--steps N]
 """
@@ -16,6 +21,7 @@ import time
 
 import mujoco
 import numpy as np
+from bench_core import car_twin
 from numba import njit
 
 import mm_mujoco as mm
@@ -75,6 +81,16 @@ def step_rates(sc, platform: str, steps: int, repeats: int) -> dict[str, float]:
     return rates
 
 
+def _solver_iterations(sc, platform: str, steps: int) -> float:
+    """Mean MuJoCo constraint-solver iterations per physics step over the first ``steps``."""
+    loop = mb.ClosedLoop(sc, platform)
+    total = 0
+    for k in range(steps):
+        loop.advance(k)
+        total += int(loop.data.solver_niter[0])
+    return total / steps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000)
@@ -91,11 +107,28 @@ def main() -> None:
             f"{r['closed_loop']:,.0f} steps/s -> ratio {r['closed_loop'] / r['physics_python']:.2f} "
             f"(target >= 0.50), {r['closed_loop'] / r['physics_compiled']:.2f} of the compiled loop"
         )
+    car_sc = car_twin(sc)
+    for platform in ("wheeled", "ideal"):
+        best = {"paper": np.inf, "car": np.inf}
+        for s in (sc, car_sc):
+            mb.ClosedLoop(s, platform).advance(10)  # compile / load the kernels
+        for round_ in range(2 * args.repeats):
+            for s in (sc, car_sc) if round_ % 2 else (car_sc, sc):
+                loop = mb.ClosedLoop(s, platform)
+                start = time.thread_time()
+                while loop.k < args.steps:
+                    loop.advance(args.steps)
+                best[s.model] = min(best[s.model], time.thread_time() - start)
+        paper, car = (args.steps / best[m] for m in ("paper", "car"))
+        iters = {s.model: _solver_iterations(s, platform, args.steps) for s in (sc, car_sc)}
+        print(f"[{platform}] closed loop paper / car model: {paper:,.0f} / {car:,.0f} steps/s, "
+              f"time per step car / paper {paper / car:.3f}; MuJoCo solver iterations per step "
+              f"{iters['paper']:.2f} / {iters['car']:.2f}")  # fmt: skip
     run = mb.simulate(sc, "wheeled")
-    s = run.extra_summary
+    rec = run.recording
     print(
         f"[wheeled] paper scenario: {run.outcome} at t = {run.t_final:.2f} s, "
-        f"{s['physics_steps']:,} steps, real-time factor {s['real_time_factor']:.1f}x "
+        f"{rec.physics_steps:,} steps, real-time factor {rec.real_time_factor:.1f}x "
         f"(target >= 50x); wall incl. setup and signals {run.wall_time_s:.2f} s"
     )
 
