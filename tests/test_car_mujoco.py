@@ -46,6 +46,18 @@ def mj_runs(near):
 
 
 @pytest.mark.parametrize("platform", platform_names())
+def test_each_platform_has_its_car_kernels_chosen_by_type(platform, near):
+    from mm_mujoco.mujoco_loop import ClosedLoop
+    from mm_mujoco.platforms import base
+    from mm_mujoco.robot_models import loop as model_loop
+
+    car, paper = ClosedLoop(near, platform, capacity=3), ClosedLoop(mm.load_scenario(), platform, capacity=3)
+    assert type(car.pmodel) in base._HOOKS and type(car.mk) in model_loop._HOOKS
+    assert type(car.pmodel) is not type(paper.pmodel) and type(car.mk) is not type(paper.mk)
+    assert car.recording.state.shape[1] == 2 * near.n + 6 and car.ls.u.shape == (near.n + 1,)
+
+
+@pytest.mark.parametrize("platform", platform_names())
 def test_car_reaches_a_near_target_reversing_like_its_ode(platform, mj_runs, ode_run):
     run = mj_runs[platform]
     n = run.scenario.n

@@ -48,7 +48,7 @@ def test_register_kernels_names_a_missing_hook():
 def test_every_platform_provides_model_kernels_and_records(paper_scenario, name):
     platform = get_platform(name)
     loop = ClosedLoop(paper_scenario, name, capacity=3)
-    assert type(loop.pmodel) in base._KERNELS  # one compiled loop per platform model type
+    assert type(loop.pmodel) in base._HOOKS  # one compiled loop per platform model type
     assert platform.allocate_recording(3)._fields == platform.extra_arrays
     loop.advance(0)
     assert set(loop.arrays()) == {"qpos", "qvel", "ctrl", "u_applied", "contacts", "lateral_slip",

@@ -40,9 +40,9 @@ from numba.extending import overload
 
 from .. import names
 from ..errors import ConfigError
+from ..kernel_hooks import HookTable
 
-_KERNELS: dict[type, dict[str, Callable[..., Any]]] = {}
-_HOOKS = ("heading", "control_start", "reference", "actuate", "record")
+_HOOKS = HookTable("kernels", ("heading", "control_start", "reference", "actuate", "record"))
 
 
 class Platform:
@@ -112,15 +112,11 @@ class Platform:
 
 
 def register_kernels(model_class: type, **kernels: Callable[..., Any]) -> None:
-    """Attach the njit hooks (all of ``_HOOKS``) of the platform whose model tuple is ``model_class``."""
-    missing = set(_HOOKS) - set(kernels)
-    if missing:
-        raise TypeError(f"{model_class.__name__}: kernels missing: {', '.join(sorted(missing))}")
-    _KERNELS[model_class] = kernels
+    """Attach the njit hooks of the platform whose model tuple is ``model_class``."""
+    _HOOKS.register(model_class, **kernels)
 
 
-def _kernel(pm_type: Any, hook: str) -> Callable[..., Any]:
-    return _KERNELS[pm_type.instance_class][hook]
+_kernel = _HOOKS.resolve
 
 
 # Stubs the loop calls; numba picks the platform's kernel by the type of pm (never in Python).

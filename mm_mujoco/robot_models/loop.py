@@ -26,20 +26,17 @@ from typing import Any
 
 from numba.extending import overload
 
-_KERNELS: dict[type, dict[str, Callable[..., Any]]] = {}
-_HOOKS = ("read_speeds", "control", "bounds", "remember", "advance", "avoidance")
+from ..kernel_hooks import HookTable
+
+_HOOKS = HookTable("loop kernels", ("read_speeds", "control", "bounds", "remember", "advance", "avoidance"))
 
 
 def register_loop_kernels(loop_class: type, **kernels: Callable[..., Any]) -> None:
-    """Attach the njit hooks (all of ``_HOOKS``) of the model whose loop tuple is ``loop_class``."""
-    missing = set(_HOOKS) - set(kernels)
-    if missing:
-        raise TypeError(f"{loop_class.__name__}: loop kernels missing: {', '.join(sorted(missing))}")
-    _KERNELS[loop_class] = kernels
+    """Attach the njit hooks of the model whose loop tuple is ``loop_class``."""
+    _HOOKS.register(loop_class, **kernels)
 
 
-def _kernel(mk_type: Any, hook: str) -> Callable[..., Any]:
-    return _KERNELS[mk_type.instance_class][hook]
+_kernel = _HOOKS.resolve
 
 
 # Stubs the loop calls; numba picks the model's kernel by the type of mk (never in Python).
