@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .cli_support import OneLineParser, interrupt_status, signals_as_exceptions
+from .cli_support import OneLineParser, interrupt_behind, interrupt_status, signals_as_exceptions
 from .errors import MmError
 from .platforms import platform_names
 from .progress import Progress, progress_enabled, run_outcome
@@ -284,6 +284,13 @@ _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
 }  # fmt: skip
 
 
+def _interrupted(verb: str, exc: KeyboardInterrupt, start: float) -> int:
+    took = time.perf_counter() - start
+    print(f"mm-mujoco {verb}: interrupted ({exc or 'Ctrl-C'}) after {took:.1f} s; the output folder is as it was",
+          file=sys.stderr)  # fmt: skip
+    return interrupt_status(exc)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``mm-mujoco``; returns the exit status (0 ok, 1 internal error, 2 bad input)."""
     args = build_parser().parse_args(argv)
@@ -295,10 +302,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mm-mujoco {args.verb}: error: {as_flags(str(exc), args.verb)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:
-        print(f"mm-mujoco {args.verb}: interrupted ({exc or 'Ctrl-C'}) after "
-              f"{time.perf_counter() - start:.1f} s; the output folder is as it was", file=sys.stderr)  # fmt: skip
-        return interrupt_status(exc)
+        return _interrupted(args.verb, exc, start)
     except Exception as exc:  # noqa: BLE001 — one line for users; --debug shows the traceback
+        interrupt = interrupt_behind(exc)  # a signal during a compiled call comes out as SystemError
+        if interrupt is not None:
+            return _interrupted(args.verb, interrupt, start)
         if args.debug:
             raise
         print(

@@ -49,6 +49,22 @@ def signals_as_exceptions() -> Iterator[None]:
             signal.signal(s, handler)
 
 
+def interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt ``exc`` stands for, if any: a signal that arrives while a numba-compiled
+    function runs raises from its handler inside the call, and the dispatcher reports that as
+    ``SystemError: CPUDispatcher(...) returned a result with an exception set`` with the
+    KeyboardInterrupt/:class:`Terminated` as its cause (seen with SIGTERM during the ODE's
+    per-sample signals)."""
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
 def interrupt_status(exc: KeyboardInterrupt) -> int:
     """Exit status for an interrupt: 128 + the signal number (130 for Ctrl-C)."""
     return exc.exit_status if isinstance(exc, Terminated) else 130
@@ -62,4 +78,4 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {first} (see {self.prog} --help)\n")
 
 
-__all__ = ["OneLineParser", "Terminated", "interrupt_status", "signals_as_exceptions"]
+__all__ = ["OneLineParser", "Terminated", "interrupt_behind", "interrupt_status", "signals_as_exceptions"]
