@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from .fidelity import LARGE_ERROR, fmt, length, pct, times, track
 from .fidelity_result import Episode, Fidelity, Origin, PlatformFidelity
-from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, save_figure
+from .plots import STYLE, TRANSIENT_S, describe_run, draw_workspace, paper_layout, save_figure
 from .potentials import FAMILIES
 from .results import Run
 
@@ -116,7 +116,8 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
                  label=f"{p}: re-synchronised error (h = {res.horizon_s:g} s)")  # fmt: skip
         finite = values[np.isfinite(values)]
         if finite.size:
-            bins = np.geomspace(max(finite.min(), floor), max(finite.max(), floor * 10), 25)
+            low = max(finite.min(), floor)  # one value (a short run, one re-sync): a decade above it
+            bins = np.geomspace(low, max(finite.max(), low * 10), 25)
             bottom.hist(finite, bins=bins, color=colour, alpha=0.55, label=p)
     top.axhline(LARGE_ERROR, color="0.4", lw=0.7, ls="--", label=f"large deviation ({LARGE_ERROR:g} m)")
     top.set_yscale("log")
@@ -128,7 +129,8 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
     bottom.set_xscale("log")
     bottom.set_xlabel("re-synchronised end-effector error [m]")
     bottom.set_ylabel("count")
-    bottom.legend(loc="upper right")
+    if bottom.patches:  # a run too short for a re-synchronisation has no distribution
+        bottom.legend(loc="upper right")
     return fig
 
 
@@ -149,8 +151,11 @@ def lyapunov_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]
 
 def speeds_controls_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) -> Figure:
     """v0, ω0 and the controls u1..u_{n+2} of every run overlaid; control axes are clipped to
-    the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest)."""
+    the range after the first TRANSIENT_S seconds (the δ = 500 start dwarfs the rest). Runs of
+    another model are drawn in the paper's layout (the car: ω0 its yaw rate v0 tan φ/ℓ0)."""
     n = ode_run.scenario.n
+    ode_run = paper_layout(ode_run)
+    mj_runs = {key: paper_layout(run) for key, run in mj_runs.items()}
     rows = [("$v_0$ [m/s]", lambda r: r.state[:, n + 3], False),
             (r"$\omega_0$ [rad/s]", lambda r: r.state[:, n + 4], False),
             (r"$u_1 = \dot v_0$ [m/s²]", lambda r: r.u[:, 0], True),

@@ -34,8 +34,7 @@ from .mujoco_loop import (  # codes and the loop re-exported: the backend's publ
     load_physics,
     resolve_platform,
 )  # fmt: skip
-from .outcomes import Ending, Outcome, Rules, contact, describe, mujoco_warning, non_finite
-from .potentials import state_minima
+from .outcomes import Ending, Outcome, Rules, contact, mujoco_warning, non_finite
 from .recording import MujocoRecording
 from .results import Run
 from .rundir import write_atomic
@@ -163,7 +162,8 @@ def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_ma
         return non_finite(t)
     outcome = None
     if code == CHECK or at_t_max:
-        outcome = legs.rules.check_step(loop.k, t, loop.state, state_minima(loop.avoid_args, loop.state))
+        minima = loop.robot.family_minima(loop.avoid_args, loop.state)
+        outcome = legs.rules.check_step(loop.k, t, loop.state, minima)
     ending, next_leg = legs.step_end(loop.state, t, outcome)
     if next_leg:
         _follow(loop, legs)
@@ -179,8 +179,6 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     times = rec.t[:count].copy()
     u, lyap, ldot, minima = legs.signals(times, states)
     outcome, message = ending
-    if not message:
-        message = describe(outcome, scenario, states[-1], minima[-1], rec.t[count - 1])
     steps = loop.steps
     h = scenario.mujoco.timestep
     arrays = loop.arrays()
@@ -202,4 +200,4 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
         state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
         wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
         extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
-    )  # fmt: skip
+    ).described()  # fmt: skip
