@@ -1,11 +1,13 @@
 """The compiled MuJoCo closed loop: one numba function steps physics, reads the state, evaluates
 the Theorem 1 controller, actuates through the platform and records samples.
 
-At every control step the kernel reads the paper's state x = (x, y, θ0..θn, v0, ω0..ωn) from
-mjData between ``mj_step1`` and ``mj_step2`` (end-effector from the site ``ee``, heading from the
-platform, θk and ωk from the hinges, v0 as the forward speed of the rear axle, ω0 as the yaw
-rate), evaluates the controller and turns its accelerations into actuator commands through the
-platform's kernel (:mod:`mm_mujoco.platforms`). The commanded u is the mean acceleration of the
+At every control step the kernel reads the robot model's state from mjData between ``mj_step1``
+and ``mj_step2`` (the paper's x = (x, y, θ0..θn, v0, ω0..ωn): end-effector from the site ``ee``,
+heading from the platform, θk and ωk from the hinges, v0 as the forward speed of the rear axle,
+ω0 as the yaw rate; the car's has no ω0 and carries its φ and σ, integrated here over each
+physics step), evaluates the model's controller and turns its accelerations into actuator
+commands through the platform's kernel (:mod:`mm_mujoco.platforms`). What differs by model is
+in its loop hooks (:mod:`mm_mujoco.robot_models.loop`), chosen by the type of its loop tuple. The commanded u is the mean acceleration of the
 controller's own velocity dynamics ν̇ = u(q, ν) over the control period at the measured
 configuration (:func:`_velocity_flow`: one evaluation per step except in the stiff start, where
 sub-steps keep every speed inside its bound).
@@ -19,7 +21,7 @@ state the outcome rules must look at; :data:`HANDOVER`: the end-effector came wi
 
 Kernel data, all named: :class:`Layout` (model addresses), :class:`Constants`, and the changing
 state :class:`LoopState` (a :data:`STATUS` record, the held u, the active target, buffers); the
-platform adds its own model, state and recording tuples. The active target (``target``,
+platform adds its own model, state and recording tuples, the robot model its loop tuple. The active target (``target``,
 ``status.target_radius``) is read at every control evaluation. Python-side set-up and stepping:
 :mod:`mm_mujoco.mujoco_loop`.
 """

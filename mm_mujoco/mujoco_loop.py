@@ -132,7 +132,7 @@ class ClosedLoop:
 
     @property
     def state(self) -> np.ndarray:
-        """The paper state read at the current step (the kernel's buffer)."""
+        """The model's state at the current step (the kernel's buffer)."""
         return self.ls.state
 
     @property
@@ -215,12 +215,13 @@ class ClosedLoop:
         self.ls.state[:] = self.scenario.initial_state
 
     def read_state(self) -> np.ndarray:
-        """The paper state of mjData as it is now (after mj_step1 or mj_forward)."""
+        """The model's state of mjData as it is now (after mj_step1 or mj_forward; the car's φ, σ
+        as the loop has them)."""
         _read_state_now(self.layout, self.pmodel, self.mk, self.views, self.ls)
         return self.ls.state.copy()
 
     def step_with(self, u: np.ndarray, nu_ref: tuple[float, float] | None = None) -> np.ndarray:
-        """One physics step applying prescribed accelerations u (n+2,) through the actuation.
+        """One physics step applying prescribed accelerations u (|ν|,) through the actuation.
 
         ``nu_ref`` = (v_ref, ω_ref) replaces the platform reference model's speeds (``wheeled``;
         there u1 is the drive feed-forward). Bypasses the controller and the reference update
