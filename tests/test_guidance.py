@@ -264,6 +264,31 @@ def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run
         assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5
 
 
+def test_a_stretched_leg_aims_past_its_waypoint_keeps_l_monotone_and_arrives_sooner(guided_run):
+    """stretch: each intermediate leg's target is a fixed point past its waypoint (on the line
+    from where the leg began, in clear sight), so L (recomputed with that target) never rises
+    within a leg; the hand-over still measures against the waypoint."""
+    from mm_mujoco.controller import evaluate
+
+    run = simulate_ode(wall_scene("route", stretch=6.0))
+    assert run.outcome == "reached" and run.t_final < guided_run.t_final
+    legs, target = leg_index(run), run.extra_arrays["target"]
+    waypoints, radius = run.scenario.guidance.waypoints, run.scenario.guidance.switch_radius
+    ran = [j for j in range(legs.max()) if np.any(legs == j)]
+    past = np.array([np.hypot(*(target[legs == j][0] - waypoints[j])) for j in ran])
+    assert max(past) == pytest.approx(6.0)  # stretch, stretch/2, stretch/4 or 0 (none in clear sight)
+    assert np.all(np.isclose(past[:, None], [0.0, 1.5, 3.0, 6.0]).any(axis=1))
+    assert np.all(target[legs == legs.max()] == run.scenario.target_center)  # the final leg: the target
+    for j in ran:  # handed over at the waypoint (within the radius, or past it)
+        ee, aim = run.state[np.flatnonzero(legs > j)[0], :2], target[legs == j][0]
+        near = np.hypot(*(ee - waypoints[j])) < radius + 0.05
+        assert near or np.dot(ee - waypoints[j], aim - waypoints[j]) > -0.05
+    params = run.scenario.params
+    lyap = np.array([evaluate(params._replace(target=p), x).L
+                     for p, x in zip(target, run.state, strict=True)])  # fmt: skip
+    assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
+
+
 def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_path):
     from mm_mujoco import api, ode, results
 
