@@ -230,6 +230,10 @@ def test_on_stall_detour_drives_ahead_then_retries_the_waypoint():
     assert legs.step_end(state, 5.5, None) == (None, False)
     assert legs.step_end(state, 10.5, None) == (None, True)
     assert legs.active == 2 and legs.skipped == [1] and legs.detours == [1]
+    # and so is the waypoint retried after its detour (one detour per waypoint)
+    assert legs.step_end(state, 11.0, None) == (None, False)
+    assert legs.step_end(state, 16.0, None) == (None, True)
+    assert legs.active == 3 and legs.skipped == [1, 2] and legs.detours == [1]
     assert legs.summary()["detour_legs"] == [1] and legs.summary()["legs"] == len(waypoints) + 2
 
 

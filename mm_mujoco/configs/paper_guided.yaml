@@ -2,8 +2,9 @@
 # controller stalls ~49 m short of the target and the guided one arrives.
 #   mm-mujoco run configs/paper_guided.yaml --out runs/paper_guided
 # t_max is 1500 s, not the paper's 600 s: guided runs arrive later than faithful ones (they slow
-# near every waypoint; seeds 0-99 arrived by 354 s with lookahead 15 and by 853 s without), and
-# the paper's t_max must not turn a slow arrival into a timeout.
+# near every waypoint; seeds 0-99 arrived by 438 s with these settings and by 853 s with waypoint
+# hand-over alone), and the paper's t_max must not turn a slow arrival into a timeout.
+# stretch/patience/detour: see the README's route-guidance section (measured over seeds 0-99).
 robot:
   links: [0.8, 0.8, 0.8]
   platform: {length: 1.8, width: 0.8}
@@ -23,4 +24,7 @@ guidance:
   spacing: 3.0         # [m] a waypoint every this much arc length along the route
   switch_radius: 1.5   # [m] an intermediate target is handed over when |ee − p_j| is below this
   lookahead: 15.0      # [m] also hand over to a next waypoint in clear sight this close (0: off)
-  on_stall: skip       # skip: a stalled intermediate leg hands over to the next waypoint | stop
+  stretch: 2.5         # [m] an intermediate leg aims up to this far past its waypoint, in clear sight (0: at it)
+  patience: 120.0      # [s] an intermediate leg with no progress this long counts as stalled (0: off)
+  on_stall: detour     # a stalled intermediate leg: detour (a clear point ahead of or behind the platform,
+                       # then the waypoint again) | skip (to the next waypoint) | stop (the run ends stalled)

@@ -196,11 +196,12 @@ class Legs:
     def on_stall(self, state: np.ndarray, t: float) -> bool:
         """An intermediate leg stalled: True if the run goes on (``skip``: with the next leg;
         ``detour``: with a detour point, then this waypoint again, or as skip when no detour point
-        is clear or the stalled leg is a detour itself)."""
+        is clear or the stalled leg is a detour or a waypoint retried after one)."""
         mode = self.scenario.guidance.on_stall
         if self.is_final or mode == "stop":
             return False
-        detour = mode == "detour" and self.active not in self.detours
+        # one detour per waypoint: a detour leg, or a waypoint retried after one, is skipped
+        detour = mode == "detour" and self.active not in self.detours and self.active - 1 not in self.detours
         point = self._detour_point(state) if detour else None
         if point is None:
             self.skipped.append(self.active)
