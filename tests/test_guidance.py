@@ -268,6 +268,25 @@ def test_look_ahead_never_sees_through_an_obstacle_and_arrives_sooner(guided_run
         assert min_clearance_along(clear, np.array([run.state[i, :2], target[i]])) > 0.5
 
 
+def assert_stretched_legs(run, stretch):
+    """Each intermediate leg aimed stretch, /2, /4 or 0 past its waypoint (the longest at least
+    once), the final leg at the target, and each hand-over came at the waypoint (within the radius
+    or past it). Returns the per-sample target."""
+    legs, target = leg_index(run), run.extra_arrays["target"]
+    waypoints, radius = run.scenario.guidance.waypoints, run.scenario.guidance.switch_radius
+    ran = [j for j in range(legs.max()) if np.any(legs == j)]
+    past = np.array([np.hypot(*(target[legs == j][0] - waypoints[j])) for j in ran])
+    assert max(past) == pytest.approx(stretch)
+    assert np.all(np.isclose(past[:, None], [0.0, stretch / 4, stretch / 2, stretch]).any(axis=1))
+    if legs.max() == len(waypoints) - 1:
+        assert np.all(target[legs == legs.max()] == run.scenario.target_center)
+    for j in ran:
+        ee, aim = run.state[np.flatnonzero(legs > j)[0], :2], target[legs == j][0]
+        near = np.hypot(*(ee - waypoints[j])) < radius + 0.05
+        assert near or np.dot(ee - waypoints[j], aim - waypoints[j]) > -0.05
+    return target
+
+
 def test_a_stretched_leg_aims_past_its_waypoint_keeps_l_monotone_and_arrives_sooner(guided_run):
     """stretch: each intermediate leg's target is a fixed point past its waypoint (on the line
     from where the leg began, in clear sight), so L (recomputed with that target) never rises
@@ -276,17 +295,7 @@ def test_a_stretched_leg_aims_past_its_waypoint_keeps_l_monotone_and_arrives_soo
 
     run = simulate_ode(wall_scene("route", stretch=6.0))
     assert run.outcome == "reached" and run.t_final < guided_run.t_final
-    legs, target = leg_index(run), run.extra_arrays["target"]
-    waypoints, radius = run.scenario.guidance.waypoints, run.scenario.guidance.switch_radius
-    ran = [j for j in range(legs.max()) if np.any(legs == j)]
-    past = np.array([np.hypot(*(target[legs == j][0] - waypoints[j])) for j in ran])
-    assert max(past) == pytest.approx(6.0)  # stretch, stretch/2, stretch/4 or 0 (none in clear sight)
-    assert np.all(np.isclose(past[:, None], [0.0, 1.5, 3.0, 6.0]).any(axis=1))
-    assert np.all(target[legs == legs.max()] == run.scenario.target_center)  # the final leg: the target
-    for j in ran:  # handed over at the waypoint (within the radius, or past it)
-        ee, aim = run.state[np.flatnonzero(legs > j)[0], :2], target[legs == j][0]
-        near = np.hypot(*(ee - waypoints[j])) < radius + 0.05
-        assert near or np.dot(ee - waypoints[j], aim - waypoints[j]) > -0.05
+    target = assert_stretched_legs(run, 6.0)
     params = run.scenario.params
     lyap = np.array([evaluate(params._replace(target=p), x).L
                      for p, x in zip(target, run.state, strict=True)])  # fmt: skip
@@ -338,6 +347,14 @@ def test_mujoco_hands_over_at_the_switch_radius_and_records_the_target(platform)
         before = np.flatnonzero(run.t <= t_switch)[-1]  # the last sample of leg j (≤ 0.02 s earlier)
         dist = np.hypot(*(run.state[before, :2] - scenario.guidance.waypoints[j]))
         assert dist < scenario.guidance.switch_radius + 0.1
+
+
+def test_mujoco_ideal_runs_stretched_legs_like_the_ode():
+    from mm_mujoco import mujoco_backend
+
+    run = mujoco_backend.simulate(wall_scene("route", t_max=40.0, stretch=6.0), "ideal")
+    assert len(run.extra_summary["switch_times"]) >= 2
+    assert_stretched_legs(run, 6.0)
 
 
 @pytest.mark.slow
