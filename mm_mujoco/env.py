@@ -2,13 +2,16 @@
 
 ``MobileManipulatorEnv(scenario=None, backend="mujoco", platform="wheeled", seed=None)``
 
-- **Action**: the paper's control u = (u1, u2, u3..u_{n+2}) — the accelerations (v̇0, ω̇0, ω̇1..ω̇n) of
-  system (2) — held for one control interval (:func:`mm_mujoco.stepping.control_interval`, 2 ms by
+- **Action**: the robot model's control u (``u_names``): for the paper's model (u1, u2, u3..u_{n+2}),
+  the accelerations (v̇0, ω̇0, ω̇1..ω̇n) of system (2); for ``robot.model: car`` (u1, u3..u_{n+2}),
+  no ω̇0 (the car's steering φ and gear σ follow the model's own laws from G at each interval's
+  start, as in ``mm-mujoco run``) — held for one control interval (:func:`mm_mujoco.stepping.control_interval`, 2 ms by
   default), declared as a ``BoundedArray`` with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the
   largest allowed speed within the damping time 1/δ_r; LbcsPolicy was never clipped over the paper
   episode). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
-- **Observation**: a dict of named float64 arrays — ``state`` (2n+5), its parts ``ee`` (2), ``theta``
-  (n+1), ``nu`` (n+2); ``control_state`` (2n+5: where the controller starts a period, the measured
+- **Observation**: a dict of named float64 arrays — ``state`` (the model's ``state_names``: 2n+5 for
+  the paper, 2n+6 for the car), its parts ``ee`` (2), ``theta`` (n+1), ``nu`` (|ν|: n+2, the car
+  n+1); ``control_state`` (as ``state``: where the controller starts a period, the measured
   configuration with the platform's reference speeds on the ``wheeled`` car, else ``state``);
   ``target`` (2: the active target the controller steers to, a route's current waypoint when the
   backend follows one, else the target centre), ``distance`` (end-effector to the target centre [m]),
@@ -40,12 +43,12 @@ from dm_env import specs
 
 from . import outcomes
 from .config import load_scenario
-from .controller import evaluate
 from .errors import ConfigError
 from .guidance.legs import Legs
 from .outcomes import Outcome
 from .platforms import get_platform
-from .potentials import FAMILIES, family_minima_kernel_args, state_minima
+from .potentials import FAMILIES
+from .robot_models import model_of
 from .scenario import Scenario
 from .stepping import IdealStepper, Stepper
 
@@ -73,17 +76,20 @@ def resolve_scenario(scenario: ScenarioSource, seed: int | None = None) -> Scena
 
 
 def observation_spec(scenario: Scenario) -> dict[str, specs.Array]:
-    """The named observation arrays (see the module doc) with their shapes."""
-    n = scenario.n
-    shapes = {"state": (2 * n + 5,), "ee": (2,), "theta": (n + 1,), "nu": (n + 2,),
-              "control_state": (2 * n + 5,), "target": (2,),
+    """The named observation arrays (see the module doc) with their shapes, sized by the robot
+    model (``robot.model``: the paper's 2n+5 state, the car's 2n+6)."""
+    n, model = scenario.n, model_of(scenario)
+    dim = model.state_dim(n)
+    shapes = {"state": (dim,), "ee": (2,), "theta": (n + 1,), "nu": (len(model.nu_labels(n)),),
+              "control_state": (dim,), "target": (2,),
               "distance": (), "L": (), **{f"min_{f}": () for f in FAMILIES}, "time": ()}  # fmt: skip
     return {name: specs.Array(shape, np.float64, name=name) for name, shape in shapes.items()}
 
 
 def action_bounds(scenario: Scenario) -> np.ndarray:
-    """|u_r| ≤ δ_r·ν_r,max (n+2,): braking the largest allowed speed within the damping time 1/δ_r."""
-    return np.asarray(scenario.params.delta * scenario.nu_max, dtype=float)
+    """|u_r| ≤ δ_r·ν_r,max (|ν|,): braking the largest allowed speed within the damping time 1/δ_r."""
+    model = model_of(scenario)
+    return np.asarray(model.delta(model.kernel_args(scenario)) * model.nu_bounds(scenario), dtype=float)
 
 
 def _make_stepper(scenario: Scenario, backend: str, platform: str) -> Stepper:
@@ -113,7 +119,8 @@ class MobileManipulatorEnv(dm_env.Environment):
         self.backend, self.platform, self._reward = backend, platform, reward
         self.scenario = resolve_scenario(scenario, seed)
         self._stepper = _make_stepper(self.scenario, backend, platform)
-        self._avoid_args = family_minima_kernel_args(self.scenario.params)
+        self._model = model_of(self.scenario)
+        self._avoid_args = self._model.avoidance_args(self._model.kernel_args(self.scenario))
         self._bound = action_bounds(self.scenario)
         self._max_steps = max(1, math.ceil(self.scenario.sim.t_max / self._stepper.dt - 1e-9))
         self._per_sample = max(1, round(self.scenario.sim.output_dt / self._stepper.dt))
@@ -162,8 +169,8 @@ class MobileManipulatorEnv(dm_env.Environment):
         return observation_spec(self.scenario)
 
     def action_spec(self) -> specs.BoundedArray:
-        names = " ".join(f"u{r}" for r in range(1, self.scenario.n + 3))
-        return specs.BoundedArray((self.scenario.n + 2,), np.float64, -self._bound, self._bound, name=names)
+        names = " ".join(self.u_names)
+        return specs.BoundedArray(self._bound.shape, np.float64, -self._bound, self._bound, name=names)
 
     # ------------------------------------------------------------------ extras
     @property
@@ -173,8 +180,18 @@ class MobileManipulatorEnv(dm_env.Environment):
 
     @property
     def state(self) -> np.ndarray:
-        """The paper state x (2n+5,) now (a copy)."""
+        """The model's state now (a copy; ``robot_models`` ``state_names``)."""
         return np.array(self._stepper.state)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The columns of ``state`` (as ``trajectory.npz`` ``state_names``)."""
+        return self._model.state_names(self.scenario.n)
+
+    @property
+    def u_names(self) -> tuple[str, ...]:
+        """The entries of the action (as ``trajectory.npz`` ``u_names``)."""
+        return self._model.u_names(self.scenario.n)
 
     @property
     def control_interval(self) -> float:
@@ -200,7 +217,8 @@ class MobileManipulatorEnv(dm_env.Environment):
         u = np.asarray(action, dtype=float).reshape(-1)
         if u.shape != self._bound.shape:
             size = self._bound.size
-            raise ConfigError(f"action: shape {u.shape} is not ({size},) (u1..u{size})")
+            names = ", ".join(self.u_names)
+            raise ConfigError(f"action: shape {u.shape} is not ({size},) ({names})")
         clipped = np.clip(u, -self._bound, self._bound)
         if np.any(clipped != u):
             self.clipped_steps += 1
@@ -210,11 +228,12 @@ class MobileManipulatorEnv(dm_env.Environment):
         sc, x = self.scenario, np.array(self._stepper.state, dtype=float)
         n = sc.n
         minima = self._minima(x)
-        lyap = evaluate(self._legs.leg_scenario().params, x).L if np.all(np.isfinite(x)) else math.nan
+        args = self._model.kernel_args(sc, self._legs.leg_scenario().params)
+        lyap = self._model.evaluate(args, x).L if np.all(np.isfinite(x)) else math.nan
         scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
                    "time": self._stepper.t}  # fmt: skip
-        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[n + 3 :].copy(),
+        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[self._model.nu_slice(n)].copy(),
                "control_state": self._stepper.control_state(),
                "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
@@ -227,7 +246,7 @@ class MobileManipulatorEnv(dm_env.Environment):
             self._samples[1].append(np.array(self._stepper.state[: self.scenario.n + 3], dtype=float))
 
     def _minima(self, x: np.ndarray) -> np.ndarray:
-        return state_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+        return self._model.family_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
         """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,

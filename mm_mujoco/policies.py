@@ -1,6 +1,7 @@
 """Policies for :class:`mm_mujoco.env.MobileManipulatorEnv`: the Lyapunov controller and baselines.
 
-A policy maps an observation (the env's dict of named arrays) to an action u (n+2,).
+A policy maps an observation (the env's dict of named arrays) to an action u (the robot model's ``u_names``: n+2
+for the paper's model, n+1 for the car).
 """
 
 from __future__ import annotations

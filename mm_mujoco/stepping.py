@@ -1,8 +1,9 @@
 """A backend advanced one control interval at a time with an externally supplied control u.
 
-What :class:`mm_mujoco.env.MobileManipulatorEnv` steps. Each stepper holds the paper state
-x = (x, y, θ0..θn, v0, ω0..ωn) of system (2), the time, and applies u = (u1..u_{n+2}) — the
-accelerations ν̇ — held constant over one control interval :func:`control_interval`.
+What :class:`mm_mujoco.env.MobileManipulatorEnv` steps. Each stepper holds the robot model's state
+(the paper's x = (x, y, θ0..θn, v0, ω0..ωn) of system (2), or the car's), the time, and applies u —
+the accelerations ν̇ — held constant over one control interval :func:`control_interval`; a model's
+extra states (the car's φ, σ) follow its own laws from G at the interval's start.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from numba import njit
 from .kinematics import body_centres, input_matrix
 from .outcomes import Ending
 from .platforms.base import control_start
+from .robot_models import model_of
+from .robot_models.loop import advance as advance_model
 from .scenario import Scenario
 
 
@@ -30,7 +33,7 @@ class Stepper(Protocol):
     scenario: Scenario
     dt: float  # control interval [s]
     t: float  # simulated time [s]
-    state: np.ndarray  # (2n+5,) paper state
+    state: np.ndarray  # the model's state (robot_models state_names)
 
     def reset(self) -> None: ...
 
@@ -115,7 +118,9 @@ def pose_ideal(physics: Any, scenario: Scenario, state: np.ndarray) -> None:
 
 
 class IdealStepper:
-    """The ideal model, system (2): over each interval ν̇ = u exactly and q̇ = B(q)ν by RK4 in numba.
+    """The ideal model, system (2): over each interval ν̇ = u exactly and q̇ = B(q)ν by RK4 in numba
+    (the robot model's :meth:`~mm_mujoco.robot_models.base.RobotModel.held_step`: the car's
+    q̇ = B_car(q, φ)ν, with φ and σ by its laws from G held at the interval's start).
 
     :data:`SUBSTEPS` = 4 is converged: over a 5 s paper episode under LbcsPolicy the state differs
     by 1.6e-13 from 16 substeps, while scipy's LSODA per interval (rtol 1e-8) differs by 7e-7 and
@@ -124,9 +129,9 @@ class IdealStepper:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.dt = control_interval(scenario)
-        self._lengths = scenario.params.lengths
+        self._model = model_of(scenario)
         self._physics: Any = None
-        self._target = np.array(scenario.target_center, dtype=float)
+        self.set_target(scenario.target_center)
         self.reset()
 
     @property
@@ -155,10 +160,12 @@ class IdealStepper:
 
     def set_target(self, target: np.ndarray) -> None:
         self._target = np.array(target, dtype=float)
+        params = self.scenario.params._replace(target=self._target)
+        self._args = self._model.kernel_args(self.scenario, params)
 
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
-        self.state = _held_rk4(self.state, u, self._lengths, self.dt, SUBSTEPS)
+        self.state = self._model.held_step(self._args, self.state, u, self.dt, SUBSTEPS)
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         return None
@@ -168,6 +175,12 @@ class IdealStepper:
 def _control_start_now(pm, ps, start):
     """The platform's control_start hook (numba dispatches on the type of pm) from Python."""
     control_start(pm, ps, start)
+
+
+@njit(cache=True)
+def _advance_now(mk, state, h):
+    """The model's advance hook (numba dispatches on the type of mk) from Python."""
+    advance_model(mk, state, h)
 
 
 class MujocoStepper:
@@ -187,7 +200,7 @@ class MujocoStepper:
 
         self.loop = ClosedLoop(self.scenario, self.platform)
         self.loop.reset_to_initial()
-        self.state = self.loop.read_state()
+        self.state = self._read()
         self.steps = 0
         self.t = 0.0
 
@@ -203,8 +216,16 @@ class MujocoStepper:
     def set_target(self, target: np.ndarray) -> None:
         self.loop.target[:] = target
 
+    def _read(self) -> np.ndarray:
+        """The state now: the loop's, with the model's extra states (the car's φ, σ) moved over the
+        last physics step as the loop's next step will (q and ν are measured, φ and σ integrated)."""
+        state = np.array(self.loop.state)
+        if self.loop.status["evals"] > 0:
+            _advance_now(self.loop.mk, state, self.scenario.mujoco.timestep)
+        return state
+
     def control_state(self) -> np.ndarray:
-        start = np.array(self.loop.state)
+        start = self.state.copy()
         _control_start_now(self.loop.pmodel, self.loop.pstate, start)
         return start
 
@@ -216,7 +237,7 @@ class MujocoStepper:
         code = loop.step_control(np.ascontiguousarray(u, dtype=float))
         self.steps += 1
         self.t = loop.k * self.scenario.mujoco.timestep
-        self.state = np.array(loop.state)
+        self.state = self._read()
         if code == ml.WARNING:
             return mujoco_warning(loop.warnings(), self.t)
         if code == ml.CONTACT:

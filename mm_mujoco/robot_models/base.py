@@ -124,6 +124,11 @@ class RobotModel(ABC):
         relaxes ν to −G/δ (the paper's model: both; a model without ω0 gives its own yaw rate)."""
         return -self.control_kernel(state, *args)[1][:2] / self.delta(args)[:2]
 
+    @abstractmethod
+    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+        """The state after ``dt`` of the model's open loop with ν̇ = u held (RK4 in ``substeps``):
+        what the environment's ``ode`` backend steps; extra states follow the model's own laws."""
+
     def rhs(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return self.rhs_kernel(np.asarray(state, dtype=float), *args)
 

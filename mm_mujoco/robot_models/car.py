@@ -184,6 +184,34 @@ def _car_avoidance_kernel(
     return walls, eo, ro, s, ubound
 
 
+@njit(cache=True)
+def _car_held_rhs(state, u, lengths, held, car):
+    """(B_car(q, φ) ν, u, φ̇, σ̇) with ν̇ = u held and the steering and gear driven by the held
+    G_v, G_w and floor of N (``held``), as the MuJoCo loop holds them over a control period."""
+    n_nu = u.shape[0]
+    n3 = lengths.shape[0] + 2
+    out = np.empty(state.shape[0])
+    out[:n3] = car_input_matrix(state[:n3], state[-2], lengths) @ state[n3 : n3 + n_nu]
+    out[n3 : n3 + n_nu] = u
+    out[-2], out[-1] = steer_gear_rates(state[-2], state[-1], held[0], held[1], held[2], car)
+    return out
+
+
+@njit(cache=True)
+def _car_held_rk4(state, u, held, dt, substeps, car, *params):
+    """Classical Runge–Kutta over one interval of :func:`_car_held_rhs`."""
+    lengths = params[LENGTHS_AT]
+    x = state.copy()
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = _car_held_rhs(x, u, lengths, held, car)
+        k2 = _car_held_rhs(x + 0.5 * h * k1, u, lengths, held, car)
+        k3 = _car_held_rhs(x + 0.5 * h * k2, u, lengths, held, car)
+        k4 = _car_held_rhs(x + h * k3, u, lengths, held, car)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
 def car_params(scenario: Scenario) -> CarParams:
     """The servo and gear constants from ``scenario.car`` and the steering lock."""
     c = scenario.car
@@ -258,6 +286,13 @@ class CarModel(RobotModel):
         beyond the lock: the car steers, it is not commanded a yaw rate)."""
         v0 = -self.control_kernel(state, *args)[1][0] / self.delta(args)[0]
         return np.array([v0, v0 * math.tan(state[-2]) / scenario.platform_length])
+
+    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+        """G_v, G_w and the floor of N at the interval's start, held (as :func:`_loop_remember`)."""
+        state = np.ascontiguousarray(state, dtype=float)
+        g_v, g_w = self.control_kernel(state, *args)[5:]
+        held = np.array([g_v, g_w, _floor(args[0], state, args[_ARG_TARGET])])
+        return _car_held_rk4(state, u, held, dt, substeps, *args)
 
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         """(∂L/∂q, g∘ν, 0, 0): L does not depend on φ or σ."""

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from .. import controller, potentials
-from ..scenario import DELTA_AT, NU_MAX_AT, ControlParams, Scenario
+from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 from .base import RobotModel
 from .loop import register_loop_kernels
 
@@ -57,6 +57,11 @@ class PaperModel(RobotModel):
 
     def sample_signals(self, args: tuple, states: np.ndarray) -> tuple[np.ndarray, ...]:
         return controller.sample_signals(ControlParams(*args), states)
+
+    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+        from ..stepping import _held_rk4  # stepping imports the registry
+
+        return _held_rk4(state, u, args[LENGTHS_AT], dt, substeps)
 
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return potentials.gradient(ControlParams(*args), state)
