@@ -5,10 +5,11 @@
 - **Action**: the robot model's control u (``u_names``): for the paper's model (u1, u2, u3..u_{n+2}),
   the accelerations (v̇0, ω̇0, ω̇1..ω̇n) of system (2); for ``robot.model: car`` (u1, u3..u_{n+2}),
   no ω̇0 (the car's steering φ and gear σ follow the model's own laws from G at each interval's
-  start, as in ``mm-mujoco run``) — held for one control interval (:func:`mm_mujoco.stepping.control_interval`, 2 ms by
-  default), declared as a ``BoundedArray`` with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the
-  largest allowed speed within the damping time 1/δ_r; LbcsPolicy was never clipped over the paper
-  episode). An action outside the bounds is clipped to them (``clipped_steps`` counts such steps).
+  start, as in ``mm-mujoco run``) — held for one control interval
+  (:func:`mm_mujoco.stepping.control_interval`, 2 ms by default), declared as a ``BoundedArray``
+  with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the largest allowed speed within the
+  damping time 1/δ_r; LbcsPolicy was never clipped over the paper episode). An action outside the
+  bounds is clipped to them (``clipped_steps`` counts such steps).
 - **Observation**: a dict of named float64 arrays — ``state`` (the model's ``state_names``: 2n+5 for
   the paper, 2n+6 for the car), its parts ``ee`` (2), ``theta`` (n+1), ``nu`` (|ν|: n+2, the car
   n+1); ``control_state`` (as ``state``: where the controller starts a period, the measured
@@ -233,8 +234,8 @@ class MobileManipulatorEnv(dm_env.Environment):
         scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
                    "time": self._stepper.t}  # fmt: skip
-        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(), "nu": x[self._model.nu_slice(n)].copy(),
-               "control_state": self._stepper.control_state(),
+        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(),
+               "nu": x[self._model.nu_slice(n)].copy(), "control_state": self._stepper.control_state(),
                "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
@@ -246,7 +247,8 @@ class MobileManipulatorEnv(dm_env.Environment):
             self._samples[1].append(np.array(self._stepper.state[: self.scenario.n + 3], dtype=float))
 
     def _minima(self, x: np.ndarray) -> np.ndarray:
-        return self._model.family_minima(self._avoid_args, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+        finite = np.all(np.isfinite(x))
+        return self._model.family_minima(self._avoid_args, x) if finite else np.full(5, np.nan)
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
         """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,

@@ -254,21 +254,19 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params,
         if not math.isfinite(state[i]):
             return NONFINITE
     sat[:] = False
-    if k % lay.every == 0 and not st.external:  # u over the control period, from the measurement
+    if k % lay.every == 0:  # a control period starts, from the measurement
         start = ls.start
         start[:] = state
         control_start(pm, ps, start)
-        u_mean, evals, stall = _velocity_flow(mk, n + 3, start, ls.scratch, consts.h * lay.every, params)
-        st.g_max = stall
-        u[:] = u_mean
-        st.evals += evals
-    elif k % lay.every == 0:  # u given (the environment): the model's extra states (φ, σ) still follow G
-        start = ls.start
-        start[:] = state
-        control_start(pm, ps, start)
-        g_v, g_w = control(mk, start, params)[2:]
-        remember(mk, start, params, g_v, g_w)
-        st.evals += 1
+        if not st.external:  # u over the period
+            u_mean, evals, stall = _velocity_flow(mk, n + 3, start, ls.scratch, consts.h * lay.every, params)
+            st.g_max = stall
+            u[:] = u_mean
+            st.evals += evals
+        else:  # u given (the environment): the model's extra states (φ, σ) still follow G at the start
+            g_v, g_w = control(mk, start, params)[2:]
+            remember(mk, start, params, g_v, g_w)
+            st.evals += 1
     reference(pm, ps, u)
     actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat)
     slip = abs(views.sensordata[lay.vel + 1])

@@ -200,6 +200,7 @@ class MujocoStepper:
 
         self.loop = ClosedLoop(self.scenario, self.platform)
         self.loop.reset_to_initial()
+        self.loop.read_state()  # the state as measured from mjData, as the run's first sample
         self.state = self._read()
         self.steps = 0
         self.t = 0.0

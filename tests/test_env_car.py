@@ -67,10 +67,7 @@ def test_lbcs_policy_reproduces_the_car_mujoco_run_bit_for_bit(near):
     per_sample = round(near.sim.output_dt / env.control_interval)
     sampled = np.vstack([states[::per_sample], states[-1:]])  # the run records its last instant too
     assert sampled.shape == run.state.shape
-    # the environment starts from the configured initial state; the run's first sample is read back
-    # from mjData (1 ulp off in y); every later sample is the same bit for bit
-    np.testing.assert_allclose(sampled[0], run.state[0], rtol=0, atol=1e-14)
-    np.testing.assert_array_equal(sampled[1:], run.state[1:])
+    np.testing.assert_array_equal(sampled, run.state)
     assert run.state[:, -1].min() < -0.9  # the gear reversed: φ and σ were really driven
 
 

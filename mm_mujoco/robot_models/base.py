@@ -125,7 +125,7 @@ class RobotModel(ABC):
         return -self.control_kernel(state, *args)[1][:2] / self.delta(args)[:2]
 
     @abstractmethod
-    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    def held_step(self, args: tuple, x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
         """The state after ``dt`` of the model's open loop with ν̇ = u held (RK4 in ``substeps``):
         what the environment's ``ode`` backend steps; extra states follow the model's own laws."""
 

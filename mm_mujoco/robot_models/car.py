@@ -287,12 +287,12 @@ class CarModel(RobotModel):
         v0 = -self.control_kernel(state, *args)[1][0] / self.delta(args)[0]
         return np.array([v0, v0 * math.tan(state[-2]) / scenario.platform_length])
 
-    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    def held_step(self, args: tuple, x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
         """G_v, G_w and the floor of N at the interval's start, held (as :func:`_loop_remember`)."""
-        state = np.ascontiguousarray(state, dtype=float)
-        g_v, g_w = self.control_kernel(state, *args)[5:]
-        held = np.array([g_v, g_w, _floor(args[0], state, args[_ARG_TARGET])])
-        return _car_held_rk4(state, u, held, dt, substeps, *args)
+        x = np.ascontiguousarray(x, dtype=float)
+        g_v, g_w = self.control_kernel(x, *args)[5:]
+        held = np.array([g_v, g_w, _floor(args[0], x, args[_ARG_TARGET])])
+        return _car_held_rk4(x, u, held, dt, substeps, *args)
 
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         """(∂L/∂q, g∘ν, 0, 0): L does not depend on φ or σ."""

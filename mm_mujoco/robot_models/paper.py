@@ -58,10 +58,10 @@ class PaperModel(RobotModel):
     def sample_signals(self, args: tuple, states: np.ndarray) -> tuple[np.ndarray, ...]:
         return controller.sample_signals(ControlParams(*args), states)
 
-    def held_step(self, args: tuple, state: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    def held_step(self, args: tuple, x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
         from ..stepping import _held_rk4  # stepping imports the registry
 
-        return _held_rk4(state, u, args[LENGTHS_AT], dt, substeps)
+        return _held_rk4(x, u, args[LENGTHS_AT], dt, substeps)
 
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
         return potentials.gradient(ControlParams(*args), state)
