@@ -13,7 +13,7 @@ from typing import Any, Protocol
 import numpy as np
 from numba import njit
 
-from .kinematics import body_centres, input_matrix
+from .kinematics import body_centres
 from .outcomes import Ending
 from .platforms.base import control_start
 from .robot_models import model_of
@@ -67,31 +67,6 @@ class Stepper(Protocol):
 
 
 SUBSTEPS = 4  # RK4 steps per control interval (ideal model)
-
-
-@njit(cache=True)
-def _held_rhs(state, u, lengths):
-    """System (2) with ν̇ = u held: ẋ = (B(q)ν, u)."""
-    n3 = state.shape[0] - u.shape[0]
-    out = np.empty(state.shape[0])
-    out[:n3] = input_matrix(state[:n3], lengths) @ state[n3:]
-    out[n3:] = u
-    return out
-
-
-@njit(cache=True)
-def _held_rk4(state, u, lengths, dt, substeps):
-    """Classical Runge–Kutta over one interval with u held: ν is linear in t (integrated exactly),
-    q̇ = B(q)ν is smooth and non-stiff (the stiffness of system (2) is in the feedback, held here)."""
-    x = state.copy()
-    h = dt / substeps
-    for _ in range(substeps):
-        k1 = _held_rhs(x, u, lengths)
-        k2 = _held_rhs(x + 0.5 * h * k1, u, lengths)
-        k3 = _held_rhs(x + 0.5 * h * k2, u, lengths)
-        k4 = _held_rhs(x + h * k3, u, lengths)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
 
 
 def scene_physics(scenario: Scenario, platform: str) -> Any:

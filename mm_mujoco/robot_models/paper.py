@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from .. import controller, potentials
+from ..kinematics import input_matrix
 from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 from .base import RobotModel
 from .loop import register_loop_kernels
@@ -20,6 +21,31 @@ from .loop import register_loop_kernels
 
 def theta_names(n: int) -> tuple[str, ...]:
     return tuple(f"theta{k}" for k in range(n + 1))
+
+
+@njit(cache=True)
+def _held_rhs(state, u, lengths):
+    """System (2) with ν̇ = u held: ẋ = (B(q)ν, u)."""
+    n3 = state.shape[0] - u.shape[0]
+    out = np.empty(state.shape[0])
+    out[:n3] = input_matrix(state[:n3], lengths) @ state[n3:]
+    out[n3:] = u
+    return out
+
+
+@njit(cache=True)
+def _held_rk4(state, u, lengths, dt, substeps):
+    """Classical Runge–Kutta over one interval with u held: ν is linear in t (integrated exactly),
+    q̇ = B(q)ν is smooth and non-stiff (the stiffness of system (2) is in the feedback, held here)."""
+    x = state.copy()
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = _held_rhs(x, u, lengths)
+        k2 = _held_rhs(x + 0.5 * h * k1, u, lengths)
+        k3 = _held_rhs(x + 0.5 * h * k2, u, lengths)
+        k4 = _held_rhs(x + h * k3, u, lengths)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
 
 
 class PaperModel(RobotModel):
@@ -59,8 +85,6 @@ class PaperModel(RobotModel):
         return controller.sample_signals(ControlParams(*args), states)
 
     def held_step(self, args: tuple, x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
-        from ..stepping import _held_rk4  # stepping imports the registry
-
         return _held_rk4(x, u, args[LENGTHS_AT], dt, substeps)
 
     def gradient(self, args: tuple, state: np.ndarray) -> np.ndarray:
