@@ -46,13 +46,17 @@ class ProportionalPolicy:
     """A hand-written baseline: steer the platform's velocity towards the target, damp the arm.
 
     v0 is driven to k·d·cos(heading error) and ω0 to k·(heading error), each by u = (ν_ref − ν)·gain,
-    clipped to the action bounds; the link rates are damped to 0. It ignores every obstacle.
+    clipped to the action bounds; the link rates are damped to 0. It ignores every obstacle. The car
+    model has no ω0 (its yaw is v0 tan φ/ℓ0): there only v0 is driven.
     """
 
     def __init__(self, scenario: ScenarioSource = None, gain: float = 1.0, rate: float = 5.0) -> None:
         self.scenario = resolve_scenario(scenario)
         self.gain, self.rate = gain, rate
         self._bound = action_bounds(self.scenario)
+        labels = model_of(self.scenario).nu_labels(self.scenario.n)
+        # the car model has no ω0 in ν: its steering follows the controller's G, so only v0 is driven
+        self._yaw_index = labels.index("ω0") if "ω0" in labels else None
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         nu, theta = observation["nu"], observation["theta"]
@@ -61,7 +65,9 @@ class ProportionalPolicy:
         error = (error + np.pi) % (2 * np.pi) - np.pi
         speed = min(self.gain * float(np.hypot(*to_target)), 0.5 * self.scenario.v_max) * np.cos(error)
         reference = np.zeros_like(nu)
-        reference[0], reference[1] = speed, self.gain * error
+        reference[0] = speed
+        if self._yaw_index is not None:
+            reference[self._yaw_index] = self.gain * error
         return np.clip(self.rate * (reference - nu), -self._bound, self._bound)
 
 

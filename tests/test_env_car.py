@@ -86,3 +86,20 @@ def test_lbcs_policy_follows_the_car_ode_run_within_the_hold_error(near):
     assert abs(env.t_final - run.t[-1]) < 0.1
     np.testing.assert_allclose(states[-1], run.state[-1], rtol=0, atol=2e-3)
     assert states[:, -1].min() < -0.9 and run.state[:, -1].min() < -0.9  # both reversed
+
+
+def test_the_proportional_baseline_drives_only_v0_on_the_car_and_omega0_on_the_paper_model():
+    from mm_mujoco.policies import ProportionalPolicy
+
+    car = near_scene()
+    paper = mm.load_scenario({**chain_config(3, target={"center": [1.0, 8.0], "radius": 0.5})})
+    for scenario, nu_size in ((car, 4), (paper, 5)):
+        observation = {"nu": np.zeros(nu_size), "theta": np.zeros(4),
+                       "ee": np.array([0.0, 0.0]), "target": np.array([0.0, 5.0])}  # fmt: skip
+        action = ProportionalPolicy(scenario)(observation)
+        assert action.shape == (nu_size,)
+        assert abs(action[0]) < 1e-12  # the target is abeam: cos(π/2) = 0, no speed
+        if scenario is car:  # ν = (v0, ω1..ω3): the link rates stay damped to 0
+            assert np.all(action[1:] == 0.0)
+        else:  # ν = (v0, ω0, ω1..ω3): ω0 turns towards the target (heading error +π/2)
+            assert action[1] > 0.0 and np.all(action[2:] == 0.0)
