@@ -73,9 +73,7 @@ class Legs:
         norm = float(np.hypot(*away))
         if self.is_final or stretch <= 0.0 or norm < 1e-9:
             return np.array(point, dtype=float)
-        if self._clearance is None:
-            self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
-        need = min(min_clearance_along(self._clearance, np.array([state[:2], point])), self._inflation)
+        need = min(min_clearance_along(self._grid(), np.array([state[:2], point])), self._inflation)
         for length in (stretch, stretch / 2, stretch / 4):
             aim = point + length * away / norm
             inside = np.all(aim > 0) and np.all(aim < self.scenario.workspace)
@@ -145,10 +143,14 @@ class Legs:
         ee = state[:2]
         if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
             return False
-        if self._clearance is None:
-            self._clearance = clearance(self.scenario, guidance.grid)  # the route's clearance
-        route = min_clearance_along(self._clearance, np.array([ee, self.waypoint, point]))
+        route = min_clearance_along(self._grid(), np.array([ee, self.waypoint, point]))
         return self._clear_lines(state, point, min(route, self._inflation))
+
+    def _grid(self) -> Clearance:
+        """The route's clearance grid, computed on first use and kept for the run."""
+        if self._clearance is None:
+            self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
+        return self._clearance
 
     @property
     def _inflation(self) -> float:
@@ -157,11 +159,9 @@ class Legs:
     def _clear_lines(self, state: np.ndarray, point: np.ndarray, need: float) -> bool:
         """The straight lines to ``point`` from the end-effector and from the platform centre
         keep at least ``need`` of clearance."""
-        if self._clearance is None:
-            self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
         q = np.ascontiguousarray(state[: self.scenario.n + 3])
         platform = body_centres(q, self.scenario.params.lengths)[0]
-        return all(min_clearance_along(self._clearance, np.array([start, point])) >= need
+        return all(min_clearance_along(self._grid(), np.array([start, point])) >= need
                    for start in (state[:2], platform))  # fmt: skip
 
     def _detour_point(self, state: np.ndarray) -> np.ndarray | None:
