@@ -529,7 +529,10 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
     more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
-    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints,
+    pull = _number(block["pull"], "guidance.pull")
+    if pull < 1.0:
+        raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
                             **values, **more)  # fmt: skip
 
 

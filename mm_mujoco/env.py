@@ -15,7 +15,9 @@
   n+1); ``control_state`` (as ``state``: where the controller starts a period, the measured
   configuration with the platform's reference speeds on the ``wheeled`` car, else ``state``);
   ``target`` (2: the active target the controller steers to, a route's current waypoint when the
-  backend follows one, else the target centre), ``distance`` (end-effector to the target centre [m]),
+  backend follows one, else the target centre), ``pull`` (the active leg's divisor of the drive's δ:
+  the controller's δ of v0 is ``gains.delta`` / pull; > 1 only on a route's intermediate legs
+  with ``guidance.pull`` > 1), ``distance`` (end-effector to the target centre [m]),
   ``L`` (the Lyapunov function), ``min_W``, ``min_EO``, ``min_RO``, ``min_S``, ``min_U`` (the minimum
   of each avoidance family; +inf for a family the scenario has none of) and ``time`` [s].
 - **Reward**: −ΔL per step by default (``L`` before the step minus ``L`` after it: positive while L
@@ -82,7 +84,7 @@ def observation_spec(scenario: Scenario) -> dict[str, specs.Array]:
     n, model = scenario.n, model_of(scenario)
     dim = model.state_dim(n)
     shapes = {"state": (dim,), "ee": (2,), "theta": (n + 1,), "nu": (len(model.nu_labels(n)),),
-              "control_state": (dim,), "target": (2,),
+              "control_state": (dim,), "target": (2,), "pull": (),
               "distance": (), "L": (), **{f"min_{f}": () for f in FAMILIES}, "time": ()}  # fmt: skip
     return {name: specs.Array(shape, np.float64, name=name) for name, shape in shapes.items()}
 
@@ -139,7 +141,7 @@ class MobileManipulatorEnv(dm_env.Environment):
     def reset(self) -> dm_env.TimeStep:
         self._stepper.reset()
         self._legs = Legs.of(self.scenario)
-        self._stepper.set_target(self._legs.target)
+        self._stepper.set_leg(self._legs.leg_scenario())
         self.outcome, self.message, self.t_final, self.clipped_steps = None, "", None, 0
         self._needs_reset = False
         self._observation = self._observe()
@@ -233,7 +235,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         lyap = self._model.evaluate(args, x).L if np.all(np.isfinite(x)) else math.nan
         scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
-                   "time": self._stepper.t}  # fmt: skip
+                   "pull": self._legs.pull, "time": self._stepper.t}  # fmt: skip
         obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(),
                "nu": x[self._model.nu_slice(n)].copy(), "control_state": self._stepper.control_state(),
                "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
@@ -261,7 +263,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         minima = self._minima(x)
         ending, next_leg = self._legs.step_end(x, t, self._legs.rules.check(t, x, minima))
         if next_leg:
-            self._stepper.set_target(self._legs.target)
+            self._stepper.set_leg(self._legs.leg_scenario())
         if ending is None and self._stepper.steps >= self._max_steps:
             ending = outcomes.Ending(Outcome.TIMEOUT, "")
         if ending is None:

@@ -130,8 +130,8 @@ def simulate(
 
 
 def _follow(loop: ClosedLoop, legs: Legs) -> None:
-    """Point the loop at the active leg: its target, and HANDOVER returns on intermediate legs."""
-    loop.target[:] = legs.target
+    """Point the loop at the active leg: its target and δ, and HANDOVER returns on intermediate legs."""
+    loop.set_leg(legs.leg_scenario())
     loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
 
 

@@ -150,6 +150,12 @@ class ClosedLoop:
         """The active target centre the controller steers to (write to move it)."""
         return self.ls.target
 
+    def set_leg(self, leg: Scenario) -> None:
+        """Steer to a route leg's problem from the next evaluation on: its target and its δ
+        (:meth:`mm_mujoco.guidance.legs.Legs.leg_scenario`); the model's loop states go on."""
+        self.target[:] = leg.target_center
+        self.params = self.robot.kernel_args(leg, leg.params._replace(target=self.ls.target))
+
     @property
     def samples(self) -> int:
         """Samples recorded so far."""

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .env import ScenarioSource, action_bounds, resolve_scenario
+from .guidance.legs import drive_delta
 from .mujoco_kernel import _velocity_flow
 from .robot_models import model_of
 from .stepping import control_interval
@@ -35,7 +36,10 @@ class LbcsPolicy:
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         sc = self.scenario
-        params = sc.params._replace(target=np.asarray(observation["target"], dtype=float))
+        params = sc.params._replace(
+            target=np.asarray(observation["target"], dtype=float),
+            delta=drive_delta(sc.params.delta, float(observation["pull"])),
+        )
         args = self._model.kernel_args(sc, params)
         start = np.ascontiguousarray(observation["control_state"], dtype=float)
         mk = self._model.loop_model(args)

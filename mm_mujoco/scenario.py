@@ -124,6 +124,7 @@ class GuidanceSettings:
     lookahead: float = 0.0  # [m] also hand over to a next waypoint in clear sight this close; 0: off
     stretch: float = 0.0  # [m] an intermediate leg aims this far beyond its waypoint; 0: at it
     patience: float = 0.0  # [s] an intermediate leg with no progress this long counts as stalled; 0: off
+    pull: float = 1.0  # an intermediate leg's drive δ (of v0) is divided by up to this; 1: the paper's δ
     on_stall: str = "skip"  # skip | stop | detour
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)

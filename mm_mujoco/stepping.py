@@ -61,8 +61,9 @@ class Stepper(Protocol):
         """The active target (2,) the controller steers to now."""
         ...
 
-    def set_target(self, target: np.ndarray) -> None:
-        """Hand the controller a new active target (the next waypoint of a route)."""
+    def set_leg(self, leg: Scenario) -> None:
+        """Hand the controller a route leg's problem: its target (the next waypoint) and δ
+        (:meth:`mm_mujoco.guidance.legs.Legs.leg_scenario`)."""
         ...
 
 
@@ -106,7 +107,7 @@ class IdealStepper:
         self.dt = control_interval(scenario)
         self._model = model_of(scenario)
         self._physics: Any = None
-        self.set_target(scenario.target_center)
+        self.set_leg(scenario)
         self.reset()
 
     @property
@@ -133,10 +134,9 @@ class IdealStepper:
     def target(self) -> np.ndarray:
         return self._target
 
-    def set_target(self, target: np.ndarray) -> None:
-        self._target = np.array(target, dtype=float)
-        params = self.scenario.params._replace(target=self._target)
-        self._args = self._model.kernel_args(self.scenario, params)
+    def set_leg(self, leg: Scenario) -> None:
+        self._target = np.array(leg.target_center, dtype=float)
+        self._args = self._model.kernel_args(leg, leg.params._replace(target=self._target))
 
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
@@ -189,8 +189,8 @@ class MujocoStepper:
         """The loop's active target (moved along a route by the guidance, when there is one)."""
         return np.array(self.loop.target)
 
-    def set_target(self, target: np.ndarray) -> None:
-        self.loop.target[:] = target
+    def set_leg(self, leg: Scenario) -> None:
+        self.loop.set_leg(leg)
 
     def _read(self) -> np.ndarray:
         """The state now: the loop's, with the model's extra states (the car's φ, σ) moved over the

@@ -146,17 +146,19 @@ def test_render_shows_the_scene_posed_at_the_state():
     assert env.render(height=120, width=160, camera_id="track").shape == (120, 160, 3)
 
 
-def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does():
+@pytest.mark.parametrize("pull", [1.0, 6.0])
+def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does(pull):
     """A rod wall between start and target (tests/test_guidance.py): the guided ODE run hands over at
     each waypoint; the environment hands the policy the same waypoints at nearly the same times
-    (within the zero-order hold's drift, 0.2 s over the first three legs)."""
+    (within the zero-order hold's drift, 0.2 s over the first three legs), and with
+    ``guidance.pull`` each leg's pull (observation ``pull``), which the policy drives with."""
     from conftest import chain_config
 
     from mm_mujoco.ode import simulate as simulate_guided
 
     raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
                        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": "route"}, sim={"t_max": 45.0})  # fmt: skip
+                       guidance={"mode": "route", "pull": pull}, sim={"t_max": 45.0})  # fmt: skip
     sc = mm.load_scenario(raw)
     run = simulate_guided(sc)
     env = MobileManipulatorEnv(sc, backend="ode")
@@ -164,6 +166,9 @@ def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does():
     targets = [tuple(s.observation["target"]) for s in steps]
     visited = list(dict.fromkeys(targets))  # in order of first appearance
     expected = [tuple(p) for p in sc.guidance.waypoints[: len(visited)]]
-    assert len(visited) == len(run.extra_summary["switch_times"]) + 1 == 4 and visited == expected
+    assert len(visited) == len(run.extra_summary["switch_times"]) + 1 >= 4 and visited == expected
     switches = [env.control_interval * targets.index(p) for p in visited[1:]]
     np.testing.assert_allclose(switches, run.extra_summary["switch_times"], atol=0.2)
+    pulls = [float(steps[targets.index(p)].observation["pull"]) for p in visited]
+    np.testing.assert_allclose(pulls, run.extra_summary["leg_pulls"][: len(visited)], rtol=0.01)
+    assert max(pulls) == pytest.approx(pull) if pull == 1.0 else max(pulls) > 1.5

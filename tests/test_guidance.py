@@ -39,6 +39,8 @@ def test_registry_names_every_mode():
         ("guidance.switch_radius", -2, "guidance.switch_radius"),
         ("guidance.patience", -5.0, "guidance.patience"),
         ("guidance.patience", "long", "guidance.patience"),
+        ("guidance.pull", 0.5, "guidance.pull: must be >= 1"),
+        ("guidance.pull", "hard", "guidance.pull"),
         ("guidance.waypoints", [[10.0, 10.0], [49.0, 45.0]], "only with guidance.mode: route"),
         ("guidance.waypoints", "none", "guidance.waypoints"),
         ("guidance.colour", 1, "guidance.colour"),
@@ -237,6 +239,32 @@ def test_on_stall_detour_drives_ahead_then_retries_the_waypoint():
     assert legs.summary()["detour_legs"] == [1] and legs.summary()["legs"] == len(waypoints) + 2
 
 
+def test_a_detour_from_a_stall_inside_the_inflation_leaves_the_obstacle():
+    """Stalled with the platform beside a rod (inside the inflation r0 + margin, so no line from it
+    is clear of the inflation): a detour point still exists if its lines come no closer to an
+    obstacle than the robot is now, so it leads away from the rod, never towards it."""
+    from mm_mujoco.guidance.legs import Legs
+    from mm_mujoco.guidance.planner import min_clearance_along
+
+    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
+                       obstacles={"rods": [{"start": [5.0, 15.5], "end": [35.0, 15.5]}]},
+                       guidance={"mode": "route", "patience": 5.0, "on_stall": "detour"})  # fmt: skip
+    raw["initial"]["ee"] = [20.0, 20.0]
+    legs = Legs.of(mm.load_scenario(raw))
+    state = legs.scenario.initial_state.copy()
+    state[2] = np.pi / 2  # heading away from the rod, the waypoint abeam
+    starts = legs._starts(state)
+    now = min(min_clearance_along(legs._grid(), p[None]) for p in starts)
+    assert now < legs._inflation
+    assert legs.step_end(state, 0.0, None) == (None, False)
+    assert legs.step_end(state, 5.0, None) == (None, True)
+    assert legs.detours == [1]
+    detour = legs.target
+    assert detour[1] > state[1] + 1.0  # away from the rod
+    for start in starts:
+        assert min_clearance_along(legs._grid(), np.array([start, detour])) >= now
+
+
 def test_patience_zero_never_hands_over():
     legs = patient_legs("skip", patience=0.0)
     state = legs.scenario.initial_state.copy()
@@ -291,15 +319,64 @@ def test_a_stretched_leg_aims_past_its_waypoint_keeps_l_monotone_and_arrives_soo
     """stretch: each intermediate leg's target is a fixed point past its waypoint (on the line
     from where the leg began, in clear sight), so L (recomputed with that target) never rises
     within a leg; the hand-over still measures against the waypoint."""
-    from mm_mujoco.controller import evaluate
-
     run = simulate_ode(wall_scene("route", stretch=6.0))
     assert run.outcome == "reached" and run.t_final < guided_run.t_final
-    target = assert_stretched_legs(run, 6.0)
+    assert_stretched_legs(run, 6.0)
+    assert_lyapunov_recomputed_and_monotone_per_leg(run, recomputed_lyapunov(run))
+
+
+def test_a_leg_pull_is_the_paper_targets_pull_from_where_the_leg_begins_capped():
+    """The first leg's pull is |ee − p| / |ee − aim| at the start, within [1, pull]; the leg's
+    scenario carries the drive's δ (of v0) / pull, the other δ as they are; the final leg keeps
+    the paper's δ."""
+    from mm_mujoco.guidance.legs import Legs
+
+    for most in (1.0, 1.5, 6.0):
+        sc = wall_scene("route", pull=most)
+        legs = Legs.of(sc)
+        ee = sc.initial_state[:2]
+        ratio = np.hypot(*(ee - sc.target_center)) / np.hypot(*(ee - legs.target))
+        assert ratio > 1.5 and legs.pull == pytest.approx(min(most, ratio), rel=1e-12)
+        delta = legs.leg_scenario().delta
+        assert delta[0] == sc.delta[0] / legs.pull
+        np.testing.assert_array_equal(delta[1:], sc.delta[1:])
+        legs.active = len(legs.targets) - 1
+        assert legs.leg_scenario() is sc
+
+
+def assert_pulled_legs(run, most):
+    """L̇ = −Σ δ_r ν_r² with each leg's drive δ = gains.delta / its pull (recorded in leg_pulls,
+    within [1, pull], > 1 somewhere, 1 on the final leg): the controller ran each leg with it."""
+    pulls = np.asarray(run.extra_summary["leg_pulls"])
+    legs, sc = leg_index(run), run.scenario
+    assert pulls.min() >= 1.0 and pulls.max() <= most and pulls.max() > 1.5
+    if run.outcome == "reached":
+        assert pulls[-1] == 1.0
+    nu = run.state[:, sc.n + 3 :]
+    delta = np.tile(sc.delta, (len(legs), 1))
+    delta[:, 0] /= pulls[legs]
+    expected = -np.sum(delta * nu**2, axis=1)
+    np.testing.assert_allclose(run.Ldot, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_pulled_legs_run_with_their_own_delta_keep_l_monotone_and_arrive_sooner():
+    """pull: an intermediate leg's drive δ is divided by its pull, so v0 settles to a faster
+    −G_1/δ_1; Theorem 1 holds for any δ > 0, so L never rises within a leg."""
+    plain = simulate_ode(wall_scene("route", lookahead=10.0))
+    run = simulate_ode(wall_scene("route", lookahead=10.0, pull=6.0))
+    assert run.outcome == plain.outcome == "reached"
+    assert run.t_final < 0.9 * plain.t_final
+    assert_pulled_legs(run, 6.0)
+    assert_lyapunov_recomputed_and_monotone_per_leg(run, recomputed_lyapunov(run))
+
+
+def recomputed_lyapunov(run):
+    """L at every sample with its leg's target (δ does not enter L)."""
+    from mm_mujoco.controller import evaluate
+
     params = run.scenario.params
-    lyap = np.array([evaluate(params._replace(target=p), x).L
-                     for p, x in zip(target, run.state, strict=True)])  # fmt: skip
-    assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
+    return np.array([evaluate(params._replace(target=p), x).L
+                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
 
 
 def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_path):
@@ -355,6 +432,19 @@ def test_mujoco_ideal_runs_stretched_legs_like_the_ode():
     run = mujoco_backend.simulate(wall_scene("route", t_max=40.0, stretch=6.0), "ideal")
     assert len(run.extra_summary["switch_times"]) >= 2
     assert_stretched_legs(run, 6.0)
+
+
+def test_mujoco_ideal_runs_pulled_legs_like_the_ode():
+    """The loop's controller takes each leg's δ (ClosedLoop.set_leg): the ideal platform arrives
+    as the pulled ODE run does, and sooner than without the pull."""
+    from mm_mujoco import mujoco_backend
+
+    plain = mujoco_backend.simulate(wall_scene("route", lookahead=10.0), "ideal")
+    ode_run = simulate_ode(wall_scene("route", lookahead=10.0, pull=6.0))
+    run = mujoco_backend.simulate(wall_scene("route", lookahead=10.0, pull=6.0), "ideal")
+    assert run.outcome == ode_run.outcome == plain.outcome == "reached"
+    assert run.extra_summary["leg_pulls"] == pytest.approx(ode_run.extra_summary["leg_pulls"], rel=0.01)
+    assert run.t_final == pytest.approx(ode_run.t_final, rel=0.02) and run.t_final < 0.9 * plain.t_final
 
 
 @pytest.mark.slow

@@ -11,8 +11,11 @@ waypoint (a car cannot yaw at rest: a waypoint abeam of a stopped car holds it f
 asking only for a yaw rate; driving to a point ahead turns it). With ``patience`` > 0 an
 intermediate leg whose distance to its waypoint has not set a new low (by PROGRESS_TOL) for that
 long counts as stalled too (such a car is never at rest by the stall rule's measure). Each leg,
-detours included, is the paper's problem with a fixed target. The final leg keeps the paper's
-target disc and at-rest rule. The backend integrates; this class decides.
+detours included, is the paper's problem with a fixed target. With ``pull`` > 1 an intermediate
+leg drives as fast as the paper's target would make it from where the leg begins: the δ of v0 is
+divided by |ee − p|/|ee − p_j| there (at most ``pull``), fixed for the leg, so Theorem 1 (any
+δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule.
+The backend integrates; this class decides.
 """
 
 from __future__ import annotations
@@ -54,10 +57,12 @@ class Legs:
     no_progress: list[int] = field(default_factory=list)  # legs ended by the patience rule
     detours: list[int] = field(default_factory=list)  # legs whose target is a detour point
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
+    pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
+        self.pulls = [self._pull(self.scenario.initial_state)]
         self.rules = self.rules_type(self.leg_scenario())
 
     def _aim(self, state: np.ndarray) -> np.ndarray:
@@ -80,6 +85,24 @@ class Legs:
             if inside and self._clear_lines(state, aim, need):
                 return aim
         return np.array(point, dtype=float)
+
+    def _pull(self, state: np.ndarray) -> float:
+        """The divisor of the drive's δ in the active leg begun at ``state`` (its aim already
+        chosen): |ee − p| / |ee − aim| clipped to [1, ``pull``], 1 for the final leg. v0 settles
+        to −G_1/δ_1 (δ = 500 damps in ms), and G grows with the distance to the target: the
+        paper's controller drives fast far from p, a leg slows as |ee − p_j| shrinks."""
+        most = self.scenario.guidance.pull
+        if self.is_final or most <= 1.0:
+            return 1.0
+        ee = state[:2]
+        near = math.dist(ee, self.aims[self.active])
+        far = math.dist(ee, self.scenario.target_center)
+        return 1.0 if near < 1e-9 else min(most, max(1.0, far / near))
+
+    @property
+    def pull(self) -> float:
+        """The active leg's divisor of the drive's δ (1: the paper's δ)."""
+        return self.pulls[self.active]
 
     def _passed(self, ee: np.ndarray) -> bool:
         """With a stretched target: the end-effector has passed the active waypoint (it is
@@ -110,12 +133,15 @@ class Legs:
         return self.targets[self.active]
 
     def leg_scenario(self, j: int | None = None) -> Scenario:
-        """The scenario of leg j (default: the active one): the target moved to p_j."""
+        """The scenario of leg j (default: the active one): the target moved to its aim, the
+        drive's δ divided by its pull (:func:`drive_delta`)."""
         j = self.active if j is None else j
         if j == len(self.targets) - 1:
             return self.scenario  # the final leg is the paper's problem itself
         if j not in self._leg_scenarios:
-            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.aims[j])
+            delta = drive_delta(self.scenario.delta, self.pulls[j])
+            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.aims[j],
+                                                         delta=delta)  # fmt: skip
         return self._leg_scenarios[j]
 
     def hand_over(self, state: np.ndarray, t: float) -> bool:
@@ -156,24 +182,31 @@ class Legs:
     def _inflation(self) -> float:
         return float(self.scenario.radii[0]) + self.scenario.guidance.margin
 
+    def _starts(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The end-effector and the platform centre (which trails and cuts corners deeper)."""
+        q = np.ascontiguousarray(state[: self.scenario.n + 3])
+        return state[:2], body_centres(q, self.scenario.params.lengths)[0]
+
     def _clear_lines(self, state: np.ndarray, point: np.ndarray, need: float) -> bool:
         """The straight lines to ``point`` from the end-effector and from the platform centre
         keep at least ``need`` of clearance."""
-        q = np.ascontiguousarray(state[: self.scenario.n + 3])
-        platform = body_centres(q, self.scenario.params.lengths)[0]
         return all(min_clearance_along(self._grid(), np.array([start, point])) >= need
-                   for start in (state[:2], platform))  # fmt: skip
+                   for start in self._starts(state))  # fmt: skip
 
     def _detour_point(self, state: np.ndarray) -> np.ndarray | None:
         """Of the points 2·switch_radius from the end-effector at DETOUR_BEARINGS from the
-        platform heading θ0, inside the workspace with both lines to them clear of the
-        inflation, the one nearest the active waypoint (None if none is clear)."""
+        platform heading θ0, inside the workspace with both lines to them no closer to an
+        obstacle than the robot is now or clear of the inflation (a robot stalled near an
+        obstacle may leave it, not approach it), the one nearest the active waypoint (None if
+        none is clear)."""
         reach = 2.0 * self.scenario.guidance.switch_radius
         heading = float(state[2])
         points = [state[:2] + reach * np.array([math.cos(heading + a), math.sin(heading + a)])
                   for a in DETOUR_BEARINGS]  # fmt: skip
+        now = min(min_clearance_along(self._grid(), start[None]) for start in self._starts(state))
+        need = min(self._inflation, now)
         clear = [p for p in points if np.all(p > 0) and np.all(p < self.scenario.workspace)
-                 and self._clear_lines(state, p, self._inflation)]  # fmt: skip
+                 and self._clear_lines(state, p, need)]  # fmt: skip
         return min(clear, key=lambda p: math.dist(p, self.waypoint)) if clear else None
 
     @property
@@ -223,6 +256,7 @@ class Legs:
         self.switch_times.append(float(t))
         self.active += 1
         self.aims.append(self._aim(state))
+        self.pulls.append(self._pull(state))
         self.rules = self.rules_type(self.leg_scenario())
         self._best = (math.inf, float(t))
 
@@ -303,9 +337,22 @@ class Legs:
             "skipped_legs": list(self.skipped),
             "no_progress_legs": list(self.no_progress),
             "detour_legs": list(self.detours),
+            "leg_pulls": [float(p) for p in self.pulls],
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
+
+
+def drive_delta(delta: np.ndarray, pull: float) -> np.ndarray:
+    """δ (n+2,) of a leg with this pull: the drive's δ (of v0, the first) divided by it, the yaw
+    and arm δ the paper's (a faster yaw or arm start overshoots their bounds in the sampled MuJoCo
+    loop); read-only, as a Scenario's."""
+    if pull == 1.0:
+        return delta
+    leg = np.array(delta, dtype=float)
+    leg[0] /= pull
+    leg.setflags(write=False)
+    return leg
 
 
 def _signals(scenario: Scenario, states: np.ndarray) -> tuple[np.ndarray, ...]:
