@@ -1,10 +1,11 @@
 # The paper's scenario (Table II) with route guidance (issue 10): layout seed 0, where the paper's
 # controller stalls ~49 m short of the target and the guided one arrives.
 #   mm-mujoco run configs/paper_guided.yaml --out runs/paper_guided
-# t_max is 1500 s, not the paper's 600 s: guided runs arrive later than faithful ones (they slow
-# near every waypoint; seeds 0-99 arrived by 438 s with these settings and by 853 s with waypoint
-# hand-over alone), and the paper's t_max must not turn a slow arrival into a timeout.
-# stretch/patience/detour: see the README's route-guidance section (measured over seeds 0-99).
+# t_max is 1500 s, not the paper's 600 s. In the ODE, seeds 0-99 arrived by 376 s with these
+# settings, but by 853 s with waypoint hand-over alone. The wheeled car, which runs with pull 1
+# (configs/batch/guided_mujoco.yaml), arrives later still. The paper's t_max must not turn a slow
+# arrival into a timeout.
+# stretch/patience/pull/detour: see the README's route-guidance section (measured over seeds 0-99).
 robot:
   links: [0.8, 0.8, 0.8]
   platform: {length: 1.8, width: 0.8}
@@ -26,5 +27,6 @@ guidance:
   lookahead: 15.0      # [m] also hand over to a next waypoint in clear sight this close (0: off)
   stretch: 2.5         # [m] an intermediate leg aims up to this far past its waypoint, in clear sight (0: at it)
   patience: 120.0      # [s] an intermediate leg with no progress this long counts as stalled (0: off)
+  pull: 4.0            # an intermediate leg drives as fast as the target would from its start, up to this many times (1: off)
   on_stall: detour     # a stalled intermediate leg: detour (a clear point ahead of or behind the platform,
                        # then the waypoint again) | skip (to the next waypoint) | stop (the run ends stalled)
