@@ -131,6 +131,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         self._samples: tuple[list[float], list[np.ndarray]] = ([], [])
         self._observation: Observation | None = None
         self._legs = Legs.of(self.scenario)
+        self._leg_args = self._model.kernel_args(self.scenario)  # the active leg's (_follow_leg)
         self._needs_reset = True
         self.outcome: Outcome | None = None
         self.message = ""
@@ -141,7 +142,7 @@ class MobileManipulatorEnv(dm_env.Environment):
     def reset(self) -> dm_env.TimeStep:
         self._stepper.reset()
         self._legs = Legs.of(self.scenario)
-        self._stepper.set_leg(self._legs.leg_scenario())
+        self._follow_leg()
         self.outcome, self.message, self.t_final, self.clipped_steps = None, "", None, 0
         self._needs_reset = False
         self._observation = self._observe()
@@ -231,8 +232,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         sc, x = self.scenario, np.array(self._stepper.state, dtype=float)
         n = sc.n
         minima = self._minima(x)
-        args = self._model.kernel_args(sc, self._legs.leg_scenario().params)
-        lyap = self._model.evaluate(args, x).L if np.all(np.isfinite(x)) else math.nan
+        lyap = self._model.evaluate(self._leg_args, x).L if np.all(np.isfinite(x)) else math.nan
         scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
                    **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
                    "pull": self._legs.pull, "time": self._stepper.t}  # fmt: skip
@@ -241,6 +241,13 @@ class MobileManipulatorEnv(dm_env.Environment):
                "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
+
+    def _follow_leg(self) -> None:
+        """Hand the stepper the active leg's problem, and keep its kernel arguments for L (built
+        once per leg, not at every step)."""
+        leg = self._legs.leg_scenario()
+        self._stepper.set_leg(leg)
+        self._leg_args = self._model.kernel_args(self.scenario, leg.params)
 
     def _keep_sample(self, always: bool = False) -> None:
         """Keep the configuration every ``sim.output_dt`` (and at the end), as a run records it."""
@@ -263,7 +270,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         minima = self._minima(x)
         ending, next_leg = self._legs.step_end(x, t, self._legs.rules.check(t, x, minima))
         if next_leg:
-            self._stepper.set_leg(self._legs.leg_scenario())
+            self._follow_leg()
         if ending is None and self._stepper.steps >= self._max_steps:
             ending = outcomes.Ending(Outcome.TIMEOUT, "")
         if ending is None:
