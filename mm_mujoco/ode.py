@@ -1,6 +1,12 @@
 """The ideal backend: system (2) under the Theorem 1 controller, integrated by a stiff solver.
 
 The run ends with a recorded outcome, never an exception (the rules: :mod:`mm_mujoco.outcomes`).
+No accepted step leaves the barrier domain D(L): a step whose end, or an output sample inside
+it, has an avoidance function at zero is rejected and retried with a smaller maximum step
+(:class:`_LegSolver`). Within a leg L never rises (Theorem 1), so in the exact model no
+avoidance function reaches 0; a solver that cannot stay inside all the same ends the run as
+``constraint_violation`` and says so (:func:`mm_mujoco.outcomes.barrier_crossed`), never as
+``collision``.
 """
 
 from __future__ import annotations
@@ -23,16 +29,103 @@ _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.R
 # The solver is stuck when this many steps advance the time by less than this in all: the
 # closed loop at a barrier (a normal step here is 1e-4..1e-1 s; stuck ones are 1e-12..1e-9 s).
 _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
+# A step that left D(L) is retried from its start with max_step this fraction of its length
+# (until the time has passed the rejected step's end); one shorter than _MIN_STEP_S (the stuck
+# steps' scale) that still leaves it is where the solver could not stay inside the barrier.
+_RETRY_SHRINK, _MIN_STEP_S = 0.25, 1e-12
 __all__ = ["propagate", "simulate"]
 
 
-def _solver(scenario: Scenario, t0: float, x0: np.ndarray) -> integrate.OdeSolver:
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray, max_step: float = np.inf) -> integrate.OdeSolver:
     model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     return _SOLVERS[sim.method](
         lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: model.jacobian_kernel(x, *args),
+        jac=lambda t, x: model.jacobian_kernel(x, *args), max_step=max_step,
     )  # fmt: skip
+
+
+class _LegSolver:
+    """The stiff solver of one leg (its scenario ``leg``), stepped so that no accepted step
+    leaves D(L): :attr:`t`, :attr:`x` are the last accepted step end, :attr:`minima` its (5,)
+    family minima, :attr:`samples` the output samples [(t_k, x_k)] of the last accepted step.
+
+    A rejected step restarts a fresh solver from the last accepted state with max_step
+    :data:`_RETRY_SHRINK` × the rejected length; once the time has passed the rejected step's
+    end the cap is lifted (another fresh solver). Steps that stay inside are the solver's own,
+    bit for bit.
+    """
+
+    def __init__(self, leg: Scenario, t0: float, x0: np.ndarray,
+                 family_minima: Callable[[np.ndarray], np.ndarray]) -> None:  # fmt: skip
+        self.leg, self.family_minima = leg, family_minima
+        self.floors = outcomes.barrier_floors(leg)
+        self.t, self.x = t0, x0
+        self.minima = family_minima(x0)
+        self.samples: list[tuple[float, np.ndarray]] = []
+        self.solver = _solver(leg, t0, x0)
+        self.capped_until: float | None = None  # a capped solver runs until t passes this
+        self.spent_nfev = 0  # the evaluations of the solvers replaced
+
+    @property
+    def nfev(self) -> int:
+        return self.spent_nfev + int(getattr(self.solver, "nfev", 0))
+
+    @property
+    def finished(self) -> bool:
+        return self.solver.status == "finished"
+
+    def _restart(self, max_step: float = np.inf) -> None:
+        self.spent_nfev += int(getattr(self.solver, "nfev", 0))
+        self.solver = _solver(self.leg, self.t, self.x, max_step)
+
+    def _minima(self, x: np.ndarray) -> np.ndarray:
+        """The (5,) family minima at ``x`` (NaN for a non-finite state)."""
+        return self.family_minima(x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+
+    def _inside(self, minima: np.ndarray) -> bool:
+        """Every family above its zero floor (:func:`mm_mujoco.outcomes.barrier_floors`)."""
+        return bool(np.all(minima > self.floors))
+
+    def step(self, sample_times: Callable[[float], list[float]]) -> Ending | None:
+        """Advance by one accepted step (None) or end the run (its Ending; :attr:`t`, :attr:`x`
+        stay the last accepted state). ``sample_times(t)``: the output times up to t not yet
+        sampled. A step to a non-finite state is rejected as one that left D(L); where even the
+        shortest one does, the run has diverged."""
+        while True:
+            solver = self.solver
+            try:
+                failure = solver.step()
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # BDF: NaN in its LU
+                failure, solver.status = f"{type(exc).__name__}: {exc}", "failed"
+            if solver.status == "failed":
+                return outcomes.solver_failure(self.t, failure or "")
+            t, x = solver.t, solver.y
+            minima = self._minima(x)
+            times = sample_times(t) if self._inside(minima) else []
+            dense = solver.dense_output() if times else None
+            samples = [(tk, dense(tk)) for tk in times] if dense is not None else []
+            ends = (minima, *(self._minima(xk) for _, xk in samples))
+            left = next((m for m in ends if not self._inside(m)), None)
+            if left is None:
+                self.t, self.x, self.minima, self.samples = t, x.copy(), minima, samples
+                if self.capped_until is not None and t >= self.capped_until and not self.finished:
+                    self.capped_until = None
+                    self._restart()
+                return None
+            length = t - self.t
+            if length < _MIN_STEP_S:
+                return self._gave_up(left, length)
+            self.capped_until = t if self.capped_until is None else max(self.capped_until, t)
+            self._restart(_RETRY_SHRINK * length)
+
+    def _gave_up(self, left: np.ndarray, length: float) -> Ending:
+        """Even a step of ``length`` s from the last accepted state left D(L) (``left``: the
+        family minima where it ended, NaN for a non-finite state)."""
+        if np.all(np.isnan(left)):
+            return Ending(Outcome.DIVERGED, f"non-finite state after t = {self.t:.6g} s "
+                                            "(the last finite state is recorded)")  # fmt: skip
+        return outcomes.barrier_crossed(self.leg, left, self.t, length)
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:
@@ -47,43 +140,43 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     legs = Legs.of(scenario)
     model = model_of(scenario)
     avoid_args = model.avoidance_args(model.kernel_args(scenario))  # the same for every leg
+    family_minima = lambda x: model.family_minima(avoid_args, x)  # noqa: E731
     times = [0.0]
     states = [scenario.initial_state.copy()]
-    next_sample = sim.output_dt
+
+    def sample_times(t: float) -> list[float]:
+        out, k = [], len(times)
+        while sim.output_dt * k <= t:
+            out.append(sim.output_dt * k)
+            k += 1
+        return out
+
     ending, steps = None, 0
-    last = (0.0, scenario.initial_state.copy())  # the last finite step end
+    last = (0.0, scenario.initial_state.copy())  # the last accepted step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
     while ending is None:
-        solver = _solver(legs.leg_scenario(), *last)
+        leg = _LegSolver(legs.leg_scenario(), *last, family_minima)
         next_leg = False
         while ending is None and not next_leg:
-            try:
-                step_message = solver.step()
-            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # BDF: NaN in its LU
-                step_message = f"{type(exc).__name__}: {exc}"
-                solver.status = "failed"
-            t, x = solver.t, solver.y
-            if solver.status == "failed" or not np.all(np.isfinite(x)):
-                ending = Ending(*_broken_step(step_message if solver.status == "failed" else None, last))
+            ending = leg.step(sample_times)
+            if ending is not None:
                 break
-            last = (t, x.copy())
+            t, x = leg.t, leg.x
+            last = (t, x)
             recent.append(t)
             if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
-                ending = outcomes.barrier_reached(scenario, model.family_minima(avoid_args, x), t, (t - recent[0]) / _STUCK_STEPS)
-            if next_sample <= t:
-                dense = solver.dense_output()
-                while next_sample <= t:
-                    times.append(next_sample)
-                    states.append(dense(next_sample))
-                    next_sample = sim.output_dt * (len(times))
+                ending = outcomes.barrier_reached(scenario, leg.minima, t, (t - recent[0]) / _STUCK_STEPS)
+            for tk, xk in leg.samples:
+                times.append(tk)
+                states.append(xk)
             if ending is None:
-                outcome = legs.rules.check(t, x, model.family_minima(avoid_args, x))
+                outcome = legs.rules.check(t, x, leg.minima)
                 ending, next_leg = legs.step_end(x, t, outcome)
-            if ending is None and solver.status == "finished":
+            if ending is None and leg.finished:
                 ending = Ending(Outcome.TIMEOUT, "")
             if progress is not None:
                 progress(t)
-        steps += int(getattr(solver, "nfev", 0))
+        steps += leg.nfev
     if times[-1] < last[0]:
         times.append(last[0])
         states.append(last[1])
@@ -97,14 +190,6 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         extra_arrays=legs.arrays(t_arr),
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
     ).described()  # fmt: skip
-
-
-def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[Outcome, str]:
-    """A step that failed or left the state non-finite: the run ends at the last finite step end
-    (which the caller records), as ``diverged``."""
-    if failure is not None:
-        return outcomes.solver_failure(last[0], failure)
-    return Outcome.DIVERGED, f"non-finite state after t = {last[0]:.6g} s (the last finite state is recorded)"
 
 
 def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None) -> np.ndarray:

@@ -8,12 +8,26 @@ A run ends with a recorded outcome, never an exception (Theorem 1's conditions, 
   sim.stall_dwell; those two only decide when the run stops. Its ``t_final`` is when it came to
   rest (:func:`rest_index`), a time that does not move with them;
 - ``collision``: a W, EO or RO avoidance function ≤ 0 (and, in MuJoCo, any physical contact);
-- ``constraint_violation``: an S or U avoidance function ≤ 0;
+- ``constraint_violation``: an S or U avoidance function ≤ 0, or (ODE) the solver could not stay
+  inside the barrier domain D(L);
 - ``timeout``: sim.t_max reached;
 - ``diverged``: a non-finite state, a solver failure, or a MuJoCo warning.
 
 A batch records two more for runs that did not finish a simulation (:data:`BATCH_FAILURES`):
 ``error`` (the run raised) and ``timeout_wall`` (the batch's wall-clock limit killed it).
+
+What the ideal model (the ODE backend) can produce: within a leg L never rises (Theorem 1,
+L̇ = −Σδ_r ν_r² ≤ 0), L is finite at the start of every leg (a hand-over keeps the state, whose
+avoidance functions do not depend on the target) and tends to +∞ at every barrier, so in the
+exact model no avoidance function ever reaches 0. The ODE therefore never ends as ``collision``:
+it accepts no step that leaves D(L) (:mod:`mm_mujoco.ode`), and where its steps collapse at a
+barrier (:func:`barrier_reached`) or every retried step still leaves D(L)
+(:func:`barrier_crossed`) it ends as ``constraint_violation`` with the message "the solver could
+not stay inside the barrier": a numerical limit of float64 and the solver, not an event of the
+model. It can end as ``reached``, ``stalled``, ``timeout``, that ``constraint_violation``, and
+``diverged`` (a solver failure, a non-finite state, or steps that collapsed away from every
+barrier). ``collision`` (a contact, or a W/EO/RO function at 0 between the sampled controls) and
+an S/U function ≤ 0 as a physical event are the MuJoCo backend's.
 """
 
 from __future__ import annotations
@@ -52,7 +66,8 @@ DESCRIPTIONS = {
     Outcome.REACHED: "end-effector in the target disc, every speed below sim.speed_tol",
     Outcome.STALLED: "at rest outside the target with G/δ ≈ 0 (a local minimum of L)",
     Outcome.COLLISION: "a wall or obstacle avoidance function ≤ 0, or a physical contact (MuJoCo)",
-    Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0",
+    Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0, or the ODE "
+                                  "solver could not stay inside the barrier",
     Outcome.TIMEOUT: "sim.t_max reached first",
     Outcome.DIVERGED: "non-finite state, solver failure or MuJoCo warning",
     Outcome.ERROR: "the run raised an exception (batch)",
@@ -76,6 +91,7 @@ BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 i
 # configuration q stays this close to where the run ends. Independent of sim.stall_tol: halving
 # that moves the end by ~2e-5 (paper seeds 1, 7) and this onset by 0 samples (with 1e-3 here: by 4 and 2).
 REST_DISTANCE = 1e-2
+OUTSIDE = "the solver could not stay inside the barrier"  # the ODE's numerical constraint_violation
 
 
 class Ending(NamedTuple):
@@ -126,15 +142,26 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
 
     Near a barrier the closed loop becomes so stiff that the solver creeps towards zero without
     ever stepping onto it (Radau with ``gains.delta: 100``: steps of 1e-10 s at U = 2.5e-6); the
-    family closest to zero relative to its scale is the one being reached.
+    family closest to zero relative to its scale is the one being reached. The exact model never
+    reaches it (module doc): ``constraint_violation`` whatever the family, never ``collision``.
     """
     relative = np.asarray(minima, dtype=float) / barrier_scales(scenario)
     f = int(np.argmin(relative))
     if relative[f] > BARRIER_NEAR:
         return Ending(Outcome.DIVERGED, f"the solver's steps collapsed to {step:.2g} s at t = {t:.6g} s")
-    outcome = Outcome.COLLISION if f in COLLISION_FAMILIES else Outcome.CONSTRAINT_VIOLATION
-    return Ending(outcome, f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: "
-                           f"the solver's steps collapsed to {step:.2g} s")  # fmt: skip
+    return Ending(Outcome.CONSTRAINT_VIOLATION,
+                  f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: {OUTSIDE} "
+                  f"(its steps collapsed to {step:.2g} s)")  # fmt: skip
+
+
+def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: float) -> Ending:
+    """ODE: every retried step from the state at ``t``, down to one of ``step`` [s], left D(L):
+    ``minima`` are the (5,) family minima where the last one ended. ``constraint_violation``
+    whatever the family (module doc); the run ends at the last state inside."""
+    fam = [FAMILIES[i] for i in range(5) if minima[i] <= barrier_floors(scenario)[i]]
+    return Ending(Outcome.CONSTRAINT_VIOLATION,
+                  f"{OUTSIDE}: a step of {step:.2g} s from t = {t:.6g} s took avoidance function(s) "
+                  f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)")  # fmt: skip
 
 
 def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
