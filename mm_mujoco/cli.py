@@ -265,8 +265,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
     if not args.speed > 0:
         raise _usage(f"--speed: must be > 0, got {args.speed}")
     result = view(_load(args), args.platform, duration=args.duration, speed=args.speed)
-    ending = f"{result.outcome} — {result.message}" if result.outcome else "still running"
-    print(f"view: {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s ({result.frames} frames)")
+    by_clock = result.closed_by == "duration"
+    closed = f"closed after --duration {args.duration:g} s" if by_clock else "window closed"
+    ending = f"{result.outcome} — {result.message}" if result.outcome else "the run had not ended"
+    print(f"view: {closed}; {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s "
+          f"({result.frames} frames)")  # fmt: skip
     return EXIT_OK
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ log = logging.getLogger(__name__)
 FRAME_S = 1.0 / 60.0  # wall time between viewer syncs
 SETTLE_S = 15.0  # re-aim the camera this long after opening (the viewer's loading resets it)
 MAX_STEP_WALL_S = 0.1  # at most this much wall time stepping per frame (no spiral when behind)
+CLOSE_WAIT_S = 60.0  # wait this long for the viewer's window thread to destroy the window
 ROUTE_RGBA = np.array([0.1, 0.45, 0.95, 0.9], dtype=np.float32)
 ROUTE_WIDTH = 0.06  # [m]
 KEY_SPACE, KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS = 32, 259, 61, 45  # GLFW key codes
@@ -39,13 +41,16 @@ class NoDisplayError(MmError):
 
 
 class ViewResult(NamedTuple):
-    """How a viewing session ended: the run's outcome (None while still going) and the clocks."""
+    """How a viewing session ended: the run's outcome (None while still going), the clocks, and
+    what closed the window: ``"duration"`` (``--duration`` elapsed) or ``"window"`` (its close
+    button, the window manager, or any other request to close it)."""
 
     outcome: str | None
     message: str
     sim_time: float  # [s] simulated
     wall_time: float  # [s]
     frames: int
+    closed_by: str = "window"
 
 
 @dataclass
@@ -137,14 +142,20 @@ def view(
     keys = _Keys(speed=speed)
     step = env.reset()
     policy(step.observation)  # compiles (or loads) the kernels before the clock starts
-    frames = 0
+    frames, closed_by = 0, "window"
+    before = set(threading.enumerate())
     # the scene fills the window; Tab / Shift+Tab show MuJoCo's side panels, as in its own viewer
-    with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
-                                      show_right_ui=False) as viewer:  # fmt: skip
+    viewer = mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
+                                          show_right_ui=False)  # fmt: skip
+    window_threads = [t for t in threading.enumerate() if t not in before]
+    try:
         opened = last = time.monotonic()
         sim_goal = 0.0
-        while viewer.is_running() and (duration is None or time.monotonic() - opened < duration):
+        while viewer.is_running():
             now = time.monotonic()
+            if duration is not None and now - opened >= duration:
+                closed_by = "duration"
+                break
             # the viewer's render thread resets the camera when it finishes loading, some time after
             # launch_passive returns: aim again whenever that happened within the first seconds
             reset = viewer.cam.type != mujoco.mjtCamera.mjCAMERA_FIXED
@@ -165,5 +176,23 @@ def view(
             viewer.sync()
             frames += 1
             time.sleep(max(0.0, FRAME_S - (time.monotonic() - now)))
+    finally:
+        viewer.close()
+        _wait_closed(window_threads)
     outcome = None if env.outcome is None else str(env.outcome)
-    return ViewResult(outcome, env.message, env.t, time.monotonic() - opened, frames)
+    return ViewResult(outcome, env.message, env.t, time.monotonic() - opened, frames, closed_by)
+
+
+def _wait_closed(threads: list[threading.Thread]) -> None:
+    """Wait until the viewer's window threads have destroyed the window and ended.
+
+    ``Handle.close`` only asks the render thread to stop. Returning before it has destroyed the
+    window frees the model and data it still draws, and the interpreter's exit then terminates
+    GLFW under it: a segmentation fault or an X error (GLXBadDrawable in X_GLXSwapBuffers) that
+    aborts or hangs the process.
+    """
+    deadline = time.monotonic() + CLOSE_WAIT_S
+    for thread in threads:
+        thread.join(max(0.0, deadline - time.monotonic()))
+    if any(thread.is_alive() for thread in threads):
+        log.warning("view: the viewer's window did not close within %.0f s", CLOSE_WAIT_S)

@@ -1,6 +1,9 @@
 """``mm-mujoco view`` as a person meets it: without a display one line and exit 2; under a virtual X
-display (Xvfb) a real window whose screenshot shows the scene, robot and obstacles."""
+display (Xvfb) a real window whose screenshot shows the scene, robot and obstacles, and that closes
+cleanly (exit 0, a last line saying so) at ``--duration`` and by its close button."""
 
+import ctypes
+import ctypes.util
 import os
 import shutil
 import subprocess
@@ -70,6 +73,90 @@ def _start_xvfb():
     return server, f":{number}"
 
 
+def _needs_xvfb():
+    if not shutil.which("Xvfb"):
+        pytest.skip("needs Xvfb (bash tools/setup-gl.sh installs it)")
+
+
+def _view(display, *args):
+    env = {**os.environ, "DISPLAY": display}
+    command = [sys.executable, "-m", "mm_mujoco", "view", *args]
+    return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _last_line(text):
+    lines = text.strip().splitlines()
+    return lines[-1] if lines else ""
+
+
+_ulong, _ptr = ctypes.c_ulong, ctypes.c_void_p
+
+
+class _ClientMessage(ctypes.Structure):  # Xlib's XClientMessageEvent
+    _fields_ = [("type", ctypes.c_int), ("serial", _ulong), ("send_event", ctypes.c_int), ("display", _ptr),
+                ("window", _ulong), ("message_type", _ulong), ("format", ctypes.c_int),
+                ("data", ctypes.c_long * 5)]  # fmt: skip
+
+
+class _Event(ctypes.Union):  # Xlib's XEvent: 24 longs
+    _fields_ = [("xclient", _ClientMessage), ("pad", ctypes.c_long * 24)]
+
+
+class _X11:
+    """Just enough of Xlib (ctypes) to find the viewer's window and ask it to close as a window
+    manager's close button does: a WM_PROTOCOLS client message carrying WM_DELETE_WINDOW."""
+
+    CLIENT_MESSAGE = 33
+    SIGNATURES = {
+        "XOpenDisplay": (_ptr, [ctypes.c_char_p]),
+        "XDefaultRootWindow": (_ulong, [_ptr]),
+        "XQueryTree": (ctypes.c_int, [_ptr, _ulong, ctypes.POINTER(_ulong), ctypes.POINTER(_ulong),
+                                      ctypes.POINTER(_ptr), ctypes.POINTER(ctypes.c_uint)]),
+        "XFetchName": (ctypes.c_int, [_ptr, _ulong, ctypes.POINTER(_ptr)]),
+        "XInternAtom": (_ulong, [_ptr, ctypes.c_char_p, ctypes.c_int]),
+        "XSendEvent": (ctypes.c_int, [_ptr, _ulong, ctypes.c_int, ctypes.c_long, _ptr]),
+        "XFlush": (ctypes.c_int, [_ptr]),
+        "XFree": (ctypes.c_int, [_ptr]),
+        "XCloseDisplay": (ctypes.c_int, [_ptr]),
+    }  # fmt: skip
+
+    def __init__(self, display):
+        self.x = ctypes.CDLL(ctypes.util.find_library("X11"))
+        for name, (res, args) in self.SIGNATURES.items():
+            getattr(self.x, name).restype, getattr(self.x, name).argtypes = res, args
+        self.dpy = self.x.XOpenDisplay(display.encode())
+        assert self.dpy, f"cannot open {display}"
+
+    def windows(self, prefix):
+        """Top-level windows whose name starts with ``prefix``."""
+        root, parent, children, count = _ulong(), _ulong(), _ptr(), ctypes.c_uint()
+        self.x.XQueryTree(self.dpy, self.x.XDefaultRootWindow(self.dpy), root, parent, children, count)
+        ids = list(ctypes.cast(children, ctypes.POINTER(_ulong))[: count.value]) if count.value else []
+        if children:
+            self.x.XFree(children)
+        found = []
+        for window in ids:
+            name = _ptr()
+            if self.x.XFetchName(self.dpy, window, name) and name:
+                if ctypes.string_at(name).decode(errors="replace").startswith(prefix):
+                    found.append(window)
+                self.x.XFree(name)
+        return found
+
+    def close(self, window):
+        """What a window manager's close button sends."""
+        event = _Event()
+        atom = self.x.XInternAtom
+        event.xclient = _ClientMessage(type=self.CLIENT_MESSAGE, window=window, format=32,
+                                       message_type=atom(self.dpy, b"WM_PROTOCOLS", 0))  # fmt: skip
+        event.xclient.data[0] = atom(self.dpy, b"WM_DELETE_WINDOW", 0)
+        self.x.XSendEvent(self.dpy, window, 0, 0, ctypes.byref(event))
+        self.x.XFlush(self.dpy)
+
+    def disconnect(self):
+        self.x.XCloseDisplay(self.dpy)
+
+
 def _like(rgb, colour, tol=0.05):
     """Pixels of the hue of a material colour (chromaticity within ``tol``), lit or shaded."""
     total = rgb.sum(axis=-1, keepdims=True)
@@ -136,3 +223,49 @@ def test_the_route_is_drawn_through_every_waypoint():
     _draw_route(scene, route_points(fake), sc.initial_state, 0.05)
     assert scene.ngeom == 3  # start → w1 → w2 → w3
     np.testing.assert_allclose(scene.geoms[2].pos[:2], (waypoints[1] + waypoints[2]) / 2)
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_duration_closes_the_viewer_with_exit_0_and_says_so_every_time():
+    """On main 4 of 9 such runs ended with a segmentation fault (exit 139), one hung after an X error,
+    and the last line said "still running"."""
+    _needs_xvfb()
+    server, display = _start_xvfb()
+    try:
+        for _ in range(5):
+            viewer = _view(display, "--duration", "3")
+            out, err = viewer.communicate(timeout=300)
+            assert viewer.returncode == 0, f"exit {viewer.returncode}: {err[-500:]}"
+            assert _last_line(out).startswith("view: closed after --duration 3 s;"), out
+    finally:
+        server.kill()
+        server.wait(timeout=30)
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_the_close_button_ends_the_viewer_with_exit_0_and_says_so():
+    _needs_xvfb()
+    server, display = _start_xvfb()
+    x11 = _X11(display)
+    viewer = _view(display, "--duration", "600")
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and viewer.poll() is None and not x11.windows("MuJoCo"):
+            time.sleep(1)
+        windows = x11.windows("MuJoCo")
+        assert windows, "the viewer opened no window"
+        time.sleep(3)  # let it draw and run a little
+        x11.close(windows[0])
+        out, err = viewer.communicate(timeout=120)
+        assert viewer.returncode == 0, f"exit {viewer.returncode}: {err[-500:]}"
+        assert _last_line(out).startswith("view: window closed;"), out
+        assert not x11.windows("MuJoCo")
+    finally:
+        if viewer.poll() is None:
+            viewer.kill()
+            viewer.communicate(timeout=30)
+        x11.disconnect()
+        server.kill()
+        server.wait(timeout=30)
