@@ -7,6 +7,7 @@ key ``provenance``, so a result read months later says which code and which libr
 from __future__ import annotations
 
 import functools
+import hashlib
 import platform
 import subprocess
 import sys
@@ -28,6 +29,38 @@ def _version(distribution: str) -> str | None:
 def dependency_versions() -> dict[str, str | None]:
     """Installed versions of :data:`DEPENDENCIES` (None for one that is missing)."""
     return {name: _version(name) for name in DEPENDENCIES}
+
+
+def _cpu() -> tuple[str, str]:
+    """The CPU's model name and its feature flags (Linux: /proc/cpuinfo; elsewhere
+    ``platform.processor()`` and no flags)."""
+    model, flags = platform.processor(), ""
+    try:
+        info = Path("/proc/cpuinfo").read_text(errors="replace").splitlines()
+    except OSError:
+        info = []
+    for line in info:
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and value.strip():
+            model = value.strip()
+        elif key.strip() in ("flags", "Features") and not flags:
+            flags = " ".join(sorted(value.split()))
+    return model, flags
+
+
+@functools.cache
+def machine_fingerprint() -> dict[str, str | None]:
+    """What decides the last bits of a float result besides the code: CPU model and the hash of its
+    feature flags (SIMD paths: AVX2, AVX-512, ...), architecture, Python and :data:`DEPENDENCIES`.
+    Two machines with the same fingerprint give bit-identical runs; others may differ in rounding."""
+    model, flags = _cpu()
+    return {
+        "cpu": model,
+        "cpu_flags_sha256": hashlib.sha256(flags.encode()).hexdigest()[:16],
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        **dependency_versions(),
+    }
 
 
 def package_version() -> str:

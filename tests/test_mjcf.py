@@ -1,6 +1,7 @@
 """The MJCF generator: compiles and steps for every n, geometry matches the scenario, models/ fresh."""
 
 import math
+import re
 from pathlib import Path
 
 import mujoco
@@ -207,6 +208,29 @@ def test_arm_plane_too_low_for_the_chassis_is_a_config_error():
         mjcf.build_model(sc)
 
 
+_NUMBER = re.compile(r"(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)")
+# models/ is written with 17 significant digits, and the vertices and quaternions come from sin/cos,
+# whose last bit depends on the CPU's SIMD path (numpy) and libm's variant: numbers match to this.
+MODEL_RTOL = 1e-12
+
+
+def _same_model_text(a: str, b: str) -> bool:
+    """The same MJCF text up to the last bits of its numbers."""
+    parts_a, parts_b = _NUMBER.split(a), _NUMBER.split(b)
+    if len(parts_a) != len(parts_b) or parts_a[0::2] != parts_b[0::2]:
+        return False
+    return bool(np.allclose(np.array(parts_a[1::2], float), np.array(parts_b[1::2], float), rtol=MODEL_RTOL,
+                            atol=1e-15))  # fmt: skip
+
+
+def test_model_text_comparison_allows_rounding_and_nothing_more():
+    text = '<geom pos="0.77831511428327782 0 2" name="link0"/>'
+    assert _same_model_text(text, text.replace("27782", "27793"))  # ~1e-16: another CPU's rounding
+    assert not _same_model_text(text, text.replace("0.778315", "0.778316"))  # a change
+    assert not _same_model_text(text, text.replace("link0", "link1"))
+    assert not _same_model_text(text, text.replace('name="link0"', 'name="link0" rgba="1 0 0 1"'))
+
+
 def test_models_directory_is_up_to_date():
     """models/ must equal the generator's output (run models/regenerate.py after changes)."""
     expected = mjcf.bundled_model_files()
@@ -214,6 +238,6 @@ def test_models_directory_is_up_to_date():
     assert present == set(expected), "models/ is stale: run models/regenerate.py"
     for filename, (config, platform) in expected.items():
         scenario = mm.load_scenario(mm.config.bundled_config_path(config))
-        assert (MODELS / filename).read_text() == mjcf.model_xml(scenario, platform), (
+        assert _same_model_text((MODELS / filename).read_text(), mjcf.model_xml(scenario, platform)), (
             f"models/{filename} is stale: run models/regenerate.py"
         )

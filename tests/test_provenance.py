@@ -61,3 +61,11 @@ def test_library_code_does_not_print():
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print":
                 offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert not offenders, offenders
+
+
+def test_the_machine_fingerprint_names_cpu_and_libraries():
+    from mm_mujoco.provenance import machine_fingerprint
+
+    fingerprint = machine_fingerprint()
+    assert {"cpu", "cpu_flags_sha256", "machine", "python", *DEPENDENCIES} <= set(fingerprint)
+    assert fingerprint["numpy"] == metadata.version("numpy") and len(fingerprint["cpu_flags_sha256"]) == 16
