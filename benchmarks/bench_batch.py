@@ -17,8 +17,8 @@ import threading
 import time
 from pathlib import Path
 
-from mm_mujoco.batch import read_rows, run_batch
-from mm_mujoco.config import bundled_config_path
+from mm_mujoco.batch.runner import read_rows, run_batch
+from mm_mujoco.config.load import bundled_config_path
 
 TINY = {
     "workspace": {"width": 20.0, "height": 20.0},
@@ -49,7 +49,8 @@ def simulated_wall(out: Path) -> float:
 
 def _cpu_work(_: int) -> float:
     """A fixed CPU-bound job (one ODE paper run) and its own duration [s]."""
-    from mm_mujoco import load_scenario, ode
+    from mm_mujoco import load_scenario
+    from mm_mujoco.ode import backend as ode
 
     scenario = load_scenario(bundled_config_path("paper_3mm.yaml"))
     start = time.perf_counter()

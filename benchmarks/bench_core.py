@@ -16,7 +16,8 @@ import numpy as np
 from numba import njit
 
 import mm_mujoco as mm
-from mm_mujoco import controller, ode
+from mm_mujoco.lbcs import controller
+from mm_mujoco.ode import backend as ode
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.robot_models.car import _car_control_kernel
 from mm_mujoco.scenario import scenario_to_dict
@@ -118,7 +119,7 @@ def main() -> None:
 
     import mujoco
 
-    from mm_mujoco.mjcf import build_model
+    from mm_mujoco.sim.mjcf import build_model
 
     model = mujoco.MjModel.from_xml_string(build_model(sc, "wheeled").to_xml_string(), {})
     data = mujoco.MjData(model)

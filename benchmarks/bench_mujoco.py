@@ -25,8 +25,8 @@ from bench_core import car_twin
 from numba import njit
 
 import mm_mujoco as mm
-from mm_mujoco import mjlib
-from mm_mujoco import mujoco_backend as mb
+from mm_mujoco.sim import backend as mb
+from mm_mujoco.sim import mjlib
 
 
 @njit(cache=True)

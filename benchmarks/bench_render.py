@@ -6,7 +6,7 @@ so the verdict uses medians of paired ratios):
 
 1. ceiling  N identical CPU-bound processes (a fixed pure-Python loop) against one alone:
             C = N × t(one alone) / t(N together), the most any N-process speed-up can reach here;
-2. 1 worker  :func:`mm_mujoco.render.render_run` with ``workers=1`` in a worker process
+2. 1 worker  :func:`mm_mujoco.render.video.render_run` with ``workers=1`` in a worker process
             (``LP_NUM_THREADS=1``, as each of N workers runs): frames per second while streaming
             (drawing, read-back, transfer, H.264 encoding until the mp4 is closed);
 3. N workers the same with ``workers=N``, frames bit-identical (checked here on the decoded video).
@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 import mm_mujoco as mm  # sets MUJOCO_GL=egl before mujoco is imported
-from mm_mujoco import render
-from mm_mujoco.render_frames import available_cores
+from mm_mujoco.render import video as render
+from mm_mujoco.render.frames import available_cores
 
 TARGET = 0.9
 _LOOP = 6_000_000  # iterations of the ceiling's CPU-bound job (~0.5–1 s on one core)
@@ -59,8 +59,8 @@ def ceiling(n: int, pool: multiprocessing.pool.Pool) -> float:
 
 def short_run(t_max: float):
     """(Run, model) of the paper scenario in MuJoCo, cut at ``t_max`` [s]."""
-    from mm_mujoco.mjcf import compile_model
-    from mm_mujoco.mujoco_backend import simulate
+    from mm_mujoco.sim.backend import simulate
+    from mm_mujoco.sim.mjcf import compile_model
 
     scenario = mm.load_scenario(overrides=[("sim.t_max", t_max)])
     return simulate(scenario), compile_model(scenario)

@@ -9,8 +9,8 @@ import argparse
 import sys
 
 from mm_mujoco import load_scenario
-from mm_mujoco.env import MobileManipulatorEnv
-from mm_mujoco.policies import LbcsPolicy, ProportionalPolicy, RandomPolicy
+from mm_mujoco.envs.env import MobileManipulatorEnv
+from mm_mujoco.envs.policies import LbcsPolicy, ProportionalPolicy, RandomPolicy
 
 
 def evaluate(env, policy):

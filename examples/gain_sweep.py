@@ -10,8 +10,8 @@ import argparse
 import sys
 
 from mm_mujoco import load_scenario
-from mm_mujoco.env import MobileManipulatorEnv
-from mm_mujoco.policies import LbcsPolicy
+from mm_mujoco.envs.env import MobileManipulatorEnv
+from mm_mujoco.envs.policies import LbcsPolicy
 
 
 def sweep(config, deltas, backend="ode", platform="wheeled", t_max=None):

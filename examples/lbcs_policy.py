@@ -11,8 +11,8 @@ import sys
 import time
 
 from mm_mujoco import api, load_scenario
-from mm_mujoco.env import MobileManipulatorEnv
-from mm_mujoco.policies import LbcsPolicy
+from mm_mujoco.envs.env import MobileManipulatorEnv
+from mm_mujoco.envs.policies import LbcsPolicy
 
 
 def run_episode(env, policy):

@@ -16,10 +16,11 @@ if _gl.strip().lower() not in _GL_KNOWN:
     finally:
         _os.environ["MUJOCO_GL"] = _gl
 
-from .config import load_scenario, save_scenario  # noqa: E402
-from .errors import ConfigError, DomainError, MmError, PlacementError, RenderError  # noqa: E402
-from .results import Run, load_run  # noqa: E402
-from .scenario import Scenario  # noqa: E402
+from mm_mujoco.api import load_run  # noqa: E402
+from mm_mujoco.config.load import load_scenario, save_scenario  # noqa: E402
+from mm_mujoco.errors import ConfigError, DomainError, MmError, PlacementError, RenderError  # noqa: E402
+from mm_mujoco.runs.results import Run  # noqa: E402
+from mm_mujoco.scenario import Scenario  # noqa: E402
 
 __version__ = "0.1.0"
 

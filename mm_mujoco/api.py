@@ -6,44 +6,124 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .config import save_scenario
-from .errors import ConfigError
-from .results import Run, write_run
-from .rundir import RunDir
-from .scenario import Scenario
+from mm_mujoco.config.load import save_scenario
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.registry import Registry
+from mm_mujoco.runs.results import Recording, Run, write_run
+from mm_mujoco.runs.results import load_run as read_run
+from mm_mujoco.runs.rundir import RunDir
+from mm_mujoco.scenario import Scenario
 
 if TYPE_CHECKING:
-    from .video_options import VideoOptions
+    from typing import TypeAlias
 
-BACKENDS = ("ode", "mujoco")
+    from mm_mujoco.render.options import VideoOptions
+    from mm_mujoco.sim.platforms import Platform
+
+    #: a platform object, its name, or None for the scenario's ``mujoco.platform``
+    PlatformChoice: TypeAlias = "Platform | str | None"
+
+class Backend:
+    """One way to run a scenario (``--backend``): its name, how it simulates, what it writes beside
+    the run and how it reads its own recording back."""
+
+    name: str = ""
+    #: whether a video can be rendered from its runs (it records the MuJoCo state)
+    has_video: bool = False
+
+    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
+                 progress: Callable[[float], None] | None = None,
+                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+        raise NotImplementedError
+
+    def prepare(self, scenario: Scenario, out: Path, platform: PlatformChoice = None) -> None:
+        """Write what the run folder holds before the run (nothing by default)."""
+
+    def read_recording(self, arrays: dict[str, Any], summary: dict[str, Any]) -> Recording | None:
+        """The backend's own recording of a loaded run (None: it has none)."""
+        return None
+
+
+class OdeBackend(Backend):
+    """The ideal model, system (2), by a stiff solver."""
+
+    name = "ode"
+
+    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
+                 progress: Callable[[float], None] | None = None,
+                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+        from mm_mujoco.ode.backend import simulate
+
+        return simulate(scenario, progress=progress)
+
+
+class MujocoBackend(Backend):
+    """MuJoCo physics on a platform (``mujoco.platform``)."""
+
+    name = "mujoco"
+    has_video = True
+
+    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
+                 progress: Callable[[float], None] | None = None,
+                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+        from mm_mujoco.sim.backend import simulate
+
+        return simulate(scenario, platform=platform, progress=progress, on_sample=on_sample)
+
+    def prepare(self, scenario: Scenario, out: Path, platform: PlatformChoice = None) -> None:
+        from mm_mujoco.sim.backend import write_model_xml
+
+        write_model_xml(scenario, out / "model.xml", platform=platform)  # compiles: fails before the run
+
+    def read_recording(self, arrays: dict[str, Any], summary: dict[str, Any]) -> Recording | None:
+        from mm_mujoco.sim.recording import MujocoRecording
+
+        return MujocoRecording.from_saved(arrays, summary)
+
+
+BACKENDS: Registry[Backend] = Registry("backend", [OdeBackend(), MujocoBackend()])
+
+
+def check_names(scenario: Scenario) -> Scenario:
+    """Resolve the names a scenario carries that config leaves to the layers above it (the MuJoCo
+    platform), so a bad one is refused before any work: a ConfigError naming the field."""
+    from mm_mujoco.sim.platforms import get_platform
+
+    get_platform(scenario.mujoco.platform)
+    return scenario
+
+
+def load_run(run_dir: str | Path) -> Run:
+    """Read a run folder back into a :class:`Run`, with its backend's recording."""
+    import json
+
+    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    backend = BACKENDS.get(summary.get("backend"), "summary.json: backend")
+    return read_run(run_dir, backend.read_recording)
 
 
 def simulate(
     scenario: Scenario,
-    backend: str = "ode",
+    backend: str | Backend = "ode",
     *,
-    platform: str | None = None,
+    platform: PlatformChoice = None,
     progress: Callable[[float], None] | None = None,
     on_sample: Callable[..., None] | None = None,
 ) -> Run:
     """Run one backend on a resolved scenario and return the in-memory Run (nothing written)."""
-    if backend == "ode":
-        from .ode import simulate as ode_simulate
+    return _backend(backend).simulate(scenario, platform=platform, progress=progress, on_sample=on_sample)
 
-        return ode_simulate(scenario, progress=progress)
-    if backend == "mujoco":
-        from .mujoco_backend import simulate as mj_simulate
 
-        return mj_simulate(scenario, platform=platform, progress=progress, on_sample=on_sample)
-    raise ValueError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+def _backend(backend: str | Backend) -> Backend:
+    return backend if isinstance(backend, Backend) else BACKENDS.get(backend)
 
 
 def execute(
     scenario: Scenario,
     out_dir: str | Path,
     *,
-    backend: str = "ode",
-    platform: str | None = None,
+    backend: str | Backend = "ode",
+    platform: PlatformChoice = None,
     video: VideoOptions | Mapping[str, Any] | None = None,
     figures: bool = True,
     progress: Callable[[float], None] | None = None,
@@ -52,21 +132,21 @@ def execute(
     """Run a scenario into the run folder ``out_dir``: scenario.yaml, trajectory.npz,
     summary.json, figures/ (and model.xml, video.mp4 for the MuJoCo backend when asked).
 
-    One transaction (:class:`~mm_mujoco.rundir.RunDir`): the folder is locked, every file is
+    One transaction (:class:`~mm_mujoco.runs.rundir.RunDir`): the folder is locked, every file is
     staged beside it, and the folder is replaced whole once the run has ended with a recorded
     outcome; on any exception or interrupt it is left as it was.
 
-    ``video`` is a :class:`~mm_mujoco.video_options.VideoOptions` (or a mapping of its keywords:
+    ``video`` is a :class:`~mm_mujoco.render.options.VideoOptions` (or a mapping of its keywords:
     camera, size, fps, speed, trail, discs, …), checked before anything is written; None for no
     video. ``render_progress`` is told the frames done.
 
     Raises:
         RunDirError: ``out_dir`` is in use by another run, a file, a non-run folder or read-only.
     """
-    if video is not None and backend != "mujoco":
+    if video is not None and not _backend(backend).has_video:
         raise ConfigError("video: needs backend='mujoco'")
     if video is not None:
-        from .video_options import resolve_options
+        from mm_mujoco.render.options import resolve_options
 
         video = resolve_options(video)
     with RunDir(out_dir) as run_dir:
@@ -75,19 +155,16 @@ def execute(
     return run
 
 
-def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str | None = None,
+def run_into(out: Path, scenario: Scenario, backend: str | Backend = "ode", platform: PlatformChoice = None,
              video: VideoOptions | Mapping[str, Any] | None = None, figures: bool = True,
              progress: Callable[[float], None] | None = None,
              render_progress: Any = None) -> Run:  # fmt: skip
     """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir)."""
     save_scenario(scenario, out / "scenario.yaml")
-    if backend == "mujoco":
-        from .mujoco_backend import write_model_xml
-
-        write_model_xml(scenario, out / "model.xml", platform=platform)  # compiles: fails before the run
+    _backend(backend).prepare(scenario, out, platform)
     if video is not None:
-        from .render import simulate_with_video
-        from .video_options import resolve_options
+        from mm_mujoco.render.options import resolve_options
+        from mm_mujoco.render.video import simulate_with_video
 
         options = resolve_options(video)
         run = simulate_with_video(scenario, out, platform=platform, progress=progress,
@@ -96,10 +173,10 @@ def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str 
         run = simulate(scenario, backend, platform=platform, progress=progress)
     write_run(run, out)
     if figures:
-        from .plots import run_figures
+        from mm_mujoco.report.plots import run_figures
 
         run_figures(run, out / "figures")
-    from .html_report import write_index
+    from mm_mujoco.report.html import write_index
 
     write_index(out)  # index.html: the outcome, video and figures of the folder at a glance
     return run

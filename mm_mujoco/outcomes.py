@@ -25,9 +25,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .potentials import FAMILIES
-from .robot_models import model_of
-from .scenario import Scenario
+from mm_mujoco.lbcs.potentials import FAMILIES
+from mm_mujoco.robot_models import model_of
+from mm_mujoco.scenario import Scenario
 
 
 class Outcome(StrEnum):

@@ -1,6 +1,6 @@
 """The immutable, fully resolved scenario that every backend, plot and comparison takes.
 
-Only :mod:`mm_mujoco.config` builds one (from YAML); :func:`scenario_to_dict` writes it back so that
+Only :mod:`mm_mujoco.config.load` builds one (from YAML); :func:`scenario_to_dict` writes it back so that
 the written ``scenario.yaml`` reproduces the run bit for bit.
 """
 
@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import ConfigError
+from mm_mujoco.errors import ConfigError
 
 
 class ControlParams(NamedTuple):
@@ -214,7 +214,7 @@ class Scenario:
     @property
     def radii(self) -> np.ndarray:
         """(n+1,) protective radii r0..rn [m] (paper Sec. III-B)."""
-        from .kinematics import protective_radii
+        from mm_mujoco.lbcs.kinematics import protective_radii
 
         return protective_radii(self.lengths, self.platform_width, self.eps1, self.eps2, self.eps3)
 

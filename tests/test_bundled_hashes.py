@@ -12,7 +12,7 @@ import pytest
 
 import mm_mujoco as mm
 from mm_mujoco import api
-from mm_mujoco.config import bundled_config_path
+from mm_mujoco.config.load import bundled_config_path
 
 ODE_HASHES = {
     "paper_3mm": "b0a257f4dac75ce265b7887e82368fa713a09f09352363d3def27ac621a5dd7d",

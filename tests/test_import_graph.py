@@ -37,7 +37,9 @@ def import_graph() -> dict[str, set[str]]:
                 targets = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom):
                 base = node.module if node.level == 0 else _resolve(name, is_package, node.level, node.module)
-                targets = [base] + [f"{base}.{alias.name}" for alias in node.names]
+                # `from pkg import submodule` imports the submodule, not the package's own names
+                members = [f"{base}.{alias.name}" for alias in node.names]
+                targets = members if all(m in modules for m in members) else [base] + members
             for target in targets:
                 while target and target not in modules:
                     target = target.rpartition(".")[0]
@@ -77,7 +79,7 @@ def test_the_cycle_finder_finds_a_planted_cycle():
 
 def test_the_graph_sees_lazy_imports():
     graph = import_graph()
-    assert "mm_mujoco.results" in graph["mm_mujoco.ode"]
+    assert "mm_mujoco.runs.results" in graph["mm_mujoco.ode.backend"]
     assert graph["mm_mujoco.cli"]  # the CLI imports its verbs lazily
 
 

@@ -6,12 +6,13 @@ import pytest
 import yaml
 
 import mm_mujoco as mm
-from mm_mujoco import mujoco_backend, outcomes
-from mm_mujoco.config import bundled_config_path
-from mm_mujoco.controller import _control_kernel
-from mm_mujoco.env import MobileManipulatorEnv
-from mm_mujoco.ode import simulate
-from mm_mujoco.policies import LbcsPolicy
+from mm_mujoco import outcomes
+from mm_mujoco.config.load import bundled_config_path
+from mm_mujoco.envs.env import MobileManipulatorEnv
+from mm_mujoco.envs.policies import LbcsPolicy
+from mm_mujoco.lbcs.controller import _control_kernel
+from mm_mujoco.ode.backend import simulate
+from mm_mujoco.sim import backend as mujoco_backend
 
 
 @pytest.mark.parametrize(

@@ -3,12 +3,11 @@
 import json
 
 import numpy as np
+from helpers import chain_config
 
 import mm_mujoco as mm
 from mm_mujoco import outcomes
 from mm_mujoco.outcomes import Outcome
-
-from conftest import chain_config
 
 
 def test_outcomes_are_plain_strings_in_text_and_json():

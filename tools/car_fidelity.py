@@ -5,7 +5,7 @@
 
 Pairs the runs of the two folders by ``obstacles.random.seed`` (each run's ``batch_row.json``),
 counts the seeds with the same outcome, and where both arrive measures the end-effector paths'
-Fréchet distance as the comparison does (:func:`mm_mujoco.metrics.path_distances`: both paths
+Fréchet distance as the comparison does (:func:`mm_mujoco.fidelity.metrics.path_distances`: both paths
 resampled by arc length). ``--outcome SEED=OUTCOME`` replaces an ODE row's outcome (a run that
 the batch's wall limit stopped, ``timeout_wall``, and was measured again without it). Prints a
 markdown report; ``--exceptions DIR`` writes the full comparison (``fidelity.md``) of every seed
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mm_mujoco import metrics
-from mm_mujoco.compare import write_comparison
-from mm_mujoco.results import load_run
+from mm_mujoco.fidelity import metrics
+from mm_mujoco.fidelity.compare import write_comparison
+from mm_mujoco.runs.results import load_run
 
 
 def rows_by_seed(folder: Path) -> dict[int, tuple[dict, Path]]:

@@ -10,7 +10,8 @@ import argparse
 import matplotlib
 
 import mm_mujoco as mm
-from mm_mujoco import ode, plots
+from mm_mujoco.ode import backend as ode
+from mm_mujoco.report import plots
 
 
 def main() -> None:
@@ -18,7 +19,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="docs/guided_vs_faithful.png")
     args = parser.parse_args()
-    config = mm.config.bundled_config_path("paper_guided.yaml")
+    config = mm.config.load.bundled_config_path("paper_guided.yaml")
     runs = [ode.simulate(mm.load_scenario(config, seed=args.seed, overrides=[("guidance.mode", mode)]))
             for mode in ("none", "route")]  # fmt: skip
     titles = [f"faithful LbCS (guidance: none), seed {args.seed}", f"guided LbCS (guidance: route), seed {args.seed}"]

@@ -6,25 +6,21 @@
 
 from __future__ import annotations
 
-from types import MappingProxyType
+from mm_mujoco.guidance.base import GuidanceMode
+from mm_mujoco.guidance.modes import NoGuidance, RouteGuidance
+from mm_mujoco.registry import Registry
 
-from .base import GuidanceMode
-from .modes import NoGuidance, RouteGuidance
-
-MODES = MappingProxyType({mode.name: mode for mode in (NoGuidance(), RouteGuidance())})
+MODES: Registry[GuidanceMode] = Registry("guidance.mode", [NoGuidance(), RouteGuidance()])
 
 
 def mode_names() -> tuple[str, ...]:
     """The accepted ``guidance.mode`` values."""
-    return tuple(MODES)
+    return MODES.names()
 
 
 def get_mode(name: str) -> GuidanceMode:
-    """The mode object for ``guidance.mode`` (KeyError names the mode and the choices)."""
-    try:
-        return MODES[name]
-    except KeyError:
-        raise KeyError(f"guidance.mode: {name!r} is not one of {', '.join(MODES)}") from None
+    """The mode object for ``guidance.mode`` (a ConfigError names the mode and the choices)."""
+    return MODES.get(name)
 
 
 __all__ = ["MODES", "GuidanceMode", "get_mode", "mode_names"]

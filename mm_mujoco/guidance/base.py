@@ -7,7 +7,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ..scenario import GuidanceSettings, Scenario
+from mm_mujoco.scenario import GuidanceSettings, Scenario
 
 
 class GuidanceMode(ABC):

@@ -27,13 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import outcomes
-from ..kinematics import body_centres
-from ..outcomes import Ending, Outcome
-from ..robot_models import model_of
-from ..scenario import Scenario
-from . import get_mode
-from .planner import Clearance, clearance, min_clearance_along, polyline_length
+from mm_mujoco import outcomes
+from mm_mujoco.guidance import get_mode
+from mm_mujoco.guidance.planner import Clearance, clearance, min_clearance_along, polyline_length
+from mm_mujoco.lbcs.kinematics import body_centres
+from mm_mujoco.outcomes import Ending, Outcome
+from mm_mujoco.robot_models import model_of
+from mm_mujoco.scenario import Scenario
 
 # [m] an intermediate leg makes progress when |ee − p_j| falls this far below its lowest so far
 PROGRESS_TOL = 0.05

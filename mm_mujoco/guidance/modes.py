@@ -7,9 +7,9 @@ import dataclasses
 
 import numpy as np
 
-from ..scenario import GuidanceSettings, Scenario
-from .base import GuidanceMode
-from .planner import plan_route
+from mm_mujoco.guidance.base import GuidanceMode
+from mm_mujoco.guidance.planner import plan_route
+from mm_mujoco.scenario import GuidanceSettings, Scenario
 
 
 class NoGuidance(GuidanceMode):

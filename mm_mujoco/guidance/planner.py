@@ -22,8 +22,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..errors import ConfigError
-from ..scenario import GuidanceSettings, Scenario
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.scenario import GuidanceSettings, Scenario
 
 # Cost of a cell: 1 + CLEAR_WEIGHT (R/d)² outside the inflation radius R (so a route keeps
 # clear of obstacles when the detour is short), INFLATION_COST and more inside it.

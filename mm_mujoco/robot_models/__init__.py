@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from .base import ControlOutput, RobotModel
-from .car import CarModel
-from .domain import check_initial_domain, domain_violations
-from .paper import PaperModel
-from .registry import MODELS, get_model, model_names, model_of
+from mm_mujoco.robot_models.base import ControlOutput, RobotModel
+from mm_mujoco.robot_models.car import CarModel
+from mm_mujoco.robot_models.domain import check_initial_domain, domain_violations
+from mm_mujoco.robot_models.paper import PaperModel
+from mm_mujoco.robot_models.registry import MODELS, get_model, model_names, model_of
 
 __all__ = [
     "MODELS",

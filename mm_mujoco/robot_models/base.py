@@ -15,8 +15,8 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from ..controller import ControlOutput
-from ..scenario import ControlParams, Scenario
+from mm_mujoco.lbcs.controller import ControlOutput
+from mm_mujoco.scenario import ControlParams, Scenario
 
 
 class RobotModel(ABC):

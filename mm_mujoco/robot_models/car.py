@@ -32,12 +32,18 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..kinematics import input_matrix
-from ..potentials import FAMILIES, _avoidance_kernel, _lyapunov_kernel, family_minima_kernel_args, minima_of
-from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
-from .base import RobotModel
-from .loop import register_loop_kernels
-from .paper import PaperModel, theta_names
+from mm_mujoco.lbcs.kinematics import input_matrix
+from mm_mujoco.lbcs.potentials import (
+    FAMILIES,
+    _avoidance_kernel,
+    _lyapunov_kernel,
+    family_minima_kernel_args,
+    minima_of,
+)
+from mm_mujoco.robot_models.base import RobotModel
+from mm_mujoco.robot_models.loop import register_loop_kernels
+from mm_mujoco.robot_models.paper import PaperModel, theta_names
+from mm_mujoco.scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 
 TARGET_AT = ControlParams._fields.index("target")
 _NO_OMEGA0 = ("beta", "nu_max", "delta")  # the per-speed arrays that lose their ω0 entry

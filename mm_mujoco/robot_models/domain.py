@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DomainError
-from ..potentials import body_name
-from ..scenario import Scenario
-from .registry import get_model
+from mm_mujoco.errors import DomainError
+from mm_mujoco.lbcs.potentials import body_name
+from mm_mujoco.robot_models.registry import get_model
+from mm_mujoco.scenario import Scenario
 
 
 def domain_violations(scenario: Scenario, state: np.ndarray) -> list[str]:

@@ -1,7 +1,7 @@
-"""A robot model's hooks in the compiled MuJoCo loop (:mod:`mm_mujoco.mujoco_kernel`).
+"""A robot model's hooks in the compiled MuJoCo loop (:mod:`mm_mujoco.sim.kernel`).
 
 The loop is one numba function for every model, as for every platform
-(:mod:`mm_mujoco.platforms.base`): it calls the hooks below, which numba resolves at compile time
+(:mod:`mm_mujoco.sim.platforms.base`): it calls the hooks below, which numba resolves at compile time
 by the type of the model's loop tuple (:meth:`~mm_mujoco.robot_models.base.RobotModel.loop_model`).
 A model registers its hooks with :func:`register_loop_kernels`:
 
@@ -16,7 +16,7 @@ A model registers its hooks with :func:`register_loop_kernels`:
   in place, from what :func:`remember` kept;
 * ``avoidance(mk, state, avoid_args)`` → the five families' avoidance values.
 
-After editing a hook, delete the ``*.nbi``/``*.nbc`` cache files of :mod:`mm_mujoco.mujoco_kernel`.
+After editing a hook, delete the ``*.nbi``/``*.nbc`` cache files of :mod:`mm_mujoco.sim.kernel`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from typing import Any
 
 from numba.extending import overload
 
-from ..kernel_hooks import HookTable
+from mm_mujoco.robot_models.kernel_hooks import HookTable
 
 _HOOKS = HookTable("loop kernels", ("read_speeds", "control", "bounds", "remember", "advance", "avoidance"))
 

@@ -1,6 +1,6 @@
 """The paper's model (Sec. II): q = (x, y, θ0..θn), ν = (v0, ω0..ωn), an independent yaw rate ω0.
 
-A thin wrapper over today's kernels in :mod:`mm_mujoco.controller` and :mod:`mm_mujoco.potentials`:
+A thin wrapper over today's kernels in :mod:`mm_mujoco.lbcs.controller` and :mod:`mm_mujoco.lbcs.potentials`:
 the same compiled functions on the same arguments, so runs are bit-for-bit unchanged.
 """
 
@@ -12,11 +12,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import controller, potentials
-from ..kinematics import input_matrix
-from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
-from .base import RobotModel
-from .loop import register_loop_kernels
+from mm_mujoco.lbcs import controller, potentials
+from mm_mujoco.lbcs.kinematics import input_matrix
+from mm_mujoco.robot_models.base import RobotModel
+from mm_mujoco.robot_models.loop import register_loop_kernels
+from mm_mujoco.scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 
 
 def theta_names(n: int) -> tuple[str, ...]:

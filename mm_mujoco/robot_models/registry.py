@@ -2,30 +2,25 @@
 
 from __future__ import annotations
 
-from types import MappingProxyType
+from mm_mujoco.registry import Registry
+from mm_mujoco.robot_models.base import RobotModel
+from mm_mujoco.robot_models.car import CarModel
+from mm_mujoco.robot_models.paper import PaperModel
+from mm_mujoco.scenario import Scenario
 
-from ..errors import ConfigError
-from ..scenario import Scenario
-from .base import RobotModel
-from .car import CarModel
-from .paper import PaperModel
-
-MODELS = MappingProxyType({m.name: m() for m in (PaperModel, CarModel)})
+MODELS: Registry[RobotModel] = Registry("robot.model", [PaperModel(), CarModel()])
 
 
 def model_names() -> tuple[str, ...]:
     """The valid ``robot.model`` values, the default first."""
-    return tuple(MODELS)
+    return MODELS.names()
 
 
 def get_model(name: str) -> RobotModel:
     """The model object registered under ``name`` (``robot.model``)."""
-    try:
-        return MODELS[name]
-    except KeyError:
-        raise ConfigError(f"robot.model: {name!r} is not one of {', '.join(MODELS)}") from None
+    return MODELS.get(name)
 
 
 def model_of(scenario: Scenario) -> RobotModel:
     """The model a scenario runs (``scenario.model``)."""
-    return MODELS[scenario.model]
+    return MODELS.get(scenario.model)

@@ -1,0 +1,596 @@
+"""Scenario configs: YAML loading, schema validation, the Table II random generator, resolution.
+
+Every error is a :class:`~mm_mujoco.errors.ConfigError` whose one-line message names the YAML
+path (``obstacles.ellipses[2].axes``), the value and what is allowed. Unknown keys are rejected
+with the close match suggested. Validation happens entirely here, before any run starts.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mm_mujoco.config import yaml_io
+from mm_mujoco.config.bounds import integer
+from mm_mujoco.config.random_layout import DEFAULTS as RANDOM_DEFAULTS
+from mm_mujoco.errors import ConfigError, PlacementError, UnknownKeyError
+from mm_mujoco.lbcs.potentials import FAMILIES, body_name
+from mm_mujoco.robot_models import (
+    RobotModel,
+    check_initial_domain,
+    domain_violations,
+    get_model,
+    model_names,
+)
+from mm_mujoco.scenario import (
+    CarSettings,
+    GuidanceSettings,
+    MujocoSettings,
+    Scenario,
+    SimSettings,
+    guidance_dict,
+    scenario_to_dict,
+    settings_dict,
+    steps_per_sample,
+)
+
+PAPER_CONFIG = "paper_3mm.yaml"
+_METHODS = ("LSODA", "BDF", "Radau")
+_ON_STALL = ("skip", "stop", "detour")
+
+
+def default_scenario_dict() -> dict[str, Any]:
+    """Table II defaults (paper Sec. V) for everything but the obstacles: the one place defaults live."""
+    return {
+        "robot": {
+            "links": [0.8, 0.8, 0.8],
+            "platform": {"length": 1.8, "width": 0.8},
+            "clearance": {"eps1": 0.1, "eps2": 0.1, "eps3": 0.2},
+            "limits": {"v_max": 5.0, "omega_max": [1.0, 1.0, 1.0], "phi_max": 7 * math.pi / 18},
+            "model": "paper",
+            "car": settings_dict(CarSettings()),
+        },
+        "initial": {
+            "ee": [5.0, 5.0],
+            "theta": [0.0, math.pi / 3, -math.pi / 4, -math.pi / 4],
+            "v0": 1.0,
+            "omega": [0.05, 0.05, 0.05, 0.05],
+        },
+        "target": {"center": [49.0, 45.0], "radius": 0.5},
+        "workspace": {"width": 50.0, "height": 50.0},
+        "obstacles": {"ellipses": [], "rods": []},
+        "gains": {"alpha": 1.0, "xi": 0.5, "beta": 2.5, "delta": 500.0},
+        "sim": settings_dict(SimSettings()),
+        "mujoco": settings_dict(MujocoSettings()),
+        "guidance": guidance_dict(GuidanceSettings()),
+    }
+
+
+# ---------------------------------------------------------------- schema of allowed keys
+# The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
+# items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
+# are None; a list of mappings is a one-element list holding the item's schema.
+ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0}  # None: required
+ROD_ITEM = {"start": None, "end": None, "sigma": 0.5}
+_TEMPLATES: dict[str, Any] = {
+    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "random": RANDOM_DEFAULTS},
+    "source": {"random_seed": None},
+    "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
+}
+
+
+def _schema_of(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {key: _schema_of(item) for key, item in value.items()}
+    if isinstance(value, list) and value and isinstance(value[0], Mapping):
+        return [_schema_of(value[0])]
+    return None
+
+
+def _with_templates(schema: dict[str, Any], templates: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(schema)
+    for key, template in templates.items():
+        if isinstance(template, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _with_templates(out[key], template)
+        else:
+            out[key] = _schema_of(template)
+    return out
+
+
+_SCHEMA: dict[str, Any] = _with_templates(_schema_of(default_scenario_dict()), _TEMPLATES)
+
+
+def _check_keys(value: Any, schema: Any, path: str) -> None:
+    if isinstance(schema, dict):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {_show(value)}")
+        for key in value:
+            if not isinstance(key, str) or key not in schema:
+                close = difflib.get_close_matches(str(key), list(schema), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                where = f"{path}.{key}" if path else str(key)
+                allowed = ", ".join(schema)
+                raise UnknownKeyError(f"{where}: unknown key{hint}; allowed here: {allowed}")
+            _check_keys(value[key], schema[key], f"{path}.{key}" if path else key)
+    elif isinstance(schema, list):
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
+        for i, item in enumerate(value):
+            _check_keys(item, schema[0], f"{path}[{i}]")
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ---------------------------------------------------------------- typed leaf readers
+def _number(value: Any, path: str) -> float:
+    if isinstance(value, bool) or value is None:
+        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ConfigError(f"{path}: expected a number, got {_show(value)}") from None
+    if not isinstance(value, (int, float)):
+        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{path}: must be finite, got {value}")
+    return value
+
+
+def _positive(value: Any, path: str) -> float:
+    number = _number(value, path)
+    if number <= 0:
+        raise ConfigError(f"{path}: must be > 0, got {number:g}")
+    return number
+
+
+def _non_negative(value: Any, path: str) -> float:
+    number = _number(value, path)
+    if number < 0:
+        raise ConfigError(f"{path}: must be >= 0, got {number:g}")
+    return number
+
+
+def _integer(value: Any, path: str, minimum: int = 0) -> int:
+    return integer(value, path, minimum)  # finite, whole, and within int64 (bounds.py)
+
+
+def _vector(
+    value: Any, path: str, length: int | None, reader: Callable[[Any, str], float] = _number,
+    what: str = "",
+) -> np.ndarray:  # fmt: skip
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{path}: expected a list of numbers, got {_show(value)}")
+    if length is not None and len(value) != length:
+        raise ConfigError(f"{path}: expected {length} values{what}, got {len(value)}")
+    return np.array([reader(v, f"{path}[{i}]") for i, v in enumerate(value)], dtype=float)
+
+
+def _per_body(value: Any, path: str, n_bodies: int, reader=_positive) -> np.ndarray:
+    """A scalar (the same for every body) or one value per body m = 0..n."""
+    if isinstance(value, (list, tuple)):
+        return _vector(value, path, n_bodies, reader, f" (one per body m = 0..{n_bodies - 1})")
+    return np.full(n_bodies, reader(value, path))
+
+
+def _gain(value: Any, path: str, shape: tuple[int, ...], meaning: str) -> np.ndarray:
+    """A gain: a positive scalar, or the full list in the paper's order."""
+    if not isinstance(value, (list, tuple)):
+        return np.full(shape, _positive(value, path))
+    flat = np.asarray(value, dtype=object).reshape(-1) if _is_nested(value) else value
+    size = int(np.prod(shape))
+    if len(flat) != size:
+        raise ConfigError(f"{path}: expected a scalar or {size} values ({meaning}), got {len(flat)}")
+    return np.array([_positive(v, f"{path}[{i}]") for i, v in enumerate(flat)]).reshape(shape)
+
+
+def _is_nested(value: Sequence[Any]) -> bool:
+    if not all(isinstance(v, (list, tuple)) for v in value):
+        return False
+    return len({len(v) for v in value}) == 1
+
+
+# ---------------------------------------------------------------- loading
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping with the strict loader (:mod:`mm_mujoco.config.yaml_io`); errors are ConfigErrors."""
+    data = yaml_io.load_file(path)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {_show(data)}")
+    return data
+
+
+def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
+    """Path of a config shipped inside the package (works from any folder)."""
+    ref = resources.files("mm_mujoco") / "configs" / name
+    with resources.as_file(ref) as path:
+        return Path(path)
+
+
+def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
+    """Set ``a.b.0.c`` in a nested mapping (list items by index).
+
+    A key the mapping lacks starts from its default (``robot.links.0`` on a config without
+    ``robot.links`` indexes the default links), else from an empty mapping.
+    """
+    parts = dotted_key.split(".")
+    if not dotted_key or any(not p for p in parts):
+        raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
+    node: Any = raw
+    default: Any = default_scenario_dict()
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.lstrip("-").isdigit() or not -len(node) <= int(part) < len(node):
+                raise ConfigError(f"{where}: no list item {part} (the list has {len(node)})")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+            default = default[int(part)] if isinstance(default, list) and int(part) < len(default) else None
+        elif isinstance(node, dict):
+            default = default.get(part) if isinstance(default, dict) else None
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, copy.deepcopy(default) if default is not None else {})
+        else:
+            raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key.path=value`` with the value read as YAML (``--set gains.delta=100``)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected key.path=value")
+    return key.strip(), yaml_io.loads(value, f"--set {key}")
+
+
+def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_scenario(
+    source: str | Path | Mapping[str, Any] | None = None,
+    *,
+    seed: int | None = None,
+    overrides: Sequence[tuple[str, Any]] = (),
+) -> Scenario:
+    """Load, validate and resolve a scenario.
+
+    Args:
+        source: a YAML path, an already-parsed mapping, or None for the bundled paper scenario.
+        seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
+        overrides: ``(dotted.key, value)`` pairs applied before validation.
+
+    Raises:
+        ConfigError (or a subclass) with a one-line message naming the field.
+    """
+    if source is None:
+        source = bundled_config_path()
+    raw = dict(source) if isinstance(source, Mapping) else load_yaml(source)
+    raw = copy.deepcopy(raw)
+    _check_keys(raw, _SCHEMA, "")
+    for key, value in overrides:
+        set_dotted(raw, key, value)
+    if seed is not None:
+        random_block = raw.get("obstacles", {}).get("random")
+        if not isinstance(random_block, dict):
+            raise ConfigError("--seed: the scenario has no obstacles.random block to seed")
+        random_block["seed"] = seed
+    _check_keys(raw, _SCHEMA, "")
+    return resolve(raw)
+
+
+def resolve(raw: Mapping[str, Any]) -> Scenario:
+    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario."""
+    cfg = _merge(default_scenario_dict(), raw)
+    base = _robot_fields(cfg["robot"])
+    n = base["links"].size
+    model = get_model(base["model"])
+    base["initial_state"] = _initial_state(cfg["initial"], raw.get("initial") or {}, n, model)
+    base["state_names"] = model.state_names(n)
+    base.update(_target_and_workspace(cfg, base))
+    base.update(_gains(cfg["gains"], n))
+    base["sim"] = _sim_settings(cfg["sim"])
+    base["mujoco"] = _mujoco_settings(cfg["mujoco"])
+    steps_per_sample(base["sim"], base["mujoco"])
+    ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
+    rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
+    random_block = cfg["obstacles"].get("random")
+    source_block = cfg.get("source") or {}
+    random_seed = None
+    if random_block is not None:
+        from mm_mujoco.config.random_layout import draw_layout
+
+        random_seed, extra_ellipses, extra_rods = draw_layout(
+            random_block, _scenario(base, ellipses, rods, None), "obstacles.random"
+        )
+        ellipses = [np.concatenate([a, b]) for a, b in zip(ellipses, extra_ellipses, strict=True)]
+        rods = [np.concatenate([a, b]) for a, b in zip(rods, extra_rods, strict=True)]
+    elif "random_seed" in source_block:
+        random_seed = _integer(source_block["random_seed"], "source.random_seed")
+    scenario = _scenario(base, ellipses, rods, random_seed)
+    check_initial_domain(scenario)
+    return _with_guidance(scenario, cfg["guidance"])
+
+
+def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
+    """``robot:``: links, platform size, clearances and limits."""
+    links = _vector(robot["links"], "robot.links", None, _positive)
+    if links.size == 0:
+        raise ConfigError("robot.links: need at least one link")
+    n = links.size
+    clear = robot["clearance"]
+    eps = {k: _non_negative(clear[k], f"robot.clearance.{k}") for k in ("eps1", "eps2", "eps3")}
+    lim = robot["limits"]
+    phi_max = _positive(lim["phi_max"], "robot.limits.phi_max")
+    if phi_max >= math.pi / 2:
+        raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
+    model = robot["model"]
+    if model not in model_names():
+        raise ConfigError(f"robot.model: {_show(model)} is not one of {', '.join(model_names())}")
+    return dict(
+        model=model,
+        car=_car_settings(robot["car"]),
+        links=links,
+        platform_length=_positive(robot["platform"]["length"], "robot.platform.length"),
+        platform_width=_positive(robot["platform"]["width"], "robot.platform.width"),
+        v_max=_positive(lim["v_max"], "robot.limits.v_max"),
+        omega_max=_vector(lim["omega_max"], "robot.limits.omega_max", n, _positive, f" (n = {n})"),
+        phi_max=phi_max,
+        **eps,
+    )
+
+
+def _initial_state(
+    init: Mapping[str, Any], given: Mapping[str, Any], n: int, model: RobotModel
+) -> np.ndarray:
+    """``initial:`` as the model's state (the paper's x = (x, y, θ0..θn, v0, ω0..ωn); the car's
+    lists ω1..ωn and adds ``phi`` and ``gear``). ``given`` is what the config itself gave."""
+    labels = model.omega_labels(n)
+    omega = init["omega"] if "omega" in given else model.default_omega(init["omega"])
+    extras = {}
+    for key, default in model.initial_extras.items():
+        extras[key] = _number(init[key], f"initial.{key}") if key in init else default
+    for key in ("phi", "gear"):
+        if key in init and key not in model.initial_extras:
+            raise ConfigError(f"initial.{key}: only for robot.model: car (this is {model.name})")
+    if "gear" in extras and not -1.0 <= extras["gear"] <= 1.0:
+        gear = extras["gear"]
+        raise ConfigError(f"initial.gear: must be in [-1, 1] (1 forward, -1 reverse), got {gear:g}")
+    return model.initial_state(
+        _vector(init["ee"], "initial.ee", 2),
+        _vector(init["theta"], "initial.theta", n + 1, what=f" (θ0..θ{n})"),
+        _number(init["v0"], "initial.v0"),
+        _vector(omega, "initial.omega", len(labels), what=f" ({labels[0]}..{labels[-1]})"),
+        extras,
+    )
+
+
+def _target_and_workspace(cfg: Mapping[str, Any], robot: Mapping[str, Any]) -> dict[str, Any]:
+    """``target:`` inside ``workspace:``, which must exceed 2Σr_m per side (paper Sec. III-B-1)."""
+    target = _vector(cfg["target"]["center"], "target.center", 2)
+    ws = np.array([
+        _positive(cfg["workspace"]["width"], "workspace.width"),
+        _positive(cfg["workspace"]["height"], "workspace.height"),
+    ])  # fmt: skip
+    if not (0 < target[0] < ws[0] and 0 < target[1] < ws[1]):
+        raise ConfigError(
+            f"target.center: {target.tolist()} is outside the workspace (0, {ws[0]:g}) × (0, {ws[1]:g})"
+        )
+    lengths = np.concatenate([[robot["platform_length"]], robot["links"]])
+    from mm_mujoco.lbcs.kinematics import protective_radii
+
+    radii = protective_radii(lengths, robot["platform_width"], robot["eps1"], robot["eps2"], robot["eps3"])
+    if min(ws) <= 2 * radii.sum():
+        raise ConfigError(
+            f"workspace: {ws[0]:g} × {ws[1]:g} is too small for the robot; both sides must exceed "
+            f"2Σr_m = {2 * radii.sum():.3f} m (paper Sec. III-B-1)"
+        )
+    return dict(
+        target_center=target,
+        target_radius=_positive(cfg["target"]["radius"], "target.radius"),
+        workspace=ws,
+    )
+
+
+def _gains(gains: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
+    """``gains:``, each a positive scalar or the full list in the paper's order."""
+    speeds = f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}"
+    return dict(
+        alpha=_gain(gains["alpha"], "gains.alpha", (n + 1, 4), f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper"),
+        xi=_gain(gains["xi"], "gains.xi", (2 * n - 1,), f"2n−1 = {2 * n - 1}, S_1..S_{2 * n - 1}"),
+        beta=_gain(gains["beta"], "gains.beta", (n + 2,), speeds),
+        delta=_gain(gains["delta"], "gains.delta", (n + 2,), speeds),
+    )
+
+
+def _scenario(base: dict[str, Any], ellipses, rods, seed: int | None) -> Scenario:
+    return Scenario(
+        **base, ellipse_center=ellipses[0], ellipse_axes=ellipses[1], ellipse_angle=ellipses[2],
+        ellipse_gamma=ellipses[3], rod_start=rods[0], rod_end=rods[1], rod_sigma=rods[2],
+        random_seed=seed,
+    )  # fmt: skip
+
+
+def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
+    centers, axes, angles, gammas = [], [], [], []
+    for i, item in enumerate(items):
+        path = f"obstacles.ellipses[{i}]"
+        for key in ("center", "axes", "angle"):
+            if key not in item:
+                raise ConfigError(f"{path}.{key}: missing")
+        centers.append(_vector(item["center"], f"{path}.center", 2))
+        axes.append(_vector(item["axes"], f"{path}.axes", 2, _positive, " (A, B)"))
+        angles.append(_number(item["angle"], f"{path}.angle"))
+        gammas.append(_per_body(item.get("gamma", ELLIPSE_ITEM["gamma"]), f"{path}.gamma", n + 1))
+    return [
+        np.array(centers).reshape(-1, 2), np.array(axes).reshape(-1, 2),
+        np.array(angles).reshape(-1), np.array(gammas).reshape(-1, n + 1),
+    ]  # fmt: skip
+
+
+def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
+    starts, ends, sigmas = [], [], []
+    for i, item in enumerate(items):
+        path = f"obstacles.rods[{i}]"
+        for key in ("start", "end"):
+            if key not in item:
+                raise ConfigError(f"{path}.{key}: missing")
+        start = _vector(item["start"], f"{path}.start", 2)
+        end = _vector(item["end"], f"{path}.end", 2)
+        if np.allclose(start, end):
+            raise ConfigError(f"{path}: start and end coincide ({start.tolist()}); a rod needs length")
+        starts.append(start)
+        ends.append(end)
+        sigmas.append(_per_body(item.get("sigma", ROD_ITEM["sigma"]), f"{path}.sigma", n + 1))
+    return [
+        np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
+        np.array(sigmas).reshape(-1, n + 1),
+    ]  # fmt: skip
+
+
+def _car_settings(block: Mapping[str, Any]) -> CarSettings:
+    """``robot.car:`` over the defaults: every constant positive, φ_s/φ_max < 1, k_s > 1."""
+    out = {name: _positive(value, f"robot.car.{name}") for name, value in block.items()}
+    if out["steer_limit"] >= 1.0:
+        raise ConfigError(
+            f"robot.car.steer_limit: must be < 1 (φ_s below the lock φ_max), got {out['steer_limit']:g}"
+        )
+    if out["gear_gain"] <= 1.0:
+        raise ConfigError(
+            f"robot.car.gear_gain: must be > 1 (the gear needs two stable states), got {out['gear_gain']:g}"
+        )
+    return CarSettings(**out)
+
+
+def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
+    method = block["method"]
+    if method not in _METHODS:
+        raise ConfigError(f"sim.method: {_show(method)} is not one of {', '.join(_METHODS)}")
+    values = {
+        name: _positive(block[name], f"sim.{name}")
+        for name in ("t_max", "output_dt", "rtol", "atol", "speed_tol", "stall_tol")
+    }
+    values["stall_dwell"] = _non_negative(block["stall_dwell"], "sim.stall_dwell")
+    return SimSettings(method=method, **values)
+
+
+def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
+    values: dict[str, Any] = {}
+    for f in fields(MujocoSettings):
+        default = getattr(MujocoSettings(), f.name)
+        path = f"mujoco.{f.name}"
+        value = block[f.name]
+        if f.name == "platform":  # a name; the MuJoCo layer resolves it (api.check_names)
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"{path}: expected a platform name, got {_show(value)}")
+            values[f.name] = value
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
+            values[f.name] = value
+        elif isinstance(default, int):
+            values[f.name] = _integer(value, path, minimum=1)
+        elif isinstance(default, float):
+            values[f.name] = _positive(value, path)
+        else:
+            values[f.name] = value
+    return MujocoSettings(**values)
+
+
+def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> GuidanceSettings:
+    """``guidance:``: the mode, its planner settings and (in a resolved scenario) the waypoints."""
+    from mm_mujoco.guidance import mode_names
+
+    mode, on_stall = block["mode"], block["on_stall"]
+    if mode not in mode_names():
+        raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
+    if on_stall not in _ON_STALL:
+        raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
+    values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    if values["grid"] > min(scenario.workspace) / 4:
+        raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
+    waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
+    margin = _non_negative(block["margin"], "guidance.margin")
+    more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    pull = _number(block["pull"], "guidance.pull")
+    if pull < 1.0:
+        raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
+    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
+                            **values, **more)  # fmt: skip
+
+
+def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
+    """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
+    if not isinstance(items, list):
+        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+    points = np.array([_vector(p, f"guidance.waypoints[{i}]", 2) for i, p in enumerate(items)])
+    if not len(points):
+        return np.empty((0, 2))
+    if mode == "none":
+        raise ConfigError("guidance.waypoints: only with guidance.mode: route")
+    if not np.allclose(points[-1], scenario.target_center, rtol=0.0, atol=1e-9):
+        raise ConfigError(f"guidance.waypoints: the last one {points[-1].tolist()} must be target.center")
+    inside = (points > 0).all(axis=1) & (points < scenario.workspace).all(axis=1)
+    if not inside.all():
+        i = int(np.argmin(inside))
+        raise ConfigError(f"guidance.waypoints[{i}]: {points[i].tolist()} is outside the workspace")
+    return points
+
+
+def _with_guidance(scenario: Scenario, block: Mapping[str, Any]) -> Scenario:
+    """The scenario with its guidance validated and planned (mode none: unchanged)."""
+    from dataclasses import replace
+
+    from mm_mujoco.guidance import get_mode
+
+    settings = _guidance_settings(block, scenario)
+    scenario = replace(scenario, guidance=settings)
+    return replace(scenario, guidance=get_mode(settings.mode).plan(scenario))
+
+
+def save_scenario(scenario: Scenario, path: str | Path) -> None:
+    """Write the resolved scenario as YAML (loading it back gives an equal Scenario)."""
+    text = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False, default_flow_style=None, width=100)
+    Path(path).write_text(text, encoding="utf-8")
+
+
+__all__ = [
+    "FAMILIES",
+    "PAPER_CONFIG",
+    "PlacementError",
+    "body_name",
+    "bundled_config_path",
+    "check_initial_domain",
+    "default_scenario_dict",
+    "domain_violations",
+    "load_scenario",
+    "load_yaml",
+    "parse_override",
+    "resolve",
+    "save_scenario",
+    "set_dotted",
+]

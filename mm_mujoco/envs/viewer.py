@@ -1,0 +1,169 @@
+"""``mm-mujoco view``: MuJoCo's interactive viewer with the controller running in real time.
+
+The scene is MuJoCo's passive viewer (``mujoco.viewer.launch_passive``) over the MuJoCo closed loop,
+stepped by :class:`mm_mujoco.envs.env.MobileManipulatorEnv` with :class:`mm_mujoco.envs.policies.LbcsPolicy`.
+Keys, as in MuJoCo's own viewer: Space pauses and resumes, Backspace starts the run again, ``=`` / ``-``
+double / halve the speed (simulated seconds per wall second), Tab / Shift+Tab show the side panels.
+The target disc, the protective discs and, when the scenario has ``guidance.waypoints``, the route are
+drawn in the scene.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from mm_mujoco.errors import MmError
+from mm_mujoco.scenario import Scenario
+from mm_mujoco.sim import names
+
+log = logging.getLogger(__name__)
+
+FRAME_S = 1.0 / 60.0  # wall time between viewer syncs
+SETTLE_S = 15.0  # re-aim the camera this long after opening (the viewer's loading resets it)
+MAX_STEP_WALL_S = 0.1  # at most this much wall time stepping per frame (no spiral when behind)
+ROUTE_RGBA = np.array([0.1, 0.45, 0.95, 0.9], dtype=np.float32)
+ROUTE_WIDTH = 0.06  # [m]
+KEY_SPACE, KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS = 32, 259, 61, 45  # GLFW key codes
+
+
+class NoDisplayError(MmError):
+    """There is no display to open the viewer's window on."""
+
+
+class ViewResult(NamedTuple):
+    """How a viewing session ended: the run's outcome (None while still going) and the clocks."""
+
+    outcome: str | None
+    message: str
+    sim_time: float  # [s] simulated
+    wall_time: float  # [s]
+    frames: int
+
+
+@dataclass
+class _Keys:
+    """Viewer key state, written by the viewer thread's key callback."""
+
+    speed: float
+    paused: bool = False
+    reset: bool = False
+
+    def on_key(self, key: int) -> None:
+        if key == KEY_SPACE:
+            self.paused = not self.paused
+        elif key == KEY_BACKSPACE:
+            self.reset = True
+        elif key == KEY_EQUAL:
+            self.speed *= 2.0
+        elif key == KEY_MINUS:
+            self.speed /= 2.0
+
+
+def check_display() -> None:
+    """Raise :class:`NoDisplayError` (one line) unless a window can be opened."""
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if sys.platform.startswith("linux") and not display:
+        raise NoDisplayError("no display: DISPLAY is not set (run on a desktop, or under xvfb-run)")
+    import glfw
+
+    with warnings.catch_warnings():  # GLFW's own multi-line warning: the one line below says it
+        warnings.simplefilter("ignore", glfw.GLFWError)
+        opened = glfw.init()  # an unreachable DISPLAY: fail here, not in the viewer's thread
+    if not opened:
+        raise NoDisplayError(f"no display: cannot open {display or 'the display'}")
+    glfw.terminate()
+
+
+def route_points(scenario: Scenario) -> np.ndarray:
+    """The planned route (K, 2) when the scenario has ``guidance.waypoints``, else (0, 2)."""
+    guidance = getattr(scenario, "guidance", None)
+    points = np.asarray(getattr(guidance, "waypoints", ()), dtype=float)
+    return points.reshape(-1, 2) if points.size else np.zeros((0, 2))
+
+
+def _draw_route(scene: Any, points: np.ndarray, start: np.ndarray, height: float) -> None:
+    """Capsules from the start through every waypoint into the user scene."""
+    import mujoco
+
+    scene.ngeom = 0
+    path = np.vstack([start[None, :2], points]) if len(points) else np.zeros((0, 2))
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        if scene.ngeom >= scene.maxgeom:
+            break
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                            ROUTE_RGBA)  # fmt: skip
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, ROUTE_WIDTH, np.array([*a, height]),
+                             np.array([*b, height]))  # fmt: skip
+        scene.ngeom += 1
+
+
+def _show_scene(viewer: Any, model: Any, scenario: Scenario) -> None:
+    """Overview camera, protective discs visible, route drawn."""
+    import mujoco
+
+    with viewer.lock():
+        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        viewer.cam.fixedcamid = model.camera(names.OVERVIEW).id
+        viewer.opt.geomgroup[model.geom(names.disc(0)).group] = 1
+        _draw_route(viewer.user_scn, route_points(scenario), scenario.initial_state, 0.05)
+
+
+def view(
+    scenario: Scenario, platform: str | None = None, *, duration: float | None = None, speed: float = 1.0
+) -> ViewResult:
+    """Open the viewer and run the controller in real time until the window closes or ``duration``
+    seconds of wall time have passed; raises :class:`NoDisplayError` without a display."""
+    import mujoco
+    import mujoco.viewer
+
+    from mm_mujoco.envs.env import MobileManipulatorEnv
+    from mm_mujoco.envs.policies import LbcsPolicy
+    from mm_mujoco.sim.backend import load_physics
+
+    check_display()
+    platform = platform or scenario.mujoco.platform
+    env = MobileManipulatorEnv(scenario, backend="mujoco", platform=platform)
+    policy = LbcsPolicy(scenario)
+    model, data = load_physics(scenario, platform)  # the viewer's copy; the loop's is copied in
+    keys = _Keys(speed=speed)
+    step = env.reset()
+    policy(step.observation)  # compiles (or loads) the kernels before the clock starts
+    frames = 0
+    # the scene fills the window; Tab / Shift+Tab show MuJoCo's side panels, as in its own viewer
+    with mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
+                                      show_right_ui=False) as viewer:  # fmt: skip
+        opened = last = time.monotonic()
+        sim_goal = 0.0
+        while viewer.is_running() and (duration is None or time.monotonic() - opened < duration):
+            now = time.monotonic()
+            # the viewer's render thread resets the camera when it finishes loading, some time after
+            # launch_passive returns: aim again whenever that happened within the first seconds
+            reset = viewer.cam.type != mujoco.mjtCamera.mjCAMERA_FIXED
+            if frames == 0 or (now - opened < SETTLE_S and reset):
+                _show_scene(viewer, model, scenario)
+            if keys.reset:
+                step, sim_goal, keys.reset = env.reset(), 0.0, False
+            if not keys.paused and not step.last():
+                sim_goal += (now - last) * keys.speed
+                while env.t < sim_goal and not step.last() and time.monotonic() - now < MAX_STEP_WALL_S:
+                    step = env.step(policy(step.observation))
+                if step.last():
+                    log.info("view: %s — %s", env.outcome, env.message)
+            last = now
+            physics = env.physics
+            with viewer.lock():
+                mujoco.mj_copyData(data, model, physics.data.ptr)
+            viewer.sync()
+            frames += 1
+            time.sleep(max(0.0, FRAME_S - (time.monotonic() - now)))
+    outcome = None if env.outcome is None else str(env.outcome)
+    return ViewResult(outcome, env.message, env.t, time.monotonic() - opened, frames)

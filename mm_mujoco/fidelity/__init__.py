@@ -1,0 +1,1 @@
+"""ODE against MuJoCo: metrics, the typed fidelity result (measure), and its report (render)."""

@@ -1,0 +1,1 @@
+"""Headless video of a run: scene, overlays, frames, encoding."""

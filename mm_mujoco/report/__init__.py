@@ -1,0 +1,1 @@
+"""What a person reads: figures (matplotlib), markdown and HTML pages."""

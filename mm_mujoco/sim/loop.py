@@ -1,0 +1,287 @@
+"""The MuJoCo closed loop from Python: set-up by name, stepping, read-outs (:class:`ClosedLoop`).
+
+The compiled loop itself (state read-out, controller, actuation through the platform, recording)
+is :mod:`mm_mujoco.sim.kernel`; this module binds a compiled model and data to its named
+records. The active target (:attr:`ClosedLoop.target`, ``status["target_radius"]``) is read at
+every controller evaluation, so a caller may move it between calls; with
+``status["handover_radius"]`` > 0 the loop returns :data:`HANDOVER` once the end-effector is that
+close to it (route guidance switches waypoints there). :meth:`ClosedLoop.step_control` applies
+an external u for one control period.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mm_mujoco.robot_models import model_of
+from mm_mujoco.scenario import Scenario, steps_per_sample
+from mm_mujoco.sim import names
+from mm_mujoco.sim.kernel import (
+    CHECK,
+    CONTACT,
+    HANDOVER,
+    NONFINITE,
+    SAMPLE,
+    STATUS,
+    WARNING,
+    Constants,
+    Layout,
+    LoopState,
+    Recording,
+    _actuate_now,
+    _advance,
+    _read_state_now,
+    _record_sample,
+    views,
+)
+from mm_mujoco.sim.platforms import Platform, resolve_platform
+from mm_mujoco.sim.platforms.base import copy_rows
+
+__all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
+           "resolve_platform"]  # fmt: skip
+
+
+# ---------------------------------------------------------------- setup
+def load_physics(scenario: Scenario, platform: Platform | str | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """Compiled model and data at the scenario's initial state (keyframe ``initial``, mj_forward)."""
+    from mm_mujoco.sim.mjcf import compile_model
+
+    model = compile_model(scenario, resolve_platform(scenario, platform))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(names.INITIAL).id)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+
+
+def _layout(model: mujoco.MjModel, scenario: Scenario) -> Layout:
+    n = scenario.n
+    joints = [model.joint(names.joint(k)) for k in range(1, n + 1)]
+    return Layout(
+        n, int(scenario.mujoco.control_every), model.site(names.EE).id,
+        int(model.sensor_adr[model.sensor(names.REAR_AXLE_VEL).id]),
+        int(model.sensor_adr[model.sensor(names.CHASSIS_ANGVEL).id]),
+        int(model.sensor_adr[model.sensor(names.ROBOT_CONTACTS).id]),
+        np.array([j.qposadr[0] for j in joints], dtype=np.int64),
+        np.array([j.dofadr[0] for j in joints], dtype=np.int64),
+        np.array([model.actuator(names.arm_actuator(k)).id for k in range(1, n + 1)], dtype=np.int64),
+    )  # fmt: skip
+
+
+def _loop_state(model: mujoco.MjModel, scenario: Scenario) -> LoopState:
+    x0 = scenario.initial_state
+    n_nu = len(model_of(scenario).nu_labels(scenario.n))
+    status = np.zeros(1, STATUS)
+    status["theta0"] = x0[2]
+    status["target_radius"] = scenario.target_radius
+    status["last"] = -1
+    status["per_sample"] = steps_per_sample(scenario.sim, scenario.mujoco)
+    # the state starts at x0: the model's extra states (not measured) go on from there
+    return LoopState(
+        status, np.zeros(n_nu), np.array(scenario.target_center, dtype=float),
+        x0.copy(), np.zeros(model.nu, dtype=np.bool_), np.zeros(model.nu, dtype=np.int64),
+        np.empty(x0.size), np.empty(x0.size),
+    )  # fmt: skip
+
+
+class ClosedLoop:
+    """A model, its data and the bound kernel state, stepped sample by sample.
+
+    :func:`mm_mujoco.sim.backend.simulate` is the entry point; this object is for tests,
+    benchmarks and callers that step the loop themselves (:meth:`advance`, :meth:`step_control`).
+    """
+
+    def __init__(self, scenario: Scenario, platform: Platform | str | None = None, capacity: int | None = None) -> None:
+        self.scenario = scenario
+        self.robot = robot = model_of(scenario)
+        self.platform = resolve_platform(scenario, platform)
+        self.model, self.data = load_physics(scenario, self.platform)
+        m, d = self.model, self.data
+        self.addresses = (m._address, d._address)
+        self.layout = _layout(m, scenario)
+        self.consts = Constants(float(scenario.mujoco.timestep), float(scenario.sim.speed_tol),
+                                float(scenario.sim.stall_tol))  # fmt: skip
+        self.views = views(d)
+        self.ls = _loop_state(m, scenario)
+        self.pmodel = self.platform.loop_model(m, d, scenario)
+        self.pstate = self.platform.kernel_state(m, scenario)
+        # the controller reads the active target from the loop state (a caller may move it)
+        self.params = robot.kernel_args(scenario, scenario.params._replace(target=self.ls.target))
+        self.mk = robot.loop_model(self.params)
+        self.avoid_args = robot.avoidance_args(robot.kernel_args(scenario))
+        self.k = 0
+        self.pending = False
+        if capacity is None:
+            k_max = round(scenario.sim.t_max / scenario.mujoco.timestep)
+            capacity = k_max // int(self.status["per_sample"]) + 2
+        self.recording = Recording.allocate(m, self.ls.state.size, self.ls.u.size, capacity)
+        self.precording = self.platform.allocate_recording(capacity)
+
+    # ---------------------------------------------------------------- views of the state
+    @property
+    def status(self) -> np.void:
+        """The STATUS record (counters, maxima, sampling), a view."""
+        return self.ls.status[0]
+
+    @property
+    def state(self) -> np.ndarray:
+        """The model's state at the current step (the kernel's buffer)."""
+        return self.ls.state
+
+    @property
+    def u(self) -> np.ndarray:
+        """u applied at the current step (the kernel's buffer)."""
+        return self.ls.u
+
+    @property
+    def sat(self) -> np.ndarray:
+        """Per actuator: saturated at the current step (the kernel's buffer)."""
+        return self.ls.sat
+
+    @property
+    def target(self) -> np.ndarray:
+        """The active target centre the controller steers to (write to move it)."""
+        return self.ls.target
+
+    def set_leg(self, leg: Scenario) -> None:
+        """Steer to a route leg's problem from the next evaluation on: its target and its δ
+        (:meth:`mm_mujoco.guidance.legs.Legs.leg_scenario`); the model's loop states go on."""
+        self.target[:] = leg.target_center
+        self.params = self.robot.kernel_args(leg, leg.params._replace(target=self.ls.target))
+
+    @property
+    def samples(self) -> int:
+        """Samples recorded so far."""
+        return int(self.status["samples"])
+
+    @property
+    def steps(self) -> int:
+        """Physics steps taken."""
+        return int(self.status["steps"])
+
+    # ---------------------------------------------------------------- stepping
+    def advance(self, k_return: int) -> int:
+        """Run to step ``k_return`` (or an earlier event), recording the samples on the way.
+
+        mjData is left after mj_step1 of step ``self.k``; returns the kernel's code.
+        """
+        self.k, code = _advance(
+            *self.addresses, self.k + self.pending, k_return, self.pending, self.layout,
+            self.consts, self.views, self.ls, self.pmodel, self.pstate, self.mk, self.params,
+            self.avoid_args, self.recording, self.precording,
+        )  # fmt: skip
+        self.pending = code != WARNING
+        return code
+
+    def step_control(self, u: np.ndarray) -> int:
+        """Apply the accelerations u (|ν|,) for one control period in place of the controller.
+
+        Runs ``mujoco.control_every`` physics steps through the platform's reference model and
+        actuation (recording samples as :meth:`advance` does) and completes the last one, so
+        that ``self.state`` is the state at the end of the period, not yet actuated. Returns
+        the kernel's code: SAMPLE, or the event that stopped the period early (mjData then as
+        :meth:`advance` leaves it). :meth:`advance` hands control back to the controller.
+        """
+        self.ls.u[:] = np.asarray(u, dtype=float)
+        self.status["external"] = True
+        try:
+            last = self.k + self.pending + self.layout.every - 1
+            code = self.advance(last)
+        finally:
+            self.status["external"] = False
+        if code != SAMPLE:
+            return code
+        mujoco.mj_step2(self.model, self.data)  # what the kernel's next call would do first
+        self.k, self.pending = last + 1, False
+        if self.data.warning.number.any():
+            return WARNING
+        mujoco.mj_step1(self.model, self.data)  # positions and sensors only: repeated harmlessly
+        self.read_state()
+        return SAMPLE
+
+    def record_now(self) -> int:
+        """Record the current instant as a sample (unless it is already the last); its index."""
+        st = self.status
+        if st["last"] != self.k and self.samples < self.recording.t.size:
+            _record_sample(self.recording, self.precording, self.k, self.consts, self.layout,
+                           self.views, self.ls, self.pmodel, self.pstate)  # fmt: skip
+        return self.samples - 1
+
+    def reset_to_initial(self) -> None:
+        """mjData back to the keyframe ``initial``, the state buffer to the initial state."""
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(names.INITIAL).id)
+        mujoco.mj_forward(self.model, self.data)
+        self.ls.state[:] = self.scenario.initial_state
+
+    def read_state(self) -> np.ndarray:
+        """The model's state of mjData as it is now (after mj_step1 or mj_forward; the car's φ, σ
+        as the loop has them)."""
+        _read_state_now(self.layout, self.pmodel, self.mk, self.views, self.ls)
+        return self.ls.state.copy()
+
+    def step_with(self, u: np.ndarray, nu_ref: tuple[float, float] | None = None) -> np.ndarray:
+        """One physics step applying prescribed accelerations u (|ν|,) through the actuation.
+
+        ``nu_ref`` = (v_ref, ω_ref) replaces the platform reference model's speeds (``wheeled``;
+        there u1 is the drive feed-forward). Bypasses the controller and the reference update
+        (tests and calibration); returns the state read before the step.
+        """
+        mujoco.mj_step1(self.model, self.data)
+        state = self.read_state()
+        u = np.ascontiguousarray(u, dtype=float)
+        self.ls.sat[:] = False
+        if nu_ref is not None:
+            self.platform.set_reference(self.pstate, nu_ref)
+        _actuate_now(*self.addresses, self.layout, self.views, self.ls, self.pmodel, self.pstate, u)
+        mujoco.mj_step2(self.model, self.data)
+        return state
+
+    # ---------------------------------------------------------------- read-outs
+    @property
+    def lateral_slip(self) -> float:
+        """Sideways velocity of the rear axle in the chassis frame [m/s]."""
+        return float(self.data.sensordata[self.layout.vel + 1])
+
+    def robot_contacts(self) -> int:
+        return int(self.data.sensordata[self.layout.contact])
+
+    def contact_names(self) -> list[str]:
+        """'robot geom – environment geom' for each robot contact now in mjData."""
+        m, d = self.model, self.data
+        env = m.body(names.ENVIRONMENT).id
+        out = []
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            if env in (m.geom_bodyid[g1], m.geom_bodyid[g2]):
+                robot, other = (g1, g2) if m.geom_bodyid[g2] == env else (g2, g1)
+                pair = f"{m.geom(robot).name} – {m.geom(other).name}"
+                if pair not in out:
+                    out.append(pair)
+        return out
+
+    def warnings(self) -> list[str]:
+        names_ = list(mujoco.mjtWarning.__members__)[: mujoco.mjtWarning.mjNWARNING]
+        return [f"{names_[i]} ×{c}" for i, c in enumerate(self.data.warning.number) if c]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The extra arrays of a Run: the common recording (minus t, state) and the platform's."""
+        count = self.samples
+        common = {name: getattr(self.recording, name)[:count].copy()
+                  for name in Recording._fields[2:]}  # fmt: skip
+        return common | copy_rows(self.precording, count)
+
+    def summary_counts(self) -> dict[str, Any]:
+        """Counters and maxima of the run so far (the summary's loop part)."""
+        st, steps = self.status, max(self.steps, 1)
+        names_ = self.platform.actuator_names(self.scenario.n)
+        return {
+            "controller_evaluations_per_step": st["evals"] / steps,
+            "saturation_fraction": st["any_sat"] / steps,
+            "saturation_by_actuator": {name: self.ls.sat_counts[a] / steps for a, name in enumerate(names_)},
+            "max_lateral_slip": float(st["max_slip"]),
+            "max_slip_ratio": float(st["max_ratio"]),
+        }
