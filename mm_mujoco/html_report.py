@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import html
 import json
+import os
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote, urlsplit
 
 from .rundir import published_name
 
@@ -95,9 +97,15 @@ def _page(title: str, body: str) -> str:
 
 def _href(path: Path, folder: Path) -> str:
     """A relative link to ``path`` (inside ``folder``), URL-escaped."""
-    from urllib.parse import quote
+    return html.escape(quote(path.relative_to(folder).as_posix()), quote=True)
 
-    return html.escape(quote(path.relative_to(folder).as_posix()))
+
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` lies in ``folder`` (a name read from a file may say ``../`` or ``/``)."""
+    try:
+        return Path(os.path.realpath(path)).is_relative_to(os.path.realpath(folder))
+    except (OSError, ValueError):
+        return False
 
 
 def _verdict(outcome: str, message: str) -> str:
@@ -140,7 +148,7 @@ def _figures_section(folder: Path, title: str = "Figures") -> str:
 
 def _video(folder: Path, name: str, info: dict[str, Any]) -> str:
     poster = folder / str(info.get("poster", "poster.png"))
-    poster_attr = f' poster="{_href(poster, folder)}"' if poster.is_file() else ""
+    poster_attr = f' poster="{_href(poster, folder)}"' if poster.is_file() and _inside(poster, folder) else ""
     what = ", ".join(
         str(x)
         for x in (
@@ -164,7 +172,8 @@ def _videos_section(folder: Path, summary: dict[str, Any]) -> str:
     names = sorted(
         {*listed, *(p.name for p in folder.glob("video*.mp4"))}, key=lambda n: (n != "video.mp4", n)
     )
-    videos = [_video(folder, n, listed.get(n, {})) for n in names if (folder / n).is_file()]
+    videos = [_video(folder, n, listed.get(n, {})) for n in names
+              if (folder / n).is_file() and _inside(folder / n, folder)]  # fmt: skip
     stills = (
         [_figure(folder / "keyframes.png", folder, "keyframes.png: the path with robot snapshots")]
         if (folder / "keyframes.png").is_file()
@@ -252,11 +261,40 @@ def _md_table(block: Sequence[str]) -> str:
 
 
 def _inline(text: str) -> str:
-    text = html.escape(text, quote=False)
+    """One line of Markdown as HTML: escaped first (quotes included, so no text leaves an
+    attribute), then code, bold, italics and the links :func:`safe_link` allows."""
+    text = html.escape(text, quote=True)
     text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
     text = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
     text = re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])", r"<i>\1</i>", text)
-    return re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', text)
+    return re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", _link, text)
+
+
+def _link(match: re.Match[str]) -> str:
+    label, escaped_url = match.group(1), match.group(2)
+    url = safe_link(html.unescape(escaped_url))
+    if url is None:
+        return match.group(0)  # shown as the text it is
+    return f'<a href="{html.escape(url, quote=True)}">{label}</a>'
+
+
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+_UNSAFE_IN_URL = re.compile(r"[\x00-\x20\x7f\"'<>`\\]")
+
+
+def safe_link(url: str) -> str | None:
+    """``url`` if a page may link it, else None: an ``http(s)://`` address or a relative path
+    (no scheme, not starting with ``/``); never ``javascript:``, ``data:`` or any other scheme.
+    Quotes, angle brackets, backslashes, spaces and control characters are refused outright
+    (browsers drop some of them while parsing a scheme)."""
+    if not url or _UNSAFE_IN_URL.search(url):
+        return None
+    if _SCHEME.match(url):
+        parts = urlsplit(url)
+        return url if parts.scheme.lower() in ("http", "https") and parts.netloc else None
+    if url.startswith("/"):  # an absolute path, or //host (another site, any scheme)
+        return None
+    return url
 
 
 # ---------------------------------------------------------------------------------------------
@@ -356,7 +394,7 @@ def _run_link(folder: Path, row: dict[str, Any]) -> str:
     """A batch run's line: its page (or summary.json) and its outcome; empty without a folder."""
     run = folder / "runs" / str(row.get("run_id"))
     target = run / INDEX if (run / INDEX).is_file() else run / "summary.json"
-    if not target.is_file():
+    if not target.is_file() or not _inside(target, folder):
         return ""
     return (
         f'<li><a href="{_href(target, folder)}">{html.escape(str(row["run_id"]))}</a>: '
