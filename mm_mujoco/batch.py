@@ -12,7 +12,10 @@ A batch YAML has these top-level keys and no others:
   (false, true or a mapping of render options), ``wall_limit_s`` (a run's wall-clock limit [s])
   and ``figures`` (per-run figures; default false: the batch draws its own).
 
-Every expanded scenario is validated before any run starts. The output directory holds
+Every expanded scenario is validated before any run starts. The output directory is new, empty
+or a batch folder (it holds ``batch.json``): a run folder, a comparison or a folder of other files
+is refused before anything is written, with the lock and refusals of a run folder
+(:class:`~mm_mujoco.rundir.RunDir`, in place). It holds
 ``batch.json`` (the expanded batch; resuming into a directory of another batch is refused),
 ``runs/<run_id>/`` (one run directory per run, as ``mm-mujoco run`` writes it, plus
 ``batch_row.json``; written under ``runs/.tmp-<run_id>-*`` and renamed when complete),
@@ -68,7 +71,7 @@ from .errors import ConfigError
 from .html_report import write_index
 from .outcomes import BATCH_FAILURES
 from .results import jsonable, write_json
-from .rundir import atomic_file, exclusive
+from .rundir import BATCH_MARKERS, RunDir, atomic_file, exclusive
 
 FAILED = tuple(str(o) for o in BATCH_FAILURES)  # outcomes of runs that did not finish a simulation
 
@@ -133,10 +136,21 @@ def _csv_cell(value: Any) -> Any:
     return value
 
 
+BATCH_LOCK = ".batch.lock"
+
+
 def _locked(out: Path) -> contextlib.AbstractContextManager[None]:
     """One batch process per output directory (the lock dies with its process; the lock file is
     removed when the batch ends)."""
-    return exclusive(out / ".batch.lock", f"out_dir: {out}", by="batch")
+    return exclusive(out / BATCH_LOCK, f"out_dir: {out}", by="batch")
+
+
+def _folder(out: Path) -> RunDir:
+    """The batch folder as a transaction in place: locked beside it as a run folder is (so no
+    run, comparison or other batch writes into it meanwhile) and refused unless new, empty or a
+    batch folder."""
+    return RunDir(out, in_place=True, markers=BATCH_MARKERS, kind="batch folder", ignore=(BATCH_LOCK,),
+                  by="batch")  # fmt: skip
 
 
 def drop_torn_line(path: Path) -> bool:
@@ -315,10 +329,10 @@ def run_batch(
     out = Path(out_dir)
     tasks = expand(spec, out / "runs")
     validate(spec, tasks)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     ids = {t.run_id for t in tasks}
-    with _locked(out):
+    with _folder(out) as folder, _locked(out):
         _claim(out, spec, tasks)
+        (out / "runs").mkdir(exist_ok=True)
         _remove_tmp(out / "runs")  # left by a killed batch: never counted as done
         torn = drop_torn_line(out / "results.jsonl")
         before = {r["run_id"]: r["outcome"] for r in read_rows(out) if r["run_id"] in ids}
@@ -333,6 +347,7 @@ def run_batch(
             _remove_tmp(out / "runs")
         summary = write_report(out, spec, tasks, rows)
         write_index(out)  # index.html: the batch at a glance, linking each run's page
+        folder.commit()
     kept = 0 if retry_errors else sum(outcomes.is_failure(o) for o in before.values())
     return BatchResult(
         out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,

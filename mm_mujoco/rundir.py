@@ -11,8 +11,11 @@ Rules (public; the README states them too):
   ``renameat2(RENAME_EXCHANGE)``, else two renames). A folder therefore always holds exactly one
   run: a rerun replaces it whole, and a failed or interrupted rerun leaves it untouched.
 * **Refusals.** ``D`` that is an existing file, a non-empty folder that is not a run folder (no
-  ``scenario.yaml`` and ``summary.json``; a comparison's: ``scenario.yaml`` and ``fidelity.json``),
-  or a folder that is not writable is refused before anything is written.
+  ``scenario.yaml`` and ``summary.json``; a comparison's: ``scenario.yaml`` and ``fidelity.json``;
+  a batch's: ``batch.json``), a folder that is not writable, or a name too long for its hidden
+  siblings (at most :func:`max_folder_name` bytes) is refused before anything is written.
+* **In place.** A batch folder is resumed, not replaced: its transaction (``in_place=True``) takes
+  the same lock and makes the same refusals, then works in ``D`` itself.
 * **No partial file under a final name.** :func:`atomic_file` writes to a hidden temporary beside the
   target and renames it into place after an fsync; every exit path (exception, Ctrl-C, SIGTERM turned
   into an exception by the CLI) removes the temporary, and a transaction that does not commit removes
@@ -36,7 +39,11 @@ from .errors import RunDirError
 
 RUN_MARKERS = ("scenario.yaml", "summary.json")  # a folder holding both is a run folder
 COMPARE_MARKERS = ("scenario.yaml", "fidelity.json")  # ... a comparison folder (mm-mujoco compare)
+BATCH_MARKERS = ("batch.json",)  # ... a batch folder (mm-mujoco batch)
 STAGING = ".staging-"  # in the name of every staging folder (``.D.staging-<pid>-<random>``)
+# what the hidden staging sibling adds to a folder's name: "." + STAGING + pid (<= 7 digits) + "-" + 6
+_STAGING_EXTRA = 1 + len(STAGING) + 7 + 1 + 6
+_TMP_EXTRA = 1 + len(".tmp-") + 8  # temporary_name: "." + name + ".tmp-" + 8 hex + suffix
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _AT_FDCWD = -100
 
@@ -47,8 +54,32 @@ _AT_FDCWD = -100
 
 
 def temporary_name(path: Path) -> Path:
-    """A hidden, unique temporary beside ``path`` that keeps its suffix (writers infer formats)."""
-    return path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
+    """A hidden, unique temporary beside ``path`` that keeps its suffix (writers infer formats);
+    the name is shortened where the whole would not fit the file system's name limit."""
+    room = _name_max(path.parent) - _TMP_EXTRA - len(os.fsencode(path.suffix))
+    return path.with_name(f".{_cut(path.name, room)}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name (bytes) the file system of ``folder`` (or its nearest existing
+    parent) takes; 255 where it cannot say."""
+    existing = next((p for p in (folder, *folder.parents) if p.exists()), folder)
+    try:
+        return int(os.pathconf(existing, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def _cut(name: str, room: int) -> str:
+    """``name`` shortened (whole characters) to at most ``room`` bytes."""
+    while len(os.fsencode(name)) > max(room, 0):
+        name = name[:-1]
+    return name
+
+
+def max_folder_name(parent: Path) -> int:
+    """The longest output folder name (bytes) in ``parent``: its staging sibling must fit too."""
+    return _name_max(parent) - _STAGING_EXTRA
 
 
 @contextlib.contextmanager
@@ -220,17 +251,23 @@ class RunDir:
     that make an existing folder one this transaction may replace (:data:`RUN_MARKERS`, or
     :data:`COMPARE_MARKERS` for a comparison), ``kind`` its name in the refusal.
 
+    ``in_place=True`` (a batch, resumed in its folder): the same lock and refusals, then no
+    staging: :attr:`stage` is ``final`` itself (created if absent), and :meth:`commit` only marks
+    the work done. ``ignore``: names that do not make a folder non-empty (the command's own lock
+    file), ``by`` names the holder in the in-use refusal.
+
     Raises:
-        RunDirError: ``final`` is in use, an existing file, a non-empty non-run folder, or not
-            writable (before anything is written).
+        RunDirError: ``final`` is in use, an existing file, a non-empty non-run folder, not
+            writable, or named too long (before anything is written).
     """
 
     def __init__(self, final: str | Path, *, update: bool = False, markers: tuple[str, ...] = RUN_MARKERS,
-                 kind: str = "run folder") -> None:  # fmt: skip
+                 kind: str = "run folder", in_place: bool = False, ignore: tuple[str, ...] = (),
+                 by: str = "run") -> None:  # fmt: skip
         self.final = Path(os.path.realpath(final))
         self.shown = Path(final)
-        self.update = update
-        self.markers, self.kind = markers, kind
+        self.update, self.in_place = update, in_place
+        self.markers, self.kind, self.ignore, self.by = markers, kind, ignore, by
         self.stage = self.final
         self._lock: _Lock | None = None
         self._created: list[Path] = []
@@ -241,12 +278,16 @@ class RunDir:
         return f".{self.final.name}."
 
     def __enter__(self) -> RunDir:
+        self._check_name()
         self._check_parent()
         self._make_parents()
         try:
-            self._lock = _Lock(self.final.parent / f"{self._prefix}lock", self.shown)
+            self._lock = _Lock(self.final.parent / f"{self._prefix}lock", self.shown, self.by)
             self._check_target()
             self._recover()
+            if self.in_place:
+                self._make_final()
+                return self
             self.stage = self.final.parent / f".{self.final.name}{STAGING}{os.getpid()}-{uuid.uuid4().hex[:6]}"
             if self.update:
                 shutil.copytree(self.final, self.stage, copy_function=os.link)
@@ -270,6 +311,9 @@ class RunDir:
         """Publish the staging folder as ``final`` (replacing the previous run whole)."""
         if self.committed:
             return self.final
+        if self.in_place:
+            self.committed = True
+            return self.final
         if self.final.exists():
             if _exchange(self.stage, self.final):
                 old = self.stage
@@ -286,12 +330,21 @@ class RunDir:
 
     # ---- checks and clean-up --------------------------------------------------------------
 
+    def _check_name(self) -> None:
+        size, limit = len(os.fsencode(self.final.name)), max_folder_name(self.final.parent)
+        if size > limit:
+            raise RunDirError(
+                f"{self.shown}: the folder name is {size} bytes long; at most {limit} here (the hidden "
+                f"staging folder and lock file named after it, beside it, must fit the name limit too)"
+            )
+
     def _check_parent(self) -> None:
         parent = next((p for p in self.final.parents if p.exists()), None)
         if parent is None or not parent.is_dir():
             raise RunDirError(f"{self.shown}: a parent path is an existing file, not a folder")
         if not os.access(parent, os.W_OK | os.X_OK):
-            raise RunDirError(f"{self.shown}: {parent} is not writable (a run is staged beside its folder)")
+            raise RunDirError(f"{self.shown}: {parent} is not writable (the lock file and staging folder "
+                              "go beside the folder)")  # fmt: skip
 
     def _check_target(self) -> None:
         """Under the lock: ``final`` must be absent, empty or a run folder, and writable."""
@@ -304,7 +357,7 @@ class RunDir:
             return
         if not os.access(final, os.W_OK | os.X_OK):
             raise RunDirError(f"{shown}: the output folder is not writable")
-        if any(final.iterdir()) and not is_run_dir(final, self.markers):
+        if any(p.name not in self.ignore for p in final.iterdir()) and not is_run_dir(final, self.markers):
             raise RunDirError(
                 f"{shown}: not empty and not a {self.kind} (no {' and '.join(self.markers)}); "
                 "choose a new or empty folder"
@@ -321,6 +374,16 @@ class RunDir:
                 self._rollback()
                 raise RunDirError(f"{self.shown}: cannot create {folder} ({exc.strerror})") from None
             self._created.append(folder)
+
+    def _make_final(self) -> None:
+        """In place: ``final`` itself (removed again on rollback while still empty)."""
+        try:
+            self.final.mkdir()
+        except FileExistsError:
+            return
+        except OSError as exc:
+            raise RunDirError(f"{self.shown}: cannot create the folder ({exc.strerror})") from None
+        self._created.append(self.final)
 
     def _recover(self) -> None:
         """Under the lock: restore a run left aside by a crash mid-commit, drop stale stages."""
@@ -346,5 +409,6 @@ class RunDir:
         self._created = []
 
 
-__all__ = ["COMPARE_MARKERS", "RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive", "is_run_dir",
-           "published_name", "remove_leftovers", "temporary_name", "write_atomic"]  # fmt: skip
+__all__ = ["BATCH_MARKERS", "COMPARE_MARKERS", "RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive",
+           "is_run_dir", "max_folder_name", "published_name", "remove_leftovers", "temporary_name",
+           "write_atomic"]  # fmt: skip

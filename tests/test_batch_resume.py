@@ -25,8 +25,8 @@ SMALL = {"base": TINY, "sweep": {"gains.delta": [100.0, 500.0], "initial.v0": [0
 
 
 def fails_run_0001_while_marked(task):
-    """run-0001 fails (as a full disk would make it) while the batch folder holds FAIL."""
-    if task.run_id == "run-0001" and (Path(task.runs_dir).parent / "FAIL").exists():
+    """run-0001 fails (as a full disk would make it) while the folder of the batch folder holds FAIL."""
+    if task.run_id == "run-0001" and (Path(task.runs_dir).parent.parent / "FAIL").exists():
         return failed_row(task, "error", "OSError: [Errno 28] No space left on device", 0.0)
     return run_task(task)
 
@@ -54,11 +54,10 @@ def test_a_torn_last_line_is_dropped_and_its_run_redone(tmp_path):
 
 def test_error_rows_are_kept_and_counted_or_retried_on_request(tmp_path, capsys):
     out = tmp_path / "b"
-    out.mkdir()
-    (out / "FAIL").touch()
+    (tmp_path / "FAIL").touch()  # beside the batch folder: a batch refuses a folder of other files
     first = run_batch(SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked)
     assert first.outcomes["error"] == 1
-    (out / "FAIL").unlink()  # the disk was freed
+    (tmp_path / "FAIL").unlink()  # the disk was freed
     kept = run_batch(SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked)
     assert (kept.executed, kept.kept_failed, kept.outcomes["error"]) == (0, 1, 1)
     retried = run_batch(SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked,
