@@ -8,6 +8,7 @@ The numbers are generous against what the bundled configs use (each says why).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable
 from typing import Any
 
@@ -26,10 +27,17 @@ MAX_RANDOM_OBSTACLES = 1000
 MAX_PLACEMENT_ATTEMPTS = 200_000
 
 
+def is_number(value: Any) -> bool:
+    """A real number, Python's or NumPy's (``np.int64``, ``np.float32``); never a bool or a string."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def integer(value: Any, path: str, minimum: int = 0, maximum: int = MAX_INT) -> int:
-    """A whole number in [minimum, maximum] (an integral float such as ``1e3`` is accepted)."""
-    bad = isinstance(value, bool) or not isinstance(value, (int, float))
-    if bad or (isinstance(value, float) and not (math.isfinite(value) and value.is_integer())):
+    """A whole number in [minimum, maximum], Python's or NumPy's (an integral float such as ``1e3``
+    is accepted)."""
+    whole = isinstance(value, numbers.Integral) or (is_number(value) and math.isfinite(value)
+                                                    and float(value).is_integer())  # fmt: skip
+    if not is_number(value) or not whole:
         raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
     if value < minimum:
         raise ConfigError(f"{path}: must be >= {minimum}, got {value:g}")
@@ -65,4 +73,4 @@ def _show(value: Any) -> str:
 
 
 __all__ = ["MAX_INT", "MAX_PLACEMENT_ATTEMPTS", "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "grid_size",
-           "integer", "range_length"]  # fmt: skip
+           "integer", "is_number", "range_length"]  # fmt: skip

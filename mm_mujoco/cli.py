@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import re
 import sys
 import time
@@ -19,6 +20,9 @@ if TYPE_CHECKING:
     from .video_options import VideoOptions
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+# OSErrors that are the machine's state, not a bug: a path the command cannot write or read
+_IO_FAULTS = frozenset({errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT,
+                        errno.ENAMETOOLONG, errno.EFBIG, errno.EIO, errno.ENOTDIR, errno.EISDIR})  # fmt: skip
 
 
 def _scenario_args(parser: argparse.ArgumentParser) -> None:
@@ -181,7 +185,10 @@ def _cmd_model(args: argparse.Namespace) -> int:
     except OSError as exc:
         why = "a parent path is a file" if isinstance(exc, FileExistsError) else exc.strerror
         raise _usage(f"-o {args.output}: cannot create its folder ({why})") from None
-    write_model_xml(scenario, args.output, platform=args.platform)
+    try:
+        write_model_xml(scenario, args.output, platform=args.platform)
+    except OSError as exc:  # a read-only or full file system, a name too long, no permission
+        raise _usage(f"-o {args.output}: cannot write the file ({exc.strerror or exc})") from None
     print(f"wrote {args.output}")
     return EXIT_OK
 
@@ -309,6 +316,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _interrupted(args.verb, interrupt, start)
         if args.debug:
             raise
+        if isinstance(exc, OSError) and exc.errno in _IO_FAULTS:
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"mm-mujoco {args.verb}: error: {where}{exc.strerror}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         print(
             f"mm-mujoco {args.verb}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
             file=sys.stderr,

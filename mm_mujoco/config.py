@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from . import yaml_io
-from .bounds import integer
+from .bounds import integer, is_number
 from .errors import ConfigError, PlacementError, UnknownKeyError
 from .platforms import get_platform
 from .potentials import FAMILIES, body_name
@@ -130,14 +130,8 @@ def _show(value: Any) -> str:
 
 # ---------------------------------------------------------------- typed leaf readers
 def _number(value: Any, path: str) -> float:
-    if isinstance(value, bool) or value is None:
-        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            raise ConfigError(f"{path}: expected a number, got {_show(value)}") from None
-    if not isinstance(value, (int, float)):
+    """A finite real number: Python's or NumPy's; never a bool, nor a string (``'0.5'`` is text)."""
+    if not is_number(value):
         raise ConfigError(f"{path}: expected a number, got {_show(value)}")
     value = float(value)
     if not math.isfinite(value):
@@ -526,7 +520,7 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
-    waypoints = _waypoints(block["waypoints"] or [], mode, scenario)
+    waypoints = _waypoints([] if block["waypoints"] is None else block["waypoints"], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
     more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
     pull = _number(block["pull"], "guidance.pull")

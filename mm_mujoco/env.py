@@ -9,7 +9,8 @@
   (:func:`mm_mujoco.stepping.control_interval`, 2 ms by default), declared as a ``BoundedArray``
   with |u_r| ≤ δ_r·ν_r,max (the acceleration that stops the largest allowed speed within the
   damping time 1/δ_r; LbcsPolicy was never clipped over the paper episode). An action outside the
-  bounds is clipped to them (``clipped_steps`` counts such steps).
+  bounds is clipped to them (``clipped_steps`` counts such steps); a NaN or infinite entry is
+  refused (a ValueError naming the entry), the step not taken.
 - **Observation**: a dict of named float64 arrays — ``state`` (the model's ``state_names``: 2n+5 for
   the paper, 2n+6 for the car), its parts ``ee`` (2), ``theta`` (n+1), ``nu`` (|ν|: n+2, the car
   n+1); ``control_state`` (as ``state``: where the controller starts a period, the measured
@@ -218,11 +219,19 @@ class MobileManipulatorEnv(dm_env.Environment):
 
     # ------------------------------------------------------------------ internals
     def _clip(self, action: Any) -> np.ndarray:
-        u = np.asarray(action, dtype=float).reshape(-1)
+        """The action as the bounds allow it; a non-finite entry is refused, never clipped (the
+        step is not taken)."""
+        try:
+            u = np.asarray(action, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ConfigError(f"action: expected {self._bound.size} numbers, got {action!r:.60}") from None
         if u.shape != self._bound.shape:
             size = self._bound.size
             names = ", ".join(self.u_names)
             raise ConfigError(f"action: shape {u.shape} is not ({size},) ({names})")
+        if not np.all(np.isfinite(u)):
+            i = int(np.argmin(np.isfinite(u)))
+            raise ConfigError(f"action: {self.u_names[i]} (entry {i}) is {u[i]}; an action must be finite")
         clipped = np.clip(u, -self._bound, self._bound)
         if np.any(clipped != u):
             self.clipped_steps += 1

@@ -26,4 +26,5 @@ class RenderError(MmError):
 
 
 class RunDirError(MmError):
-    """An output folder cannot take this run: in use, an existing file, not a run folder, read-only."""
+    """An output folder cannot take this run (in use, an existing file, not a run folder, read-only,
+    a name too long), or a run folder's file cannot be read back (missing, truncated, torn)."""

@@ -363,6 +363,8 @@ def render_run_dir(
     Raises:
         RenderError: a bad option, not a MuJoCo run directory, a video that exists, no GL context,
             ffmpeg failing.
+        RunDirError: a damaged run folder (a truncated ``trajectory.npz``, a torn ``summary.json``:
+            the file is named), or one in use.
     """
     opts = resolve_options(options, **keywords)
     run_dir = Path(run_dir)

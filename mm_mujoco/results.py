@@ -20,6 +20,7 @@ import numpy as np
 
 from .columns import Columns, column_names
 from .config import load_scenario, save_scenario
+from .errors import RunDirError
 from .outcomes import RUN_OUTCOMES, Outcome, describe, final_time
 from .potentials import FAMILIES
 from .provenance import provenance
@@ -210,12 +211,16 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = False) -> Path:
 
 
 def load_run(run_dir: str | Path) -> Run:
-    """Read a run directory back into a :class:`Run` (scenario, arrays, summary)."""
+    """Read a run directory back into a :class:`Run` (scenario, arrays, summary).
+
+    Raises:
+        ConfigError: ``scenario.yaml`` is missing or invalid.
+        RunDirError: ``summary.json`` or ``trajectory.npz`` is missing, truncated or torn (named).
+    """
     run_dir = Path(run_dir)
     scenario = load_scenario(run_dir / "scenario.yaml")
-    summary = json.loads((run_dir / "summary.json").read_text())
-    with np.load(run_dir / "trajectory.npz") as data:
-        arrays = {k: data[k] for k in data.files if not k.endswith("_names")}  # Run.columns names them
+    summary = _read_summary(run_dir / "summary.json")
+    arrays = _read_arrays(run_dir / "trajectory.npz")
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
     known = {"backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
@@ -228,3 +233,47 @@ def load_run(run_dir: str | Path) -> Run:
         recording=recording, extra_arrays=arrays, extra_summary=rest,
         **core,
     )  # fmt: skip
+
+
+def _damaged(path: Path, why: str) -> RunDirError:
+    return RunDirError(f"{path}: damaged ({why}); the run folder cannot be read, run it again")
+
+
+def _read_summary(path: Path) -> dict[str, Any]:
+    """summary.json as a mapping with a run's backend and outcome."""
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RunDirError(f"{path}: missing; not a complete run folder") from None
+    except OSError as exc:
+        raise RunDirError(f"{path}: cannot read it ({exc.strerror})") from None
+    except ValueError as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise _damaged(path, f"not JSON: {exc}") from None
+    if not isinstance(summary, dict):
+        raise _damaged(path, "not a JSON object")
+    if summary.get("backend") not in ("ode", "mujoco") or summary.get("outcome") not in OUTCOMES:
+        raise _damaged(path, "no backend and outcome of a run")
+    return summary
+
+
+def _read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """trajectory.npz's arrays (the ``*_names`` columns left out), every core array present."""
+    import zipfile
+    import zlib
+
+    try:
+        with np.load(path) as data:
+            return _core_present(path, {k: data[k] for k in data.files if not k.endswith("_names")})
+    except FileNotFoundError:
+        raise RunDirError(f"{path}: missing; not a complete run folder") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError) as exc:
+        raise _damaged(path, f"not a complete .npz archive: {exc}") from None
+    except OSError as exc:
+        raise RunDirError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+
+
+def _core_present(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    missing = [name for name in CORE_ARRAYS if name not in arrays]
+    if missing:
+        raise _damaged(path, f"no {', '.join(missing)}")
+    return arrays

@@ -90,7 +90,7 @@ def _signal_in_compiled_code():
         ("simulation", RuntimeError("solver exploded"), 1),
         ("simulation", _signal_in_compiled_code(), 128 + signal.SIGTERM),
         ("figures", KeyboardInterrupt(), 130),  # Ctrl-C after 2 of 7 figures
-        ("trajectory", OSError(errno.ENOSPC, "No space left on device"), 1),  # a full disk
+        ("trajectory", OSError(errno.ENOSPC, "No space left on device"), 2),  # a full disk: an I/O fault
     ],
 )
 def test_a_failed_or_interrupted_rerun_leaves_the_old_run_untouched(old_run, monkeypatch, where, error, status):
