@@ -50,7 +50,7 @@ def git_commit(start: Path | None = None) -> dict[str, Any] | None:
 
     try:
         top = Path(git("rev-parse", "--show-toplevel"))
-        if not (top / "mm_mujoco" / "provenance.py").exists():  # a repo around a site-packages copy
+        if not (top / "mm_mujoco" / "runs" / "provenance.py").exists():  # a repo around a site-packages copy
             return None
         return {"commit": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain", "-uno"))}
     except (OSError, subprocess.SubprocessError):
