@@ -21,7 +21,7 @@ from .errors import ConfigError, DomainError, MmError, PlacementError, RenderErr
 from .results import Run, load_run  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ConfigError",
