@@ -152,3 +152,32 @@ def test_the_site_builds_strictly(tmp_path):
     assert "guidance.pull" in reference_page and "config-reference" not in reference_page
     design_page = (tmp_path / "design" / "index.html").read_text(encoding="utf-8")
     assert "scenario.py" in design_page and "module-map" not in design_page
+
+
+def _pages() -> dict[str, str]:
+    pages = {p.name: p.read_text(encoding="utf-8") for p in DOCS.glob("*.md")}
+    return {**pages, "README.md": README.read_text(encoding="utf-8")}
+
+
+def _resolves(dotted: str) -> bool:
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            target = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            if not hasattr(target, name):
+                return False
+            target = getattr(target, name)
+        return True
+    return False
+
+
+def test_every_python_name_and_package_path_the_docs_give_exists():
+    names = {
+        (page, m) for page, text in _pages().items() for m in re.findall(r"`(mm_mujoco(?:\.\w+)+)", text)
+    }
+    assert sorted(n for n in names if not _resolves(n[1])) == []
+    paths = {(page, m) for page, text in _pages().items() for m in re.findall(r"`(mm_mujoco/[\w/.]*)`", text)}
+    assert sorted(p for p in paths if not (ROOT / p[1]).exists()) == []
