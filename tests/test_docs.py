@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import mm_mujoco as mm
-from mm_mujoco import api, config
-from mm_mujoco.bounds import MAX_RANDOM_OBSTACLES
+from mm_mujoco import api
+from mm_mujoco.config import load as config
+from mm_mujoco.config.bounds import MAX_RANDOM_OBSTACLES
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"

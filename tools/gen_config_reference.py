@@ -21,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from mm_mujoco import config
+from mm_mujoco.config import load as config
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.robot_models import get_model
 
