@@ -55,7 +55,7 @@ def test_library_code_does_not_print():
     """Library modules log (``logging``); only the CLI writes to the terminal."""
     offenders = []
     for path in sorted((ROOT / "mm_mujoco").rglob("*.py")):
-        if path.name in ("cli.py", "__main__.py"):
+        if "cli" in path.relative_to(ROOT / "mm_mujoco").parts or path.name == "__main__.py":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print":
