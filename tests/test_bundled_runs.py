@@ -25,7 +25,7 @@ holds jump, by up to 0.30 s for a 1-ulp change (obstacle_free; MuJoCo: 0), 0.03-
 one; T_TOL only catches a run that ends elsewhere in time.
 
 Bit for bit: where the machine fingerprint (CPU model and flags, Python, numpy, scipy, mujoco,
-numba: :func:`mm_mujoco.provenance.machine_fingerprint`) is the one the reference was recorded
+numba: :func:`mm_mujoco.runs.provenance.machine_fingerprint`) is the one the reference was recorded
 on, the sha256 of each full ``state`` array must match too; elsewhere that test skips and says
 what differs. Re-record (only for an intended change of behaviour, said in the commit) with
 ``PYTHONPATH=. python tests/test_bundled_runs.py``; ``tools/bundled_sensitivity.py`` measures the
@@ -45,8 +45,8 @@ import pytest
 
 import mm_mujoco as mm
 from mm_mujoco import api
-from mm_mujoco.config import bundled_config_path
-from mm_mujoco.provenance import machine_fingerprint
+from mm_mujoco.config.load import bundled_config_path
+from mm_mujoco.runs.provenance import machine_fingerprint
 
 DATA = Path(__file__).parent / "data"
 REFERENCE_NPZ, REFERENCE_JSON = DATA / "bundled_runs.npz", DATA / "bundled_runs.json"

@@ -20,7 +20,7 @@ import numpy as np
 
 import mm_mujoco as mm
 from mm_mujoco import api
-from mm_mujoco.config import bundled_config_path
+from mm_mujoco.config.load import bundled_config_path
 
 CASES = [
     ("ode", "paper_3mm", None),
