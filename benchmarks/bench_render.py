@@ -68,7 +68,7 @@ def short_run(t_max: float):
 
 def render_rate(run, model, out: Path, size, workers: int) -> tuple[float, float, int]:
     """(frames per second while streaming, start-up [s], frames) of one render."""
-    options = render.video_options(size=size, workers=workers)
+    options = render.video_options(size=size, speed=render.DEFAULT_SPEED, workers=workers)
     result = render.render_run(run, model, out, options)
     return result.frames / result.timings["frames_s"], result.timings["setup_s"], result.frames
 

@@ -14,6 +14,7 @@ from .cli_support import OneLineParser, interrupt_behind, interrupt_status, sign
 from .errors import MmError
 from .platforms import platform_names
 from .progress import Progress, progress_enabled, run_outcome
+from .video_options import MAX_FRAMES, VIDEO_MIN_S, VIDEO_SECONDS
 
 if TYPE_CHECKING:
     from .video_options import VideoOptions
@@ -47,7 +48,9 @@ def _video_args(parser: argparse.ArgumentParser, *, force: bool = False) -> None
     parser.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     parser.add_argument(
         "--speed", type=float, default=None,
-        help="simulated seconds per video second (default: a 20-40 s video of the run)",
+        help=f"simulated seconds per video second (default: from the run's duration, a "
+        f"{VIDEO_MIN_S:g}-{VIDEO_SECONDS:g} s video; real time for a run under {VIDEO_SECONDS:g} s); "
+        f"at most {MAX_FRAMES} frames",
     )  # fmt: skip
     parser.add_argument(
         "--trail", action=argparse.BooleanOptionalAction, default=True,

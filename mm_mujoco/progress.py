@@ -94,6 +94,16 @@ class Progress:
             of = "of at most" if self.bound else "of"
             self._line(f"{round(done, 1):g} {of} {round(self.total, 1):g} {self.unit}")
 
+    def note(self, text: str) -> None:
+        """One line ``label: text`` now, above the bar on a terminal (e.g. what a step will take)."""
+        if self.closed:
+            return
+        if self._bar is not None:
+            self._bar.write(f"{self.label}: {text}", file=self.stream)
+        else:
+            self.stream.write(f"{self.label}: {text}\n")
+            self.stream.flush()
+
     def close(self, outcome: str = "done") -> None:
         """End the bar at ``outcome`` (full, whatever was counted); off a terminal, one last line
         when the step took longer than one interval. Later calls do nothing."""

@@ -85,6 +85,7 @@ __all__ = [
     "DEFAULT_FPS", "DEFAULT_LAYOUT", "DEFAULT_SPEED", "check_cameras", "parse_size",  # video_options
 ]  # fmt: skip
 
+ESTIMATE_FRAMES = 10  # the render time is estimated from the time of the first frames drawn
 KEYFRAME_CAMERA = names.OVERVIEW
 V0_COLUMN = 3  # v0 is state column n + 3 (the paper's order)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
@@ -154,13 +155,15 @@ def _disc_group() -> int:
 
 @dataclass
 class VideoResult:
-    """What one render wrote: files, frame count, wall time per phase [s], GL backend."""
+    """What one render wrote: files, frame count, wall time per phase [s], GL backend, the
+    speed it drew at [sim s per video s]."""
 
     written: list[Path]
     frames: int
     timings: dict[str, float]
     gl: str | None
     workers: int
+    speed: float = DEFAULT_SPEED
 
     @property
     def wall_s(self) -> float:
@@ -169,11 +172,19 @@ class VideoResult:
 
 def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options: VideoOptions,
                    overlays: Sequence[Overlay], progress: Progress | None) -> VideoResult:  # fmt: skip
-    """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes."""
+    """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes;
+    ``progress`` is told the frame count first, then the render time expected from the first
+    :data:`ESTIMATE_FRAMES` frames."""
     timings = {"setup_s": 0.0, "frames_s": 0.0, "stills_s": 0.0}
-    check_frame_count(options, float(samples.t[-1]) if len(samples.t) else 0.0)
+    duration = float(samples.t[-1]) if len(samples.t) else 0.0
+    check_frame_count(options, duration)
+    options = options.for_duration(duration)
+    assert options.speed is not None
     total = count_frames(samples.t, options.frame_dt)
     schedule = frame_schedule(samples.t, options.frame_dt)
+    if progress is not None:
+        progress.note(f"{total} frames, a {total / options.fps:.1f} s video of {duration:.1f} s simulated "
+                      f"({options.speed:g}x, {options.fps} fps)")  # fmt: skip
     start = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     writers = [Mp4Writer(out_dir / name, options.size, options.fps) for name in options.videos()]
@@ -182,7 +193,7 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     try:
         gl = source.gl_backend
         timings["setup_s"] = time.perf_counter() - start
-        done = 0
+        done, estimated = 0, bar is None
         for (_, repeat), frames in zip(schedule, source.frames(frame_specs(samples, schedule, overlays)),
                                        strict=True):  # fmt: skip
             for writer, frame in zip(writers, frames, strict=True):
@@ -191,6 +202,9 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
             last = frames
             if bar is not None:
                 bar.update(done, total)
+                if not estimated and ESTIMATE_FRAMES <= done < total:
+                    estimated = True
+                    bar.note(render_estimate(time.perf_counter() - start - timings["setup_s"], done, total))
         videos = [writer.close() for writer in writers]
         mark = time.perf_counter()
         timings["frames_s"] = mark - start - timings["setup_s"]
@@ -208,7 +222,15 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     finally:
         if bar is not None:
             bar.close(f"{total} frames")
-    return VideoResult([*videos, *stills], total, timings, gl, options.workers)
+    return VideoResult([*videos, *stills], total, timings, gl, options.workers, options.speed)
+
+
+def render_estimate(elapsed: float, done: int, total: int) -> str:
+    """The render time still expected, from ``elapsed`` [s] for the first ``done`` frames."""
+    per = elapsed / max(done, 1)
+    left = per * (total - done)
+    when = f"{left:.0f} s" if left < 120 else f"{left / 60:.1f} min"
+    return f"{per:.2f} s per frame over the first {done}: about {when} for the other {total - done}"
 
 
 def _keyframes(samples: Samples, source: FrameSource, overlays: Sequence[Overlay]) -> np.ndarray:
@@ -242,7 +264,7 @@ def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, 
     """``summary.json`` entries (``videos``): video file name → what it shows and how it was made."""
     shared = {
         "layout": options.layout, "size": list(options.size), "fps": options.fps,
-        "speed": options.speed, "frames": result.frames, "trail": options.trail,
+        "speed": result.speed, "frames": result.frames, "trail": options.trail,
         "discs": options.discs, "gl": result.gl, "workers": result.workers,
         "render_wall_s": round(result.wall_s, 3),
         **{key: round(value, 3) for key, value in result.timings.items()},

@@ -11,6 +11,11 @@ Layouts (:data:`LAYOUTS`): ``split`` — the whole workspace seen from above on 
 ``chase`` camera (the robot and its arm close up) at the top right, the text and the legend
 below it; ``inset`` — the fixed ``overview`` camera over the whole frame with the chase view
 inset bottom right; ``single`` — one camera of the model over the whole frame.
+
+The legend takes as many columns as its entries need, in the frame's font or, when that does not
+fit, a smaller one (the split layout's text shrinks with it only when both need the room):
+:func:`place_info`, the same for every frame of a video. A frame too small for every entry ends
+the legend with a ``+k more`` row rather than leaving entries out silently.
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ import importlib
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -120,6 +126,128 @@ class Layout:
     legend_rect: tuple[int, int, int, int] | None = None
     background: tuple[int, int, int, int] | None = None  # filled with PANEL_RGBA first
     borders: tuple[tuple[int, int, int, int], ...] = field(default_factory=tuple)
+
+
+# ---------------------------------------------------------------------------------------------
+# text and legend placement (pure: the font metrics in, rectangles out)
+# ---------------------------------------------------------------------------------------------
+
+FONT_SCALES = (300, 250, 200, 150, 100)  # MuJoCo's font scales, largest first (50 draws as 100)
+VALUE_CHARS = 18  # text values reserve this many digits' width: the longest built-in value
+# ("+12.3 deg (max 60)"), so the legend's place and font are the same in every frame
+
+
+@dataclass(frozen=True)
+class FontMetrics:
+    """A font of MuJoCo's (an MjrContext's): its scale, character height and widths [px]."""
+
+    scale: int
+    height: int
+    widths: tuple[int, ...]
+
+    def width(self, text: str) -> int:
+        w = self.widths
+        return int(sum(w[ord(c)] if ord(c) < len(w) else w[ord("?")] for c in text))
+
+    def text_box(self, rows: Sequence[tuple[str, str]]) -> tuple[int, int]:
+        """(width, height) [px] that ``mjr_overlay`` takes for ``rows`` (MuJoCo's own spacing),
+        each value at least :data:`VALUE_CHARS` digits wide."""
+        if not rows:
+            return 0, 0
+        labels = max(self.width(label) for label, _ in rows)
+        values = max(self.width(value) for _, value in [*rows, ("", "0" * VALUE_CHARS)])
+        pad = self.height // 2
+        return labels + values + 4 * pad, len(rows) * (self.height + pad // 2) + 2 * pad
+
+
+@dataclass(frozen=True)
+class LegendLayout:
+    """Where a legend goes: its font, its box, the bottom-left corner of each row (the entries
+    shown, then a last ``+k more`` row when the frame holds fewer than all), row height and
+    swatch side [px]."""
+
+    scale: int
+    box: tuple[int, int, int, int]
+    rows: tuple[tuple[int, int], ...]
+    line: int
+    swatch: int
+    shown: int
+
+    def label_rect(self, row: int, text_width: int) -> tuple[int, int, int, int]:
+        x, y = self.rows[row]
+        return (x + self.swatch * 2 - 2, y, text_width + 4, self.line)
+
+    def swatch_rect(self, row: int) -> tuple[int, int, int, int]:
+        x, y = self.rows[row]
+        return (x + self.swatch // 2, y + (self.line - self.swatch) // 2, self.swatch, self.swatch)
+
+
+def legend_in(labels: Sequence[str], area: tuple[int, int, int, int],
+              font: FontMetrics) -> LegendLayout | None:  # fmt: skip
+    """Every label in as few balanced columns as ``area`` takes, right-aligned at its top; None
+    when they do not fit."""
+    left, bottom, width, height = area
+    line = font.height + max(2, font.height // 6)
+    swatch = max(4, font.height * 2 // 3)
+    per_column = (height - swatch // 2) // line
+    if not labels or per_column <= 0 or width <= 0:
+        return None
+    count = math.ceil(len(labels) / per_column)
+    rows = math.ceil(len(labels) / count)  # balanced: 11 entries in 2 columns are 6 + 5
+    columns = [labels[k : k + rows] for k in range(0, len(labels), rows)]
+    widths = [swatch * 3 + max(font.width(label) for label in column) for column in columns]
+    box_w, box_h = sum(widths), line * rows + swatch // 2
+    if box_w > width:
+        return None
+    top, x = bottom + height, left + width - box_w
+    places = []
+    for column, column_w in zip(columns, widths, strict=True):
+        places += [(x, top - swatch // 4 - (k + 1) * line) for k in range(len(column))]
+        x += column_w
+    return LegendLayout(font.scale, (left + width - box_w, top - box_h, box_w, box_h), tuple(places), line,
+                        swatch, len(labels))  # fmt: skip
+
+
+def place_legend(labels: Sequence[str], rect: tuple[int, int, int, int], beside: tuple[int, int],
+                 fonts: Sequence[FontMetrics], partial: bool = True) -> LegendLayout | None:  # fmt: skip
+    """The legend in ``rect`` beside a text box of size ``beside`` at its top left, else under it,
+    in the first of ``fonts`` (largest first) where every label fits. ``partial``: when none
+    does, as many as fit in the last font and a row ``+k more``; None when not even that fits
+    (a frame of a few hundred pixels)."""
+    left, bottom, width, height = rect
+
+    def areas(font: FontMetrics) -> list[tuple[int, int, int, int]]:
+        gap = font.height // 2
+        return [(left + beside[0] + gap, bottom, width - beside[0] - gap, height),
+                (left, bottom, width, height - beside[1] - gap)]  # fmt: skip
+
+    for font in fonts:
+        for area in areas(font):
+            if (layout := legend_in(labels, area, font)) is not None:
+                return layout
+    if not partial or not fonts:
+        return None
+    for shown in range(len(labels) - 1, 0, -1):
+        for area in areas(fonts[-1]):
+            layout = legend_in([*labels[:shown], f"+{len(labels) - shown} more"], area, fonts[-1])
+            if layout is not None:
+                return replace(layout, shown=shown)
+    return None
+
+
+def place_info(rows: Sequence[tuple[str, str]], labels: Sequence[str], layout: Layout,
+               fonts: Sequence[FontMetrics]) -> tuple[FontMetrics, LegendLayout | None]:  # fmt: skip
+    """The text's font and the legend's place for ``layout``: where the two share a rectangle
+    (split), the largest fonts that hold both, the text's never smaller than the legend's."""
+    if not labels or layout.legend_rect is None:
+        return fonts[0], None
+    if layout.legend_rect != layout.text_rect:
+        return fonts[0], place_legend(labels, layout.legend_rect, (0, 0), fonts)
+    for k, font in enumerate(fonts):
+        placed = place_legend(labels, layout.legend_rect, font.text_box(rows), fonts[k:], partial=False)
+        if placed is not None:
+            return font, placed
+    return fonts[-1], place_legend(labels, layout.legend_rect, fonts[-1].text_box(rows), fonts[-1:])
 
 
 def workspace_view(workspace: Sequence[float], aspect: float, fovy: float) -> View:
@@ -258,7 +386,10 @@ class FrameRenderer:
         _recolour_rods(self.model)
         self.data = mujoco.MjData(self.model)
         self._gl, self.gl_backend = make_gl_context(self.width, self.height, gl)
-        self._context = mujoco.MjrContext(self.model, _font_scale(self.height))
+        self._scale = _font_scale(self.height)
+        self._context = mujoco.MjrContext(self.model, self._scale)
+        self._fonts: dict[int, Any] = {}  # smaller fonts for the legend (contexts holding only fonts)
+        self._plans: dict[Any, tuple[FontMetrics, LegendLayout | None]] = {}
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self.scene = mujoco.MjvScene(self.model, maxgeom=2 * self.model.ngeom + extra_geoms + 64)
         self.option = mujoco.MjvOption()
@@ -273,8 +404,40 @@ class FrameRenderer:
         return int(self._context.charHeight)
 
     def text_width(self, text: str) -> int:
-        widths = self._context.charWidth
-        return int(sum(widths[ord(c)] if ord(c) < len(widths) else widths[ord("?")] for c in text))
+        return self.font_metrics(self._scale).width(text)
+
+    def font(self, scale: int) -> Any:
+        """The MjrContext whose font has ``scale``: the frame's own, else one holding only fonts
+        (made once, on the frame's GL context)."""
+        if scale == self._scale:
+            return self._context
+        if scale not in self._fonts:
+            mj = self._mj
+            self._gl.make_current()
+            self._fonts[scale] = mj.MjrContext(_font_model(), scale)
+            mj.mjr_setBuffer(mj.mjtFramebuffer.mjFB_OFFSCREEN, self._context)  # still draw into ours
+        return self._fonts[scale]
+
+    def font_metrics(self, scale: int) -> FontMetrics:
+        context = self.font(scale)
+        return FontMetrics(scale, int(context.charHeight), tuple(int(w) for w in context.charWidth))
+
+    def fonts(self) -> list[FontMetrics]:
+        """This frame's font, then each smaller one whose characters are smaller."""
+        fonts = [self.font_metrics(self._scale)]
+        for scale in FONT_SCALES:
+            if scale < self._scale and (font := self.font_metrics(scale)).height < fonts[-1].height:
+                fonts.append(font)
+        return fonts
+
+    def place_info(self, layout: Layout, rows: Sequence[tuple[str, str]],
+                   legend: Sequence[LegendEntry]) -> tuple[FontMetrics, LegendLayout | None]:  # fmt: skip
+        """The text's font and the legend's place in ``layout`` (:func:`place_info`); the same for
+        every frame of a video (the rows' values count at a fixed width)."""
+        key = (layout, tuple(label for label, _ in rows), tuple(e.label for e in legend))
+        if key not in self._plans:
+            self._plans[key] = place_info(rows, key[2], layout, self.fonts())
+        return self._plans[key]
 
     def camera_id(self, name: str) -> int:
         cam = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, name)
@@ -363,66 +526,32 @@ class FrameRenderer:
     def fill(self, rect: tuple[int, int, int, int], rgba: Sequence[float]) -> None:
         self._mj.mjr_rectangle(self._mj.MjrRect(*rect), *rgba)
 
-    def overlay(self, rows: Sequence[tuple[str, str]], rect: tuple[int, int, int, int] | None = None) -> None:
-        """Two columns of text (labels, values) at the top left of ``rect`` (the whole frame)."""
+    def overlay(self, rows: Sequence[tuple[str, str]], rect: tuple[int, int, int, int] | None = None,
+                scale: int | None = None) -> None:
+        """Two columns of text (labels, values) at the top left of ``rect`` (the whole frame), in
+        the font of ``scale`` (the frame's)."""
         if not rows:
             return
         mj = self._mj
         labels, values = ("\n".join(column) for column in zip(*rows, strict=True))
         mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT,
                        self._rect if rect is None else mj.MjrRect(*rect), labels, values,
-                       self._context)  # fmt: skip
+                       self.font(self._scale if scale is None else scale))  # fmt: skip
 
-    def text_extent(self, rows: Sequence[tuple[str, str]]) -> tuple[int, int]:
-        """(width, height) [px] that :meth:`overlay` takes for ``rows`` (MuJoCo's own spacing)."""
-        if not rows:
-            return 0, 0
-        labels = max(self.text_width(label) for label, _ in rows)
-        values = max(self.text_width(value) for _, value in rows)
-        pad = self.char_height // 2
-        return labels + values + 4 * pad, len(rows) * (self.char_height + pad // 2) + 2 * pad
-
-    def legend(self, entries: Sequence[LegendEntry], rect: tuple[int, int, int, int],
-               beside: tuple[int, int] = (0, 0)) -> None:  # fmt: skip
-        """A colour swatch and a label per entry, in columns, at the top right of ``rect`` beside a
-        text box of size ``beside`` at its top left, else under it; left out where it does not fit
-        (tiny frames)."""
-        left, bottom, width, height = rect
-        gap = self.char_height // 2
-        for area in ((left + beside[0] + gap, bottom, width - beside[0] - gap, height),
-                     (left, bottom, width, height - beside[1] - gap)):  # fmt: skip
-            if self._legend_in(entries, area):
-                return
-
-    def _legend_in(self, entries: Sequence[LegendEntry], rect: tuple[int, int, int, int]) -> bool:
-        if not entries:
-            return True
-        left, bottom, width, height = rect
-        line = self.char_height + max(2, self.char_height // 4)
-        swatch = max(4, self.char_height * 2 // 3)
-        per_column = max(0, (height - swatch // 2) // line)
-        if per_column == 0 or width <= 0:
-            return False
-        columns = [entries[k : k + per_column] for k in range(0, len(entries), per_column)]
-        widths = [swatch * 3 + max(self.text_width(e.label) for e in column) for column in columns]
-        box_w, box_h = sum(widths), line * len(columns[0]) + swatch // 2
-        if box_w > width:
-            return False
-        top, x = bottom + height, left + width - box_w  # right-aligned in its rect
-        self.fill((x, top - box_h, box_w, box_h), (0.0, 0.0, 0.0, 0.55))
-        for column, column_w in zip(columns, widths, strict=True):
-            for k, entry in enumerate(column):
-                self._legend_row(entry, x, top - swatch // 4 - (k + 1) * line, line, swatch)
-            x += column_w
-        return True
-
-    def _legend_row(self, entry: LegendEntry, x: int, y: int, line: int, swatch: int) -> None:
+    def legend(self, entries: Sequence[LegendEntry], placed: LegendLayout) -> None:
+        """Draw ``entries`` where :meth:`place_info` placed them: a colour swatch and a label each."""
         mj = self._mj
-        r, g, b, _ = entry.rgba
-        self.fill((x + swatch // 2, y + (line - swatch) // 2, swatch, swatch), (r, g, b, 1.0))
-        rect = mj.MjrRect(x + swatch * 2 - 2, y, self.text_width(entry.label) + 4, line)
-        mj.mjr_label(rect, mj.mjtFont.mjFONT_NORMAL, entry.label, 0, 0, 0, 0, 0.95, 0.95, 0.95,
-                     self._context)  # fmt: skip
+        font = self.font_metrics(placed.scale)
+        context = self.font(placed.scale)
+        self.fill(placed.box, (0.0, 0.0, 0.0, 0.55))
+        labels = [e.label for e in entries[: placed.shown]]
+        labels += [f"+{len(entries) - placed.shown} more"] * (len(placed.rows) - placed.shown)
+        for row, label in enumerate(labels):
+            if row < placed.shown:
+                r, g, b, _ = entries[row].rgba
+                self.fill(placed.swatch_rect(row), (r, g, b, 1.0))
+            rect = mj.MjrRect(*placed.label_rect(row, font.width(label)))
+            mj.mjr_label(rect, mj.mjtFont.mjFONT_NORMAL, label, 0, 0, 0, 0, 0.95, 0.95, 0.95, context)
 
     def read(self) -> np.ndarray:
         """The framebuffer's pixels, bottom row first."""
@@ -453,10 +582,10 @@ class FrameRenderer:
                 for border in layout.borders:
                     self.fill(border, BORDER_RGBA)
             self.render_scene(panel.rect)
-        self.overlay(spec.rows, layout.text_rect)
-        if legend and layout.legend_rect is not None:
-            beside = self.text_extent(spec.rows) if layout.legend_rect == layout.text_rect else (0, 0)
-            self.legend(legend, layout.legend_rect, beside)
+        text_font, placed = self.place_info(layout, spec.rows, legend)
+        self.overlay(spec.rows, layout.text_rect, text_font.scale)
+        if placed is not None:
+            self.legend(legend, placed)
         return self.read()
 
     def segmentation(self) -> np.ndarray:
@@ -481,6 +610,8 @@ class FrameRenderer:
     def close(self) -> None:
         if self._context is not None:
             self._gl.make_current()
+            for context in self._fonts.values():
+                context.free()
             self._context.free()
             self._context = None
             self._gl.free()
@@ -490,6 +621,14 @@ class FrameRenderer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@cache
+def _font_model() -> Any:
+    """An empty model: the MjrContext of a smaller font needs no textures or meshes."""
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string("<mujoco/>")
 
 
 def obstacle_geoms(model: Any, kind: str) -> list[int]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -24,15 +24,20 @@ CAMERAS = names.CAMERAS
 DEFAULT_LAYOUT = "split"
 DEFAULT_SIZE = (1280, 720)
 DEFAULT_FPS = 30
-# [sim s per video s]: the bundled paper run arrives at t ≈ 80–130 s, a 20–33 s video
+# [sim s per video s] a fixed middle speed for callers that need one (benchmarks); a video's
+# default speed is chosen from its run's duration (default_speed)
 DEFAULT_SPEED = 4.0
+VIDEO_SECONDS = 30.0  # [s] a default video lasts at most this long (default_speed)
+VIDEO_MIN_S = 22.5  # [s] and at least this long, for a run longer than VIDEO_SECONDS
+_NICE_SPEEDS = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)  # × 10^k; neighbours ≤ 1.34× apart
 MAX_SIZE = 4096  # [px] per side; far beyond any video player's needs, within llvmpipe's limits
 MAX_FRAMES = 108_000  # per video: an hour at 30 fps, a bound that a tiny speed cannot make endless
 
 
 @dataclass(frozen=True)
 class VideoOptions:
-    """Validated render options; ``speed`` is simulated seconds per video second.
+    """Validated render options; ``speed`` is simulated seconds per video second (None: chosen
+    from the run's duration when rendering, :func:`default_speed`).
 
     ``layout`` split or inset makes ``video.mp4``; ``single`` makes one ``video-<camera>.mp4``
     per camera in ``cameras``. ``workers`` render processes (1: this process); ``force`` lets
@@ -43,7 +48,7 @@ class VideoOptions:
     cameras: tuple[str, ...] = ()
     size: tuple[int, int] = DEFAULT_SIZE  # (width, height) [px]
     fps: int = DEFAULT_FPS
-    speed: float = DEFAULT_SPEED
+    speed: float | None = None
     trail: bool = True
     discs: bool = False
     gl: str | None = None
@@ -52,8 +57,15 @@ class VideoOptions:
 
     @property
     def frame_dt(self) -> float:
-        """Simulated time between two frames [s]."""
+        """Simulated time between two frames [s] (the speed chosen: :meth:`for_duration`)."""
+        if self.speed is None:
+            raise RenderError("speed: not chosen yet; VideoOptions.for_duration(run duration) chooses it")
         return self.speed / self.fps
+
+    def for_duration(self, duration: float) -> VideoOptions:
+        """These options for a run of ``duration`` simulated seconds: the speed given, else
+        :func:`default_speed`."""
+        return self if self.speed is not None else replace(self, speed=default_speed(duration))
 
     def videos(self) -> list[str]:
         """The video files these options write, one per layout drawn."""
@@ -133,12 +145,11 @@ def video_options(
     """Check every option up front (before any simulation); RenderError names the bad one.
 
     ``camera`` without ``layout`` means ``layout="single"``; ``workers`` None means one per
-    available core.
+    available core; ``speed`` None means a 20–30 s video of the run (:func:`default_speed`).
     """
     if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 240:
         raise RenderError(f"fps: {fps!r} is not a whole number of frames per second in 1..240")
-    speed = DEFAULT_SPEED if speed is None else speed
-    if (
+    if speed is not None and (
         isinstance(speed, bool)
         or not isinstance(speed, (int, float))
         or not math.isfinite(speed)
@@ -149,14 +160,31 @@ def video_options(
         raise RenderError(f"gl: {gl!r} is not one of {', '.join(GL_BACKENDS)}")
     layout, cameras = _check_layout(layout, camera)
     return VideoOptions(
-        layout=layout, cameras=cameras, size=parse_size(size), fps=int(fps), speed=float(speed),
-        trail=bool(trail), discs=bool(discs), gl=gl, workers=check_workers(workers), force=bool(force),
+        layout=layout, cameras=cameras, size=parse_size(size), fps=int(fps),
+        speed=None if speed is None else float(speed), trail=bool(trail), discs=bool(discs), gl=gl, workers=check_workers(workers), force=bool(force),
     )  # fmt: skip
+
+
+def default_speed(duration: float) -> float:
+    """The speed [sim s per video s] of a video of a run of ``duration`` simulated seconds when
+    none is given: the smallest round value (1, 1.25, 1.5, 2, 2.5, 3, 4, 5, 6, 8 × 10^k) that
+    makes the video at most :data:`VIDEO_SECONDS` long, so it lasts :data:`VIDEO_MIN_S` to 30 s
+    (neighbouring values are at most 1.34× apart); real time (1) for a run shorter than that,
+    whose video is as long as the run."""
+    need = duration / VIDEO_SECONDS
+    if not need > 1.0:  # also NaN and 0: real time
+        return 1.0
+    scale = 10.0 ** math.floor(math.log10(need))
+    for nice in _NICE_SPEEDS:
+        if nice * scale >= need * (1.0 - 1e-12):
+            return nice * scale
+    return 10.0 * scale
 
 
 def check_frame_count(options: VideoOptions, duration: float) -> int:
     """Frames a video of ``duration`` simulated seconds gets; RenderError past :data:`MAX_FRAMES`
     (``speed=1e-300`` would otherwise render for ever)."""
+    options = options.for_duration(duration)
     frames = duration / options.frame_dt + 1.0
     if not frames <= MAX_FRAMES:
         raise RenderError(

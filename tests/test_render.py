@@ -9,6 +9,7 @@ import ctypes.util
 import dataclasses
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -139,9 +140,49 @@ def test_bad_options_fail_before_simulating(short_scenario, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_default_speed_makes_the_paper_run_a_20_to_40_s_video():
-    # the bundled paper run reaches the target at t ≈ 80–130 s (paper-notes)
-    assert 20 <= 80 / render.DEFAULT_SPEED and 130 / render.DEFAULT_SPEED <= 40
+@pytest.mark.parametrize("duration", [31.0, 95.36, 130.0, 406.0, 599.9, 1500.0, 3600.0, 1e5])
+def test_default_speed_makes_a_22_to_30_s_video_of_any_long_run(duration):
+    # 95.36 s: the bundled paper run; 406 s: the car run that made a 101.5 s video at speed 4
+    from mm_mujoco.video_options import VIDEO_MIN_S, VIDEO_SECONDS, default_speed
+
+    speed = default_speed(duration)
+    assert VIDEO_MIN_S <= duration / speed <= VIDEO_SECONDS
+    options = render.video_options()  # no speed given: chosen per run
+    assert options.speed is None and options.for_duration(duration).speed == speed
+    assert render.video_options(speed=4.0).for_duration(duration).speed == 4.0  # a given one stays
+
+
+@pytest.mark.parametrize(
+    "duration, speed", [(0.0, 1.0), (2.0, 1.0), (30.0, 1.0), (95.36, 4.0), (406.0, 15.0)]
+)
+def test_default_speed_is_a_round_number_and_real_time_for_a_short_run(duration, speed):
+    from mm_mujoco.video_options import default_speed
+
+    assert default_speed(duration) == speed
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_default_video_says_its_frames_and_expected_time_first(video_run, tmp_path):
+    import io
+    import json
+
+    from mm_mujoco.progress import Progress
+
+    _, out = video_run
+    lines = io.StringIO()
+    progress = Progress("render", 0, "frames", stream=lines, bar=False, every_s=1e9)
+    render.render_run_dir(out, size=(160, 120), out_dir=tmp_path / "video", progress=progress)
+    text = lines.getvalue().splitlines()
+    assert text[0] == f"render: 61 frames, a 2.0 s video of {T_MAX:.1f} s simulated (1x, 30 fps)"
+    estimate = r"render: \d+\.\d\d s per frame over the first 10: about \d+ s for the other 51"
+    assert re.fullmatch(estimate, text[1]), text[1]
+    frames, _ = decode(tmp_path / "video" / "video.mp4")
+    assert len(frames) == 61  # real time: a 2 s run makes a 2 s video
+    copy = copy_run(out, tmp_path / "run")
+    render.render_run_dir(copy, size=(160, 120), force=True)
+    info = json.loads((copy / "summary.json").read_text())["videos"]["video.mp4"]
+    assert info["speed"] == 1.0 and info["frames"] == 61  # the speed chosen is recorded
 
 
 def test_frame_k_shows_the_first_sample_at_or_after_its_time():
@@ -632,7 +673,8 @@ def test_cli_render_camera_exits_2_on_an_existing_video_and_force_replaces_it(vi
     assert (run_dir / "video-track.mp4").is_file()
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [
+    assert err[0] == "render: 9 frames, a 0.3 s video of 2.0 s simulated (8x, 30 fps)"  # the first run's
+    assert err[1:] == [
         f"mm-mujoco render: error: {run_dir / 'video-track.mp4'}: exists; --force replaces it "
         "(or --camera NAME writes video-NAME.mp4 beside it)"
     ]
