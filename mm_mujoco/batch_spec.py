@@ -17,7 +17,7 @@ from typing import Any
 
 from .api import BACKENDS
 from .bounds import grid_size, range_length
-from .config import load_scenario, load_yaml
+from .config import find_config, load_scenario, load_yaml
 from .errors import ConfigError, UnknownKeyError
 from .outcomes import Outcome
 from .platforms import get_platform, platform_names
@@ -102,7 +102,7 @@ def load_batch(source: str | Path | Mapping[str, Any], base_dir: str | Path | No
     if isinstance(source, Mapping):
         raw, where, folder = copy.deepcopy(dict(source)), "<mapping>", Path(base_dir or ".")
     else:
-        path = Path(source)
+        path = find_config(source)  # a bundled batch by name too (batch/ci_small)
         raw, where, folder = load_yaml(path), str(path), path.resolve().parent
     _check_known(raw, BATCH_KEYS, "")
     if "base" not in raw:

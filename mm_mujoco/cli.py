@@ -25,7 +25,8 @@ EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "config", nargs="?", default=None,
-        help="scenario YAML (default: the bundled paper scenario, configs/paper_3mm.yaml)",
+        help="scenario YAML, or a bundled config's name (mm-mujoco configs lists them; "
+        "default: paper_3mm, the paper's scenario)",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, help="replace obstacles.random.seed")
     parser.add_argument(
@@ -92,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", choices=("ode", "mujoco"), default="ode")
     run.add_argument("--platform", choices=platform_names(), default=None,
                      help="MuJoCo platform variant (default: mujoco.platform of the scenario)")  # fmt: skip
-    run.add_argument("--out", type=Path, default=None, help="run directory (default runs/<config>-<backend>)")
+    run.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="run directory (default runs/<config>-<backend>)")  # fmt: skip
     run.add_argument("--video", action="store_true", help="render video.mp4 while simulating (mujoco)")
     run.add_argument("--no-figures", dest="figures", action="store_false", help="skip the figures")
     _video_args(run)
@@ -108,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
-    compare.add_argument("--out", type=Path, default=None, help="output directory")
+    compare.add_argument("--out", type=Path, default=None, metavar="DIR",
+                         help="output directory (default runs/<config>-compare)")  # fmt: skip
     compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
 
     view = verbs.add_parser("view", help="watch the controller drive the robot in MuJoCo's viewer")
@@ -118,9 +121,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="close the viewer after this much wall time (default: when closed)")  # fmt: skip
     view.add_argument("--speed", type=float, default=1.0, help="simulated s per wall s (default 1)")
 
+    verbs.add_parser("configs", help="list the bundled configs, which run, compare and batch take by name")
+
     batch = verbs.add_parser("batch", help="run a sweep of scenarios from a batch YAML")
-    batch.add_argument("batch_file", type=Path)
-    batch.add_argument("--out", type=Path, required=True)
+    batch.add_argument("batch_file", type=Path, help="batch YAML, or a bundled batch's name (batch/ci_small)")
+    batch.add_argument("--out", type=Path, required=True, metavar="DIR")
     batch.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
     batch.add_argument("--executor", choices=("process", "dask"), default="process")
     batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
@@ -168,9 +173,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress.close(run_outcome(run))
     print(
         f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
-        f"wall {run.wall_time_s:.2f} s; results in {out}"
+        f"wall {run.wall_time_s:.2f} s ({wall_split(run)}); results in {out}"
     )
     return EXIT_OK
+
+
+def wall_split(run) -> str:
+    """How a run's wall time divides: the start-up (model, compiled kernels) and the simulation."""
+    return f"start-up {run.startup_wall_s:.2f} s: model, numba kernels; simulation {run.simulation_wall_s:.2f} s"
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
@@ -204,8 +214,29 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _load(args)
     platforms = platform_names() if args.platform == "both" else (args.platform,)
     out = args.out or _default_out(args, "compare")
-    compare(scenario, out, platforms=platforms)
+
+    def bar(name: str, t_max: float) -> Progress:
+        return Progress(name, t_max, "sim s", bound=True)
+
+    compare(scenario, out, platforms=platforms, run_progress=bar,
+            notes=lambda text: print(f"compare: {text}", file=sys.stderr, flush=True))  # fmt: skip
     print(f"wrote {out / 'fidelity.md'} and {out / 'fidelity.json'}")
+    return EXIT_OK
+
+
+def _cmd_configs(args: argparse.Namespace) -> int:
+    from .config import bundled_config_dir, bundled_configs
+
+    configs = bundled_configs()
+    width = max(map(len, configs)) + 2
+    scenarios = {k: v for k, v in configs.items() if not k.startswith("batch/")}
+    batches = {k: v for k, v in configs.items() if k.startswith("batch/")}
+    print(f"bundled configs (in {bundled_config_dir()}); give the name from any folder")
+    for title, group in (("scenarios: mm-mujoco run NAME", scenarios),
+                         ("batches: mm-mujoco batch NAME --out DIR", batches)):  # fmt: skip
+        print(f"\n{title}")
+        for name, description in group.items():
+            print(f"  {name:<{width}}{description}")
     return EXIT_OK
 
 
@@ -283,7 +314,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch, "view": _cmd_view,
+    "batch": _cmd_batch, "view": _cmd_view, "configs": _cmd_configs,
 }  # fmt: skip
 
 

@@ -25,6 +25,7 @@ from .fidelity import RESYNC_COUNT, RESYNC_HORIZON, commanded_speeds, platform_c
 from .fidelity_result import Fidelity
 from .html_report import write_index
 from .platforms import get_platform, platform_names
+from .progress import run_outcome
 from .provenance import provenance
 from .results import Run, load_run, write_json
 from .rundir import COMPARE_MARKERS, RunDir, write_atomic
@@ -65,12 +66,19 @@ def compare(
     resync_count: int = RESYNC_COUNT,
     resync_horizon: float = RESYNC_HORIZON,
     run_figures: bool = False,
+    run_progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    notes: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the ODE and MuJoCo (each platform) backends from ``scenario`` and compare them.
 
     Writes ``out_dir/scenario.yaml``, the run directories ``ode/`` and ``mujoco_<platform>/``
     (with their own figures when ``run_figures``), then ``fidelity.json``, ``fidelity.md`` and
     ``figures/``, all in one transaction (module doc). Returns the ``fidelity.json`` data.
+
+    ``progress`` is told every run's simulated time; or ``run_progress(name, t_max)`` makes one
+    progress callback per run (closed with the run's outcome when it has ``close``, as a
+    :class:`~mm_mujoco.progress.Progress` has). ``notes`` is told each step as it starts, in a
+    line (the run it starts, with its wall time split once done; the report).
 
     Raises:
         RunDirError: ``out_dir`` is in use, a file, a non-empty folder that is not a comparison,
@@ -84,13 +92,23 @@ def compare(
         out = folder.stage
         save_scenario(scenario, out / "scenario.yaml")
 
+        note = notes or (lambda text: None)
+        names = ["ode", *(f"mujoco_{p}" for p in chosen)]
+
         def one(name: str, backend: str, platform: str | None = None) -> Run:
             (out / name).mkdir()
-            return run_into(out / name, scenario, backend, platform, figures=run_figures,
-                            progress=progress)  # fmt: skip
+            note(f"run {names.index(name) + 1} of {len(names)}: {name}/")
+            bar = progress if run_progress is None else run_progress(name, scenario.sim.t_max)
+            run = run_into(out / name, scenario, backend, platform, figures=run_figures, progress=bar)
+            if run_progress is not None and hasattr(bar, "close"):
+                bar.close(run_outcome(run))
+            note(f"{name}: {run.outcome} at t = {run.t_final:.1f} s; wall {run.wall_time_s:.2f} s (start-up "
+                 f"{run.startup_wall_s:.2f} s, simulation {run.simulation_wall_s:.2f} s)")  # fmt: skip
+            return run
 
         ode_run = one("ode", "ode")
         mj_runs = {p: one(f"mujoco_{p}", "mujoco", p) for p in chosen}
+        note("measuring the fidelity, drawing its figures")
         data = write_comparison(ode_run, mj_runs, out, resync_count=resync_count,
                                 resync_horizon=resync_horizon)  # fmt: skip
         folder.commit()

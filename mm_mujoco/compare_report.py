@@ -210,7 +210,7 @@ def fidelity_markdown(fidelity: Fidelity, figures: Sequence[Path]) -> str:
     ]  # fmt: skip
     for platform, res in fidelity.platforms.items():
         lines += _platform_section(platform, res, fidelity.runs[platform].message) + [""]
-    lines += ["## Figures", ""] + [f"- `{f}`" for f in figures] + [""]
+    lines += ["## Figures", ""] + [f"- [{f.as_posix()}]({f.as_posix()})" for f in figures] + [""]
     lines += ["Metric definitions: `mm_mujoco/fidelity.py` and `mm_mujoco/metrics.py` "
               "(module docstrings); raw numbers and verdicts in `fidelity.json`."]  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -216,6 +216,59 @@ def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
         return Path(path)
 
 
+def bundled_config_dir() -> Path:
+    """The folder of the configs shipped inside the package (``configs/`` in a checkout)."""
+    with resources.as_file(resources.files("mm_mujoco") / "configs") as path:
+        return Path(path)
+
+
+def find_config(source: str | Path) -> Path:
+    """The config file ``source`` names: the path itself where it exists (relative to the current
+    folder), else the bundled config of that name from any folder (``obstacle_free``,
+    ``obstacle_free.yaml``, ``configs/obstacle_free.yaml``, ``batch/ci_small``).
+
+    Raises:
+        ConfigError: neither exists ("no such config file").
+    """
+    path = Path(source)
+    if path.exists() or path.is_absolute():
+        return path
+    parts = path.parts[1:] if path.parts[:1] == ("configs",) else path.parts
+    if parts and ".." not in parts:
+        name = Path(*parts)
+        if name.suffix not in (".yaml", ".yml"):
+            name = name.with_name(name.name + ".yaml")
+        if (bundled := bundled_config_dir() / name).is_file():
+            return bundled
+    raise ConfigError(f"{path}: no such config file, nor a bundled config of that name "
+                      "(mm-mujoco configs lists them)")  # fmt: skip
+
+
+def bundled_configs() -> dict[str, str]:
+    """Every bundled config's name (as :func:`find_config` takes it: ``paper_3mm``,
+    ``batch/ci_small``) → the first sentence of its leading comment; scenarios, then batches."""
+    root = bundled_config_dir()
+    files = sorted(root.glob("*.yaml")) + sorted(root.glob("batch/*.yaml"))
+    return {path.relative_to(root).with_suffix("").as_posix(): config_description(path) for path in files}
+
+
+def config_description(path: Path, limit: int = 100) -> str:
+    """The first sentence of a YAML file's leading comment (up to an indented example line), cut
+    at its first colon, then at ``limit`` characters, when longer."""
+    words = []
+    for line in yaml_io.read_text(path).splitlines():
+        if not line.startswith("#") or line.startswith("#  ") or not line.strip("# "):
+            break
+        words.append(line.lstrip("#").strip())
+    text = " ".join(words)
+    for end in (". ", "? "):
+        if end in text:
+            text = text[: text.index(end) + 1]
+    if len(text) > limit and ": " in text:
+        text = text[: text.index(": ")]
+    return text if len(text) <= limit else text[: limit - 1].rstrip() + "…"
+
+
 def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
     """Set ``a.b.0.c`` in a nested mapping (list items by index).
 
@@ -275,7 +328,8 @@ def load_scenario(
     """Load, validate and resolve a scenario.
 
     Args:
-        source: a YAML path, an already-parsed mapping, or None for the bundled paper scenario.
+        source: a YAML path or a bundled config's name (:func:`find_config`), an already-parsed
+            mapping, or None for the bundled paper scenario.
         seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
         overrides: ``(dotted.key, value)`` pairs applied before validation.
 
@@ -284,7 +338,7 @@ def load_scenario(
     """
     if source is None:
         source = bundled_config_path()
-    raw = dict(source) if isinstance(source, Mapping) else load_yaml(source)
+    raw = dict(source) if isinstance(source, Mapping) else load_yaml(find_config(source))
     raw = copy.deepcopy(raw)
     _check_keys(raw, _SCHEMA, "")
     for key, value in overrides:
@@ -576,10 +630,14 @@ __all__ = [
     "PAPER_CONFIG",
     "PlacementError",
     "body_name",
+    "bundled_config_dir",
     "bundled_config_path",
+    "bundled_configs",
+    "config_description",
     "check_initial_domain",
     "default_scenario_dict",
     "domain_violations",
+    "find_config",
     "load_scenario",
     "load_yaml",
     "parse_override",

@@ -2,8 +2,9 @@
 
 The page is built from the folder's own files only (``summary.json``, ``fidelity.json`` and
 ``fidelity.md``, ``summary.md``, ``results.jsonl``, figures, videos), so it can be (re)written at any
-time with :func:`write_index`. It leads with the outcome, then the videos (HTML5 ``<video>``, the
-poster as placeholder), stills and figures, and links to every raw file. No network assets: inline
+time with :func:`write_index`. It leads with the outcome, then (a run) the workspace figure (Fig. 2),
+the videos (HTML5 ``<video>``, the poster as placeholder) and stills, the other figures in the
+paper's order, and links to every raw file. No network assets: inline
 CSS, relative links into the folder, so the folder opens in a browser and can be shared whole.
 A few lines of inline script mark an image or video that fails to load (``data-state``).
 """
@@ -131,11 +132,27 @@ def _figure(path: Path, folder: Path, caption: str | None = None) -> str:
     )
 
 
-def _figures_section(folder: Path, title: str = "Figures") -> str:
+def _figures_section(folder: Path, title: str = "Figures", order: Sequence[str] = (),
+                     captions: dict[str, str] | None = None, skip: Sequence[str] = ()) -> str:  # fmt: skip
+    """The PNGs of ``figures/`` but ``skip``: those named in ``order`` first, in its order, then
+    the rest by name."""
     pngs = sorted((folder / "figures").glob("*.png")) if (folder / "figures").is_dir() else []
+    pngs = [p for p in pngs if p.name not in skip]
+    rank = {name: k for k, name in enumerate(order)}
+    pngs.sort(key=lambda p: (rank.get(p.name, len(rank)), p.name))
     if not pngs:
         return ""
-    return f"<h2>{title}</h2><div class=grid>" + "".join(_figure(p, folder) for p in pngs) + "</div>"
+    captions = captions or {}
+    figures = "".join(_figure(p, folder, captions.get(p.name)) for p in pngs)
+    return f"<h2>{title}</h2><div class=grid>" + figures + "</div>"
+
+
+def _paper_figures() -> tuple[list[str], dict[str, str]]:
+    """A run's figure files in the paper's order (Fig. 2 first) and their captions."""
+    from .plots import FIGURE_FILES, STEERING_FILE
+
+    captions = {name: f"Fig. {k + 2}: figures/{name}" for k, name in enumerate(FIGURE_FILES)}
+    return [*FIGURE_FILES, STEERING_FILE], captions
 
 
 def _video(folder: Path, name: str, info: dict[str, Any]) -> str:
@@ -276,16 +293,28 @@ def _run_body(folder: Path) -> str:
         ("links n", summary.get("n_links")),
         ("random seed", summary.get("random_seed")),
         ("samples", summary.get("samples")),
-        ("simulation wall time [s]", summary.get("wall_time_s")),
+        *_wall_rows(summary),
         ("smallest avoidance value per family", summary.get("min_avoidance")),
     ]
+    order, captions = _paper_figures()
+    workspace = folder / "figures" / order[0]
+    lead = _figure(workspace, folder, captions[order[0]]) if workspace.is_file() else ""
     return (
         f"<h1>{html.escape(title)}</h1>"
         + _verdict(str(summary.get("outcome")), str(summary.get("message", "")))
         + _table(numbers)
+        + (f"<h2>Workspace</h2>{lead}" if lead else "")
         + _videos_section(folder, summary)
-        + _figures_section(folder)
+        + _figures_section(folder, order=order, captions=captions, skip=order[:1])
     )
+
+
+def _wall_rows(summary: dict[str, Any]) -> list[tuple[str, Any]]:
+    """The run's wall time, split into start-up and simulation where the summary has the split."""
+    if "simulation_wall_s" not in summary:
+        return [("wall time, start-up included [s]", summary.get("wall_time_s"))]
+    return [("start-up wall time: model, numba compilation [s]", summary.get("startup_wall_s")),
+            ("simulation wall time [s]", summary.get("simulation_wall_s"))]  # fmt: skip
 
 
 def _sub_index_links(folder: Path, names: Iterable[str]) -> str:
@@ -304,7 +333,8 @@ def _compare_body(folder: Path) -> str:
     runs = sorted(p.name for p in folder.iterdir() if p.is_dir() and (p / "summary.json").is_file())
     return (
         f"<h1>{html.escape(published_name(folder))}: MuJoCo against the ideal ODE model</h1>"
-        + _compare_verdicts(text) + markdown_html(_drop_title(text)) + _figures_section(folder)
+        + _compare_verdicts(text) + markdown_html(_drop_section(_drop_title(text), "Figures"))
+        + _figures_section(folder)
         + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else "")
     )  # fmt: skip
 
@@ -327,6 +357,17 @@ def _drop_title(markdown: str) -> str:
     while k < len(lines) and (not lines[k].strip() or lines[k].startswith("- **")):
         k += 1
     return "\n".join(lines[k:])
+
+
+def _drop_section(markdown: str, heading: str) -> str:
+    """``markdown`` without its ``## heading`` list (the page shows that part itself)."""
+    lines = markdown.splitlines()
+    if f"## {heading}" not in lines:
+        return markdown
+    start = lines.index(f"## {heading}")
+    end = next((k for k in range(start + 1, len(lines)) if lines[k].strip() and not _BULLET.match(lines[k])),
+               len(lines))  # fmt: skip
+    return "\n".join(lines[:start] + lines[end:])
 
 
 def _batch_body(folder: Path) -> str:

@@ -84,11 +84,14 @@ def simulate(
         ``max_lateral_slip`` [m/s], ``max_slip_ratio`` (slip/speed above 0.1 m/s),
         ``max_contacts``, ``controller_evaluations_per_step`` and for ``wheeled``
         ``turn_limited_fraction`` (steps with ω_ref clamped to the car's tightest turn).
+        ``startup_wall_s`` is the wall time before the first step (the model compiled, the
+        numba kernels compiled or loaded from their cache), ``simulation_wall_s`` the rest.
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
     legs = Legs.of(scenario, rules_type=_Watch)
     _follow(loop, legs)
+    legs.warm_up()
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
@@ -126,7 +129,9 @@ def simulate(
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, legs, ending, loop_wall, start_wall)
+    run = _finish(scenario, loop, legs, ending, loop_wall, start_wall)
+    run.startup_wall_s = (loop_start or start_wall) - start_wall
+    return run
 
 
 def _follow(loop: ClosedLoop, legs: Legs) -> None:

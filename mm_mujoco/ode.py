@@ -47,6 +47,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     legs = Legs.of(scenario)
     model = model_of(scenario)
     avoid_args = model.avoidance_args(model.kernel_args(scenario))  # the same for every leg
+    _warm_up(model, scenario, legs, avoid_args)
+    startup = time.perf_counter() - start_wall
     times = [0.0]
     states = [scenario.initial_state.copy()]
     next_sample = sim.output_dt
@@ -96,7 +98,19 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
         extra_arrays=legs.arrays(t_arr),
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
+        startup_wall_s=startup,
     ).described()  # fmt: skip
+
+
+def _warm_up(model, scenario: Scenario, legs: Legs, avoid_args: tuple) -> None:
+    """Call every compiled kernel the run uses once, at the initial state: their numba
+    compilation (or cache load) is then start-up time, not simulation time."""
+    args = model.kernel_args(scenario)
+    x0 = np.array(scenario.initial_state)  # writable, as the solver's states (numba types them apart)
+    model.rhs_kernel(x0, *args)
+    model.jacobian_kernel(x0, *args)
+    model.family_minima(avoid_args, x0)
+    legs.warm_up()
 
 
 def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[Outcome, str]:

@@ -238,13 +238,14 @@ def paper_layout(run: Run) -> Run:
 
 def steering_figure(run: Run) -> Figure:
     """The car's steering angle φ against its servo authority φ_s and lock φ_max, and its gear σ
-    with the reversing intervals (v0 < 0) shaded (issue 11)."""
+    with the reversing intervals (v0 < 0) shaded (issue 11). One legend for both panels, under
+    them: inside, it would sit on the gear line or the ±φ_max dashes, which span the axes."""
     sc = run.scenario
     names = run.state_names
     phi, gear = run.state[:, names.index("phi")], run.state[:, names.index("gear")]
     v0 = run.state[:, names.index("v0")]
-    fig = Figure(figsize=(8.0, 6.4))
-    grid = _grid(fig, 2, top=0.7)
+    fig = Figure(figsize=(8.0, 6.8))
+    grid = _grid(fig, 2, top=0.7, bottom=0.95)
     top = fig.add_subplot(grid[0, 0])
     bottom = fig.add_subplot(grid[1, 0], sharex=top)
     _line(top, run.t, phi, color="tab:blue", label="φ")
@@ -263,8 +264,10 @@ def steering_figure(run: Run) -> Figure:
     bottom.set_xlabel("t [s]")
     share = float(np.mean(reversing)) if reversing.size else 0.0
     fig.suptitle(f"Steering and gear of the car ({share:.0%} of the samples reversing)\n{describe_run(run)}")
-    for ax in (top, bottom):
-        ax.legend(loc="upper right")
+    entries = {label: handle for ax in (top, bottom)
+               for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}  # fmt: skip
+    fig.legend(list(entries.values()), list(entries), loc="lower center", ncol=len(entries), frameon=False,
+               bbox_to_anchor=(0.5, 0.01))  # fmt: skip
     return fig
 
 

@@ -47,12 +47,18 @@ class Run:
     L: np.ndarray
     Ldot: np.ndarray
     minima: np.ndarray
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0  # [s] the whole simulate call: start-up, then the simulation
     message: str = ""
     recording: MujocoRecording | None = None  # the MuJoCo backend's (None for the ODE)
     # what else a run carries: the ODE solver's counts, route guidance's target and legs, videos
     extra_arrays: dict[str, np.ndarray] = field(default_factory=dict)
     extra_summary: dict[str, Any] = field(default_factory=dict)
+    startup_wall_s: float = 0.0  # [s] of wall_time_s before the first step: model, numba compilation
+
+    @property
+    def simulation_wall_s(self) -> float:
+        """Wall time [s] after the start-up: the steps, the callbacks, the result's assembly."""
+        return max(float(self.wall_time_s) - float(self.startup_wall_s), 0.0)
 
     @property
     def t_end(self) -> float:
@@ -138,6 +144,8 @@ class Run:
             "final_distance": self.final_distance,
             "min_avoidance": min_avoid,
             "wall_time_s": float(self.wall_time_s),
+            "startup_wall_s": float(self.startup_wall_s),
+            "simulation_wall_s": self.simulation_wall_s,
             "n_links": self.scenario.n,
             "samples": int(self.t.size),
             "random_seed": self.scenario.random_seed,
@@ -219,12 +227,14 @@ def load_run(run_dir: str | Path) -> Run:
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
     known = {"backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-             "wall_time_s", "n_links", "samples", "random_seed", "provenance"}  # fmt: skip
+             "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
+             "provenance"}  # fmt: skip
     rest = {k: v for k, v in summary.items() if k not in known}
     recording = MujocoRecording.from_saved(arrays, rest) if summary["backend"] == "mujoco" else None
     return Run(
         scenario=scenario, backend=summary["backend"], outcome=Outcome(summary["outcome"]), minima=minima,
         wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
+        startup_wall_s=summary.get("startup_wall_s", 0.0),
         recording=recording, extra_arrays=arrays, extra_summary=rest,
         **core,
     )  # fmt: skip

@@ -211,7 +211,8 @@ WHEELED_NPZ = ("t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min
                "qvel", "ctrl", "u_applied", "contacts", "lateral_slip", "saturated", "nu_ref", "steer",
                "state_names", "u_names", "u_applied_names", "nu_ref_names")  # fmt: skip
 WHEELED_SUMMARY = ("backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-                   "wall_time_s", "n_links", "samples", "random_seed", "platform", "timestep",
+                   "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
+                   "platform", "timestep",
                    "control_every", "physics_steps", "controller_evaluations_per_step",
                    "real_time_factor", "saturation_fraction", "saturation_by_actuator",
                    "max_lateral_slip", "max_slip_ratio", "max_contacts", "turn_limited_fraction",
