@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 from .config import save_scenario
 from .errors import ConfigError
+from .progress import Progress, run_outcome
 from .results import Run, write_run
 from .rundir import RunDir
 from .scenario import Scenario
@@ -79,7 +80,9 @@ def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str 
              video: VideoOptions | Mapping[str, Any] | None = None, figures: bool = True,
              progress: Callable[[float], None] | None = None,
              render_progress: Any = None) -> Run:  # fmt: skip
-    """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir)."""
+    """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir). A
+    :class:`~mm_mujoco.progress.Progress` as ``progress`` is closed with the run's outcome when
+    the simulation ends, and told when the figures start."""
     save_scenario(scenario, out / "scenario.yaml")
     if backend == "mujoco":
         from .mujoco_backend import write_model_xml
@@ -94,10 +97,14 @@ def run_into(out: Path, scenario: Scenario, backend: str = "ode", platform: str 
                                   render_progress=render_progress, options=options)  # fmt: skip
     else:
         run = simulate(scenario, backend, platform=platform, progress=progress)
+    if isinstance(progress, Progress):  # the bar ends with the simulation: its time is the simulation's
+        progress.close(run_outcome(run))
     write_run(run, out)
     if figures:
         from .plots import run_figures
 
+        if isinstance(progress, Progress):
+            progress.note("drawing the figures")
         run_figures(run, out / "figures")
     from .html_report import write_index
 

@@ -95,9 +95,8 @@ class Progress:
             self._line(f"{round(done, 1):g} {of} {round(self.total, 1):g} {self.unit}")
 
     def note(self, text: str) -> None:
-        """One line ``label: text`` now, above the bar on a terminal (e.g. what a step will take)."""
-        if self.closed:
-            return
+        """One line ``label: text`` now, above the bar on a terminal (e.g. what a step will take;
+        after :meth:`close` too, for what follows the step)."""
         if self._bar is not None:
             self._bar.write(f"{self.label}: {text}", file=self.stream)
         else:

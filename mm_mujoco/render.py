@@ -85,7 +85,9 @@ __all__ = [
     "DEFAULT_FPS", "DEFAULT_LAYOUT", "DEFAULT_SPEED", "check_cameras", "parse_size",  # video_options
 ]  # fmt: skip
 
-ESTIMATE_FRAMES = 10  # the render time is estimated from the time of the first frames drawn
+# the render time is estimated from the time per frame after the first ESTIMATE_FRAMES (which
+# include the workers' first scenes and fonts, twice as slow on the car run), over as many more
+ESTIMATE_FRAMES = 10
 KEYFRAME_CAMERA = names.OVERVIEW
 V0_COLUMN = 3  # v0 is state column n + 3 (the paper's order)
 GHOST_ALPHA = 0.35  # opacity of the earlier robot snapshots in keyframes.png
@@ -173,8 +175,8 @@ class VideoResult:
 def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options: VideoOptions,
                    overlays: Sequence[Overlay], progress: Progress | None) -> VideoResult:  # fmt: skip
     """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes;
-    ``progress`` is told the frame count first, then the render time expected from the first
-    :data:`ESTIMATE_FRAMES` frames."""
+    ``progress`` is told the frame count first, then the render time expected from the time per
+    frame measured early on (:data:`ESTIMATE_FRAMES`)."""
     timings = {"setup_s": 0.0, "frames_s": 0.0, "stills_s": 0.0}
     duration = float(samples.t[-1]) if len(samples.t) else 0.0
     check_frame_count(options, duration)
@@ -193,7 +195,7 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     try:
         gl = source.gl_backend
         timings["setup_s"] = time.perf_counter() - start
-        done, estimated = 0, bar is None
+        done, early, estimated = 0, (0, 0.0), bar is None  # early: (frames, time) at ESTIMATE_FRAMES
         for (_, repeat), frames in zip(schedule, source.frames(frame_specs(samples, schedule, overlays)),
                                        strict=True):  # fmt: skip
             for writer, frame in zip(writers, frames, strict=True):
@@ -202,9 +204,12 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
             last = frames
             if bar is not None:
                 bar.update(done, total)
-                if not estimated and ESTIMATE_FRAMES <= done < total:
+                now = time.perf_counter()
+                if not early[0] and done >= ESTIMATE_FRAMES:
+                    early = (done, now)
+                elif not estimated and early[0] and done - early[0] >= ESTIMATE_FRAMES and done < total:
+                    bar.note(render_estimate(now - early[1], early[0], done, total))
                     estimated = True
-                    bar.note(render_estimate(time.perf_counter() - start - timings["setup_s"], done, total))
         videos = [writer.close() for writer in writers]
         mark = time.perf_counter()
         timings["frames_s"] = mark - start - timings["setup_s"]
@@ -225,12 +230,12 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     return VideoResult([*videos, *stills], total, timings, gl, options.workers, options.speed)
 
 
-def render_estimate(elapsed: float, done: int, total: int) -> str:
-    """The render time still expected, from ``elapsed`` [s] for the first ``done`` frames."""
-    per = elapsed / max(done, 1)
+def render_estimate(elapsed: float, first: int, done: int, total: int) -> str:
+    """The render time still expected, from ``elapsed`` [s] for frames ``first`` to ``done``."""
+    per = elapsed / max(done - first, 1)
     left = per * (total - done)
     when = f"{left:.0f} s" if left < 120 else f"{left / 60:.1f} min"
-    return f"{per:.2f} s per frame over the first {done}: about {when} for the other {total - done}"
+    return f"{per:.2f} s per frame (frames {first}-{done}): about {when} for the other {total - done}"
 
 
 def _keyframes(samples: Samples, source: FrameSource, overlays: Sequence[Overlay]) -> np.ndarray:

@@ -135,3 +135,21 @@ def test_the_simulation_compiles_nothing_the_start_up_did_not(backend):
     assert int(dispatchers) >= 5 and int(compiled) >= 3  # the kernels exist and the start-up made some
     assert startup == simulation == "True"
     assert grown.strip() == "{}", f"compiled during the simulation: {grown}"
+
+
+def test_a_runs_progress_ends_with_the_simulation_then_says_the_figures_start(tmp_path):
+    import io
+
+    from mm_mujoco.api import execute
+    from mm_mujoco.progress import Progress
+
+    lines = io.StringIO()
+    progress = Progress("ode", 1.0, "sim s", stream=lines, bar=False, every_s=0.0, bound=True)
+    execute(
+        mm.load_scenario("obstacle_free", overrides=[("sim.t_max", 1.0)]), tmp_path / "run", progress=progress
+    )
+    text = lines.getvalue().splitlines()
+    assert re.fullmatch(r"ode: timeout at t = 1\.0 s \(\d+ s\)", text[-2]), text[
+        -2
+    ]  # closed with the simulation
+    assert text[-1] == "ode: drawing the figures"

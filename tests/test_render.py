@@ -175,7 +175,7 @@ def test_a_default_video_says_its_frames_and_expected_time_first(video_run, tmp_
     render.render_run_dir(out, size=(160, 120), out_dir=tmp_path / "video", progress=progress)
     text = lines.getvalue().splitlines()
     assert text[0] == f"render: 61 frames, a 2.0 s video of {T_MAX:.1f} s simulated (1x, 30 fps)"
-    estimate = r"render: \d+\.\d\d s per frame over the first 10: about \d+ s for the other 51"
+    estimate = r"render: \d+\.\d\d s per frame \(frames 10-20\): about \d+ s for the other 41"
     assert re.fullmatch(estimate, text[1]), text[1]
     frames, _ = decode(tmp_path / "video" / "video.mp4")
     assert len(frames) == 61  # real time: a 2 s run makes a 2 s video
