@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any
 from mm_mujoco.config.load import save_scenario
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.registry import Registry
+from mm_mujoco.runs.progress import Progress, run_outcome
 from mm_mujoco.runs.results import Recording, Run, write_run
 from mm_mujoco.runs.results import load_run as read_run
 from mm_mujoco.runs.rundir import RunDir
 from mm_mujoco.scenario import Scenario
-from mm_mujoco.runs.progress import Progress, run_outcome
 
 if TYPE_CHECKING:
     from typing import TypeAlias

@@ -19,9 +19,9 @@ from mm_mujoco.cli.support import (
     signals_as_exceptions,
 )
 from mm_mujoco.errors import MmError
+from mm_mujoco.render.options import MAX_FRAMES, VIDEO_MIN_S, VIDEO_SECONDS
 from mm_mujoco.runs.progress import Progress, progress_enabled, run_outcome
 from mm_mujoco.sim.platforms import platform_names
-from mm_mujoco.render.options import MAX_FRAMES, VIDEO_MIN_S, VIDEO_SECONDS
 
 if TYPE_CHECKING:
     from mm_mujoco.render.options import VideoOptions

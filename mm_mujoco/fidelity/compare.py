@@ -30,12 +30,12 @@ from mm_mujoco.fidelity.measure import (
 from mm_mujoco.fidelity.report import FIGURES, fidelity_figures, fidelity_markdown
 from mm_mujoco.fidelity.result import Fidelity
 from mm_mujoco.report.html import write_index
+from mm_mujoco.runs.progress import run_outcome
 from mm_mujoco.runs.provenance import provenance
 from mm_mujoco.runs.results import Run, write_json
 from mm_mujoco.runs.rundir import COMPARE_MARKERS, RunDir, write_atomic
 from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim.platforms import get_platform, platform_names
-from mm_mujoco.runs.progress import run_outcome
 
 PLATFORMS = platform_names()
 

@@ -161,7 +161,8 @@ def video_options(
     layout, cameras = _check_layout(layout, camera)
     return VideoOptions(
         layout=layout, cameras=cameras, size=parse_size(size), fps=int(fps),
-        speed=None if speed is None else float(speed), trail=bool(trail), discs=bool(discs), gl=gl, workers=check_workers(workers), force=bool(force),
+        speed=None if speed is None else float(speed), trail=bool(trail), discs=bool(discs), gl=gl,
+        workers=check_workers(workers), force=bool(force),
     )  # fmt: skip
 
 
