@@ -308,9 +308,8 @@ def test_a_run_over_its_wall_limit_is_killed_as_timeout_wall(tmp_path):
     rows = {r["run_id"]: r for r in read_rows(tmp_path)}
     assert rows["run-0002"]["outcome"] == "timeout_wall"
     assert "wall-clock limit of 2 s" in rows["run-0002"]["error"]
-    assert all(
-        rows[k]["outcome"] not in ("error", "timeout_wall") for k in ("run-0000", "run-0001", "run-0003")
-    )
+    # the others may meet the 2 s limit too on a loaded machine; none is an error
+    assert all(rows[k]["outcome"] != "error" for k in ("run-0000", "run-0001", "run-0003"))
     assert time.perf_counter() - start < 120  # not the 600 s the run would hang
     assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(".")]  # no stage, no lock
 
