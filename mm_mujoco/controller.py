@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from .kinematics import input_matrix
-from .potentials import _lyapunov_kernel, family_minima_kernel_args, state_minima
+from .potentials import _lyapunov_kernel, _state_minima_kernel
 from .scenario import ControlParams
 
 
@@ -92,14 +92,21 @@ def closed_loop_jacobian(params: ControlParams, state: np.ndarray) -> np.ndarray
 
 def sample_signals(params: ControlParams, states: np.ndarray) -> tuple[np.ndarray, ...]:
     """u (T, n+2), L (T,), L̇ (T,) and family minima (T, 5) at each sampled state (both backends)."""
+    return _signals_kernel(np.asarray(states, dtype=float), *params)
+
+
+@njit(cache=True)
+def _signals_kernel(states, *params):
+    """:func:`sample_signals`' loop, compiled (a run's thousands of samples)."""
+    p = ControlParams(*params)
     count = states.shape[0]
-    n_nu = params.delta.shape[0]
-    u = np.empty((count, n_nu))
+    u = np.empty((count, p.delta.shape[0]))
     lyap = np.empty(count)
     ldot = np.empty(count)
     minima = np.empty((count, 5))
-    avoid_args = family_minima_kernel_args(params)
     for i in range(count):
-        u[i], _, _, lyap[i], ldot[i] = _control_kernel(states[i], *params)
-        minima[i] = state_minima(avoid_args, states[i])
+        state = np.ascontiguousarray(states[i])
+        u[i], _, _, lyap[i], ldot[i] = _control_kernel(state, *params)
+        minima[i] = _state_minima_kernel(state, p.lengths, p.radii, p.workspace, p.ell_center, p.ell_axes,
+                                         p.ell_rotation, p.rod_start, p.rod_end, p.nu_max)  # fmt: skip
     return u, lyap, ldot, minima

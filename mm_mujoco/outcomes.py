@@ -137,21 +137,20 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
                            f"the solver's steps collapsed to {step:.2g} s")  # fmt: skip
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
+def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
+             floors: np.ndarray | None = None) -> Outcome | None:  # fmt: skip
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
-    :func:`barrier_floors` value has reached zero. ``stalled`` here is the instantaneous
-    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``.
+    :func:`barrier_floors` value has reached zero (``floors``: those values, if the caller holds
+    them). ``stalled`` here is the instantaneous condition; :class:`Rules` requires it to hold for
+    ``sim.stall_dwell``.
     """
-    if not np.all(np.isfinite(state)):
+    if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
         return Outcome.DIVERGED
-    floors = barrier_floors(scenario)
-    hit = minima <= floors
-    if np.any(hit[list(COLLISION_FAMILIES)]):
-        return Outcome.COLLISION
-    if np.any(hit[list(CONSTRAINT_FAMILIES)]):
-        return Outcome.CONSTRAINT_VIOLATION
+    hit = minima <= (barrier_floors(scenario) if floors is None else floors)
+    if hit.any():
+        return Outcome.COLLISION if hit[_COLLISION_INDEX].any() else Outcome.CONSTRAINT_VIOLATION
     if not at_rest(scenario, state):
         return None
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
@@ -160,6 +159,9 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outco
     if model.stalled(scenario, model.kernel_args(scenario), state):
         return Outcome.STALLED
     return None
+
+
+_COLLISION_INDEX = np.array(COLLISION_FAMILIES)  # every family is W, EO, RO (collision) or S, U
 
 
 class Rules:
@@ -174,9 +176,10 @@ class Rules:
         self.scenario = scenario
         self.dwell = scenario.sim.stall_dwell
         self.stall_since: float | None = None
+        self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
 
     def check(self, t: float, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima)
+        outcome = classify(self.scenario, state, minima, self.floors)
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

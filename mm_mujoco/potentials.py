@@ -230,10 +230,41 @@ def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]
     return dict(zip(FAMILIES, values, strict=True))
 
 
+@njit(cache=True)
+def _least(values):
+    """The minimum of an array, +inf if empty, NaN if any (as ndarray.min)."""
+    out = math.inf
+    for v in values.flat:
+        if math.isnan(v):
+            return v
+        out = min(out, v)
+    return out
+
+
+@njit(cache=True)
+def families_minima(walls, eo, ro, sing, ubound):
+    """(5,) minimum of each family's values (+inf for an empty family): :func:`minima_of` compiled,
+    for the solver's per-step outcome check."""
+    out = np.empty(5)
+    out[0], out[1], out[2] = _least(walls), _least(eo), _least(ro)
+    out[3], out[4] = _least(sing), _least(ubound)
+    return out
+
+
+@njit(cache=True)
+def _state_minima_kernel(
+    state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
+):  # fmt: skip
+    walls, eo, ro, sing, ubound = _avoidance_kernel(
+        state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
+    )  # fmt: skip
+    return families_minima(walls, eo, ro, sing, ubound)
+
+
 def state_minima(avoid_args: tuple, state: np.ndarray) -> np.ndarray:
     """(5,) minimum of each avoidance family at a state (+inf for an empty family), from the
     bound :func:`family_minima_kernel_args`."""
-    return minima_of(_avoidance_kernel(state, *avoid_args))
+    return _state_minima_kernel(state, *avoid_args)
 
 
 def minima_of(values: tuple[np.ndarray, ...]) -> np.ndarray:

@@ -150,7 +150,9 @@ class Legs:
         guidance = self.scenario.guidance
         ee = state[:2]
         moved = False
-        while not self.is_final and math.dist(ee, self.waypoint) < guidance.switch_radius or self._passed(ee):
+        # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
+        while (not self.is_final and math.dist(ee.tolist(), self.waypoint.tolist()) < guidance.switch_radius
+               or self._passed(ee)):  # fmt: skip
             self.advance(t, state)
             moved = True
         # a detour leg looks no further: its next target is the waypoint the car could not turn to
@@ -167,7 +169,7 @@ class Legs:
         clear of the inflation altogether."""
         guidance = self.scenario.guidance
         ee = state[:2]
-        if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
+        if guidance.lookahead <= 0.0 or math.dist(ee.tolist(), point.tolist()) > guidance.lookahead:
             return False
         route = min_clearance_along(self._grid(), np.array([ee, self.waypoint, point]))
         return self._clear_lines(state, point, min(route, self._inflation))
@@ -221,7 +223,7 @@ class Legs:
         patience = self.scenario.guidance.patience
         if patience <= 0 or self.is_final:
             return False
-        dist = math.dist(state[:2], self.waypoint)
+        dist = math.dist(state[:2].tolist(), self.waypoint.tolist())
         if dist < self._best[0] - PROGRESS_TOL:
             self._best = (dist, float(t))
         return t - self._best[1] >= patience

@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -102,15 +103,39 @@ def clearance(scenario: Scenario, cell: float) -> Clearance:
 
 
 def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
-    """The least clearance [m] of the cells a polyline (P, 2) passes (sampled every half cell)."""
-    points = [polyline[:1]]
-    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
-        count = max(1, int(math.ceil(2.0 * math.dist(a, b) / clear.cell)))
-        points.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
-    xy = np.concatenate(points)
-    i = np.clip((xy[:, 1] // clear.cell).astype(int), 0, clear.distance.shape[0] - 1)
-    j = np.clip((xy[:, 0] // clear.cell).astype(int), 0, clear.distance.shape[1] - 1)
-    return float(clear.distance[i, j].min())
+    """The least clearance [m] of the cells a polyline (P, 2) passes (sampled every half cell).
+
+    Called at every solver step of a guided run (hand-over look-ahead): the sampling is compiled
+    (:func:`_min_clearance_kernel`); the sample counts use ``math.dist`` as the plain-numpy
+    version did, so the same cells are read."""
+    polyline = np.asarray(polyline, dtype=float)
+    counts = np.array([max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell))
+                       for a, b in zip(polyline[:-1].tolist(), polyline[1:].tolist(), strict=True)],
+                      dtype=np.int64)  # fmt: skip
+    return float(_min_clearance_kernel(clear.distance, clear.cell, polyline, counts))
+
+
+@njit(cache=True)
+def _cell_clearance(distance, cell, x, y):
+    """Clearance of the cell holding (x, y), clipped to the grid (floor division as numpy's)."""
+    i = min(max(int(y // cell), 0), distance.shape[0] - 1)
+    j = min(max(int(x // cell), 0), distance.shape[1] - 1)
+    return distance[i, j]
+
+
+@njit(cache=True)
+def _min_clearance_kernel(distance, cell, polyline, counts):
+    """The least clearance at the polyline's first point and at a + (b − a)·k/count, k = 1..count,
+    along each segment a → b (the sample points of :func:`min_clearance_along`)."""
+    best = _cell_clearance(distance, cell, polyline[0, 0], polyline[0, 1])
+    for s in range(counts.shape[0]):
+        ax, ay = polyline[s, 0], polyline[s, 1]
+        dx, dy = polyline[s + 1, 0] - ax, polyline[s + 1, 1] - ay
+        count = counts[s]
+        for k in range(1, count + 1):
+            frac = k / count
+            best = min(best, _cell_clearance(distance, cell, ax + dx * frac, ay + dy * frac))
+    return best
 
 
 def cell_cost(distance: np.ndarray, inflation: float) -> np.ndarray:

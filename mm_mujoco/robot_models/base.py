@@ -54,7 +54,10 @@ class RobotModel(ABC):
 
     def nu_slice(self, n: int) -> slice:
         """Where ν sits in the state (q = (x, y, θ0..θn) always comes first)."""
-        return slice(n + 3, n + 3 + len(self.nu_labels(n)))
+        slices = self.__dict__.setdefault("_nu_slices", {})  # asked at every solver step (at_rest)
+        if n not in slices:
+            slices[n] = slice(n + 3, n + 3 + len(self.nu_labels(n)))
+        return slices[n]
 
     @abstractmethod
     def default_omega(self, paper_omega: list) -> list:
@@ -156,7 +159,7 @@ class RobotModel(ABC):
     def at_rest(self, scenario: Scenario, state: np.ndarray) -> bool:
         """Every |ν_r| below ``sim.speed_tol`` (the reached and stalled rules both need it)."""
         nu = state[self.nu_slice(scenario.n)]
-        return bool(np.max(np.abs(nu)) < scenario.sim.speed_tol)
+        return bool(np.abs(nu).max() < scenario.sim.speed_tol)
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """At rest (checked first, by :meth:`at_rest`) outside the target, and the quasi-static

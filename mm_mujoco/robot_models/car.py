@@ -33,7 +33,13 @@ import numpy as np
 from numba import njit
 
 from ..kinematics import input_matrix
-from ..potentials import FAMILIES, _avoidance_kernel, _lyapunov_kernel, family_minima_kernel_args, minima_of
+from ..potentials import (
+    FAMILIES,
+    _avoidance_kernel,
+    _lyapunov_kernel,
+    families_minima,
+    family_minima_kernel_args,
+)  # fmt: skip
 from ..scenario import DELTA_AT, LENGTHS_AT, NU_MAX_AT, ControlParams, Scenario
 from .base import RobotModel
 from .loop import register_loop_kernels
@@ -185,6 +191,18 @@ def _car_avoidance_kernel(
 
 
 @njit(cache=True)
+def _car_minima_kernel(
+    state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
+):  # fmt: skip
+    """(5,) family minima of :func:`_car_avoidance_kernel` (compiled: checked at every solver step)."""
+    walls, eo, ro, s, ubound = _car_avoidance_kernel(
+        state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start,
+        rod_end, nu_max,
+    )  # fmt: skip
+    return families_minima(walls, eo, ro, s, ubound)
+
+
+@njit(cache=True)
 def _car_held_rhs(state, u, lengths, held, car):
     """(B_car(q, φ) ν, u, φ̇, σ̇) with ν̇ = u held and the steering and gear driven by the held
     G_v, G_w and floor of N (``held``), as the MuJoCo loop holds them over a control period."""
@@ -308,7 +326,7 @@ class CarModel(RobotModel):
         return (args[0][PHI_MAX_AT], *family_minima_kernel_args(ControlParams(*args[1:])))
 
     def family_minima(self, avoid_args: tuple, state: np.ndarray) -> np.ndarray:
-        return minima_of(_car_avoidance_kernel(state, *avoid_args))
+        return _car_minima_kernel(state, *avoid_args)
 
     def avoidance(self, scenario: Scenario, state: np.ndarray) -> dict[str, np.ndarray]:
         args = self.avoidance_args(self.kernel_args(scenario))
