@@ -532,8 +532,17 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
+    final = _final_recovery(block, mode)
     return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
-                            **values, **more)  # fmt: skip
+                            **values, **more, **final)  # fmt: skip
+
+
+def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
+    """``guidance.final_patience`` (≥ 0 s, 0: off; needs mode route) and ``guidance.final_retries`` (≥ 1)."""
+    patience = _non_negative(block["final_patience"], "guidance.final_patience")
+    if patience > 0 and mode != "route":
+        raise ConfigError("guidance.final_patience: only with guidance.mode: route")
+    return {"final_patience": patience, "final_retries": _integer(block["final_retries"], "guidance.final_retries", 1)}
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:

@@ -126,6 +126,10 @@ class GuidanceSettings:
     patience: float = 0.0  # [s] an intermediate leg with no progress this long counts as stalled; 0: off
     pull: float = 1.0  # an intermediate leg's drive δ (of v0) is divided by up to this; 1: the paper's δ
     on_stall: str = "skip"  # skip | stop | detour
+    # [s] the final leg re-approaches the target via a detour point when it stalls or makes no
+    # progress this long (the arrival rule stays the paper's); 0: off
+    final_patience: float = 0.0
+    final_retries: int = 2  # re-approaches of the final leg at most, per run (with final_patience > 0)
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)
 

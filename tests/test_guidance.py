@@ -8,6 +8,7 @@ import pytest
 import mm_mujoco as mm
 from mm_mujoco import config
 from mm_mujoco.errors import ConfigError
+from mm_mujoco.outcomes import Outcome
 from mm_mujoco.guidance import MODES, get_mode, mode_names
 from mm_mujoco.guidance import planner
 
@@ -502,3 +503,72 @@ def test_route_overlay_draws_the_route_and_marks_the_active_waypoint(guided_run)
     active = [g for g in geoms if isinstance(g, Geom) and g.rgba == ACTIVE_RGBA]
     assert len(active) == 1
     np.testing.assert_allclose(active[0].pos[:2], guided_run.extra_arrays["target"][i])
+
+
+def final_legs(final_patience=5.0, final_retries=2, on_stall="skip"):
+    """A straight open route whose legs are all handed over but the final one."""
+    from mm_mujoco.guidance.legs import Legs
+
+    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
+                       guidance={"mode": "route", "final_patience": final_patience,
+                                 "final_retries": final_retries, "on_stall": on_stall})  # fmt: skip
+    raw["initial"]["ee"] = [20.0, 20.0]
+    legs = Legs.of(mm.load_scenario(raw))
+    state = legs.scenario.initial_state.copy()
+    while not legs.is_final:
+        legs.advance(0.0, state)
+    return legs, state
+
+
+def test_a_final_leg_with_no_progress_re_approaches_via_a_detour_then_gives_up():
+    legs, state = final_legs()
+    target = legs.scenario.target_center
+    state[2] = np.pi / 2  # the target abeam of a stopped car
+    final = legs.active
+    assert legs.step_end(state, 0.0, None) == (None, False)
+    assert legs.step_end(state, 5.0, None) == (None, True)  # out of final_patience
+    assert not legs.is_final and legs.detours == [final + 1] and legs.final_recoveries == [final]
+    assert np.hypot(*(legs.target - state[:2])) == pytest.approx(2.0 * legs.scenario.guidance.switch_radius)
+    np.testing.assert_array_equal(legs.targets[-1], target)  # then the target again, as the final leg
+    legs.advance(6.0, state)  # the detour point reached
+    assert legs.is_final and legs.leg_scenario() is legs.scenario  # the paper's problem again
+    assert legs.step_end(state, 6.0, None) == (None, False)
+    assert legs.step_end(state, 11.0, None) == (None, True)  # the second and last try
+    legs.advance(12.0, state)
+    assert len(legs.final_recoveries) == 2
+    # no tries left: the final leg goes on under the paper's rules alone
+    assert all(legs.step_end(state, float(t), None) == (None, False) for t in range(12, 200, 5))
+    assert legs.summary()["final_recoveries"] == legs.final_recoveries
+
+
+def test_a_stalled_final_leg_re_approaches_and_arrival_stays_the_papers_rule():
+    legs, state = final_legs(final_retries=1)
+    assert legs.step_end(state, 0.0, Outcome.STALLED) == (None, True)
+    legs.advance(1.0, state)
+    ending, next_leg = legs.step_end(state, 2.0, Outcome.STALLED)  # no tries left: the run ends
+    assert ending.outcome == "stalled" and not next_leg
+    reached, _ = legs.step_end(state, 2.0, Outcome.REACHED)
+    assert reached.outcome == "reached"  # the final leg's own rule decides arrival
+
+
+def test_final_recovery_is_off_by_default():
+    legs, state = final_legs(final_patience=0.0)
+    ending, _ = legs.step_end(state, 0.0, Outcome.STALLED)
+    assert ending.outcome == "stalled"
+    assert all(legs.step_end(state, float(t), None) == (None, False) for t in range(0, 500, 50))
+    assert "final_recoveries" not in legs.summary() and legs.final_recoveries == []
+    assert mm.load_scenario().guidance.final_patience == 0.0
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "fragment"),
+    [("guidance.final_patience", -1.0, "guidance.final_patience"),
+     ("guidance.final_patience", "soon", "guidance.final_patience"),
+     ("guidance.final_patience", 30.0, "guidance.final_patience: only with guidance.mode: route"),
+     ("guidance.final_retries", 0, "guidance.final_retries: must be >= 1"),
+     ("guidance.final_retries", 1.5, "guidance.final_retries: expected an integer")],
+)  # fmt: skip
+def test_bad_final_recovery_is_one_line_naming_the_field(key, value, fragment):
+    with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")) as err:
+        mm.load_scenario(overrides=[(key, value)])
+    assert "\n" not in str(err.value)

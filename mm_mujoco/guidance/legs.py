@@ -14,7 +14,10 @@ long counts as stalled too (such a car is never at rest by the stall rule's meas
 detours included, is the paper's problem with a fixed target. With ``pull`` > 1 an intermediate
 leg drives as fast as the paper's target would make it from where the leg begins: the δ of v0 is
 divided by |ee − p|/|ee − p_j| there (at most ``pull``), fixed for the leg, so Theorem 1 (any
-δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule.
+δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule;
+with ``final_patience`` > 0, a final leg that stalls or makes no progress that long hands over
+to a detour point and then to the target again (at most ``final_retries`` times): a
+re-approach from elsewhere, each a leg with a fixed target, arrival judged as the paper's.
 The backend integrates; this class decides.
 """
 
@@ -56,6 +59,7 @@ class Legs:
     rules: outcomes.Rules = field(init=False, repr=False)
     no_progress: list[int] = field(default_factory=list)  # legs ended by the patience rule
     detours: list[int] = field(default_factory=list)  # legs whose target is a detour point
+    final_recoveries: list[int] = field(default_factory=list)  # final legs that tried a re-approach
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
@@ -219,9 +223,11 @@ class Legs:
         return not self.is_final and max(guidance.lookahead, guidance.stretch, guidance.patience) > 0
 
     def out_of_patience(self, state: np.ndarray, t: float) -> bool:
-        """An intermediate leg's distance to its waypoint set no new low for ``patience`` s."""
-        patience = self.scenario.guidance.patience
-        if patience <= 0 or self.is_final:
+        """An intermediate leg's distance to its waypoint set no new low for ``patience`` s (the
+        final leg's: for ``final_patience`` s, while it has re-approaches left)."""
+        guidance = self.scenario.guidance
+        patience = self._final_patience() if self.is_final else guidance.patience
+        if patience <= 0:
             return False
         dist = math.dist(state[:2].tolist(), self.waypoint.tolist())
         if dist < self._best[0] - PROGRESS_TOL:
@@ -280,6 +286,8 @@ class Legs:
         if outcome is None:
             return None, False
         if self.is_final:
+            if outcome == Outcome.STALLED and self._reapproach(state, t):
+                return None, True
             return Ending(outcome, ""), False
         if outcome == Outcome.REACHED or self.on_stall(state, t):
             if outcome == Outcome.REACHED:
@@ -289,9 +297,33 @@ class Legs:
         return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
                       f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
 
+    def _final_patience(self) -> float:
+        """The final leg's patience: ``final_patience`` while re-approaches are left, else 0."""
+        guidance = self.scenario.guidance
+        return guidance.final_patience if len(self.final_recoveries) < guidance.final_retries else 0.0
+
+    def _reapproach(self, state: np.ndarray, t: float) -> bool:
+        """The final leg stalled or made no progress (``final_patience`` > 0, tries left): True if
+        it hands over to a detour point (:meth:`_detour_point`, nearest the target) and then the
+        target again, a new final leg with the paper's target, δ and at-rest rule. With no clear
+        point the try is spent and the final leg goes on."""
+        if self._final_patience() <= 0:
+            return False
+        self.final_recoveries.append(self.active)
+        point = self._detour_point(state)
+        if point is None:
+            self._best = (math.dist(state[:2].tolist(), self.waypoint.tolist()), float(t))
+            return False
+        self._insert_detour(point)
+        self.advance(t, state)
+        return True
+
     def _no_progress(self, state: np.ndarray, t: float) -> tuple[Ending | None, bool]:
-        """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`)."""
+        """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`; the final
+        leg: :meth:`_reapproach`, else it goes on)."""
         self.no_progress.append(self.active)
+        if self.is_final:
+            return None, self._reapproach(state, t)
         if self.on_stall(state, t):
             return None, True
         dist = math.dist(state[:2], self.waypoint)
@@ -340,6 +372,7 @@ class Legs:
             "no_progress_legs": list(self.no_progress),
             "detour_legs": list(self.detours),
             "leg_pulls": [float(p) for p in self.pulls],
+            **({"final_recoveries": list(self.final_recoveries)} if guidance.final_patience > 0 else {}),
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }
