@@ -123,7 +123,21 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
     batch.add_argument("--retry-errors", action="store_true",
                        help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)")  # fmt: skip
+    _tune_parser(verbs)
     return parser
+
+
+def _tune_parser(verbs: argparse._SubParsersAction) -> None:
+    tune = verbs.add_parser("tune", help="optimise gains and guidance over seeds (Optuna), then evaluate held-out")
+    tune.add_argument("tune_file", type=Path)
+    tune.add_argument("--out", type=Path, required=True)
+    tune.add_argument("--trials", type=int, default=None, help="finished trials the study should hold "
+                      "(default: the spec's budget.trials; a rerun with more grows the study)")
+    tune.add_argument("--workers", type=int, default=1, help="optimising processes (or Dask workers)")
+    tune.add_argument("--storage", default=None, help="an Optuna RDB URL (default: sqlite:///OUT/study.db)")
+    tune.add_argument("--executor", choices=("process", "dask"), default="process")
+    tune.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
+    tune.add_argument("--no-heldout", action="store_true", help="skip the held-out evaluation")
 
 
 def _load(args: argparse.Namespace):
@@ -257,6 +271,28 @@ def _flag_phrase(match: re.Match[str], flags: dict[str, str]) -> str:
     return flags[key] if value == "True" else f"{flags[key]} {value}"
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import run_tune
+
+    try:
+        result = run_tune(args.tune_file, args.out, trials=args.trials, workers=args.workers,
+                          storage=args.storage, executor=args.executor, address=args.address,
+                          heldout=not args.no_heldout)  # fmt: skip
+    except KeyboardInterrupt as exc:
+        print("mm-mujoco tune: interrupted; finished trials are in the study — rerun the same command to resume",
+              file=sys.stderr)  # fmt: skip
+        return interrupt_status(exc)
+    info = result.info
+    chosen = info["chosen"]
+    best = (f"chosen trial {chosen['number']}: arrival rate {chosen['arrival_rate']:.3f}, median time "
+            f"{chosen['median_time']:.1f} s" if chosen else "no feasible trial")  # fmt: skip
+    held = info["heldout"].get("heldout")
+    heldout = (f"; held-out {held['reached']}/{held['runs']} ({held['rate']:.1%}), median {held['median_time']} s"
+               if held else "")  # fmt: skip
+    print(f"tune: {result.finished} finished trials; {best}{heldout}; results in {args.out}")
+    return EXIT_OK
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from .viewer import view
 
@@ -280,7 +316,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch, "view": _cmd_view,
+    "batch": _cmd_batch, "view": _cmd_view, "tune": _cmd_tune,
 }  # fmt: skip
 
 

@@ -57,7 +57,9 @@ _FAILURE_COLOUR = "#c0392b"
 
 
 def folder_kind(folder: Path) -> str:
-    """``run``, ``compare`` or ``batch``, from the files the folder holds."""
+    """``run``, ``compare``, ``batch`` or ``tune``, from the files the folder holds."""
+    if (folder / "tune.json").is_file():
+        return "tune"
     if (folder / "fidelity.json").is_file():
         return "compare"
     if (folder / "results.jsonl").is_file() or (folder / "batch.json").is_file():
@@ -71,7 +73,7 @@ def write_index(folder: str | Path) -> Path:
     """Write ``folder/index.html`` for whatever the folder holds; returns its path."""
     folder = Path(folder)
     kind = folder_kind(folder)
-    body = {"run": _run_body, "compare": _compare_body, "batch": _batch_body}[kind](folder)
+    body = {"run": _run_body, "compare": _compare_body, "batch": _batch_body, "tune": _tune_body}[kind](folder)
     page = _page(f"{published_name(folder)} — mm_mujoco {kind}", body + _files_section(folder))
     tmp = folder / f".{INDEX}.part"
     tmp.write_text(page, encoding="utf-8")
@@ -349,6 +351,24 @@ def _batch_body(folder: Path) -> str:
         + report
         + _figures_section(folder)
         + (f"<h2>Runs</h2><ul class=files>{links}</ul>" if links else "")
+    )
+
+
+def _tune_body(folder: Path) -> str:
+    """A tune: its summary (chosen and bundled settings, held-out table, importances), the Pareto
+    figure, and links to the held-out batches' pages."""
+    md = folder / "summary.md"
+    report = markdown_html(md.read_text(encoding="utf-8")) if md.is_file() else ""
+    pareto = folder / "pareto.png"
+    figure = _figure(pareto, folder, "arrival rate against median time to target") if pareto.is_file() else ""
+    batches = [sub / INDEX for sub in sorted(folder.iterdir()) if (sub / INDEX).is_file()]
+    links = "".join(f'<li><a href="{_href(page, folder)}">{html.escape(page.parent.name)}</a></li>'
+                    for page in batches)  # fmt: skip
+    return (
+        f"<h1>{html.escape(published_name(folder))}: tune</h1>"
+        + figure
+        + report
+        + (f"<h2>Held-out batches</h2><ul>{links}</ul>" if links else "")
     )
 
 
