@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _tune_parser(verbs: argparse._SubParsersAction) -> None:
-    tune = verbs.add_parser("tune", help="optimise gains and guidance over seeds (Optuna), then evaluate held-out")
+    tune = verbs.add_parser("tune", help="optimise gains and guidance over seeds (Optuna); evaluate held-out")
     tune.add_argument("tune_file", type=Path)
     tune.add_argument("--out", type=Path, required=True)
     tune.add_argument("--trials", type=int, default=None, help="finished trials the study should hold "
@@ -279,7 +279,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                           storage=args.storage, executor=args.executor, address=args.address,
                           heldout=not args.no_heldout)  # fmt: skip
     except KeyboardInterrupt as exc:
-        print("mm-mujoco tune: interrupted; finished trials are in the study — rerun the same command to resume",
+        print("mm-mujoco tune: interrupted; finished trials are in the study — rerun the command to resume",
               file=sys.stderr)  # fmt: skip
         return interrupt_status(exc)
     info = result.info
@@ -287,8 +287,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     best = (f"chosen trial {chosen['number']}: arrival rate {chosen['arrival_rate']:.3f}, median time "
             f"{chosen['median_time']:.1f} s" if chosen else "no feasible trial")  # fmt: skip
     held = info["heldout"].get("heldout")
-    heldout = (f"; held-out {held['reached']}/{held['runs']} ({held['rate']:.1%}), median {held['median_time']} s"
-               if held else "")  # fmt: skip
+    heldout = (f"; held-out {held['reached']}/{held['runs']} ({held['rate']:.1%}), "
+               f"median {held['median_time']} s" if held else "")  # fmt: skip
     print(f"tune: {result.finished} finished trials; {best}{heldout}; results in {args.out}")
     return EXIT_OK
 

@@ -73,7 +73,8 @@ def write_index(folder: str | Path) -> Path:
     """Write ``folder/index.html`` for whatever the folder holds; returns its path."""
     folder = Path(folder)
     kind = folder_kind(folder)
-    body = {"run": _run_body, "compare": _compare_body, "batch": _batch_body, "tune": _tune_body}[kind](folder)
+    bodies = {"run": _run_body, "compare": _compare_body, "batch": _batch_body, "tune": _tune_body}
+    body = bodies[kind](folder)
     page = _page(f"{published_name(folder)} — mm_mujoco {kind}", body + _files_section(folder))
     tmp = folder / f".{INDEX}.part"
     tmp.write_text(page, encoding="utf-8")

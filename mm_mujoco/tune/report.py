@@ -138,7 +138,9 @@ def importances(study: Any, spec: TuneSpec) -> dict[str, Any]:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # few trials: the evaluator warns that it can tell little
-                values = optuna.importance.get_param_importances(study, target=lambda t, i=i, s=sign: s * t.values[i])
+                values = optuna.importance.get_param_importances(
+                    study, target=lambda t, i=i, s=sign: s * t.values[i]
+                )
             out[name] = {k: float(v) for k, v in values.items()}
         except (RuntimeError, ValueError, ZeroDivisionError) as exc:
             out[name] = {"error": f"{type(exc).__name__}: {exc}"}
@@ -186,7 +188,9 @@ def run_heldout(out: Path, spec: TuneSpec, chosen: Mapping[str, Any], bundled: M
     """The chosen configuration, and the bundled one, as batches over the held-out seeds."""
     from ..batch import run_batch
 
-    jobs = [(HELDOUT, params_of(chosen, spec))] + ([(HELDOUT_BUNDLED, bundled)] if bundled is not None else [])
+    jobs = [(HELDOUT, params_of(chosen, spec))] + (
+        [(HELDOUT_BUNDLED, bundled)] if bundled is not None else []
+    )
     for name, values in jobs:
         run_batch(heldout_batch(spec, values), out / name, workers=workers, executor=executor, address=address,
                   progress=False)  # fmt: skip
@@ -214,7 +218,11 @@ def summary_markdown(info: Mapping[str, Any]) -> str:
         row = info.get(key)
         lines.append(f"## {title}")
         if row is None:
-            lines += ["", "none (no feasible complete trial)" if key == "chosen" else "not a trial of this study", ""]
+            lines += [
+                "",
+                "none (no feasible complete trial)" if key == "chosen" else "not a trial of this study",
+                "",
+            ]
             continue
         lines += ["", f"trial {row['number']}: arrival rate {_fmt(row['arrival_rate'])}, median time "
                       f"{_fmt(row['median_time'])} s over {row['runs']} training seeds", "",
@@ -266,7 +274,9 @@ def write_outputs(out: Path, spec: TuneSpec, study: Any, storage: str, heldout: 
     if chosen is not None:
         write_best(out / "best.yaml", spec, chosen)
         if heldout and spec.heldout:
-            run_heldout(out, spec, chosen, params_of(bundled, spec) if bundled else None, workers, executor, address)
+            run_heldout(
+                out, spec, chosen, params_of(bundled, spec) if bundled else None, workers, executor, address
+            )
     held = {name: s for name in (HELDOUT, HELDOUT_BUNDLED) if (s := heldout_summary(out / name)) is not None}
     ratio = None
     if len(held) == 2 and held[HELDOUT]["median_time"] and held[HELDOUT_BUNDLED]["median_time"]:

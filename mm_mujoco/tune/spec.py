@@ -138,15 +138,22 @@ def load_tune(source: str | Path | Mapping[str, Any], base_dir: str | Path | Non
         raise ConfigError(f"run.wall_limit_s: expected a positive number of seconds, got {limit!r}")
     search = _mapping(raw.get("search"), "search")
     if not search:
-        raise ConfigError("search: empty; give at least one dotted.key: {low: .., high: ..} or {choices: [..]}")
+        raise ConfigError(
+            "search: empty; give at least one dotted.key: {low: .., high: ..} or {choices: [..]}"
+        )
     params = tuple(_param(str(k), v) for k, v in search.items())
     seeds = _mapping(raw.get("seeds"), "seeds")
     _known(seeds, ("train", "heldout"), "seeds")
-    train, heldout = _seeds(seeds.get("train"), "seeds.train"), _seeds(seeds.get("heldout", []), "seeds.heldout")
+    train, heldout = (
+        _seeds(seeds.get("train"), "seeds.train"),
+        _seeds(seeds.get("heldout", []), "seeds.heldout"),
+    )
     if not train:
         raise ConfigError("seeds.train: empty; give a list or {range: [start, stop]}")
     if set(train) & set(heldout):
-        raise ConfigError(f"seeds.heldout: shares seeds with seeds.train ({sorted(set(train) & set(heldout))[:5]})")
+        raise ConfigError(
+            f"seeds.heldout: shares seeds with seeds.train ({sorted(set(train) & set(heldout))[:5]})"
+        )
     spec = TuneSpec(
         source=where, base=base, fixed=fixed, backend=backend, platform=platform, wall_limit_s=limit,
         params=params, train=train, heldout=heldout, objectives=_objectives(raw.get("objectives")),

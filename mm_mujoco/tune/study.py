@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing as mp
+import os
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -103,7 +104,9 @@ def open_study(spec: TuneSpec, url: str, offset: int = 0) -> Any:
 def bundled_values(spec: TuneSpec) -> dict[str, Any] | None:
     """The base config's own value of every searched key (the bundled settings), or None when one
     is not a single scalar (a per-element list with different entries)."""
-    resolved = scenario_to_dict(load_scenario(spec.base, overrides=list(spec.overrides({}, spec.train[0]).items())))
+    resolved = scenario_to_dict(
+        load_scenario(spec.base, overrides=list(spec.overrides({}, spec.train[0]).items()))
+    )
     values = {}
     for param in spec.params:
         value = _dotted(spec.config({}), param.key)
@@ -147,10 +150,12 @@ def objective(spec: TuneSpec, run_rung: RungRunner, t_max: float) -> Any:
             return pruned
 
         result, rows = evaluate(spec, values, f"trial{trial.number}", t_max, run_rung, on_rung)
-        for key, value in _attrs(result, rows).items():
+        for key, value in {**_attrs(result, rows), "pid": os.getpid()}.items():
             trial.set_user_attr(key, value)
         if pruned:
-            raise optuna.TrialPruned(f"after {result.runs} seeds: {result.reached} arrived, {result.failures} failed")
+            raise optuna.TrialPruned(
+                f"after {result.runs} seeds: {result.reached} arrived, {result.failures} failed"
+            )
         return tuple(result.value(name) for name in spec.objectives)
 
     return evaluate_trial

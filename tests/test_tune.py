@@ -1,0 +1,202 @@
+"""``mm-mujoco tune``: the spec, a tiny study end to end, resumption, two processes on one SQLite
+study, and the outputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+import mm_mujoco as mm
+from mm_mujoco.batch_spec import BatchRow
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.tune import load_tune, run_tune
+from mm_mujoco.tune.objective import evaluate, hopeless, score
+from mm_mujoco.tune.report import choose, pareto
+
+optuna = pytest.importorskip("optuna")
+
+# a small, fast layout where a guided run arrives in 30-120 s of simulated time (< 2 s of CPU)
+SMALL = {
+    "workspace": {"width": 20.0, "height": 20.0},
+    "target": {"center": [15.0, 14.0], "radius": 0.5},
+    "obstacles": {"random": {"seed": 0, "ellipses": 3, "rods": 3}},
+    "sim": {"t_max": 200.0},
+    "guidance": {"mode": "route", "lookahead": 8.0, "pull": 4.0},
+}
+
+
+def tiny_spec(**extra):
+    spec = {
+        "base": SMALL,
+        "search": {"gains.delta": {"low": 120.0, "high": 700.0, "log": True},
+                   "guidance.on_stall": {"choices": ["skip", "detour"]}},
+        "seeds": {"train": [0, 1], "heldout": [50]},
+        "budget": {"trials": 3},
+        "prune": {"rung": 1, "min_rate": 0.0},
+        "select": {"min_rate": 0.5},
+    }  # fmt: skip
+    spec.update(extra)
+    return spec
+
+
+def _csv(path):
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tune")
+    return run_tune(tiny_spec(), out), out
+
+
+def test_a_tiny_study_writes_every_output_consistently(tiny):
+    result, out = tiny
+    assert result.finished == 3
+    for name in (
+        "trials.csv",
+        "pareto.png",
+        "best.yaml",
+        "tune.json",
+        "summary.md",
+        "index.html",
+        "study.db",
+    ):
+        assert (out / name).is_file(), name
+    rows = _csv(out / "trials.csv")
+    assert [int(r["number"]) for r in rows] == [0, 1, 2]
+    assert rows[0]["bundled"] == "True" and float(rows[0]["param.gains.delta"]) == 500.0  # the base's δ
+    info = json.loads((out / "tune.json").read_text())
+    assert info["trials"] == {"complete": 3}
+    chosen = info["chosen"]
+    row = rows[chosen["number"]]
+    assert float(row["arrival_rate"]) == chosen["arrival_rate"] >= 0.5
+    assert float(row["median_time"]) == pytest.approx(chosen["median_time"])
+    # best.yaml is a ready config with the chosen values
+    best = mm.load_scenario(str(out / "best.yaml"))
+    assert best.delta[0] == pytest.approx(chosen["params"]["gains.delta"])
+    assert best.guidance.on_stall == chosen["params"]["guidance.on_stall"]
+    # the held-out batches: the chosen and the bundled settings on the seed no trial used
+    for name in ("heldout", "heldout_bundled"):
+        summary = json.loads((out / name / "summary.json").read_text())
+        assert summary["runs"] == 1 and (out / name / "index.html").is_file()
+        assert info["heldout"][name]["runs"] == 1
+    page = (out / "index.html").read_text()
+    assert "pareto.png" in page and "heldout/index.html" in page and "<script>alert" not in page
+
+
+def test_a_rerun_resumes_the_study_and_grows_it(tiny, tmp_path):
+    _, out = tiny
+    before = _csv(out / "trials.csv")
+    result = run_tune(tiny_spec(), out, trials=4, heldout=False)
+    after = _csv(out / "trials.csv")
+    assert result.finished == 4 and len(after) == 4
+    assert after[:3] == before  # the earlier trials are the same trials
+    again = run_tune(tiny_spec(), out, trials=4, heldout=False)  # the budget is met: nothing runs
+    assert again.finished == 4 and len(_csv(out / "trials.csv")) == 4
+
+
+def test_two_processes_share_one_sqlite_study(tmp_path):
+    result = run_tune(tiny_spec(), tmp_path, trials=4, workers=2, heldout=False)
+    study = optuna.load_study(study_name=result.info["study"], storage=f"sqlite:///{tmp_path / 'study.db'}")
+    states = [t.state for t in study.trials]
+    assert all(s == optuna.trial.TrialState.COMPLETE for s in states)
+    assert 4 <= len(states) <= 5  # a process may start one trial as the other finishes the fourth
+    assert len({t.number for t in study.trials}) == len(states)
+
+
+def test_a_study_of_another_spec_is_not_resumed_into(tiny):
+    _, out = tiny
+    first = json.loads((out / "tune.json").read_text())["study"]
+    other = tiny_spec(seeds={"train": [0, 2], "heldout": []})
+    result = run_tune(other, out, trials=1, heldout=False)  # its own study in the same storage
+    assert result.info["study"] != first and result.finished == 1
+    assert len(optuna.load_study(study_name=first, storage=f"sqlite:///{out / 'study.db'}").trials) == 4
+
+
+def _row(seed, outcome, t=50.0):
+    return BatchRow(run_id=f"s{seed}", values={"obstacles.random.seed": seed}, outcome=outcome, t_final=t)
+
+
+def test_hopeless_trials_are_pruned_after_a_rung():
+    spec = load_tune(
+        tiny_spec(seeds={"train": [0, 1, 2, 3], "heldout": []}, prune={"rung": 2, "min_rate": 0.75})
+    )
+    assert hopeless(spec, score([_row(0, "reached"), _row(1, "collision")], 200.0))  # infeasible
+    assert hopeless(spec, score([_row(0, "timeout"), _row(1, "stalled")], 200.0))  # at most 2/4 < 0.75
+    assert not hopeless(spec, score([_row(0, "reached"), _row(1, "timeout")], 200.0))  # 3/4 still possible
+    calls = []
+
+    def rung(tasks):
+        calls.append([t.values["obstacles.random.seed"] for t in tasks])
+        return [_row(t.values["obstacles.random.seed"], "collision") for t in tasks]
+
+    result, rows = evaluate(spec, {}, "t", 200.0, rung, lambda s: hopeless(spec, s))
+    assert calls == [[0, 1]] and result.runs == 2 and result.failures == 2
+
+
+def test_pareto_front_and_choice():
+    spec = load_tune(tiny_spec(select={"min_rate": 0.9}))
+    rows = [{"number": i, "state": "complete", "feasible": f, "arrival_rate": a, "median_time": m, "bundled": False}
+            for i, (f, a, m) in enumerate([(True, 1.0, 90.0), (True, 0.9, 60.0), (True, 0.8, 70.0),
+                                           (False, 1.0, 10.0), (True, 0.5, 30.0)])]  # fmt: skip
+    assert [r["number"] for r in pareto(rows)] == [4, 1, 0]  # 2 is beaten by 1; 3 is infeasible
+    assert choose(rows, spec)["number"] == 1  # the fastest at >= 0.9
+    strict = load_tune(tiny_spec(select={"min_rate": 1.0}))
+    assert choose(rows, strict)["number"] == 0
+
+
+BAD = [
+    ({"colour": 1}, "colour: unknown key"),
+    ({"search": {}}, "search: empty"),
+    ({"search": {"gains.delta": {"low": 500, "high": 100}}}, "search.gains.delta: low"),
+    ({"search": {"gains.delta": {"low": 0, "high": 100, "log": True}}}, "search.gains.delta.log"),
+    ({"search": {"gains.delta": {"low": 1, "high": 100, "type": "complex"}}}, "search.gains.delta.type"),
+    ({"search": {"gains.delta": {"low": "a", "high": 100}}}, "search.gains.delta.low"),
+    ({"search": {"gains.delta": {"high": 100}}}, "search.gains.delta.low: missing"),
+    ({"search": {"guidance.on_stall": {"choices": []}}}, "search.guidance.on_stall.choices"),
+    ({"search": {"guidance.pull": {"low": 0.5, "high": 2.0}}}, "search.guidance.pull: 0.5 does not load"),
+    ({"search": {"guidance.on_stall": {"choices": ["skip", "wait"]}}}, "search.guidance.on_stall: 'wait'"),
+    (
+        {"search": {"gains.delta": {"low": 1, "high": 9, "spread": 2}}},
+        "search.gains.delta.spread: unknown key",
+    ),
+    ({"seeds": {"train": [0, 1], "heldout": [1, 2]}}, "seeds.heldout: shares seeds"),
+    ({"seeds": {"train": []}}, "seeds.train: empty"),
+    ({"seeds": {"train": {"range": [0]}}}, "seeds.train.range"),
+    ({"sampler": "grid"}, "sampler: 'grid'"),
+    ({"objectives": ["speed"]}, "objectives: 'speed'"),
+    ({"budget": {"trials": 0}}, "budget.trials: must be >= 1"),
+    ({"prune": {"min_rate": 2}}, "prune.min_rate"),
+    ({"select": {"min_rate": -1}}, "select.min_rate"),
+    ({"run": {"backend": "gpu"}}, "run.backend"),
+    ({"run": {"platform": "wheeled"}}, "run.platform: only with run.backend: mujoco"),
+    ({"set": {"gains.delta": -1.0}}, "base: gains.delta"),
+]
+
+
+@pytest.mark.parametrize(("change", "fragment"), BAD, ids=[f for _, f in BAD])
+def test_bad_specs_are_one_line_naming_the_key(change, fragment):
+    with pytest.raises(ConfigError) as err:
+        load_tune(tiny_spec(**change))
+    assert fragment in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_bundled_tune_specs_load():
+    for name in ("paper_ode", "paper_wheeled", "car_ode"):
+        spec = load_tune(mm.config.bundled_config_path(f"tune/{name}.yaml"))
+        assert len(spec.train) == 20 and len(spec.heldout) == 100 and not set(spec.train) & set(spec.heldout)
+
+
+@pytest.mark.e2e
+def test_the_cli_refuses_a_bad_spec_in_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("base: {}\nsearch: {gains.delta: {low: 5, high: 1}}\nseeds: {train: [0]}\n")
+    proc = subprocess.run([sys.executable, "-m", "mm_mujoco", "tune", str(bad), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "search.gains.delta" in proc.stderr
