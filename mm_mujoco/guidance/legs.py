@@ -63,6 +63,7 @@ class Legs:
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
+    _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it (:meth:`_leg`)
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -108,12 +109,23 @@ class Legs:
         """The active leg's divisor of the drive's δ (1: the paper's δ)."""
         return self.pulls[self.active]
 
+    def _leg(self) -> tuple:
+        """(final, waypoint as floats, waypoint, aim − waypoint) of the active leg: what the rules
+        checked at every solver step read, computed once per leg (a hand-over or a detour
+        inserted changes the key)."""
+        key = (self.active, len(self.targets))
+        if not self._view or self._view[0] != key:
+            point = self.targets[self.active]
+            self._view = (key, self.is_final, point.tolist(), point, self.aims[self.active] - point)
+        return self._view[1:]
+
     def _passed(self, ee: np.ndarray) -> bool:
         """With a stretched target: the end-effector has passed the active waypoint (it is
         beyond the line through the waypoint square to the leg's aim)."""
-        if self.scenario.guidance.stretch <= 0.0 or self.is_final:
+        final, _, point, ahead = self._leg()
+        if self.scenario.guidance.stretch <= 0.0 or final:
             return False
-        return float(np.dot(ee - self.waypoint, self.target - self.waypoint)) > 0.0
+        return float(np.dot(ee - point, ahead)) > 0.0
 
     @classmethod
     def of(cls, scenario: Scenario, rules_type: type[outcomes.Rules] = outcomes.Rules) -> Legs:
@@ -155,7 +167,7 @@ class Legs:
         ee = state[:2]
         moved = False
         # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
-        while (not self.is_final and math.dist(ee.tolist(), self.waypoint.tolist()) < guidance.switch_radius
+        while (not self._leg()[0] and math.dist(ee.tolist(), self._leg()[1]) < guidance.switch_radius
                or self._passed(ee)):  # fmt: skip
             self.advance(t, state)
             moved = True
@@ -229,7 +241,7 @@ class Legs:
         patience = self._final_patience() if self.is_final else guidance.patience
         if patience <= 0:
             return False
-        dist = math.dist(state[:2].tolist(), self.waypoint.tolist())
+        dist = math.dist(state[:2].tolist(), self._leg()[1])
         if dist < self._best[0] - PROGRESS_TOL:
             self._best = (dist, float(t))
         return t - self._best[1] >= patience
