@@ -32,13 +32,15 @@ SMALL = {
 def tiny_spec(**extra):
     spec = {
         "base": SMALL,
-        "search": {"gains.delta": {"low": 120.0, "high": 700.0, "log": True},
-                   "guidance.on_stall": {"choices": ["skip", "detour"]}},
+        "search": {
+            "gains.delta": {"low": 120.0, "high": 700.0, "log": True},
+            "guidance.on_stall": {"choices": ["skip", "detour"]},
+        },
         "seeds": {"train": [0, 1], "heldout": [50]},
         "budget": {"trials": 3},
         "prune": {"rung": 1, "min_rate": 0.0},
         "select": {"min_rate": 0.5},
-    }  # fmt: skip
+    }
     spec.update(extra)
     return spec
 
@@ -141,9 +143,19 @@ def test_hopeless_trials_are_pruned_after_a_rung():
 
 def test_pareto_front_and_choice():
     spec = load_tune(tiny_spec(select={"min_rate": 0.9}))
-    rows = [{"number": i, "state": "complete", "feasible": f, "arrival_rate": a, "median_time": m, "bundled": False}
-            for i, (f, a, m) in enumerate([(True, 1.0, 90.0), (True, 0.9, 60.0), (True, 0.8, 70.0),
-                                           (False, 1.0, 10.0), (True, 0.5, 30.0)])]  # fmt: skip
+    rows = [
+        {
+            "number": i,
+            "state": "complete",
+            "feasible": f,
+            "arrival_rate": a,
+            "median_time": m,
+            "bundled": False,
+        }
+        for i, (f, a, m) in enumerate(
+            [(True, 1.0, 90.0), (True, 0.9, 60.0), (True, 0.8, 70.0), (False, 1.0, 10.0), (True, 0.5, 30.0)]
+        )
+    ]
     assert [r["number"] for r in pareto(rows)] == [4, 1, 0]  # 2 is beaten by 1; 3 is infeasible
     assert choose(rows, spec)["number"] == 1  # the fastest at >= 0.9
     strict = load_tune(tiny_spec(select={"min_rate": 1.0}))
@@ -196,7 +208,62 @@ def test_the_bundled_tune_specs_load():
 def test_the_cli_refuses_a_bad_spec_in_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("base: {}\nsearch: {gains.delta: {low: 5, high: 1}}\nseeds: {train: [0]}\n")
-    proc = subprocess.run([sys.executable, "-m", "mm_mujoco", "tune", str(bad), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", "tune", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "search.gains.delta" in proc.stderr
+
+
+@pytest.mark.e2e
+def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
+    """kill -9 mid-study: the next call marks the trial that was running failed (its heartbeat
+    stopped) and carries on; every finished trial is kept."""
+    import time
+
+    from mm_mujoco.tune import study as study_module
+
+    spec_file = tmp_path / "tiny.json"
+    spec_file.write_text(json.dumps(tiny_spec()))
+    code = (
+        "import json, sys; from mm_mujoco.tune import run_tune; "
+        "run_tune(json.load(open(sys.argv[1])), sys.argv[2], trials=50, heldout=False)"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(spec_file), str(tmp_path / "out")])
+    storage = f"sqlite:///{tmp_path / 'out' / 'study.db'}"
+    deadline = time.monotonic() + 600
+    try:
+        while time.monotonic() < deadline:
+            time.sleep(0.5)
+            if not (tmp_path / "out" / "study.db").is_file():
+                continue
+            summaries = optuna.get_all_study_summaries(storage)
+            trials = (
+                optuna.load_study(study_name=summaries[0].study_name, storage=storage).trials
+                if summaries
+                else []
+            )
+            states = [t.state for t in trials]
+            if optuna.trial.TrialState.COMPLETE in states and states[-1] == optuna.trial.TrialState.RUNNING:
+                break
+        else:
+            pytest.fail("the tune did not reach a complete and a running trial in time")
+    finally:
+        proc.kill()  # SIGKILL: no clean-up runs
+        proc.wait()
+    summaries = optuna.get_all_study_summaries(storage)
+    killed = optuna.load_study(study_name=summaries[0].study_name, storage=storage).trials
+    done = [t.number for t in killed if t.state == optuna.trial.TrialState.COMPLETE]
+    running = [t.number for t in killed if t.state == optuna.trial.TrialState.RUNNING]
+    assert done and running  # the kill left finished trials and a trial that was running
+    monkeypatch.setattr(study_module, "GRACE_S", 1)
+    time.sleep(2)
+    result = run_tune(tiny_spec(), tmp_path / "out", trials=len(done) + 1, heldout=False)
+    final = {
+        t.number: t.state for t in optuna.load_study(study_name=result.info["study"], storage=storage).trials
+    }
+    assert all(final[n] == optuna.trial.TrialState.COMPLETE for n in done)  # kept
+    assert all(final[n] == optuna.trial.TrialState.FAIL for n in running)  # lost: only those
+    assert result.finished == len(done) + 1

@@ -28,9 +28,17 @@ class TuneResult:
     info: dict[str, Any]
 
 
-def run_tune(source: str | Path | Mapping[str, Any], out_dir: str | Path, *, trials: int | None = None,
-             workers: int = 1, storage: str | None = None, executor: str = "process", address: str | None = None,
-             heldout: bool = True) -> TuneResult:  # fmt: skip
+def run_tune(
+    source: str | Path | Mapping[str, Any],
+    out_dir: str | Path,
+    *,
+    trials: int | None = None,
+    workers: int = 1,
+    storage: str | None = None,
+    executor: str = "process",
+    address: str | None = None,
+    heldout: bool = True,
+) -> TuneResult:
     """Run (or resume) a tune into ``out_dir``: ``mm-mujoco tune TUNE.yaml --out DIR``.
 
     Args:

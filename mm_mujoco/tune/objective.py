@@ -22,8 +22,13 @@ from .spec import TuneSpec
 
 # outcomes that make a trial infeasible (the Optuna constraint counts them): the robot hit
 # something or left its limits, or the run itself failed
-FAILURES = (Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION, Outcome.DIVERGED, Outcome.ERROR,
-            Outcome.TIMEOUT_WALL)  # fmt: skip
+FAILURES = (
+    Outcome.COLLISION,
+    Outcome.CONSTRAINT_VIOLATION,
+    Outcome.DIVERGED,
+    Outcome.ERROR,
+    Outcome.TIMEOUT_WALL,
+)
 
 
 def evaluate_task(task: Task) -> BatchRow:
@@ -65,8 +70,13 @@ class Score:
 def score(rows: Sequence[BatchRow], t_max: float) -> Score:
     """The score of these rows."""
     reached = [r for r in rows if r.reached]
-    return Score(runs=len(rows), reached=len(reached), failures=sum(str(r.outcome) in FAILURES for r in rows),
-                 times=tuple(float(r.t_final) for r in reached), t_max=t_max)  # fmt: skip
+    return Score(
+        runs=len(rows),
+        reached=len(reached),
+        failures=sum(str(r.outcome) in FAILURES for r in rows),
+        times=tuple(float(r.t_final) for r in reached),
+        t_max=t_max,
+    )
 
 
 def hopeless(spec: TuneSpec, partial: Score) -> bool:
@@ -76,12 +86,21 @@ def hopeless(spec: TuneSpec, partial: Score) -> bool:
     return partial.failures > 0 or best_possible < spec.min_rate
 
 
-def seed_tasks(spec: TuneSpec, values: Mapping[str, Any], seeds: Sequence[int], tag: str,
-               runs_dir: str | Path) -> list[Task]:  # fmt: skip
+def seed_tasks(
+    spec: TuneSpec, values: Mapping[str, Any], seeds: Sequence[int], tag: str, runs_dir: str | Path
+) -> list[Task]:
     """The batch tasks of these seeds under the trial's ``values``."""
     options = RunOptions(backend=spec.backend, platform=spec.platform, wall_limit_s=spec.wall_limit_s)
-    return [Task(run_id=f"{tag}-seed{seed}", values=spec.overrides(values, seed), base=spec.base,
-                 options=options, runs_dir=str(runs_dir)) for seed in seeds]  # fmt: skip
+    return [
+        Task(
+            run_id=f"{tag}-seed{seed}",
+            values=spec.overrides(values, seed),
+            base=spec.base,
+            options=options,
+            runs_dir=str(runs_dir),
+        )
+        for seed in seeds
+    ]
 
 
 def rungs(spec: TuneSpec) -> list[tuple[int, ...]]:
@@ -105,16 +124,29 @@ def on_dask(scratch: Path, workers: int, address: str | None) -> RungRunner:
         from ..batch import execute_tasks, read_rows
 
         scratch.mkdir(parents=True, exist_ok=True)
-        execute_tasks(tasks, scratch, workers=workers, executor="dask", address=address, progress=False,
-                      runner=evaluate_task)  # fmt: skip
+        execute_tasks(
+            tasks,
+            scratch,
+            workers=workers,
+            executor="dask",
+            address=address,
+            progress=False,
+            runner=evaluate_task,
+        )
         ids = {t.run_id for t in tasks}
         return [BatchRow.from_json(r) for r in read_rows(scratch) if r["run_id"] in ids]
 
     return run
 
 
-def evaluate(spec: TuneSpec, values: Mapping[str, Any], tag: str, t_max: float, run_rung: RungRunner = in_process,
-             on_rung: Callable[[Score], bool] | None = None) -> tuple[Score, list[BatchRow]]:  # fmt: skip
+def evaluate(
+    spec: TuneSpec,
+    values: Mapping[str, Any],
+    tag: str,
+    t_max: float,
+    run_rung: RungRunner = in_process,
+    on_rung: Callable[[Score], bool] | None = None,
+) -> tuple[Score, list[BatchRow]]:
     """Run the training seeds rung by rung; after each rung ``on_rung(score)`` may stop the trial
     (True: pruned). Returns the score and rows of the seeds run."""
     rows: list[BatchRow] = []

@@ -17,8 +17,18 @@ from .spec import SEED_KEY, TuneSpec
 from .study import BUNDLED_ATTR, optuna_module
 
 HELDOUT, HELDOUT_BUNDLED = "heldout", "heldout_bundled"
-_FIELDS = ("number", "state", "bundled", "feasible", "arrival_rate", "median_time", "runs", "reached",
-           "failures", "duration_s")  # fmt: skip
+_FIELDS = (
+    "number",
+    "state",
+    "bundled",
+    "feasible",
+    "arrival_rate",
+    "median_time",
+    "runs",
+    "reached",
+    "failures",
+    "duration_s",
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -32,14 +42,21 @@ def trial_rows(study: Any, spec: TuneSpec) -> list[dict[str, Any]]:
     for trial in study.get_trials(deepcopy=False):
         attrs = trial.user_attrs
         duration = trial.duration.total_seconds() if trial.duration is not None else None
-        rows.append({
-            "number": trial.number, "state": trial.state.name.lower(), "bundled": bool(attrs.get(BUNDLED_ATTR)),
-            "feasible": attrs.get("failures") == 0 if "failures" in attrs else None,
-            "arrival_rate": attrs.get("arrival_rate"), "median_time": attrs.get("median_time"),
-            "runs": attrs.get("runs"), "reached": attrs.get("reached"), "failures": attrs.get("failures"),
-            "duration_s": duration,
-            **{f"param.{p.key}": trial.params.get(p.key) for p in spec.params},
-        })  # fmt: skip
+        rows.append(
+            {
+                "number": trial.number,
+                "state": trial.state.name.lower(),
+                "bundled": bool(attrs.get(BUNDLED_ATTR)),
+                "feasible": attrs.get("failures") == 0 if "failures" in attrs else None,
+                "arrival_rate": attrs.get("arrival_rate"),
+                "median_time": attrs.get("median_time"),
+                "runs": attrs.get("runs"),
+                "reached": attrs.get("reached"),
+                "failures": attrs.get("failures"),
+                "duration_s": duration,
+                **{f"param.{p.key}": trial.params.get(p.key) for p in spec.params},
+            }
+        )
     return rows
 
 
@@ -61,9 +78,12 @@ def pareto(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
     feasible = [r for r in _complete(rows) if r["feasible"]]
 
     def beaten(r: Mapping[str, Any]) -> bool:
-        return any(o["arrival_rate"] >= r["arrival_rate"] and o["median_time"] <= r["median_time"]
-                   and (o["arrival_rate"], -o["median_time"]) != (r["arrival_rate"], -r["median_time"])
-                   for o in feasible)  # fmt: skip
+        return any(
+            o["arrival_rate"] >= r["arrival_rate"]
+            and o["median_time"] <= r["median_time"]
+            and (o["arrival_rate"], -o["median_time"]) != (r["arrival_rate"], -r["median_time"])
+            for o in feasible
+        )
 
     return sorted((r for r in feasible if not beaten(r)), key=lambda r: (r["median_time"], r["number"]))
 
@@ -100,19 +120,32 @@ def pareto_figure(path: Path, rows: Sequence[Mapping[str, Any]], chosen: Mapping
 
     done = _complete(rows)
     fig, ax = plt.subplots(figsize=(7.5, 5.0))
-    for feasible, style in ((True, {"c": "tab:blue", "marker": "o", "label": "feasible trial"}),
-                            (False, {"c": "tab:red", "marker": "x", "label": "a failed run (infeasible)"})):  # fmt: skip
+    for feasible, style in (
+        (True, {"c": "tab:blue", "marker": "o", "label": "feasible trial"}),
+        (False, {"c": "tab:red", "marker": "x", "label": "a failed run (infeasible)"}),
+    ):
         pts = [r for r in done if bool(r["feasible"]) == feasible]
         if pts:
             ax.scatter([r["median_time"] for r in pts], [r["arrival_rate"] for r in pts], alpha=0.6, **style)
     front = pareto(rows)
     if front:
-        ax.step([r["median_time"] for r in front], [r["arrival_rate"] for r in front], where="post",
-                c="tab:green", label="Pareto front")  # fmt: skip
-    for row, style in ((next((r for r in done if r["bundled"]), None), {"marker": "*", "s": 260, "c": "gold",
-                        "edgecolors": "k", "label": "bundled settings"}),
-                       (chosen, {"marker": "D", "s": 90, "facecolors": "none", "edgecolors": "k",
-                                 "label": "chosen (best.yaml)"})):  # fmt: skip
+        ax.step(
+            [r["median_time"] for r in front],
+            [r["arrival_rate"] for r in front],
+            where="post",
+            c="tab:green",
+            label="Pareto front",
+        )
+    for row, style in (
+        (
+            next((r for r in done if r["bundled"]), None),
+            {"marker": "*", "s": 260, "c": "gold", "edgecolors": "k", "label": "bundled settings"},
+        ),
+        (
+            chosen,
+            {"marker": "D", "s": 90, "facecolors": "none", "edgecolors": "k", "label": "chosen (best.yaml)"},
+        ),
+    ):
         if row is not None:
             ax.scatter([row["median_time"]], [row["arrival_rate"]], zorder=5, **style)
     ax.set_xlabel("median time to target of the runs that arrived [s]")
@@ -155,17 +188,23 @@ def importances(study: Any, spec: TuneSpec) -> dict[str, Any]:
 def write_best(path: Path, spec: TuneSpec, row: Mapping[str, Any]) -> None:
     """``best.yaml``: the base config with the fixed keys and the chosen values, ready to run."""
     values = params_of(row, spec)
-    header = [f"# Chosen by mm-mujoco tune from {spec.source}: trial {row['number']}, arrival rate "
-              f"{row['arrival_rate']:.3f} and median time to target {row['median_time']:.1f} s over "
-              f"{row['runs']} training seeds.", *(f"#   {k}: {v!r}" for k, v in values.items())]  # fmt: skip
+    header = [
+        f"# Chosen by mm-mujoco tune from {spec.source}: trial {row['number']}, arrival rate "
+        f"{row['arrival_rate']:.3f} and median time to target {row['median_time']:.1f} s over "
+        f"{row['runs']} training seeds.",
+        *(f"#   {k}: {v!r}" for k, v in values.items()),
+    ]
     text = yaml.safe_dump(spec.config(values), sort_keys=False, allow_unicode=True)
     path.write_text("\n".join(header) + "\n" + text, encoding="utf-8")
 
 
 def heldout_batch(spec: TuneSpec, values: Mapping[str, Any]) -> dict[str, Any]:
     """A batch mapping: the config with ``values`` on every held-out seed."""
-    run = {"backend": spec.backend, **({"platform": spec.platform} if spec.platform else {}),
-           **({"wall_limit_s": spec.wall_limit_s} if spec.wall_limit_s else {})}  # fmt: skip
+    run = {
+        "backend": spec.backend,
+        **({"platform": spec.platform} if spec.platform else {}),
+        **({"wall_limit_s": spec.wall_limit_s} if spec.wall_limit_s else {}),
+    }
     return {"base": spec.config(values), "sweep": {SEED_KEY: list(spec.heldout)}, "run": run}
 
 
@@ -177,14 +216,25 @@ def heldout_summary(folder: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     summary = json.loads(path.read_text())
-    return {"runs": summary["success"]["runs"], "reached": summary["success"]["reached"],
-            "rate": summary["success"]["rate"], "wilson95": summary["success"]["wilson95"],
-            "median_time": summary["time_to_target"]["median"],
-            "outcomes": {k: v for k, v in summary["outcomes"].items() if v}}  # fmt: skip
+    return {
+        "runs": summary["success"]["runs"],
+        "reached": summary["success"]["reached"],
+        "rate": summary["success"]["rate"],
+        "wilson95": summary["success"]["wilson95"],
+        "median_time": summary["time_to_target"]["median"],
+        "outcomes": {k: v for k, v in summary["outcomes"].items() if v},
+    }
 
 
-def run_heldout(out: Path, spec: TuneSpec, chosen: Mapping[str, Any], bundled: Mapping[str, Any] | None,
-                workers: int, executor: str, address: str | None) -> None:  # fmt: skip
+def run_heldout(
+    out: Path,
+    spec: TuneSpec,
+    chosen: Mapping[str, Any],
+    bundled: Mapping[str, Any] | None,
+    workers: int,
+    executor: str,
+    address: str | None,
+) -> None:
     """The chosen configuration, and the bundled one, as batches over the held-out seeds."""
     from ..batch import run_batch
 
@@ -192,8 +242,14 @@ def run_heldout(out: Path, spec: TuneSpec, chosen: Mapping[str, Any], bundled: M
         [(HELDOUT_BUNDLED, bundled)] if bundled is not None else []
     )
     for name, values in jobs:
-        run_batch(heldout_batch(spec, values), out / name, workers=workers, executor=executor, address=address,
-                  progress=False)  # fmt: skip
+        run_batch(
+            heldout_batch(spec, values),
+            out / name,
+            workers=workers,
+            executor=executor,
+            address=address,
+            progress=False,
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -210,10 +266,14 @@ def _fmt(value: Any) -> str:
 def summary_markdown(info: Mapping[str, Any]) -> str:
     """The tune at a glance (rendered into index.html)."""
     counts = ", ".join(f"{k} {v}" for k, v in info["trials"].items())
-    lines = [f"# Tune of {info['source']}", "",
-             f"- study `{info['study']}` in `{info['storage']}`; sampler {info['sampler']}; trials: {counts}",
-             f"- training seeds: {info['train_seeds']}; held-out seeds: {info['heldout_seeds']}",
-             f"- backend {info['backend']}" + (f", platform {info['platform']}" if info["platform"] else ""), ""]  # fmt: skip
+    lines = [
+        f"# Tune of {info['source']}",
+        "",
+        f"- study `{info['study']}` in `{info['storage']}`; sampler {info['sampler']}; trials: {counts}",
+        f"- training seeds: {info['train_seeds']}; held-out seeds: {info['heldout_seeds']}",
+        f"- backend {info['backend']}" + (f", platform {info['platform']}" if info["platform"] else ""),
+        "",
+    ]
     for title, key in (("Bundled settings", "bundled"), ("Chosen (best.yaml)", "chosen")):
         row = info.get(key)
         lines.append(f"## {title}")
@@ -224,22 +284,32 @@ def summary_markdown(info: Mapping[str, Any]) -> str:
                 "",
             ]
             continue
-        lines += ["", f"trial {row['number']}: arrival rate {_fmt(row['arrival_rate'])}, median time "
-                      f"{_fmt(row['median_time'])} s over {row['runs']} training seeds", "",
-                  "| key | value |", "|---|---|",
-                  *(f"| {k} | {_fmt(v)} |" for k, v in row["params"].items()), ""]  # fmt: skip
+        lines += [
+            "",
+            f"trial {row['number']}: arrival rate {_fmt(row['arrival_rate'])}, median time "
+            f"{_fmt(row['median_time'])} s over {row['runs']} training seeds",
+            "",
+            "| key | value |",
+            "|---|---|",
+            *(f"| {k} | {_fmt(v)} |" for k, v in row["params"].items()),
+            "",
+        ]
     lines += ["## Held-out evaluation", ""]
     held = info.get("heldout") or {}
     if not held:
         lines += ["not run", ""]
     else:
-        lines += ["| config | runs | reached | rate (95 % Wilson) | median time [s] | outcomes |",
-                  "|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "| config | runs | reached | rate (95 % Wilson) | median time [s] | outcomes |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, h in held.items():
             lo, hi = h["wilson95"]
             outcomes = ", ".join(f"{k} {v}" for k, v in h["outcomes"].items())
-            lines.append(f"| {name} | {h['runs']} | {h['reached']} | {h['rate']:.1%} ({lo:.1%}–{hi:.1%}) | "
-                         f"{_fmt(h['median_time'])} | {outcomes} |")  # fmt: skip
+            lines.append(
+                f"| {name} | {h['runs']} | {h['reached']} | {h['rate']:.1%} ({lo:.1%}–{hi:.1%}) | "
+                f"{_fmt(h['median_time'])} | {outcomes} |"
+            )
         if info.get("median_ratio") is not None:
             lines += ["", f"median time chosen / bundled on the same seeds: {info['median_ratio']:.3f}"]
         lines.append("")
@@ -247,21 +317,43 @@ def summary_markdown(info: Mapping[str, Any]) -> str:
     for name, values in info["importances"].items():
         shown = "; ".join(f"{k} {_fmt(v)}" for k, v in values.items())
         lines.append(f"- {name}: {shown}")
-    lines += ["", "## Pareto front (feasible, complete)", "", "| trial | arrival rate | median time [s] |",
-              "|---|---|---|", *(f"| {r['number']} | {_fmt(r['arrival_rate'])} | {_fmt(r['median_time'])} |"
-                                 for r in info["pareto"]), ""]  # fmt: skip
+    lines += [
+        "",
+        "## Pareto front (feasible, complete)",
+        "",
+        "| trial | arrival rate | median time [s] |",
+        "|---|---|---|",
+        *(
+            f"| {r['number']} | {_fmt(r['arrival_rate'])} | {_fmt(r['median_time'])} |"
+            for r in info["pareto"]
+        ),
+        "",
+    ]
     return "\n".join(lines)
 
 
 def _brief(row: Mapping[str, Any] | None, spec: TuneSpec) -> dict[str, Any] | None:
     if row is None:
         return None
-    return {"number": row["number"], "arrival_rate": row["arrival_rate"], "median_time": row["median_time"],
-            "runs": row["runs"], "params": params_of(row, spec)}  # fmt: skip
+    return {
+        "number": row["number"],
+        "arrival_rate": row["arrival_rate"],
+        "median_time": row["median_time"],
+        "runs": row["runs"],
+        "params": params_of(row, spec),
+    }
 
 
-def write_outputs(out: Path, spec: TuneSpec, study: Any, storage: str, heldout: bool, workers: int = 1,
-                  executor: str = "process", address: str | None = None) -> dict[str, Any]:  # fmt: skip
+def write_outputs(
+    out: Path,
+    spec: TuneSpec,
+    study: Any,
+    storage: str,
+    heldout: bool,
+    workers: int = 1,
+    executor: str = "process",
+    address: str | None = None,
+) -> dict[str, Any]:
     """Every output file from the study as it stands (rewritten whole by each rerun)."""
     from ..html_report import write_index
     from .study import _public
@@ -285,14 +377,26 @@ def write_outputs(out: Path, spec: TuneSpec, study: Any, storage: str, heldout: 
     for row in rows:
         states[row["state"]] = states.get(row["state"], 0) + 1
     info = {
-        "source": spec.source, "study": study.study_name, "storage": _public(storage), "sampler": spec.sampler,
-        "backend": spec.backend, "platform": spec.platform, "objectives": list(spec.objectives),
-        "train_seeds": _seed_text(spec.train), "heldout_seeds": _seed_text(spec.heldout), "trials": states,
-        "chosen": _brief(chosen, spec), "bundled": _brief(bundled, spec),
-        "pareto": [{"number": r["number"], "arrival_rate": r["arrival_rate"], "median_time": r["median_time"]}
-                   for r in pareto(rows)],
-        "importances": importances(study, spec), "heldout": held, "median_ratio": ratio,
-    }  # fmt: skip
+        "source": spec.source,
+        "study": study.study_name,
+        "storage": _public(storage),
+        "sampler": spec.sampler,
+        "backend": spec.backend,
+        "platform": spec.platform,
+        "objectives": list(spec.objectives),
+        "train_seeds": _seed_text(spec.train),
+        "heldout_seeds": _seed_text(spec.heldout),
+        "trials": states,
+        "chosen": _brief(chosen, spec),
+        "bundled": _brief(bundled, spec),
+        "pareto": [
+            {"number": r["number"], "arrival_rate": r["arrival_rate"], "median_time": r["median_time"]}
+            for r in pareto(rows)
+        ],
+        "importances": importances(study, spec),
+        "heldout": held,
+        "median_ratio": ratio,
+    }
     write_json(out / "tune.json", info)
     (out / "summary.md").write_text(summary_markdown(info), encoding="utf-8")
     write_index(out)

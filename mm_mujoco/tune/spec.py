@@ -35,8 +35,19 @@ from ..bounds import integer
 from ..config import load_scenario, load_yaml, set_dotted
 from ..errors import ConfigError, UnknownKeyError
 
-TUNE_KEYS = ("base", "set", "run", "search", "seeds", "objectives", "sampler", "sampler_seed", "budget",
-             "prune", "select")  # fmt: skip
+TUNE_KEYS = (
+    "base",
+    "set",
+    "run",
+    "search",
+    "seeds",
+    "objectives",
+    "sampler",
+    "sampler_seed",
+    "budget",
+    "prune",
+    "select",
+)
 RUN_KEYS = ("backend", "platform", "model", "wall_limit_s")
 OBJECTIVES = {"arrival_rate": "maximize", "median_time": "minimize"}
 SAMPLERS = ("tpe", "nsga2")
@@ -155,15 +166,25 @@ def load_tune(source: str | Path | Mapping[str, Any], base_dir: str | Path | Non
             f"seeds.heldout: shares seeds with seeds.train ({sorted(set(train) & set(heldout))[:5]})"
         )
     spec = TuneSpec(
-        source=where, base=base, fixed=fixed, backend=backend, platform=platform, wall_limit_s=limit,
-        params=params, train=train, heldout=heldout, objectives=_objectives(raw.get("objectives")),
+        source=where,
+        base=base,
+        fixed=fixed,
+        backend=backend,
+        platform=platform,
+        wall_limit_s=limit,
+        params=params,
+        train=train,
+        heldout=heldout,
+        objectives=_objectives(raw.get("objectives")),
         sampler=_choice(raw.get("sampler", "tpe"), SAMPLERS, "sampler"),
         sampler_seed=integer(raw.get("sampler_seed", 0), "sampler_seed"),
-        trials=_budget(raw.get("budget", {})), **_prune(raw.get("prune", {})),
-        select_rate=_rate(_sub(raw.get("select", {}), "select", ("min_rate",)).get("min_rate", 0.95),
-                          "select.min_rate"),
+        trials=_budget(raw.get("budget", {})),
+        **_prune(raw.get("prune", {})),
+        select_rate=_rate(
+            _sub(raw.get("select", {}), "select", ("min_rate",)).get("min_rate", 0.95), "select.min_rate"
+        ),
         raw=raw,
-    )  # fmt: skip
+    )
     _check_loads(spec)
     return spec
 
@@ -292,8 +313,10 @@ def _rate(value: Any, path: str) -> float:
 
 def _prune(value: Any) -> dict[str, Any]:
     block = _sub(value, "prune", ("rung", "min_rate"))
-    return {"rung": integer(block.get("rung", 5), "prune.rung", 0),
-            "min_rate": _rate(block.get("min_rate", 0.5), "prune.min_rate")}  # fmt: skip
+    return {
+        "rung": integer(block.get("rung", 5), "prune.rung", 0),
+        "min_rate": _rate(block.get("min_rate", 0.5), "prune.min_rate"),
+    }
 
 
 def _check_loads(spec: TuneSpec) -> None:

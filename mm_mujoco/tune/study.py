@@ -60,8 +60,9 @@ def _storage(url: str) -> Any:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # heartbeat is marked experimental
-            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S,
-                                              grace_period=GRACE_S)  # fmt: skip
+            return optuna.storages.RDBStorage(
+                url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S
+            )
     except Exception as exc:  # noqa: BLE001 -- a bad URL or an unreachable server, in one line
         raise ConfigError(f"storage: cannot open {_public(url)} ({type(exc).__name__}: {exc})") from None
 
@@ -96,8 +97,13 @@ def open_study(spec: TuneSpec, url: str, offset: int = 0) -> Any:
     """Create or load the study (refusing one made from another spec)."""
     optuna = optuna_module()
     name = f"mm-tune-{spec_hash(spec)}"
-    study = optuna.create_study(storage=_storage(url), study_name=name, directions=spec.directions,
-                                sampler=_sampler(spec, offset), load_if_exists=True)  # fmt: skip
+    study = optuna.create_study(
+        storage=_storage(url),
+        study_name=name,
+        directions=spec.directions,
+        sampler=_sampler(spec, offset),
+        load_if_exists=True,
+    )
     return study
 
 
@@ -162,9 +168,14 @@ def objective(spec: TuneSpec, run_rung: RungRunner, t_max: float) -> Any:
 
 
 def _attrs(result: Score, rows: list) -> dict[str, Any]:
-    return {"runs": result.runs, "reached": result.reached, "failures": result.failures,
-            "arrival_rate": result.arrival_rate, "median_time": result.median_time,
-            "outcomes": {str(r.values.get("obstacles.random.seed")): str(r.outcome) for r in rows}}  # fmt: skip
+    return {
+        "runs": result.runs,
+        "reached": result.reached,
+        "failures": result.failures,
+        "arrival_rate": result.arrival_rate,
+        "median_time": result.median_time,
+        "outcomes": {str(r.values.get("obstacles.random.seed")): str(r.outcome) for r in rows},
+    }
 
 
 def finished(study: Any) -> int:
@@ -174,8 +185,16 @@ def finished(study: Any) -> int:
     return len(study.get_trials(deepcopy=False, states=states))
 
 
-def optimise(spec: TuneSpec, url: str, total: int, offset: int = 0, executor: str = "process",
-             workers: int = 1, address: str | None = None, scratch: Path | None = None) -> None:  # fmt: skip
+def optimise(
+    spec: TuneSpec,
+    url: str,
+    total: int,
+    offset: int = 0,
+    executor: str = "process",
+    workers: int = 1,
+    address: str | None = None,
+    scratch: Path | None = None,
+) -> None:
     """Run trials on the study until it holds ``total`` finished ones (one optimising process)."""
     optuna = optuna_module()
     study = open_study(spec, url, offset)
@@ -184,8 +203,11 @@ def optimise(spec: TuneSpec, url: str, total: int, offset: int = 0, executor: st
         return
     run_rung = on_dask(scratch or Path("."), workers, address) if executor == "dask" else in_process
     states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-    study.optimize(objective(spec, run_rung, t_max_of(spec)), n_trials=left,
-                   callbacks=[optuna.study.MaxTrialsCallback(total, states=states)])  # fmt: skip
+    study.optimize(
+        objective(spec, run_rung, t_max_of(spec)),
+        n_trials=left,
+        callbacks=[optuna.study.MaxTrialsCallback(total, states=states)],
+    )
 
 
 def prepare(spec: TuneSpec, url: str) -> Any:
@@ -201,8 +223,15 @@ def prepare(spec: TuneSpec, url: str) -> Any:
     return study
 
 
-def run_trials(spec: TuneSpec, url: str, total: int, workers: int = 1, executor: str = "process",
-               address: str | None = None, scratch: Path | None = None) -> Any:  # fmt: skip
+def run_trials(
+    spec: TuneSpec,
+    url: str,
+    total: int,
+    workers: int = 1,
+    executor: str = "process",
+    address: str | None = None,
+    scratch: Path | None = None,
+) -> Any:
     """Optimise until ``total`` trials are finished: ``workers`` processes locally (this one and
     workers − 1 spawned), or this one process feeding a Dask cluster. Returns the study."""
     study = prepare(spec, url)
@@ -210,8 +239,10 @@ def run_trials(spec: TuneSpec, url: str, total: int, workers: int = 1, executor:
         optimise(spec, url, total, 0, "dask", workers, address, scratch)
         return study
     ctx = mp.get_context("spawn")
-    helpers = [ctx.Process(target=optimise, args=(spec, url, total, i), name=f"mm-tune-{i}", daemon=True)
-               for i in range(1, workers)]  # fmt: skip
+    helpers = [
+        ctx.Process(target=optimise, args=(spec, url, total, i), name=f"mm-tune-{i}", daemon=True)
+        for i in range(1, workers)
+    ]
     for proc in helpers:
         proc.start()
     try:
