@@ -267,3 +267,20 @@ def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
     assert all(final[n] == optuna.trial.TrialState.COMPLETE for n in done)  # kept
     assert all(final[n] == optuna.trial.TrialState.FAIL for n in running)  # lost: only those
     assert result.finished == len(done) + 1
+
+
+@pytest.mark.slow
+def test_a_tune_on_dask_runs_the_same_trials_as_locally(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    local = run_tune(tiny_spec(), tmp_path / "local", trials=2, heldout=False)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
+        remote = run_tune(tiny_spec(), tmp_path / "dask", trials=2, heldout=False, executor="dask",
+                          address=cluster.scheduler_address)  # fmt: skip
+    keep = ("number", "state", "arrival_rate", "median_time", "param.gains.delta", "param.guidance.on_stall")
+    rows = [
+        [{k: r[k] for k in keep} for r in _csv(result.out_dir / "trials.csv")] for result in (local, remote)
+    ]
+    assert rows[0] == rows[1] and len(rows[0]) == 2
+    assert (tmp_path / "dask" / "dask" / "results.jsonl").is_file()  # each rung was a batch on the cluster
