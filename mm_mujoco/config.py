@@ -41,6 +41,7 @@ from .scenario import (
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
 _ON_STALL = ("skip", "stop", "detour")
+_FINAL_RECOVERY = ("detour", "replan")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -538,11 +539,17 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
 
 
 def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
-    """``guidance.final_patience`` (≥ 0 s, 0: off; needs mode route) and ``guidance.final_retries`` (≥ 1)."""
+    """``guidance.final_patience`` (≥ 0 s, 0: off; needs mode route), ``guidance.final_retries`` (≥ 1)
+    and ``guidance.final_recovery`` (detour | replan)."""
     patience = _non_negative(block["final_patience"], "guidance.final_patience")
     if patience > 0 and mode != "route":
         raise ConfigError("guidance.final_patience: only with guidance.mode: route")
-    return {"final_patience": patience, "final_retries": _integer(block["final_retries"], "guidance.final_retries", 1)}
+    recovery = block["final_recovery"]
+    if recovery not in _FINAL_RECOVERY:
+        allowed = ", ".join(_FINAL_RECOVERY)
+        raise ConfigError(f"guidance.final_recovery: {_show(recovery)} is not one of {allowed}")
+    retries = _integer(block["final_retries"], "guidance.final_retries", 1)
+    return {"final_patience": patience, "final_retries": retries, "final_recovery": recovery}
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:

@@ -130,6 +130,7 @@ class GuidanceSettings:
     # progress this long (the arrival rule stays the paper's); 0: off
     final_patience: float = 0.0
     final_retries: int = 2  # re-approaches of the final leg at most, per run (with final_patience > 0)
+    final_recovery: str = "detour"  # detour (a clear point, then the target) | replan (a new route from here)
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)
 

@@ -566,9 +566,31 @@ def test_final_recovery_is_off_by_default():
      ("guidance.final_patience", "soon", "guidance.final_patience"),
      ("guidance.final_patience", 30.0, "guidance.final_patience: only with guidance.mode: route"),
      ("guidance.final_retries", 0, "guidance.final_retries: must be >= 1"),
-     ("guidance.final_retries", 1.5, "guidance.final_retries: expected an integer")],
+     ("guidance.final_retries", 1.5, "guidance.final_retries: expected an integer"),
+     ("guidance.final_recovery", "pray", "guidance.final_recovery")],
 )  # fmt: skip
 def test_bad_final_recovery_is_one_line_naming_the_field(key, value, fragment):
     with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")) as err:
         mm.load_scenario(overrides=[(key, value)])
     assert "\n" not in str(err.value)
+
+
+def test_a_final_leg_can_re_approach_along_a_route_planned_afresh():
+    from mm_mujoco.guidance.legs import Legs
+
+    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
+                       obstacles={"rods": [{"start": [30.0, 10.0], "end": [30.0, 30.0]}]},
+                       guidance={"mode": "route", "final_patience": 5.0, "final_recovery": "replan"})  # fmt: skip
+    raw["initial"]["ee"] = [20.0, 20.0]
+    legs = Legs.of(mm.load_scenario(raw))
+    state = legs.scenario.initial_state.copy()
+    while not legs.is_final:
+        legs.advance(0.0, state)
+    final, before = legs.active, len(legs.targets)
+    assert legs.step_end(state, 0.0, Outcome.STALLED) == (None, True)
+    planned = legs.targets[final + 1 : -1]
+    assert len(planned) >= 2 and legs.active == final + 1 and legs.detours == []
+    assert len(legs.targets) == before + len(planned) + 1  # the target again, after the new waypoints
+    np.testing.assert_array_equal(legs.targets[-1], legs.scenario.target_center)
+    # the new route goes round the rod's end (|y − 20| > 10 somewhere), not through it
+    assert np.max(np.abs(planned[:, 1] - 20.0)) > 10.0

@@ -16,7 +16,8 @@ leg drives as fast as the paper's target would make it from where the leg begins
 divided by |ee − p|/|ee − p_j| there (at most ``pull``), fixed for the leg, so Theorem 1 (any
 δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule;
 with ``final_patience`` > 0, a final leg that stalls or makes no progress that long hands over
-to a detour point and then to the target again (at most ``final_retries`` times): a
+to a detour point (``final_recovery: detour``) or to the waypoints of a route planned afresh
+from where it is (``replan``), then to the target again, at most ``final_retries`` times: a
 re-approach from elsewhere, each a leg with a fixed target, arrival judged as the paper's.
 The backend integrates; this class decides.
 """
@@ -36,7 +37,7 @@ from ..outcomes import Ending, Outcome
 from ..robot_models import model_of
 from ..scenario import Scenario
 from . import get_mode
-from .planner import Clearance, clearance, min_clearance_along, polyline_length
+from .planner import Clearance, NoRouteError, clearance, min_clearance_along, plan_route, polyline_length
 
 # [m] an intermediate leg makes progress when |ee − p_j| falls this far below its lowest so far
 PROGRESS_TOL = 0.05
@@ -63,7 +64,7 @@ class Legs:
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
-    _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it (:meth:`_leg`)
+    _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -264,12 +265,17 @@ class Legs:
         return True
 
     def _insert_detour(self, point: np.ndarray) -> None:
-        """Put ``point`` and then the active waypoint again after the active leg (legs already run
-        keep their indices, so :meth:`leg_of` still maps every past sample to its target)."""
+        """Put ``point`` and then the active waypoint again after the active leg."""
+        self._insert_legs(np.asarray(point, dtype=float).reshape(1, 2))
+        self.detours.append(self.active + 1)
+
+    def _insert_legs(self, points: np.ndarray) -> None:
+        """Put the legs to ``points`` (k, 2) and then the active waypoint again after the active leg
+        (legs already run keep their indices, so :meth:`leg_of` still maps every past sample to its
+        target)."""
         j = self.active
-        self.targets = np.vstack([self.targets[: j + 1], [point], self.targets[j:]])
+        self.targets = np.vstack([self.targets[: j + 1], points, self.targets[j:]])
         self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
-        self.detours.append(j + 1)
 
     def advance(self, t: float, state: np.ndarray) -> None:
         """Hand over to the next leg at time t, at ``state``."""
@@ -322,13 +328,30 @@ class Legs:
         if self._final_patience() <= 0:
             return False
         self.final_recoveries.append(self.active)
-        point = self._detour_point(state)
+        if self.scenario.guidance.final_recovery == "replan":
+            points = self._replan(state)
+            if points is not None and len(points):
+                self._insert_legs(points)
+                self.advance(t, state)
+                return True
+        point = self._detour_point(state)  # detour, and replan where no new waypoint was planned
         if point is None:
             self._best = (math.dist(state[:2].tolist(), self.waypoint.tolist()), float(t))
             return False
         self._insert_detour(point)
         self.advance(t, state)
         return True
+
+    def _replan(self, state: np.ndarray) -> np.ndarray | None:
+        """The intermediate waypoints (k, 2) of a route planned afresh from the end-effector at
+        ``state`` to the target (the planner's rules, :func:`~mm_mujoco.guidance.planner.plan_route`),
+        None when free space does not connect them."""
+        start = dataclasses.replace(self.scenario, initial_state=np.asarray(state, dtype=float))
+        try:
+            route = plan_route(start, self.scenario.guidance)
+        except NoRouteError:
+            return None
+        return route.waypoints[:-1]
 
     def _no_progress(self, state: np.ndarray, t: float) -> tuple[Ending | None, bool]:
         """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`; the final
