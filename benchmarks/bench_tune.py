@@ -38,10 +38,20 @@ def _digest(run) -> str:
     return h.hexdigest()[:16]
 
 
+def _ode():
+    """The ODE backend module of this tree or of an older one (before the package's re-layout)."""
+    try:
+        from mm_mujoco.ode import backend
+    except ImportError:
+        from mm_mujoco import ode as backend
+    return backend
+
+
 def _run_time(config: str, repeats: int) -> tuple[float, object]:
     """The best thread CPU time of ``repeats`` warm runs, and the last run."""
-    from mm_mujoco import ode
     from mm_mujoco.config import load_scenario
+
+    ode = _ode()
 
     scenario = load_scenario(config)
     ode.simulate(scenario)  # compiles (or loads the cache) and plans nothing: the route is planned at load
@@ -55,8 +65,9 @@ def _run_time(config: str, repeats: int) -> tuple[float, object]:
 
 def _kernel_time(config: str) -> tuple[float, dict[str, int]]:
     """Thread CPU time inside the model's ẋ, Jacobian and family-minima calls over one run."""
-    from mm_mujoco import ode
     from mm_mujoco.config import load_scenario
+
+    ode = _ode()
     from mm_mujoco.robot_models import model_of
 
     scenario = load_scenario(config)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from .spec import TuneSpec, load_tune
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.tune.spec import TuneSpec, load_tune
 
 __all__ = ["TuneResult", "TuneSpec", "load_tune", "run_tune"]
 
@@ -53,8 +53,8 @@ def run_tune(
     Raises:
         ConfigError: bad input, before any trial runs (one line naming the key or option).
     """
-    from .report import write_outputs
-    from .study import finished, optuna_module, run_trials, storage_url
+    from mm_mujoco.tune.report import write_outputs
+    from mm_mujoco.tune.study import finished, optuna_module, run_trials, storage_url
 
     optuna_module()
     if executor not in ("process", "dask"):

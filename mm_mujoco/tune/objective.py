@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..batch_spec import BatchRow, RunOptions, Task
-from ..batch_workers import failed_row, result_row
-from ..outcomes import Outcome
-from .spec import TuneSpec
+from mm_mujoco.batch.spec import BatchRow, RunOptions, Task
+from mm_mujoco.batch.workers import failed_row, result_row
+from mm_mujoco.outcomes import Outcome
+from mm_mujoco.tune.spec import TuneSpec
 
 # outcomes that make a trial infeasible (the Optuna constraint counts them): the robot hit
 # something or left its limits, or the run itself failed
@@ -33,8 +33,8 @@ FAILURES = (
 
 def evaluate_task(task: Task) -> BatchRow:
     """Simulate one task in memory; its results row (an exception is an ``error`` row)."""
-    from ..api import simulate
-    from ..config import load_scenario
+    from mm_mujoco.api import simulate
+    from mm_mujoco.config.load import load_scenario
 
     start = time.perf_counter()
     try:
@@ -121,7 +121,7 @@ def on_dask(scratch: Path, workers: int, address: str | None) -> RungRunner:
     """Run each rung as one batch on a Dask cluster (rows kept in ``scratch``/results.jsonl)."""
 
     def run(tasks: list[Task]) -> list[BatchRow]:
-        from ..batch import execute_tasks, read_rows
+        from mm_mujoco.batch.runner import execute_tasks, read_rows
 
         scratch.mkdir(parents=True, exist_ok=True)
         execute_tasks(

@@ -11,10 +11,10 @@ from typing import Any
 
 import yaml
 
-from ..results import write_json
-from .objective import Score
-from .spec import SEED_KEY, TuneSpec
-from .study import BUNDLED_ATTR, optuna_module
+from mm_mujoco.runs.results import write_json
+from mm_mujoco.tune.objective import Score
+from mm_mujoco.tune.spec import SEED_KEY, TuneSpec
+from mm_mujoco.tune.study import BUNDLED_ATTR, optuna_module
 
 HELDOUT, HELDOUT_BUNDLED = "heldout", "heldout_bundled"
 _FIELDS = (
@@ -236,7 +236,7 @@ def run_heldout(
     address: str | None,
 ) -> None:
     """The chosen configuration, and the bundled one, as batches over the held-out seeds."""
-    from ..batch import run_batch
+    from mm_mujoco.batch.runner import run_batch
 
     jobs = [(HELDOUT, params_of(chosen, spec))] + (
         [(HELDOUT_BUNDLED, bundled)] if bundled is not None else []
@@ -355,8 +355,8 @@ def write_outputs(
     address: str | None = None,
 ) -> dict[str, Any]:
     """Every output file from the study as it stands (rewritten whole by each rerun)."""
-    from ..html_report import write_index
-    from .study import _public
+    from mm_mujoco.report.html import write_index
+    from mm_mujoco.tune.study import _public
 
     rows = trial_rows(study, spec)
     write_trials_csv(out / "trials.csv", rows, spec)

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..bounds import integer
-from ..config import load_scenario, load_yaml, set_dotted
-from ..errors import ConfigError, UnknownKeyError
+from mm_mujoco.config.bounds import integer
+from mm_mujoco.config.load import load_scenario, load_yaml, set_dotted
+from mm_mujoco.errors import ConfigError, UnknownKeyError
 
 TUNE_KEYS = (
     "base",

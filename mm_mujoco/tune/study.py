@@ -23,11 +23,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..config import load_scenario
-from ..errors import ConfigError
-from ..scenario import scenario_to_dict
-from .objective import RungRunner, Score, evaluate, hopeless, in_process, on_dask
-from .spec import TuneSpec
+from mm_mujoco.config.load import load_scenario
+from mm_mujoco.errors import ConfigError
+from mm_mujoco.scenario import scenario_to_dict
+from mm_mujoco.tune.objective import RungRunner, Score, evaluate, hopeless, in_process, on_dask
+from mm_mujoco.tune.spec import TuneSpec
 
 STUDY_FILE = "study.db"
 HEARTBEAT_S, GRACE_S = 20, 60  # a trial silent for GRACE_S is a killed one
