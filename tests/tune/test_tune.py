@@ -217,10 +217,18 @@ def test_the_cli_refuses_a_bad_spec_in_one_line(tmp_path):
     assert proc.stderr.strip().count("\n") == 0 and "search.gains.delta" in proc.stderr
 
 
+def _trials(url):
+    """The trials of the one study at ``url``, read without waiting on a lock."""
+    storage = optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 0.5}})
+    summaries = optuna.get_all_study_summaries(storage)
+    return optuna.load_study(study_name=summaries[0].study_name, storage=storage).trials if summaries else []
+
+
 @pytest.mark.e2e
 def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
     """kill -9 mid-study: the next call marks the trial that was running failed (its heartbeat
     stopped) and carries on; every finished trial is kept."""
+    import signal
     import time
 
     from mm_mujoco.tune import study as study_module
@@ -239,15 +247,15 @@ def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
             time.sleep(0.5)
             if not (tmp_path / "out" / "study.db").is_file():
                 continue
-            summaries = optuna.get_all_study_summaries(storage)
-            trials = (
-                optuna.load_study(study_name=summaries[0].study_name, storage=storage).trials
-                if summaries
-                else []
-            )
+            proc.send_signal(signal.SIGSTOP)  # frozen while we look: the kill lands in the state seen
+            try:
+                trials = _trials(storage)
+            except Exception:  # noqa: BLE001 -- frozen inside a write: look again later
+                trials = []
             states = [t.state for t in trials]
             if optuna.trial.TrialState.COMPLETE in states and states[-1] == optuna.trial.TrialState.RUNNING:
                 break
+            proc.send_signal(signal.SIGCONT)
         else:
             pytest.fail("the tune did not reach a complete and a running trial in time")
     finally:
