@@ -11,8 +11,8 @@ import pytest
 import mm_mujoco as mm
 from mm_mujoco import outcomes
 from mm_mujoco.config.load import bundled_config_path, load_yaml
-from mm_mujoco.lbcs import controller, potentials
 from mm_mujoco.guidance.planner import Clearance, min_clearance_along
+from mm_mujoco.lbcs import controller, potentials
 
 
 def _numpy_min_clearance(clear: Clearance, polyline: np.ndarray) -> float:
