@@ -4,19 +4,22 @@ held-out batches, ``tune.json``, ``summary.md`` and ``index.html``."""
 from __future__ import annotations
 
 import csv
+import json
 import math
+import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from mm_mujoco.runs.results import write_json
+from mm_mujoco.runs.results import jsonable, write_json
 from mm_mujoco.tune.objective import Score
 from mm_mujoco.tune.spec import SEED_KEY, TuneSpec
 from mm_mujoco.tune.study import BUNDLED_ATTR, optuna_module
 
 HELDOUT, HELDOUT_BUNDLED = "heldout", "heldout_bundled"
+BATCH_FILE = "tune_batch.json"  # in a held-out folder: the batch mapping it ran
 _FIELDS = (
     "number",
     "state",
@@ -210,8 +213,6 @@ def heldout_batch(spec: TuneSpec, values: Mapping[str, Any]) -> dict[str, Any]:
 
 def heldout_summary(folder: Path) -> dict[str, Any] | None:
     """Rate, Wilson interval, median time to target and outcome counts of a held-out batch."""
-    import json
-
     path = folder / "summary.json"
     if not path.is_file():
         return None
@@ -242,14 +243,19 @@ def run_heldout(
         [(HELDOUT_BUNDLED, bundled)] if bundled is not None else []
     )
     for name, values in jobs:
+        folder, batch = out / name, heldout_batch(spec, values)
+        mark = folder / BATCH_FILE
+        if mark.is_file() and json.loads(mark.read_text()) != jsonable(batch):
+            shutil.rmtree(folder)  # another trial is chosen now (or another spec): a fresh batch
         run_batch(
-            heldout_batch(spec, values),
-            out / name,
+            batch,
+            folder,
             workers=workers,
             executor=executor,
             address=address,
             progress=False,
         )
+        write_json(mark, batch)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -363,7 +369,9 @@ def write_outputs(
     chosen = choose(rows, spec)
     bundled = next((r for r in _complete(rows) if r["bundled"]), None)
     pareto_figure(out / "pareto.png", rows, chosen)
-    if chosen is not None:
+    if chosen is None:
+        (out / "best.yaml").unlink(missing_ok=True)  # a best.yaml of an earlier call no longer holds
+    else:
         write_best(out / "best.yaml", spec, chosen)
         if heldout and spec.heldout:
             run_heldout(

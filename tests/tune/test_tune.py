@@ -292,3 +292,12 @@ def test_a_tune_on_dask_runs_the_same_trials_as_locally(tmp_path):
     ]
     assert rows[0] == rows[1] and len(rows[0]) == 2
     assert (tmp_path / "dask" / "dask" / "results.jsonl").is_file()  # each rung was a batch on the cluster
+
+
+def test_held_out_batches_follow_the_chosen_configuration(tmp_path):
+    """A later call whose chosen configuration (or spec) differs starts its held-out batches afresh."""
+    run_tune(tiny_spec(), tmp_path, trials=1)
+    later = run_tune(tiny_spec(set={"sim.t_max": 150.0}), tmp_path, trials=1)
+    for name in ("heldout", "heldout_bundled"):
+        batch = json.loads((tmp_path / name / "tune_batch.json").read_text())
+        assert batch["base"]["sim"]["t_max"] == 150.0 and later.info["heldout"][name]["runs"] == 1
