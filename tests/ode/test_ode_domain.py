@@ -7,8 +7,9 @@ import pytest
 from scipy import integrate
 
 import mm_mujoco as mm
-from mm_mujoco import ode, outcomes
-from mm_mujoco.config import bundled_config_path, load_yaml
+from mm_mujoco import outcomes
+from mm_mujoco.config.load import bundled_config_path, load_yaml
+from mm_mujoco.ode import backend as ode
 
 
 def _one_obstacle(**sim):
