@@ -57,6 +57,7 @@ nav:
       - The car model: car-model.md
       - Physics fidelity: fidelity.md
       - Batches: batches.md
+      - Tuning: tune.md
       - The environment: environment.md
       - The viewer: viewer.md
   - Reference:

@@ -14,7 +14,11 @@ long counts as stalled too (such a car is never at rest by the stall rule's meas
 detours included, is the paper's problem with a fixed target. With ``pull`` > 1 an intermediate
 leg drives as fast as the paper's target would make it from where the leg begins: the δ of v0 is
 divided by |ee − p|/|ee − p_j| there (at most ``pull``), fixed for the leg, so Theorem 1 (any
-δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule.
+δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule;
+with ``final_patience`` > 0, a final leg that stalls or makes no progress that long hands over
+to a detour point (``final_recovery: detour``) or to the waypoints of a route planned afresh
+from where it is (``replan``), then to the target again, at most ``final_retries`` times: a
+re-approach from elsewhere, each a leg with a fixed target, arrival judged as the paper's.
 The backend integrates; this class decides.
 """
 
@@ -29,7 +33,14 @@ import numpy as np
 
 from mm_mujoco import outcomes
 from mm_mujoco.guidance import get_mode
-from mm_mujoco.guidance.planner import Clearance, clearance, min_clearance_along, polyline_length
+from mm_mujoco.guidance.planner import (
+    Clearance,
+    NoRouteError,
+    clearance,
+    min_clearance_along,
+    plan_route,
+    polyline_length,
+)
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.outcomes import Ending, Outcome
 from mm_mujoco.robot_models import model_of
@@ -56,9 +67,11 @@ class Legs:
     rules: outcomes.Rules = field(init=False, repr=False)
     no_progress: list[int] = field(default_factory=list)  # legs ended by the patience rule
     detours: list[int] = field(default_factory=list)  # legs whose target is a detour point
+    final_recoveries: list[int] = field(default_factory=list)  # final legs that tried a re-approach
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
+    _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -104,12 +117,23 @@ class Legs:
         """The active leg's divisor of the drive's δ (1: the paper's δ)."""
         return self.pulls[self.active]
 
+    def _leg(self) -> tuple:
+        """(final, waypoint as floats, waypoint, aim − waypoint) of the active leg: what the rules
+        checked at every solver step read, computed once per leg (a hand-over or a detour
+        inserted changes the key)."""
+        key = (self.active, len(self.targets))
+        if not self._view or self._view[0] != key:
+            point = self.targets[self.active]
+            self._view = (key, self.is_final, point.tolist(), point, self.aims[self.active] - point)
+        return self._view[1:]
+
     def _passed(self, ee: np.ndarray) -> bool:
         """With a stretched target: the end-effector has passed the active waypoint (it is
         beyond the line through the waypoint square to the leg's aim)."""
-        if self.scenario.guidance.stretch <= 0.0 or self.is_final:
+        final, _, point, ahead = self._leg()
+        if self.scenario.guidance.stretch <= 0.0 or final:
             return False
-        return float(np.dot(ee - self.waypoint, self.target - self.waypoint)) > 0.0
+        return float(np.dot(ee - point, ahead)) > 0.0
 
     @classmethod
     def of(cls, scenario: Scenario, rules_type: type[outcomes.Rules] = outcomes.Rules) -> Legs:
@@ -150,7 +174,9 @@ class Legs:
         guidance = self.scenario.guidance
         ee = state[:2]
         moved = False
-        while not self.is_final and math.dist(ee, self.waypoint) < guidance.switch_radius or self._passed(ee):
+        # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
+        while (not self._leg()[0] and math.dist(ee.tolist(), self._leg()[1]) < guidance.switch_radius
+               or self._passed(ee)):  # fmt: skip
             self.advance(t, state)
             moved = True
         # a detour leg looks no further: its next target is the waypoint the car could not turn to
@@ -167,7 +193,7 @@ class Legs:
         clear of the inflation altogether."""
         guidance = self.scenario.guidance
         ee = state[:2]
-        if guidance.lookahead <= 0.0 or math.dist(ee, point) > guidance.lookahead:
+        if guidance.lookahead <= 0.0 or math.dist(ee.tolist(), point.tolist()) > guidance.lookahead:
             return False
         route = min_clearance_along(self._grid(), np.array([ee, self.waypoint, point]))
         return self._clear_lines(state, point, min(route, self._inflation))
@@ -217,11 +243,13 @@ class Legs:
         return not self.is_final and max(guidance.lookahead, guidance.stretch, guidance.patience) > 0
 
     def out_of_patience(self, state: np.ndarray, t: float) -> bool:
-        """An intermediate leg's distance to its waypoint set no new low for ``patience`` s."""
-        patience = self.scenario.guidance.patience
-        if patience <= 0 or self.is_final:
+        """An intermediate leg's distance to its waypoint set no new low for ``patience`` s (the
+        final leg's: for ``final_patience`` s, while it has re-approaches left)."""
+        guidance = self.scenario.guidance
+        patience = self._final_patience() if self.is_final else guidance.patience
+        if patience <= 0:
             return False
-        dist = math.dist(state[:2], self.waypoint)
+        dist = math.dist(state[:2].tolist(), self._leg()[1])
         if dist < self._best[0] - PROGRESS_TOL:
             self._best = (dist, float(t))
         return t - self._best[1] >= patience
@@ -244,12 +272,17 @@ class Legs:
         return True
 
     def _insert_detour(self, point: np.ndarray) -> None:
-        """Put ``point`` and then the active waypoint again after the active leg (legs already run
-        keep their indices, so :meth:`leg_of` still maps every past sample to its target)."""
+        """Put ``point`` and then the active waypoint again after the active leg."""
+        self._insert_legs(np.asarray(point, dtype=float).reshape(1, 2))
+        self.detours.append(self.active + 1)
+
+    def _insert_legs(self, points: np.ndarray) -> None:
+        """Put the legs to ``points`` (k, 2) and then the active waypoint again after the active leg
+        (legs already run keep their indices, so :meth:`leg_of` still maps every past sample to its
+        target)."""
         j = self.active
-        self.targets = np.vstack([self.targets[: j + 1], [point], self.targets[j:]])
+        self.targets = np.vstack([self.targets[: j + 1], points, self.targets[j:]])
         self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
-        self.detours.append(j + 1)
 
     def advance(self, t: float, state: np.ndarray) -> None:
         """Hand over to the next leg at time t, at ``state``."""
@@ -278,6 +311,8 @@ class Legs:
         if outcome is None:
             return None, False
         if self.is_final:
+            if outcome == Outcome.STALLED and self._reapproach(state, t):
+                return None, True
             return Ending(outcome, ""), False
         if outcome == Outcome.REACHED or self.on_stall(state, t):
             if outcome == Outcome.REACHED:
@@ -287,9 +322,50 @@ class Legs:
         return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
                       f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
 
+    def _final_patience(self) -> float:
+        """The final leg's patience: ``final_patience`` while re-approaches are left, else 0."""
+        guidance = self.scenario.guidance
+        return guidance.final_patience if len(self.final_recoveries) < guidance.final_retries else 0.0
+
+    def _reapproach(self, state: np.ndarray, t: float) -> bool:
+        """The final leg stalled or made no progress (``final_patience`` > 0, tries left): True if
+        it hands over to a detour point (:meth:`_detour_point`, nearest the target) and then the
+        target again, a new final leg with the paper's target, δ and at-rest rule. With no clear
+        point the try is spent and the final leg goes on."""
+        if self._final_patience() <= 0:
+            return False
+        self.final_recoveries.append(self.active)
+        if self.scenario.guidance.final_recovery == "replan":
+            points = self._replan(state)
+            if points is not None and len(points):
+                self._insert_legs(points)
+                self.advance(t, state)
+                return True
+        point = self._detour_point(state)  # detour, and replan where no new waypoint was planned
+        if point is None:
+            self._best = (math.dist(state[:2].tolist(), self.waypoint.tolist()), float(t))
+            return False
+        self._insert_detour(point)
+        self.advance(t, state)
+        return True
+
+    def _replan(self, state: np.ndarray) -> np.ndarray | None:
+        """The intermediate waypoints (k, 2) of a route planned afresh from the end-effector at
+        ``state`` to the target (the planner's rules, :func:`~mm_mujoco.guidance.planner.plan_route`),
+        None when free space does not connect them."""
+        start = dataclasses.replace(self.scenario, initial_state=np.asarray(state, dtype=float))
+        try:
+            route = plan_route(start, self.scenario.guidance)
+        except NoRouteError:
+            return None
+        return route.waypoints[:-1]
+
     def _no_progress(self, state: np.ndarray, t: float) -> tuple[Ending | None, bool]:
-        """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`)."""
+        """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`; the final
+        leg: :meth:`_reapproach`, else it goes on)."""
         self.no_progress.append(self.active)
+        if self.is_final:
+            return None, self._reapproach(state, t)
         if self.on_stall(state, t):
             return None, True
         dist = math.dist(state[:2], self.waypoint)
@@ -343,6 +419,7 @@ class Legs:
             "no_progress_legs": list(self.no_progress),
             "detour_legs": list(self.detours),
             "leg_pulls": [float(p) for p in self.pulls],
+            **({"final_recoveries": list(self.final_recoveries)} if guidance.final_patience > 0 else {}),
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
         }

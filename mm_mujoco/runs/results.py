@@ -12,18 +12,18 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
 
-from mm_mujoco.robot_models.columns import Columns, column_names
 from mm_mujoco.config.load import load_scenario, save_scenario
 from mm_mujoco.errors import RunDirError
-from mm_mujoco.outcomes import RUN_OUTCOMES, Outcome, describe, final_time
 from mm_mujoco.lbcs.potentials import FAMILIES
+from mm_mujoco.outcomes import RUN_OUTCOMES, Outcome, describe, final_time
+from mm_mujoco.robot_models.columns import Columns, column_names
 from mm_mujoco.runs.provenance import provenance
 from mm_mujoco.runs.rundir import atomic_file, write_atomic
 from mm_mujoco.scenario import Scenario
