@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from mm_mujoco.config.load import save_scenario
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.registry import Registry
+from mm_mujoco.runs.progress import Progress, run_outcome
 from mm_mujoco.runs.results import Recording, Run, write_run
 from mm_mujoco.runs.results import load_run as read_run
 from mm_mujoco.runs.rundir import RunDir
@@ -159,7 +160,9 @@ def run_into(out: Path, scenario: Scenario, backend: str | Backend = "ode", plat
              video: VideoOptions | Mapping[str, Any] | None = None, figures: bool = True,
              progress: Callable[[float], None] | None = None,
              render_progress: Any = None) -> Run:  # fmt: skip
-    """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir)."""
+    """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir). A
+    :class:`~mm_mujoco.runs.progress.Progress` as ``progress`` is closed with the run's outcome when
+    the simulation ends, and told when the figures start."""
     save_scenario(scenario, out / "scenario.yaml")
     _backend(backend).prepare(scenario, out, platform)
     if video is not None:
@@ -171,10 +174,14 @@ def run_into(out: Path, scenario: Scenario, backend: str | Backend = "ode", plat
                                   render_progress=render_progress, options=options)  # fmt: skip
     else:
         run = simulate(scenario, backend, platform=platform, progress=progress)
+    if isinstance(progress, Progress):  # the bar ends with the simulation: its time is the simulation's
+        progress.close(run_outcome(run))
     write_run(run, out)
     if figures:
         from mm_mujoco.report.plots import run_figures
 
+        if isinstance(progress, Progress):
+            progress.note("drawing the figures")
         run_figures(run, out / "figures")
     from mm_mujoco.report.html import write_index
 
