@@ -24,11 +24,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from numba.extending import overload
-
 from mm_mujoco.robot_models.kernel_hooks import HookTable
 
-_HOOKS = HookTable("loop kernels", ("read_speeds", "control", "bounds", "remember", "advance", "avoidance"))
+_HOOKS = HookTable("loop kernels", __name__)
 
 
 def register_loop_kernels(loop_class: type, **kernels: Callable[..., Any]) -> None:
@@ -36,65 +34,10 @@ def register_loop_kernels(loop_class: type, **kernels: Callable[..., Any]) -> No
     _HOOKS.register(loop_class, **kernels)
 
 
-_kernel = _HOOKS.resolve
-
-
-# Stubs the loop calls; numba picks the model's kernel by the type of mk (never in Python).
-def read_speeds(mk, lay, views, state):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def control(mk, state, args):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def bounds(mk, args):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def remember(mk, state, args, g_v, g_w):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def advance(mk, state, h):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def avoidance(mk, state, avoid_args):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-@overload(read_speeds, inline="always")
-def _read_speeds(mk, lay, views, state):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "read_speeds")
-    return lambda mk, lay, views, state: fn(mk, lay, views, state)
-
-
-@overload(control, inline="always")
-def _control(mk, state, args):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "control")
-    return lambda mk, state, args: fn(mk, state, args)
-
-
-@overload(bounds, inline="always")
-def _bounds(mk, args):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "bounds")
-    return lambda mk, args: fn(mk, args)
-
-
-@overload(remember, inline="always")
-def _remember(mk, state, args, g_v, g_w):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "remember")
-    return lambda mk, state, args, g_v, g_w: fn(mk, state, args, g_v, g_w)
-
-
-@overload(advance, inline="always")
-def _advance(mk, state, h):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "advance")
-    return lambda mk, state, h: fn(mk, state, h)
-
-
-@overload(avoidance, inline="always")
-def _avoidance(mk, state, avoid_args):  # type: ignore[no-untyped-def]
-    fn = _kernel(mk, "avoidance")
-    return lambda mk, state, avoid_args: fn(mk, state, avoid_args)
+# The hooks the loop calls; numba picks the model's kernel by the type of mk (never in Python).
+read_speeds = _HOOKS.declare("read_speeds", ("mk", "lay", "views", "state"))
+control = _HOOKS.declare("control", ("mk", "state", "args"))
+bounds = _HOOKS.declare("bounds", ("mk", "args"))
+remember = _HOOKS.declare("remember", ("mk", "state", "args", "g_v", "g_w"))
+advance = _HOOKS.declare("advance", ("mk", "state", "h"))
+avoidance = _HOOKS.declare("avoidance", ("mk", "state", "avoid_args"))

@@ -31,22 +31,31 @@ files of :mod:`mm_mujoco.sim.kernel` (or touch that file).
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
 
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.robot_models.kernel_hooks import HookTable
+from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 
-_HOOKS = HookTable("kernels", ("heading", "control_start", "reference", "actuate", "record"))
+if TYPE_CHECKING:  # the builder and the loop take a platform object
+    from mm_mujoco.sim.loop import ClosedLoop
+    from mm_mujoco.sim.mjcf import _Builder
+
+_HOOKS = HookTable("kernels", __name__)
 
 
-class Platform:
-    """One way of carrying the arm; subclasses fill in the model, the kernels and the records."""
+class Platform(abc.ABC):
+    """One way of carrying the arm; subclasses fill in the model, the kernels and the records.
+
+    ``model``/``data`` are MuJoCo's ``MjModel``/``MjData``; ``joint``/``chassis`` dm_control MJCF
+    elements (neither library is typed).
+    """
 
     name: ClassVar[str]
     description: ClassVar[str]
@@ -54,30 +63,30 @@ class Platform:
     summary_keys: ClassVar[tuple[str, ...]] = ()  # the keys of :meth:`summary`
     gear_actuators: ClassVar[tuple[str, ...]] = ()  # actuators :meth:`add_running_gear` adds, in order
     #: ``robot.model`` name → (the paper model's kernel tuple, scenario) → that model's tuple
-    robot_variants: ClassVar[Mapping[str, Callable[[Any, Any], NamedTuple]]] = {}
+    robot_variants: ClassVar[Mapping[str, Callable[[Any, Scenario], NamedTuple]]] = {}
 
     def __repr__(self) -> str:
         return f"<platform {self.name}>"
 
     # ---------------------------------------------------------------- MJCF (see mjcf._Builder)
-    def add_chassis(self, builder: Any) -> Any:
+    @abc.abstractmethod
+    def add_chassis(self, builder: _Builder) -> Any:
         """Add the body ``chassis`` with its joints and their initial qpos/qvel; return it."""
-        raise NotImplementedError
 
-    def add_arm_actuator(self, builder: Any, k: int, joint: Any) -> None:
+    @abc.abstractmethod
+    def add_arm_actuator(self, builder: _Builder, k: int, joint: Any) -> None:
         """Add the actuator of arm joint k and its initial ctrl."""
-        raise NotImplementedError
 
-    def add_running_gear(self, builder: Any, chassis: Any) -> None:
+    @abc.abstractmethod
+    def add_running_gear(self, builder: _Builder, chassis: Any) -> None:
         """Add wheels, their joints and the platform's actuators (after the arm)."""
-        raise NotImplementedError
 
     # ---------------------------------------------------------------- control loop
-    def kernel_model(self, model: Any, data: Any, scenario: Any) -> NamedTuple:
+    @abc.abstractmethod
+    def kernel_model(self, model: Any, data: Any, scenario: Scenario) -> NamedTuple:
         """The platform's read-only kernel input (addresses by name, constants)."""
-        raise NotImplementedError
 
-    def loop_model(self, model: Any, data: Any, scenario: Any) -> NamedTuple:
+    def loop_model(self, model: Any, data: Any, scenario: Scenario) -> NamedTuple:
         """:meth:`kernel_model` for the scenario's robot model (:attr:`robot_variants`)."""
         try:
             variant = self.robot_variants[scenario.model]
@@ -86,13 +95,13 @@ class Platform:
             raise ConfigError(message) from None
         return variant(self.kernel_model(model, data, scenario), scenario)
 
-    def kernel_state(self, model: Any, scenario: Any) -> NamedTuple:
+    @abc.abstractmethod
+    def kernel_state(self, model: Any, scenario: Scenario) -> NamedTuple:
         """The platform's changing state at the scenario's initial state."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def allocate_recording(self, capacity: int) -> NamedTuple:
         """Arrays for :attr:`extra_arrays`, one row per sample."""
-        raise NotImplementedError
 
     @property
     def recording_type(self) -> type:
@@ -103,10 +112,11 @@ class Platform:
         """Actuator names in the compiled model's order: the n arm actuators, then the running gear's."""
         return (*(names.arm_actuator(k) for k in range(1, n + 1)), *self.gear_actuators)
 
-    def set_reference(self, ps: NamedTuple, nu_ref: tuple[float, float]) -> None:
-        """Override the reference model's platform speeds (v, ω) (tests, calibration)."""
+    def set_reference(self, ps: NamedTuple, nu_ref: tuple[float, float]) -> None:  # noqa: B027
+        """Override the reference model's platform speeds (v, ω) (tests, calibration); a platform
+        without a reference model ignores it."""
 
-    def summary(self, loop: Any, steps: int) -> dict[str, Any]:
+    def summary(self, loop: ClosedLoop, steps: int) -> dict[str, Any]:
         """The platform's summary (keys :attr:`summary_keys`) of a finished run."""
         return {}
 
@@ -116,60 +126,12 @@ def register_kernels(model_class: type, **kernels: Callable[..., Any]) -> None:
     _HOOKS.register(model_class, **kernels)
 
 
-_kernel = _HOOKS.resolve
-
-
-# Stubs the loop calls; numba picks the platform's kernel by the type of pm (never in Python).
-def heading(pm, views, prev):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def control_start(pm, ps, start):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def reference(pm, ps, u):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-def record(pm, ps, prec, i):  # type: ignore[no-untyped-def]
-    raise NotImplementedError("a numba kernel hook")
-
-
-@overload(heading, inline="always")
-def _heading(pm, views, prev):  # type: ignore[no-untyped-def]
-    fn = _kernel(pm, "heading")
-    return lambda pm, views, prev: fn(pm, views, prev)
-
-
-@overload(control_start, inline="always")
-def _control_start(pm, ps, start):  # type: ignore[no-untyped-def]
-    fn = _kernel(pm, "control_start")
-    return lambda pm, ps, start: fn(pm, ps, start)
-
-
-@overload(reference, inline="always")
-def _reference(pm, ps, u):  # type: ignore[no-untyped-def]
-    fn = _kernel(pm, "reference")
-    return lambda pm, ps, u: fn(pm, ps, u)
-
-
-@overload(actuate, inline="always")
-def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):  # type: ignore[no-untyped-def]
-    fn = _kernel(pm, "actuate")
-    return lambda pm, ps, m_addr, d_addr, lay, views, state, u, sat: fn(
-        pm, ps, m_addr, d_addr, lay, views, state, u, sat
-    )
-
-
-@overload(record, inline="always")
-def _record(pm, ps, prec, i):  # type: ignore[no-untyped-def]
-    fn = _kernel(pm, "record")
-    return lambda pm, ps, prec, i: fn(pm, ps, prec, i)
+# The hooks the loop calls; numba picks the platform's kernel by the type of pm (never in Python).
+heading = _HOOKS.declare("heading", ("pm", "views", "prev"))
+control_start = _HOOKS.declare("control_start", ("pm", "ps", "start"))
+reference = _HOOKS.declare("reference", ("pm", "ps", "u"))
+actuate = _HOOKS.declare("actuate", ("pm", "ps", "m_addr", "d_addr", "lay", "views", "state", "u", "sat"))
+record = _HOOKS.declare("record", ("pm", "ps", "prec", "i"))
 
 
 @njit(cache=True)

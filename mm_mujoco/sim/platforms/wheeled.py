@@ -20,12 +20,13 @@ integrates v_ref only (ω_ref = v_ref tan φ/ℓ0 is recorded), drive and arm as
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 from numba import njit
 
 from mm_mujoco.robot_models import model_of
+from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 from mm_mujoco.sim.mjcf_parts import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT, yaw_quat
 from mm_mujoco.sim.platforms.base import Platform, clip, register_kernels
@@ -37,6 +38,10 @@ from mm_mujoco.sim.vehicle import (
     steer_limit,
     wheel_offsets,
 )
+
+if TYPE_CHECKING:
+    from mm_mujoco.sim.loop import ClosedLoop
+    from mm_mujoco.sim.mjcf import _Builder
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature
 FRICTION_MARGIN = 0.9  # rear-wheel torque clipped at this fraction of μ N r
@@ -115,7 +120,7 @@ class WheeledPlatform(Platform):
     robot_variants = {"paper": lambda pm, scenario: pm, "car": lambda pm, scenario: WheeledCarModel(pm)}
 
     # ---------------------------------------------------------------- MJCF
-    def add_chassis(self, builder: Any) -> Any:
+    def add_chassis(self, builder: _Builder) -> Any:
         h, q0 = builder.h, builder.init
         body = builder.root.worldbody.add("body", name=names.CHASSIS, pos=[0.0, 0.0, h.wheel])
         body.add("freejoint", name=FREE_JOINT)
@@ -123,13 +128,13 @@ class WheeledPlatform(Platform):
         builder.qvel += [*q0.centre_velocity, 0.0, 0.0, 0.0, q0.omega0]
         return body
 
-    def add_arm_actuator(self, builder: Any, k: int, joint: Any) -> None:
+    def add_arm_actuator(self, builder: _Builder, k: int, joint: Any) -> None:
         s = builder.sc.mujoco
         builder.root.actuator.add("velocity", name=names.arm_actuator(k), joint=joint, kv=s.arm_kv,
                                   forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
         builder.ctrl.append(float(builder.init.arm_rates[k - 1]))
 
-    def add_running_gear(self, builder: Any, chassis: Any) -> None:
+    def add_running_gear(self, builder: _Builder, chassis: Any) -> None:
         sc, s = builder.sc, builder.sc.mujoco
         limit = steer_limit(sc)
         steer = ackermann(initial_curvature(sc), sc.platform_length, sc.platform_width)
@@ -164,11 +169,12 @@ class WheeledPlatform(Platform):
             builder.ctrl.append(float(angle))
 
     # ---------------------------------------------------------------- control loop
-    def kernel_model(self, model: Any, data: Any, scenario: Any) -> WheeledModel:
+    def kernel_model(self, model: Any, data: Any, scenario: Scenario) -> WheeledModel:
         s = scenario.mujoco
-        act = [model.actuator(name).id for name in (*DRIVE, *STEER)]
+        drive_l, drive_r, steer_l, steer_r = (model.actuator(name).id for name in (*DRIVE, *STEER))
         return WheeledModel(
-            model.body(names.CHASSIS).id, *act, float(s.timestep), float(scenario.platform_length),
+            model.body(names.CHASSIS).id, drive_l, drive_r, steer_l, steer_r, float(s.timestep),
+            float(scenario.platform_length),
             float(scenario.platform_width), max_curvature(scenario), STEER_SPEED_FLOOR,
             float(s.steer_rate), _effective_mass(model), float(s.wheel_radius),
             _rear_wheel_torque_limit(model, data, scenario), float(s.drive_time_constant),
@@ -176,7 +182,7 @@ class WheeledPlatform(Platform):
             LATERAL_GRIP * s.friction * -model.opt.gravity[2],
         )  # fmt: skip
 
-    def kernel_state(self, model: Any, scenario: Any) -> WheeledState:
+    def kernel_state(self, model: Any, scenario: Scenario) -> WheeledState:
         n, x0 = scenario.n, model_of(scenario).initial_paper_state(scenario)
         ref = np.zeros(1, REFERENCE)
         kappa, turn = initial_curvature(scenario), abs(x0[n + 3]) * max_curvature(scenario)
@@ -189,15 +195,17 @@ class WheeledPlatform(Platform):
     def allocate_recording(self, capacity: int) -> WheeledRecording:
         return WheeledRecording(np.empty((capacity, 2)), np.empty(capacity))
 
-    def set_reference(self, ps: WheeledState, nu_ref: tuple[float, float]) -> None:
-        ps.ref["v_ref"], ps.ref["w_ref"] = nu_ref
+    def set_reference(self, ps: NamedTuple, nu_ref: tuple[float, float]) -> None:
+        ref = cast(WheeledState, ps).ref
+        ref["v_ref"], ref["w_ref"] = nu_ref
 
-    def summary(self, loop: Any, steps: int) -> dict[str, Any]:
+    def summary(self, loop: ClosedLoop, steps: int) -> dict[str, Any]:
         """``turn_limited_fraction``: steps with ω_ref clamped to the car's tightest turn."""
-        return {"turn_limited_fraction": loop.pstate.ref["turn_limited"][0] / max(steps, 1)}
+        ref = cast(WheeledState, loop.pstate).ref
+        return {"turn_limited_fraction": ref["turn_limited"][0] / max(steps, 1)}
 
 
-def _rear_wheel_torque_limit(model: Any, data: Any, scenario: Any) -> float:
+def _rear_wheel_torque_limit(model: Any, data: Any, scenario: Scenario) -> float:
     """min(torque limit, margin × μ × static rear-wheel load × r) [N m] per rear wheel."""
     s = scenario.mujoco
     chassis = model.body(names.CHASSIS).id
