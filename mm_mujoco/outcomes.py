@@ -19,8 +19,8 @@ A batch records two more for runs that did not finish a simulation (:data:`BATCH
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
-from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -28,6 +28,15 @@ import numpy as np
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.scenario import Scenario
+
+if sys.version_info >= (3, 11):
+    from enum import StrEnum
+else:  # Python 3.10: the same str-valued members (str() and format() give the value)
+    from enum import Enum
+
+    class StrEnum(str, Enum):
+        def __str__(self) -> str:
+            return str(self.value)
 
 
 class Outcome(StrEnum):

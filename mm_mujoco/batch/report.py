@@ -72,8 +72,9 @@ def _outcome_counts(rows: Sequence[BatchRow]) -> dict[str, int]:
     }
 
 
-def distribution(values: Sequence[float]) -> dict[str, float | int | None]:
-    """count, mean and the five-number summary (min, quartiles, max); None when empty."""
+def distribution(values: Sequence[float | None]) -> dict[str, float | int | None]:
+    """count, mean and the five-number summary (min, quartiles, max) of the finite values; None
+    when there are none."""
     data = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     names = ("mean", "min", "p25", "median", "p75", "max")
     if data.size == 0:

@@ -24,7 +24,7 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from multiprocessing.connection import wait as wait_connections
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from mm_mujoco.batch.spec import BatchRow, Task
 from mm_mujoco.config.load import load_scenario
@@ -208,9 +208,8 @@ def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
                     queue.popleft()
             wait_connections([w.conn for w in pool] + [w.proc.sentinel for w in pool],
                              timeout=_poll_timeout(pool))  # fmt: skip
-            for i, w in enumerate(pool):
-                pool[i] = _serve(w, ctx, runner, queue, record, starts)
-            pool = [w for w in pool if w is not None]
+            served = [_serve(w, ctx, runner, queue, record, starts) for w in pool]
+            pool = [w for w in served if w is not None]
     finally:
         for w in pool:
             if w is not None and w.task is not None:  # interrupted mid-run: drop its partial dir
@@ -248,7 +247,7 @@ def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[
             raise RuntimeError(f"a batch worker failed to start (exit code {message[1]})")
         return _Worker(ctx, runner) if queue else None
     elif w.overdue(time.perf_counter()):
-        task, elapsed = w.task, time.perf_counter() - w.since
+        task, elapsed = cast(Task, w.task), time.perf_counter() - w.since  # overdue: it has one
         w.kill()
         record(_timeout_row(task, elapsed))
         return _Worker(ctx, runner) if queue else None
@@ -324,6 +323,7 @@ def _run_in_child(task: Task, runner: Runner) -> BatchRow:
     with tempfile.TemporaryFile() as errors:
         proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=errors, env=env)  # fmt: skip
+        assert proc.stdin is not None and proc.stdout is not None  # both PIPE
         try:
             proc.stdin.write(pickle.dumps((task, runner)))
             proc.stdin.close()

@@ -58,13 +58,14 @@ def grid_size(axis_lengths: Iterable[int], where: str = "sweep") -> int:
 
 def range_length(spec: list[int], where: str) -> int:
     """Length of ``range(*spec)`` without building it, refused past :data:`MAX_RUNS`."""
+    length: float
     try:
         length = len(range(*spec))
     except OverflowError:  # more than sys.maxsize values
         length = math.inf
     if length > MAX_RUNS:
         raise ConfigError(f"{where}: {length:g} values; a batch holds at most {MAX_RUNS} runs")
-    return length
+    return int(length)  # finite here
 
 
 def _show(value: Any) -> str:

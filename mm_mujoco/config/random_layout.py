@@ -124,9 +124,9 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
         np.array([e[2] for e in ellipses]).reshape(-1),
         np.array([e[3] for e in ellipses]).reshape(-1, bodies),
     ]
-    rod = [
+    rod_arrays = [
         np.array([r[0] for r in rods]).reshape(-1, 2),
         np.array([r[1] for r in rods]).reshape(-1, 2),
         np.array([r[2] for r in rods]).reshape(-1, bodies),
     ]
-    return int(spec["seed"]), ell, rod
+    return int(spec["seed"]), ell, rod_arrays

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import dm_env
 import numpy as np
@@ -144,7 +144,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         if self._needs_reset:
             return self.reset()
         u = self._clip(action)
-        previous = self._observation
+        previous = cast(Observation, self._observation)  # set by reset()
         ending = self._stepper.step(u)
         self._keep_sample()
         outcome, message = self._ending(ending)  # may hand over to the next leg of a route

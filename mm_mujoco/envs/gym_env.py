@@ -54,7 +54,8 @@ class MobileManipulatorGymEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode, self.size, self.camera = render_mode, size, camera
-        self._config, self._options = config, {"backend": backend, "platform": platform, "reward": reward}
+        self._config = config
+        self._options: dict[str, Any] = {"backend": backend, "platform": platform, "reward": reward}
         self._layouts = _has_random_layout(config)
         self.env = MobileManipulatorEnv(config, **self._options)
         spec = self.env.action_spec()

@@ -35,6 +35,7 @@ class Stepper(Protocol):
     scenario: Scenario
     dt: float  # control interval [s]
     t: float  # simulated time [s]
+    steps: int  # control intervals since reset
     state: np.ndarray  # the model's state (robot_models state_names)
 
     def reset(self) -> None: ...

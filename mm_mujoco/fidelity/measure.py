@@ -60,7 +60,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -219,8 +219,9 @@ def _timing(ode_run: Run, ref: Track, mj_run: Run, other: Track) -> Timing:
     sc = ode_run.scenario
     arrive = [metrics.first_entry_time(tr.t, tr.ee, sc.target_center, sc.target_radius)
               for tr in (ref, other)]  # fmt: skip
-    ratio = arrive[1] / arrive[0] if None not in arrive and arrive[0] > 0 else None
-    return Timing(Pair(ode_run.t_final, mj_run.t_final), Pair(arrive[0], arrive[1]), ratio)
+    first, second = arrive
+    ratio = second / first if first is not None and second is not None and first > 0 else None
+    return Timing(Pair(ode_run.t_final, mj_run.t_final), Pair(first, second), ratio)
 
 
 def _error_stats(err: metrics.AlignedError) -> ErrorStats:
@@ -295,7 +296,9 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
     tr = track(run)
     scenario = run.scenario
     usable = np.count_nonzero(tr.t <= tr.t[-1] - horizon + 1e-9)
-    picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int)) if usable and count else []
+    picks: np.ndarray | list[int] = []
+    if usable and count:
+        picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int))
     model = model_of(scenario)
     avoid_args = model.avoidance_args(model.kernel_args(scenario))
     targets = run.extra_arrays.get("target")  # a guided run: propagate towards the active leg's
@@ -392,7 +395,8 @@ def _model_error_origins(
         )
         ind = _indicators(ref, other, signals, ode_turn, spans, where)
         out.append(Origin(t_start=starts[0], t_end=starts[-1] + h, points=len(starts),
-                          resync_ee_max=max(resync.ee_error[i0:i1]), indicators=ind,
+                          resync_ee_max=max(cast("tuple[float, ...]", resync.ee_error[i0:i1])),  # all > LARGE
+                          indicators=ind,
                           causes=_causes(ind, None, 0.0, None)))  # fmt: skip
     return tuple(out)
 
@@ -490,12 +494,14 @@ def _causes(s: Indicators, off: float | None, err: float, lag: float | None) -> 
             f"the commanded yaw rate needed steering beyond φ_max for {pct(s.turn_fraction)} "
             f"of {window}{_ode_turn_note(s.ode_turn_fraction)}, with "
             f"v0 ≈ 0 for {pct(s.standstill_fraction)}")))  # fmt: skip
-    if (s.slip_fraction or 0.0) >= CAUSE_FRACTION:
-        found.append(("slip", s.slip_fraction, (
+    slip = s.slip_fraction or 0.0
+    if slip >= CAUSE_FRACTION:
+        found.append(("slip", slip, (
             f"lateral slip above {SLIP_LIMIT:g} m/s for {pct(s.slip_fraction)} of {window}, "
             f"up to {s.slip_max:.2f} m/s")))  # fmt: skip
-    if (s.saturation_fraction or 0.0) >= CAUSE_FRACTION:
-        found.append(("saturation", s.saturation_fraction,
+    saturation = s.saturation_fraction or 0.0
+    if saturation >= CAUSE_FRACTION:
+        found.append(("saturation", saturation,
                       f"an actuator saturated for {pct(s.saturation_fraction)} of {window}"
                       + _actuator_list(s.saturated_actuators)))  # fmt: skip
     if s.contact_samples:

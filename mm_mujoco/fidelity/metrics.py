@@ -24,6 +24,7 @@ Definitions (copied into the README):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -274,7 +275,7 @@ def first_entry_time(t: np.ndarray, points: np.ndarray, centre: np.ndarray, radi
     return float(t[hits[0]]) if hits.size else None
 
 
-def intervals(mask: np.ndarray) -> list[tuple[int, int]]:
+def intervals(mask: np.ndarray | Sequence[bool]) -> list[tuple[int, int]]:
     """Index ranges [start, stop) of the maximal runs where ``mask`` (T,) holds."""
     mask = np.asarray(mask, dtype=bool)
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))

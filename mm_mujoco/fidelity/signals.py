@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.runs.results import Run, finite_or_none
 from mm_mujoco.scenario import Scenario
+
+if TYPE_CHECKING:
+    from mm_mujoco.sim.recording import MujocoRecording
 
 STANDSTILL_SPEED = 0.05  # [m/s] |v0| below this counts as v0 ≈ 0
 
@@ -102,7 +105,7 @@ def _actuator_names(run: Run, count: int | None) -> list[str]:
     whose saturation columns do not match its platform's actuators)."""
     if count is None:
         return []
-    names = list(run.recording.actuators) if run.recording is not None else []
+    names = list(cast("MujocoRecording", run.recording).actuators) if run.recording is not None else []
     return names if len(names) == count else [f"actuator {a}" for a in range(count)]
 
 
@@ -111,7 +114,7 @@ def physics_summary(run: Run, tr: Track, signals: Mapping[str, Any]) -> Physics:
     (``turn_limited_fraction``: the wheeled reference model clamped ω_ref) passed through."""
     t = tr.t
     slip, sat, contact = signals["slip"], signals["saturated"], signals["contact"]
-    own = {} if run.recording is None else run.recording.platform_summary
+    own = {} if run.recording is None else cast("MujocoRecording", run.recording).platform_summary
     return Physics(
         lateral_slip_max=None if slip is None else float(slip.max()),
         lateral_slip_rms=None if slip is None else metrics.time_rms(t, slip),

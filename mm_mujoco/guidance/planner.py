@@ -167,7 +167,7 @@ def cell_path(scenario: Scenario, settings: GuidanceSettings) -> np.ndarray:
             f"guidance: no route from initial.ee {start.tolist()} to target.center {goal.tolist()} "
             "through free space"
         )
-    chain = [g_index]
+    chain: list[int] = [int(g_index)]
     while chain[-1] != s_index:
         chain.append(int(pred[chain[-1]]))
     ii, jj = np.unravel_index(np.array(chain[::-1]), shape)

@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -78,6 +78,9 @@ from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 from mm_mujoco.sim.recording import MujocoRecording
 
+if TYPE_CHECKING:
+    from mm_mujoco.sim.platforms import Platform
+
 __all__ = [
     "CAMERAS", "GL_BACKENDS", "LAYOUTS", "FrameRenderer", "Geom", "LegendEntry", "Overlay", "OverlayItems",
     "Polyline", "Samples",
@@ -104,7 +107,7 @@ def frames_due(t: float, frames_done: int, frame_dt: float) -> int:
     return max(due - frames_done, 0)
 
 
-def frame_schedule(times: Sequence[float], frame_dt: float) -> list[tuple[int, int]]:
+def frame_schedule(times: Sequence[float] | np.ndarray, frame_dt: float) -> list[tuple[int, int]]:
     """(sample index, how many frames show it) in order: the schedule of :func:`frames_due`, plus
     the final sample when it fell between frames."""
     schedule: list[tuple[int, int]] = []
@@ -119,7 +122,7 @@ def frame_schedule(times: Sequence[float], frame_dt: float) -> list[tuple[int, i
     return schedule
 
 
-def count_frames(times: Sequence[float], frame_dt: float) -> int:
+def count_frames(times: Sequence[float] | np.ndarray, frame_dt: float) -> int:
     """Frames a video of samples at ``times`` [s] gets (see :func:`frame_schedule`)."""
     return sum(repeat for _, repeat in frame_schedule(times, frame_dt))
 
@@ -264,7 +267,7 @@ def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, 
 
 def run_samples(run: Run, model: Any) -> Samples:
     """The samples of a MuJoCo Run (``run.recording.qpos``) of ``model``."""
-    qpos = None if run.recording is None else run.recording.qpos
+    qpos = None if run.recording is None else cast(MujocoRecording, run.recording).qpos
     if qpos is None:
         raise RenderError(f"run: no recorded qpos ({run.backend} run); render needs a MuJoCo run")
     if qpos.shape[1:] != (model.nq,):
@@ -277,7 +280,7 @@ def simulate_with_video(
     scenario: Scenario,
     out_dir: str | Path,
     *,
-    platform: str | None = None,
+    platform: Platform | str | None = None,
     progress: Callable[[float], None] | None = None,
     render_progress: Progress | None = None,
     overlays: Sequence[Overlay] | None = None,

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from numba import njit
@@ -322,7 +322,8 @@ class CarModel(RobotModel):
         return dict(zip(FAMILIES, values, strict=True))
 
     def singularity_labels(self, n: int) -> tuple[str, ...]:
-        return (*PaperModel.singularity_labels(self, n), "|φ| must be < φ_max (the steering lock)")
+        return (*PaperModel.singularity_labels(cast(PaperModel, self), n),  # reads nothing of self
+                "|φ| must be < φ_max (the steering lock)")
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """The paper's rule, and the steering and the gear at rest too (|φ̇|, |σ̇| < speed_tol)."""

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
@@ -221,7 +221,7 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = False) -> Path:
     if not (out / "scenario.yaml").exists():
         save_scenario(run.scenario, out / "scenario.yaml")
     with atomic_file(out / "trajectory.npz") as tmp:
-        np.savez_compressed(tmp, **run.arrays())
+        np.savez_compressed(tmp, **cast("dict[str, Any]", run.arrays()))  # the stub types **kwds as bool
     write_json(out / "summary.json", {**run.summary(), "provenance": provenance()})
     return out
 

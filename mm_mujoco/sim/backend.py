@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
 import mujoco
 
@@ -58,7 +59,7 @@ def write_model_xml(scenario: Scenario, path: str | Path, platform: Platform | s
 
 def simulate(
     scenario: Scenario,
-    platform: str | None = None,
+    platform: Platform | str | None = None,
     *,
     progress: Callable[[float], None] | None = None,
     on_sample: Callable[[int, float, mujoco.MjModel, mujoco.MjData], None] | None = None,
@@ -164,7 +165,8 @@ def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_ma
     outcome = None
     if code == CHECK or at_t_max:
         minima = loop.robot.family_minima(loop.avoid_args, loop.state)
-        outcome = legs.rules.check_step(loop.k, t, loop.state, minima)
+        rules = cast(_Watch, legs.rules)  # Legs.of(rules_type=_Watch)
+        outcome = rules.check_step(loop.k, t, loop.state, minima)
     ending, next_leg = legs.step_end(loop.state, t, outcome)
     if next_leg:
         _follow(loop, legs)

@@ -86,7 +86,7 @@ class MujocoRecording:
         platform = PLATFORMS.get(name) if name in PLATFORMS else None
         if platform is None or any(k not in arrays for k in (*cls.SAMPLE_ARRAYS, *platform.extra_arrays)):
             return None
-        values = {name: arrays.pop(name) for name in cls.SAMPLE_ARRAYS}
+        values: dict[str, Any] = {name: arrays.pop(name) for name in cls.SAMPLE_ARRAYS}
         values.update({key: summary.pop(key, None) for key in cls.RUN_KEYS})
         own = platform.recording_type(*(arrays.pop(name) for name in platform.extra_arrays))
         keys = {key: summary.pop(key) for key in platform.summary_keys if key in summary}
