@@ -133,6 +133,11 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
     batch.add_argument("--retry-errors", action="store_true",
                        help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)")  # fmt: skip
+
+    cache = verbs.add_parser("cache", help="list or clear the compiled numba kernels cached on disk")
+    cache.add_argument("action", nargs="?", choices=("info", "clear"), default="info",
+                       help="info (default): where the cache files are and how many; clear: remove "
+                            "them (after editing a kernel hook)")  # fmt: skip
     return parser
 
 
@@ -271,6 +276,16 @@ def _flag_phrase(match: re.Match[str], flags: dict[str, str]) -> str:
     return flags[key] if value == "True" else f"{flags[key]} {value}"
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    from mm_mujoco.cli import numba_cache
+
+    if args.action == "clear":
+        print(f"removed\n{numba_cache.describe(numba_cache.clear())}")
+    else:
+        print(numba_cache.describe(numba_cache.cache_folders()))
+    return EXIT_OK
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from mm_mujoco.envs.viewer import view
 
@@ -294,7 +309,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch, "view": _cmd_view,
+    "batch": _cmd_batch, "view": _cmd_view, "cache": _cmd_cache,
 }  # fmt: skip
 
 

@@ -16,7 +16,8 @@ A model registers its hooks with :func:`register_loop_kernels`:
   in place, from what :func:`remember` kept;
 * ``avoidance(mk, state, avoid_args)`` → the five families' avoidance values.
 
-After editing a hook, delete the ``*.nbi``/``*.nbc`` cache files of :mod:`mm_mujoco.sim.kernel`.
+Numba checks a cached loop against its own file only: after editing a hook, run
+``mm-mujoco cache clear``.
 """
 
 from __future__ import annotations

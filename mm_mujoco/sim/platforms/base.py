@@ -24,9 +24,8 @@ registers its hooks with :func:`register_kernels`:
 * ``record(pm, ps, prec, i)``: write the platform's extra arrays of sample i.
 
 ``pm`` is the platform's read-only model (addresses, constants), ``ps`` its changing state
-(arrays), ``prec`` its recording (arrays with one row per sample). Numba caches a loop by its
-own file only: after editing a platform kernel, delete the ``__pycache__`` ``*.nbi``/``*.nbc``
-files of :mod:`mm_mujoco.sim.kernel` (or touch that file).
+(arrays), ``prec`` its recording (arrays with one row per sample). Numba checks a cached loop
+against its own file only: after editing a platform kernel, run ``mm-mujoco cache clear``.
 """
 
 from __future__ import annotations
