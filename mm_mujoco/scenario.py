@@ -137,8 +137,8 @@ class GuidanceSettings:
 
 @dataclass(frozen=True, slots=True)
 class CarSettings:
-    """The car model's steering servo and gear (``robot.car:``; issue 11, used when
-    ``robot.model`` is ``car``)."""
+    """The car model's steering servo and gear (``robot.car:``, used when ``robot.model`` is
+    ``car``)."""
 
     steer_limit: float = 0.95  # φ_s / φ_max: the servo's steering authority, < 1
     steer_rate: float = 4.0  # [rad/s] ω_φ, the steering rate limit

@@ -1,7 +1,7 @@
-"""Default settings keep today's behaviour bit for bit: sha256 of each bundled run's ``state``.
+"""Default settings keep the bundled runs bit for bit: sha256 of each bundled run's ``state``.
 
-The hashes were measured on the team machine (x86-64, the project venv) before the issue 9
-refactor; a refactor that changes any bit of a bundled trajectory fails here. Another CPU or
+The hashes were measured on the team machine (x86-64, the project venv); a refactor that changes
+any bit of a bundled trajectory fails here. Another CPU or
 numerical library build may legitimately differ in the last bits: re-pin there, never to
 hide a change made here.
 """

@@ -1,4 +1,4 @@
-"""The package's import graph has no cycle (issue 9): a layer never imports one above it.
+"""The package's import graph has no cycle: a layer never imports one above it.
 
 Every import counts, function-level (lazy) ones too: a lazy import hides a loop from Python's
 import machinery, not from a reader.

@@ -1,4 +1,4 @@
-"""Outcomes say what happened (issue 12): a barrier reaching zero is a constraint violation with
+"""Outcomes say what happened: a barrier reaching zero is a constraint violation with
 finite last values for every solver, and a stall is a state that stays stalled."""
 
 import numpy as np
@@ -72,8 +72,8 @@ def test_a_stall_must_hold_for_the_dwell_not_fire_on_a_momentary_dip():
 @pytest.mark.parametrize("seed", [7, 1])
 def test_t_final_of_a_stall_does_not_move_when_the_tolerance_is_halved(seed):
     """Halving sim.stall_tol stops the run later (measured: 34.4 s on seed 7, 35.5 s on seed 1) but
-    ``t_final``, when the robot came to rest, stays on the same sample (measured: 140.46 s, 158.4 s);
-    before, t_final was the stop and moved with it. The whole trajectory stays recorded."""
+    ``t_final``, when the robot came to rest, stays on the same sample (measured: 140.46 s, 158.4 s):
+    it is not the stop, which moves with the tolerance. The whole trajectory stays recorded."""
     scenario, run = _stall_run(seed, 1e-4)
     _, halved = _stall_run(seed, 5e-5)
     assert run.outcome == halved.outcome == "stalled"

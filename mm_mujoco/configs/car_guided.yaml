@@ -1,4 +1,4 @@
-# The car model (issue 11) on the paper's scenario (Table II) with route guidance (issue 10):
+# The car model on the paper's scenario (Table II) with route guidance:
 # the yaw rate is the car's, v0 tan φ / ℓ0, with the steering angle φ and the gear σ as states
 # (robot.car: the servo and the gear; prototype values). Layout seed 0, as paper_guided.yaml.
 #   mm-mujoco run configs/car_guided.yaml --out runs/car_guided

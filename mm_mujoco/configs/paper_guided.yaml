@@ -1,4 +1,4 @@
-# The paper's scenario (Table II) with route guidance (issue 10): layout seed 0, where the paper's
+# The paper's scenario (Table II) with route guidance: layout seed 0, where the paper's
 # controller stalls ~49 m short of the target and the guided one arrives.
 #   mm-mujoco run configs/paper_guided.yaml --out runs/paper_guided
 # t_max is 1500 s, not the paper's 600 s. In the ODE, seeds 0-99 arrived by 376 s with these

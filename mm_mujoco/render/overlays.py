@@ -143,7 +143,7 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
     overlays: list[Overlay] = [TargetOverlay(scenario, has_disc), TextOverlay()]
     if trail:
         overlays.insert(1, TrailOverlay(scenario))
-    if scenario.guidance.waypoints.size:  # a guided run: its route and active waypoint (issue 10)
+    if scenario.guidance.waypoints.size:  # a guided run: its route and active waypoint
         from mm_mujoco.render.route import RouteOverlay
 
         overlays.insert(1, RouteOverlay(scenario))

@@ -1,4 +1,4 @@
-"""The car's steering angle and gear in a video (issue 11): an overlay
+"""The car's steering angle and gear in a video: an overlay
 (:class:`mm_mujoco.render.overlays.Overlay`) for runs of the car model.
 
 Each frame gets a line on the ground from the front axle along the steered direction θ0 + φ

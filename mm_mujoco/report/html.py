@@ -1,4 +1,4 @@
-"""``index.html``: one self-contained page per run folder, comparison and batch (issue 14).
+"""``index.html``: one self-contained page per run folder, comparison and batch.
 
 The page is built from the folder's own files only (``summary.json``, ``fidelity.json`` and
 ``fidelity.md``, ``summary.md``, ``results.jsonl``, figures, videos), so it can be (re)written at any

@@ -2,7 +2,7 @@
 
 ``run_figures(run, out_dir)`` writes ``workspace.png`` (Fig. 2), ``lyapunov.png`` (Fig. 3),
 ``platform_velocities.png`` (Fig. 4), ``link_rates.png`` (Fig. 5), ``orientations.png`` (Fig. 6),
-``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a car-model run (issue 11)
+``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a run of the car model
 also ``steering.png`` (steering angle φ, gear σ, reversing shaded). The figures read the run in the
 paper's layout (:func:`paper_layout`): for the car ω0 is its yaw rate v0 tan φ/ℓ0 and u2 its yaw
 acceleration, by differences of the samples.
@@ -244,7 +244,7 @@ def paper_layout(run: Run) -> Run:
 
 def steering_figure(run: Run) -> Figure:
     """The car's steering angle φ against its servo authority φ_s and lock φ_max, and its gear σ
-    with the reversing intervals (v0 < 0) shaded (issue 11)."""
+    with the reversing intervals (v0 < 0) shaded."""
     sc = run.scenario
     names = run.state_names
     phi, gear = run.state[:, names.index("phi")], run.state[:, names.index("gear")]

@@ -1,4 +1,4 @@
-"""Kinematic models (``robot.model``), chosen by name through one registry (issue 11)."""
+"""Kinematic models (``robot.model``), chosen by name through one registry."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The kinematic-model interface (issue 11): what a backend needs to know about a robot model.
+"""The kinematic-model interface: what a backend needs to know about a robot model.
 
 A model owns its state layout (``state_names``), its controls (``u_names``), the compiled kernels
 of its closed loop (B(q), G, u and any extra state dynamics), its avoidance functions and its

@@ -1,9 +1,9 @@
-"""The car model (issue 11): the paper's construction with the yaw rate of a car.
+"""The car model: the paper's construction with the yaw rate of a car.
 
 State (x, y, θ0..θn, v0, ω1..ωn, φ, σ): the configuration q = (x, y, θ0..θn) and speeds
 ν = (v0, ω1..ωn) of the Lyapunov argument, then the steering angle φ and the gear σ ∈ (−1, 1),
 which L does not depend on. No ω0: the yaw rate is θ̇0 = κ v0 with κ = tan φ / ℓ0 (the rear
-axle rolls without sideslip as in the paper, and now the steered front axle too), so
+axle rolls without sideslip as in the paper, and here the steered front axle too), so
 
     q̇ = B_car(q, φ) ν,   B_car = B(q) M(φ),   M(φ)(v0, ω1..ωn) = (v0, κ v0, ω1..ωn),
 

@@ -1,6 +1,6 @@
 """The paper's model (Sec. II): q = (x, y, θ0..θn), ν = (v0, ω0..ωn), an independent yaw rate ω0.
 
-A thin wrapper over today's kernels in :mod:`mm_mujoco.lbcs.controller` and :mod:`mm_mujoco.lbcs.potentials`:
+A thin wrapper over the kernels in :mod:`mm_mujoco.lbcs.controller` and :mod:`mm_mujoco.lbcs.potentials`:
 the same compiled functions on the same arguments, so runs are bit-for-bit unchanged.
 """
 

@@ -1,4 +1,4 @@
-"""Batches resume honestly (issue 12, item 4): a torn results line is dropped and its run redone,
+"""Batches resume honestly: a torn results line is dropped and its run redone,
 results.csv is rebuilt whole, error rows are retried on request and counted when kept, the lock
 file goes when the batch ends, and a sweep too large is refused before anything runs."""
 

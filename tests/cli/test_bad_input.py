@@ -1,4 +1,4 @@
-"""Every bad input: one line, exit 2, nothing written (issue 12, "bad input" list).
+"""Every bad input: one line, exit 2, nothing written.
 
 Each case runs the command (in-process through ``cli.main``, in a fresh process where the
 environment matters) inside an empty folder and checks that folder afterwards: nothing may

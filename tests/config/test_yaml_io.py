@@ -1,4 +1,4 @@
-"""The strict YAML reader: each class of hostile YAML is refused fast, with one line (issue 12).
+"""The strict YAML reader: each class of hostile YAML is refused fast, with one line.
 
 Every test goes through the public readers (``load_yaml``, ``load_scenario``, ``parse_override``).
 """

@@ -1,9 +1,9 @@
-"""A comparison folder (``mm-mujoco compare --out D``) is a transaction as a run folder is (issue 12).
+"""A comparison folder (``mm-mujoco compare --out D``) is a transaction as a run folder is.
 
-On main before this test it was not: ``compare`` wrote ``scenario.yaml`` into D first and each run
-into its own subfolder, so a failed rerun left the new scenario beside the old report, a rerun with
-fewer platforms kept the old ``mujoco_wheeled/``, a second comparison into D was not refused, and a
-non-empty folder of other files was written into.
+What could go wrong without it: ``scenario.yaml`` written into D before the runs, so a failed rerun
+leaves the new scenario beside the old report; a rerun with fewer platforms keeping the old
+``mujoco_wheeled/``; a second comparison into D not refused; a non-empty folder of other files
+written into.
 """
 
 import os

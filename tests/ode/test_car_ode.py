@@ -1,4 +1,4 @@
-"""The car model in the ODE backend with route guidance (issue 11): legs, L per leg, outcomes."""
+"""The car model in the ODE backend with route guidance: legs, L per leg, outcomes."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Headless video (issue 4): options, the frame schedule, the mp4 and its frames, render RUN_DIR.
+"""Headless video: options, the frame schedule, the mp4 and its frames, render RUN_DIR.
 
 Videos are tiny (160x120 / 320x240) and runs short (sim.t_max = 2 s) to keep the suite fast.
 """

@@ -1,5 +1,5 @@
 """Every figure of a comparison and of a batch fits its canvas, and no legend hides plotted data
-where a free corner would hold it (issue 14: a cut title, a legend over the data).
+where a free corner would hold it (no cut title, no legend over the data).
 
 The figures are caught on their way to ``save_figure`` and drawn once more here: matplotlib's tight
 bounding box of all artists must lie inside the figure; for each legend inside an axes, when the

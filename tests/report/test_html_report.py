@@ -1,4 +1,4 @@
-"""index.html per run folder, comparison and batch (issue 14), checked in headless Chromium.
+"""index.html per run folder, comparison and batch, checked in headless Chromium.
 
 The browser tests take a screenshot and read the DOM after load: every image and the video report
 ``data-state="loaded"`` (set by the page's own script from naturalWidth / loadedmetadata), and the

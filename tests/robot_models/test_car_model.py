@@ -1,4 +1,4 @@
-"""The car model (issue 11): L, its gradient, the identity dL/dt = −Σδν² for any steering and gear,
+"""The car model: L, its gradient, the identity dL/dt = −Σδν² for any steering and gear,
 B_car's kinematics on its own, the steering servo and gear laws, the at-rest rule, ``robot.car:``."""
 
 import math

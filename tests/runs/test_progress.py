@@ -1,4 +1,4 @@
-"""Progress (issue 14): the bar ends at the outcome; off a terminal, short lines every few seconds."""
+"""Progress: the bar ends at the outcome; off a terminal, short lines every few seconds."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A run folder always holds exactly one run (issue 12, "data must never be lost or mixed").
+"""A run folder always holds exactly one run: data is never lost or mixed.
 
 Through the real command: a rerun replaces the folder whole; a failed, interrupted, killed or
 disk-full rerun leaves it untouched and leaves no temporary anywhere; a second run into a folder

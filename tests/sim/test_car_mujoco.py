@@ -1,4 +1,4 @@
-"""The car model in the MuJoCo backend (issue 11): each platform tracks the model's own states.
+"""The car model in the MuJoCo backend: each platform tracks the model's own states.
 
 The near scene puts the target behind and to the left of the car (13 s in the ODE), so the gear
 goes to reverse and the steering sweeps most of its range: a short run that exercises all of it.
@@ -58,7 +58,7 @@ def test_car_reaches_a_near_target_reversing_like_its_ode(platform, mj_runs, ode
     assert ode_run.state[:, -1].min() < -0.9
     assert np.all(run.minima > 0)
     assert run.summary()["max_contacts"] == 0
-    assert discrete_frechet(run.state[:, :2], ode_run.state[:, :2]) < 0.2  # [m] the issue's target
+    assert discrete_frechet(run.state[:, :2], ode_run.state[:, :2]) < 0.2  # [m] the car's fidelity target
     assert run.t[-1] == pytest.approx(ode_run.t[-1], rel=0.05)
 
 

@@ -1,4 +1,4 @@
-# Route guidance in the MuJoCo backend (issue 10): the 100 Table II layouts of paper_seeds.yaml,
+# Route guidance in the MuJoCo backend: the 100 Table II layouts of paper_seeds.yaml,
 # each run on the ideal platform (the ideal model in MuJoCo: compare its outcomes with the guided
 # ODE's, guided_vs_faithful.yaml's route half) and on the wheeled car (rear-wheel drive,
 # Ackermann steering: its turn limit and its contacts are what this batch measures).

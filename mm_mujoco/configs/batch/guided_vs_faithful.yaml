@@ -1,4 +1,4 @@
-# Guided against faithful LbCS (issue 10): the 100 Table II layouts of paper_seeds.yaml, each run
+# Guided against faithful LbCS: the 100 Table II layouts of paper_seeds.yaml, each run
 # with the paper's controller (guidance.mode: none) and with route guidance (mode: route).
 # The summary puts both arrival rates side by side with their 95 % Wilson intervals. Both halves
 # run with paper_guided.yaml's t_max of 1500 s (a faithful stall is detected long before).
