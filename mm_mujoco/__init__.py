@@ -22,7 +22,7 @@ from mm_mujoco.errors import ConfigError, DomainError, MmError, PlacementError, 
 from mm_mujoco.runs.results import Run  # noqa: E402
 from mm_mujoco.scenario import Scenario  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ConfigError",
