@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
@@ -42,11 +42,28 @@ from mm_mujoco.robot_models.kernel_hooks import HookTable
 from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 
-if TYPE_CHECKING:  # the builder and the loop take a platform object
-    from mm_mujoco.sim.loop import ClosedLoop
-    from mm_mujoco.sim.mjcf import _Builder
-
 _HOOKS = HookTable("kernels", __name__)
+
+
+class ModelBuilder(Protocol):
+    """What a platform reads and extends of the MJCF builder (:mod:`mm_mujoco.sim.mjcf`, which
+    imports the platforms: hence a protocol here, not its class)."""
+
+    sc: Scenario
+    h: Any  # the builder's heights (wheel, arm) [m]
+    init: Any  # the scenario's initial motion (centre velocity, rates, wheel spins)
+    root: Any  # the dm_control MJCF root element
+    qpos: list[float]  # the keyframe, in joint order
+    qvel: list[float]
+    ctrl: list[float]
+
+    def tyre(self, body: Any, name: str, pos: np.ndarray) -> None: ...
+
+
+class FinishedLoop(Protocol):
+    """What :meth:`Platform.summary` reads of the finished closed loop (:mod:`mm_mujoco.sim.loop`)."""
+
+    pstate: NamedTuple  # the platform's kernel state
 
 
 class Platform(abc.ABC):
@@ -69,15 +86,15 @@ class Platform(abc.ABC):
 
     # ---------------------------------------------------------------- MJCF (see mjcf._Builder)
     @abc.abstractmethod
-    def add_chassis(self, builder: _Builder) -> Any:
+    def add_chassis(self, builder: ModelBuilder) -> Any:
         """Add the body ``chassis`` with its joints and their initial qpos/qvel; return it."""
 
     @abc.abstractmethod
-    def add_arm_actuator(self, builder: _Builder, k: int, joint: Any) -> None:
+    def add_arm_actuator(self, builder: ModelBuilder, k: int, joint: Any) -> None:
         """Add the actuator of arm joint k and its initial ctrl."""
 
     @abc.abstractmethod
-    def add_running_gear(self, builder: _Builder, chassis: Any) -> None:
+    def add_running_gear(self, builder: ModelBuilder, chassis: Any) -> None:
         """Add wheels, their joints and the platform's actuators (after the arm)."""
 
     # ---------------------------------------------------------------- control loop
@@ -115,7 +132,7 @@ class Platform(abc.ABC):
         """Override the reference model's platform speeds (v, ω) (tests, calibration); a platform
         without a reference model ignores it."""
 
-    def summary(self, loop: ClosedLoop, steps: int) -> dict[str, Any]:
+    def summary(self, loop: FinishedLoop, steps: int) -> dict[str, Any]:
         """The platform's summary (keys :attr:`summary_keys`) of a finished run."""
         return {}
 

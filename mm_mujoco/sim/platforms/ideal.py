@@ -15,7 +15,7 @@ The car model (``robot.model: car``) has no ω0: the yaw rate after the step is 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -23,11 +23,8 @@ from numba import njit
 from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 from mm_mujoco.sim.mjlib import mj_fullM
-from mm_mujoco.sim.platforms.base import Platform, clip, register_kernels
+from mm_mujoco.sim.platforms.base import ModelBuilder, Platform, clip, register_kernels
 from mm_mujoco.sim.vehicle import wheel_offsets
-
-if TYPE_CHECKING:
-    from mm_mujoco.sim.mjcf import _Builder
 
 # element names this platform adds
 X_JOINT, Y_JOINT, YAW_JOINT = "platform_x", "platform_y", "platform_yaw"
@@ -77,7 +74,7 @@ class IdealPlatform(Platform):
     }
 
     # ---------------------------------------------------------------- MJCF
-    def add_chassis(self, builder: _Builder) -> Any:
+    def add_chassis(self, builder: ModelBuilder) -> Any:
         # slides move the rear axle (the hinge anchor), so qpos x, y = rear-axle position
         half_l, q0 = builder.sc.platform_length / 2, builder.init
         body = builder.root.worldbody.add("body", name=names.CHASSIS, pos=[half_l, 0.0, builder.h.wheel])
@@ -88,13 +85,13 @@ class IdealPlatform(Platform):
         builder.qvel += [*q0.rear_velocity, q0.omega0]
         return body
 
-    def add_arm_actuator(self, builder: _Builder, k: int, joint: Any) -> None:
+    def add_arm_actuator(self, builder: ModelBuilder, k: int, joint: Any) -> None:
         limit = builder.sc.mujoco.arm_torque_max
         builder.root.actuator.add("motor", name=names.arm_actuator(k), joint=joint,
                                   ctrlrange=[-limit, limit])  # fmt: skip
         builder.ctrl.append(0.0)
 
-    def add_running_gear(self, builder: _Builder, chassis: Any) -> None:
+    def add_running_gear(self, builder: ModelBuilder, chassis: Any) -> None:
         for name, offset in wheel_offsets(builder.sc).items():
             builder.tyre(chassis, f"tyre_{name}", offset)
         for actuator, joint in ((X_ACTUATOR, X_JOINT), (Y_ACTUATOR, Y_JOINT), (YAW_ACTUATOR, YAW_JOINT)):

@@ -20,7 +20,7 @@ integrates v_ref only (ω_ref = v_ref tan φ/ℓ0 is recorded), drive and arm as
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numba import njit
@@ -29,7 +29,7 @@ from mm_mujoco.robot_models import model_of
 from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim import names
 from mm_mujoco.sim.mjcf_parts import ARMATURE, COLLISION_GROUP, WHEEL_CONTACT, yaw_quat
-from mm_mujoco.sim.platforms.base import Platform, clip, register_kernels
+from mm_mujoco.sim.platforms.base import FinishedLoop, ModelBuilder, Platform, clip, register_kernels
 from mm_mujoco.sim.vehicle import (
     WHEEL_NAMES,
     ackermann,
@@ -38,10 +38,6 @@ from mm_mujoco.sim.vehicle import (
     steer_limit,
     wheel_offsets,
 )
-
-if TYPE_CHECKING:
-    from mm_mujoco.sim.loop import ClosedLoop
-    from mm_mujoco.sim.mjcf import _Builder
 
 STEER_SPEED_FLOOR = 0.05  # [m/s] below |v_ref| the steering holds its last curvature
 FRICTION_MARGIN = 0.9  # rear-wheel torque clipped at this fraction of μ N r
@@ -120,7 +116,7 @@ class WheeledPlatform(Platform):
     robot_variants = {"paper": lambda pm, scenario: pm, "car": lambda pm, scenario: WheeledCarModel(pm)}
 
     # ---------------------------------------------------------------- MJCF
-    def add_chassis(self, builder: _Builder) -> Any:
+    def add_chassis(self, builder: ModelBuilder) -> Any:
         h, q0 = builder.h, builder.init
         body = builder.root.worldbody.add("body", name=names.CHASSIS, pos=[0.0, 0.0, h.wheel])
         body.add("freejoint", name=FREE_JOINT)
@@ -128,13 +124,13 @@ class WheeledPlatform(Platform):
         builder.qvel += [*q0.centre_velocity, 0.0, 0.0, 0.0, q0.omega0]
         return body
 
-    def add_arm_actuator(self, builder: _Builder, k: int, joint: Any) -> None:
+    def add_arm_actuator(self, builder: ModelBuilder, k: int, joint: Any) -> None:
         s = builder.sc.mujoco
         builder.root.actuator.add("velocity", name=names.arm_actuator(k), joint=joint, kv=s.arm_kv,
                                   forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
         builder.ctrl.append(float(builder.init.arm_rates[k - 1]))
 
-    def add_running_gear(self, builder: _Builder, chassis: Any) -> None:
+    def add_running_gear(self, builder: ModelBuilder, chassis: Any) -> None:
         sc, s = builder.sc, builder.sc.mujoco
         limit = steer_limit(sc)
         steer = ackermann(initial_curvature(sc), sc.platform_length, sc.platform_width)
@@ -199,7 +195,7 @@ class WheeledPlatform(Platform):
         ref = cast(WheeledState, ps).ref
         ref["v_ref"], ref["w_ref"] = nu_ref
 
-    def summary(self, loop: ClosedLoop, steps: int) -> dict[str, Any]:
+    def summary(self, loop: FinishedLoop, steps: int) -> dict[str, Any]:
         """``turn_limited_fraction``: steps with ω_ref clamped to the car's tightest turn."""
         ref = cast(WheeledState, loop.pstate).ref
         return {"turn_limited_fraction": ref["turn_limited"][0] / max(steps, 1)}
