@@ -51,6 +51,7 @@ nav:
   - Using it:
       - Configuration: configuration.md
       - Outputs: outputs.md
+      - How a run ends: outcomes.md
       - Videos: videos.md
       - Route guidance: guidance.md
       - The car model: car-model.md
