@@ -33,8 +33,8 @@ an S/U function ≤ 0 as a physical event are the MuJoCo backend's.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
-from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -42,6 +42,15 @@ import numpy as np
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.scenario import Scenario
+
+if sys.version_info >= (3, 11):
+    from enum import StrEnum
+else:  # Python 3.10: the same str-valued members (str() and format() give the value)
+    from enum import Enum
+
+    class StrEnum(str, Enum):
+        def __str__(self) -> str:
+            return str(self.value)
 
 
 class Outcome(StrEnum):

@@ -142,6 +142,11 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--retry-errors", action="store_true",
                        help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)")  # fmt: skip
     _tune_parser(verbs)
+
+    cache = verbs.add_parser("cache", help="list or clear the compiled numba kernels cached on disk")
+    cache.add_argument("action", nargs="?", choices=("info", "clear"), default="info",
+                       help="info (default): where the cache files are and how many; clear: remove "
+                            "them (after editing a kernel hook)")  # fmt: skip
     return parser
 
 
@@ -341,6 +346,16 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    from mm_mujoco.cli import numba_cache
+
+    if args.action == "clear":
+        print(f"removed\n{numba_cache.describe(numba_cache.clear())}")
+    else:
+        print(numba_cache.describe(numba_cache.cache_folders()))
+    return EXIT_OK
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from mm_mujoco.envs.viewer import view
 
@@ -367,7 +382,7 @@ def _usage(message: str) -> _UsageError:
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch, "view": _cmd_view, "configs": _cmd_configs, "tune": _cmd_tune,
+    "batch": _cmd_batch, "view": _cmd_view, "configs": _cmd_configs, "tune": _cmd_tune, "cache": _cmd_cache,
 }  # fmt: skip
 
 

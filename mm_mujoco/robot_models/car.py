@@ -1,9 +1,9 @@
-"""The car model (issue 11): the paper's construction with the yaw rate of a car.
+"""The car model: the paper's construction with the yaw rate of a car.
 
 State (x, y, θ0..θn, v0, ω1..ωn, φ, σ): the configuration q = (x, y, θ0..θn) and speeds
 ν = (v0, ω1..ωn) of the Lyapunov argument, then the steering angle φ and the gear σ ∈ (−1, 1),
 which L does not depend on. No ω0: the yaw rate is θ̇0 = κ v0 with κ = tan φ / ℓ0 (the rear
-axle rolls without sideslip as in the paper, and now the steered front axle too), so
+axle rolls without sideslip as in the paper, and here the steered front axle too), so
 
     q̇ = B_car(q, φ) ν,   B_car = B(q) M(φ),   M(φ)(v0, ω1..ωn) = (v0, κ v0, ω1..ωn),
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from numba import njit
@@ -334,7 +334,8 @@ class CarModel(RobotModel):
         return dict(zip(FAMILIES, values, strict=True))
 
     def singularity_labels(self, n: int) -> tuple[str, ...]:
-        return (*PaperModel.singularity_labels(self, n), "|φ| must be < φ_max (the steering lock)")
+        return (*PaperModel.singularity_labels(cast(PaperModel, self), n),  # reads nothing of self
+                "|φ| must be < φ_max (the steering lock)")
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """The paper's rule, and the steering and the gear at rest too (|φ̇|, |σ̇| < speed_tol)."""
