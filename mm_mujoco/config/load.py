@@ -579,16 +579,16 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
     if on_stall not in _ON_STALL:
         raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
-    values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    values: dict[str, Any] = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
     waypoints = _waypoints([] if block["waypoints"] is None else block["waypoints"], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
-    more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    more: dict[str, Any] = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
-    final = _final_recovery(block, mode)
+    final: dict[str, Any] = _final_recovery(block, mode)
     return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
                             **values, **more, **final)  # fmt: skip
 

@@ -106,8 +106,9 @@ def compare(
             note(f"run {names.index(name) + 1} of {len(names)}: {name}/")
             bar = progress if run_progress is None else run_progress(name, scenario.sim.t_max)
             run = run_into(out / name, scenario, backend, platform, figures=run_figures, progress=bar)
-            if run_progress is not None and hasattr(bar, "close"):
-                bar.close(run_outcome(run))
+            close = getattr(bar, "close", None)
+            if run_progress is not None and close is not None:
+                close(run_outcome(run))
             note(f"{name}: {run.outcome} at t = {run.t_final:.1f} s; wall {run.wall_time_s:.2f} s (start-up "
                  f"{run.startup_wall_s:.2f} s, simulation {run.simulation_wall_s:.2f} s)")  # fmt: skip
             return run

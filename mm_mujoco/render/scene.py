@@ -27,7 +27,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -73,6 +73,11 @@ class Polyline:
     points: np.ndarray
     width: float
     rgba: tuple[float, float, float, float]
+
+
+def _rgba(rgba: Sequence[float]) -> tuple[float, float, float, float]:
+    """``rgba`` as the tuple a geom keeps (its length unchecked: MuJoCo reads four)."""
+    return cast("tuple[float, float, float, float]", tuple(rgba))
 
 
 @dataclass(frozen=True)
@@ -250,7 +255,7 @@ def place_info(rows: Sequence[tuple[str, str]], labels: Sequence[str], layout: L
     return fonts[-1], place_legend(labels, layout.legend_rect, fonts[-1].text_box(rows), fonts[-1:])
 
 
-def workspace_view(workspace: Sequence[float], aspect: float, fovy: float) -> View:
+def workspace_view(workspace: Sequence[float] | np.ndarray, aspect: float, fovy: float) -> View:
     """A free camera that shows the whole workspace (η1 × η2 [m], walls included) from the −y side
     at :data:`OVERVIEW_ELEVATION`, in a viewport of width/height ``aspect``, vertical field
     ``fovy`` [deg]: the nearest distance at which every corner projects inside the viewport."""
@@ -279,7 +284,7 @@ def workspace_view(workspace: Sequence[float], aspect: float, fovy: float) -> Vi
     return View(None, (width / 2, height / 2, 0.0), high, 90.0, OVERVIEW_ELEVATION)
 
 
-def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float], fovy: float,
+def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float] | np.ndarray, fovy: float,
                 camera: str = names.OVERVIEW) -> Layout:  # fmt: skip
     """The panels of layout ``name`` (one of :data:`LAYOUTS`) for a frame of ``size`` (w, h)."""
     w, h = size
@@ -462,7 +467,7 @@ class FrameRenderer:
         view = camera if isinstance(camera, View) else None
         if view is None or view.name is not None:
             cam.type = mj.mjtCamera.mjCAMERA_FIXED
-            cam.fixedcamid = camera if view is None else self.camera_id(view.name)
+            cam.fixedcamid = camera if view is None else self.camera_id(cast(str, view.name))  # not None here
         else:
             cam.type = mj.mjtCamera.mjCAMERA_FREE
             cam.lookat[:] = view.lookat
@@ -504,11 +509,11 @@ class FrameRenderer:
 
     def add_disc(self, centre: Sequence[float], radius: float, z: float, rgba: Sequence[float]) -> None:
         """A flat translucent cylinder of ``radius`` [m] centred at (x, y, z)."""
-        self.add(Geom("cylinder", (radius, 0.005, 0.0), (centre[0], centre[1], z), tuple(rgba)))
+        self.add(Geom("cylinder", (radius, 0.005, 0.0), (centre[0], centre[1], z), _rgba(rgba)))
 
     def add_polyline(self, points: np.ndarray, width: float, rgba: Sequence[float]) -> None:
         """Line segments ``width`` pixels wide joining consecutive (x, y, z) points [m]."""
-        self.add(Polyline(np.asarray(points), width / self.height, tuple(rgba)))
+        self.add(Polyline(np.asarray(points), width / self.height, _rgba(rgba)))
 
     def add_marker(self, radius: float) -> None:
         """A translucent disc of ``radius`` [m] on the floor under the platform."""

@@ -2,7 +2,7 @@
 
 ``run_figures(run, out_dir)`` writes ``workspace.png`` (Fig. 2), ``lyapunov.png`` (Fig. 3),
 ``platform_velocities.png`` (Fig. 4), ``link_rates.png`` (Fig. 5), ``orientations.png`` (Fig. 6),
-``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a car-model run (issue 11)
+``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a run of the car model
 also ``steering.png`` (steering angle φ, gear σ, reversing shaded). The figures read the run in the
 paper's layout (:func:`paper_layout`): for the car ω0 is its yaw rate v0 tan φ/ℓ0 and u2 its yaw
 acceleration, by differences of the samples.
@@ -18,6 +18,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import matplotlib
 import numpy as np
@@ -39,6 +40,9 @@ from mm_mujoco.runs.results import Run
 from mm_mujoco.runs.rundir import atomic_file
 from mm_mujoco.scenario import Scenario
 
+if TYPE_CHECKING:
+    from matplotlib.typing import ColorType, RcKeyType
+
 DPI = 120
 OBSTACLE_GID = "obstacle"  # gid of every ellipse and rod patch drawn by draw_workspace
 BACKEND_NAMES = {"ode": "ODE", "mujoco": "MuJoCo"}
@@ -47,7 +51,9 @@ TRANSIENT_RATIO = 4.0  # split a panel when the transient exceeds the later rang
 SNAPSHOTS = 6  # robot snapshots along the end-effector path in Fig. 2
 PATH_POINTS = 4000  # at most this many samples drawn per path in Fig. 2
 # rcParams applied (via rc_context, never globally) while these figures are built and saved
-STYLE = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3}
+STYLE: dict[RcKeyType, Any] = {
+    "font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3
+}
 
 _SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
@@ -109,7 +115,7 @@ def draw_workspace(ax: Axes, scenario: Scenario, *, target: bool = True) -> list
     return artists
 
 
-def workspace_legend(where: Axes | Figure, *args: object, **kwargs: object) -> Legend:
+def workspace_legend(where: Axes | Figure, *args: Any, **kwargs: Any) -> Legend:
     """``where.legend(*args, **kwargs)`` drawing rods (PathPatch segments) as segments, not boxes."""
     handler = HandlerPatch(patch_func=_segment_legend_patch)
     return where.legend(*args, handler_map={PathPatch: handler}, **kwargs)
@@ -144,7 +150,7 @@ def draw_robot(
     state: np.ndarray,
     discs: bool = True,
     *,
-    color: str = "tab:blue",
+    color: ColorType = "tab:blue",
     alpha: float = 1.0,
     zorder: float = 5.0,
     label: str | None = None,
@@ -394,7 +400,7 @@ def _stride_indices(count: int, limit: int) -> np.ndarray:
 def lyapunov_figure(run: Run) -> Figure:
     """Fig. 3: L(x(t)) (log axis) and L̇(x(t)) (symmetric log axis; Theorem 1 wants L̇ ≤ 0)."""
     fig = Figure(figsize=(7.5, 5.5))
-    top, bottom = _grid(fig, 2, hgap=0.15).subplots(sharex=True)
+    top, bottom = cast("np.ndarray", _grid(fig, 2, hgap=0.15).subplots(sharex=True))  # two Axes
     _line(top, run.t, run.L, color="tab:blue", label="L")
     if np.any(np.isfinite(run.L) & (run.L > 0)):
         top.set_yscale("log")
@@ -530,7 +536,7 @@ def _sub(k: int) -> str:
     return str(k).translate(_SUBSCRIPTS)
 
 
-def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: object) -> None:
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: Any) -> None:
     """A line, with markers when there are too few samples for a line to show."""
     if t.size < 3:
         kwargs.setdefault("marker", "o")

@@ -74,7 +74,7 @@ def score(rows: Sequence[BatchRow], t_max: float) -> Score:
         runs=len(rows),
         reached=len(reached),
         failures=sum(str(r.outcome) in FAILURES for r in rows),
-        times=tuple(float(r.t_final) for r in reached),
+        times=tuple(float(r.t_final) for r in reached if r.t_final is not None),
         t_max=t_max,
     )
 

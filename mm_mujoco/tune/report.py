@@ -123,10 +123,11 @@ def pareto_figure(path: Path, rows: Sequence[Mapping[str, Any]], chosen: Mapping
 
     done = _complete(rows)
     fig, ax = plt.subplots(figsize=(7.5, 5.0))
-    for feasible, style in (
+    styles: tuple[tuple[bool, dict[str, Any]], ...] = (
         (True, {"c": "tab:blue", "marker": "o", "label": "feasible trial"}),
         (False, {"c": "tab:red", "marker": "x", "label": "a failed run (infeasible)"}),
-    ):
+    )
+    for feasible, style in styles:
         pts = [r for r in done if bool(r["feasible"]) == feasible]
         if pts:
             ax.scatter([r["median_time"] for r in pts], [r["arrival_rate"] for r in pts], alpha=0.6, **style)
@@ -150,7 +151,7 @@ def pareto_figure(path: Path, rows: Sequence[Mapping[str, Any]], chosen: Mapping
         ),
     ):
         if row is not None:
-            ax.scatter([row["median_time"]], [row["arrival_rate"]], zorder=5, **style)
+            ax.scatter([row["median_time"]], [row["arrival_rate"]], zorder=5, **dict[str, Any](style))
     ax.set_xlabel("median time to target of the runs that arrived [s]")
     ax.set_ylabel("arrival rate over the training seeds")
     ax.set_ylim(-0.03, 1.03)
