@@ -66,3 +66,9 @@ def _show(value: Any) -> str:
 
 __all__ = ["MAX_INT", "MAX_PLACEMENT_ATTEMPTS", "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "grid_size",
            "integer", "range_length"]  # fmt: skip
+# Moving obstacles: the speed sweep goes to 1 m/s and the robot's v_max is 5 m/s; an obstacle
+# faster than 20 m/s crosses the Table II workspace in 2.5 s, which no setting of the paper's
+# controller escapes. Turning and circling rates likewise (10 rad/s: a turn in 0.6 s).
+MAX_OBSTACLE_SPEED = 20.0  # [m/s]
+MAX_OBSTACLE_RATE = 10.0  # [rad/s]
+MAX_PATH_WAYPOINTS = 1000  # every kernel call walks the polyline

@@ -26,8 +26,12 @@ from .platforms import get_platform
 from .potentials import FAMILIES, body_name
 from .random_layout import DEFAULTS as RANDOM_DEFAULTS
 from .robot_models import RobotModel, check_initial_domain, domain_violations, get_model, model_names
+from .bounds import MAX_OBSTACLE_RATE, MAX_OBSTACLE_SPEED, MAX_PATH_WAYPOINTS
 from .scenario import (
+    COMPENSATION,
+    MOTION_TYPES,
     CarSettings,
+    Motion,
     GuidanceSettings,
     MujocoSettings,
     Scenario,
@@ -74,10 +78,13 @@ def default_scenario_dict() -> dict[str, Any]:
 # The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
 # items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
 # are None; a list of mappings is a one-element list holding the item's schema.
-ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0}  # None: required
-ROD_ITEM = {"start": None, "end": None, "sigma": 0.5}
+MOTION_ITEM = {key: None for key in ("type", "velocity", "segment", "center", "omega", "waypoints",
+                                     "speed", "loop", "spin")}  # fmt: skip
+ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0, "motion": MOTION_ITEM}  # None: required
+ROD_ITEM = {"start": None, "end": None, "sigma": 0.5, "motion": MOTION_ITEM}
 _TEMPLATES: dict[str, Any] = {
-    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "random": RANDOM_DEFAULTS},
+    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "compensation": None,
+                  "random": {**RANDOM_DEFAULTS, "moving": {"fraction": None, "speed": None}}},  # fmt: skip
     "source": {"random_seed": None},
     "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
 }
@@ -313,20 +320,24 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     steps_per_sample(base["sim"], base["mujoco"])
     ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
     rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
+    motions = _explicit_motions(cfg["obstacles"], base["workspace"])
     random_block = cfg["obstacles"].get("random")
     source_block = cfg.get("source") or {}
     random_seed = None
     if random_block is not None:
-        from .random_layout import draw_layout
+        from .random_layout import draw_layout, draw_motions
 
         random_seed, extra_ellipses, extra_rods = draw_layout(
             random_block, _scenario(base, ellipses, rods, None), "obstacles.random"
         )
+        more = draw_motions(random_block, len(extra_ellipses[0]), len(extra_rods[0]), "obstacles.random")
         ellipses = [np.concatenate([a, b]) for a, b in zip(ellipses, extra_ellipses, strict=True)]
         rods = [np.concatenate([a, b]) for a, b in zip(rods, extra_rods, strict=True)]
+        motions = (motions[0] + more[0], motions[1] + more[1])
     elif "random_seed" in source_block:
         random_seed = _integer(source_block["random_seed"], "source.random_seed")
     scenario = _scenario(base, ellipses, rods, random_seed)
+    scenario = _with_motions(scenario, motions, cfg["obstacles"].get("compensation", "none"))
     check_initial_domain(scenario)
     return _with_guidance(scenario, cfg["guidance"])
 
@@ -465,6 +476,121 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
         np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
         np.array(sigmas).reshape(-1, n + 1),
     ]  # fmt: skip
+
+
+def _explicit_motions(block: Mapping[str, Any], workspace: np.ndarray) -> tuple[list, list]:
+    """``motion:`` of every explicit ellipse and rod (None for a fixed one)."""
+    out: tuple[list, list] = ([], [])
+    for kind, motions in zip(("ellipses", "rods"), out, strict=True):
+        for i, item in enumerate(block.get(kind) or []):
+            path = f"obstacles.{kind}[{i}].motion"
+            raw = item.get("motion")
+            motions.append(None if raw is None else read_motion(raw, path, workspace, kind == "ellipses"))
+    return out
+
+
+def _with_motions(scenario: Scenario, motions: tuple[list, list], compensation: Any) -> Scenario:
+    """The scenario with its obstacles' motions (fixed: unchanged) and ``obstacles.compensation``."""
+    from dataclasses import replace
+
+    if compensation not in COMPENSATION:
+        raise ConfigError(
+            f"obstacles.compensation: {_show(compensation)} is not one of {', '.join(COMPENSATION)}"
+        )
+    if compensation != "none" and scenario.model != "paper":
+        raise ConfigError(f"obstacles.compensation: {compensation} is for robot.model: paper only")
+    ell, rod = motions
+    if not any(m is not None for m in (*ell, *rod)):
+        return replace(scenario, compensation=compensation)
+    for kind, items, centres in (("ellipses", ell, scenario.ellipse_center),
+                                 ("rods", rod, 0.5 * (scenario.rod_start + scenario.rod_end))):  # fmt: skip
+        for i, motion in enumerate(items):
+            if motion is not None:
+                _check_motion_start(motion, centres[i], f"obstacles.{kind}[{i}].motion")
+    return replace(scenario, ellipse_motion=tuple(ell), rod_motion=tuple(rod), compensation=compensation)
+
+
+# keys each motion type takes (spin: any ellipse's); MOTION_ITEM lists them all
+_MOTION_KEYS = {None: (), "linear": ("velocity", "segment"), "circle": ("center", "omega"),
+                "path": ("waypoints", "speed", "loop")}  # fmt: skip
+
+
+def _speed(value: Any, path: str) -> float:
+    """A speed [m/s] in [0, MAX_OBSTACLE_SPEED]."""
+    speed = _non_negative(value, path)
+    if speed > MAX_OBSTACLE_SPEED:
+        raise ConfigError(f"{path}: must be <= {MAX_OBSTACLE_SPEED:g} m/s, got {speed:g}")
+    return speed
+
+
+def _rate(value: Any, path: str) -> float:
+    """An angular rate [rad/s] in [−MAX_OBSTACLE_RATE, MAX_OBSTACLE_RATE]."""
+    rate = _number(value, path)
+    if abs(rate) > MAX_OBSTACLE_RATE:
+        raise ConfigError(f"{path}: |{rate:g}| exceeds {MAX_OBSTACLE_RATE:g} rad/s")
+    return rate
+
+
+def _inside(point: np.ndarray, workspace: np.ndarray, path: str) -> None:
+    if not (np.all(point > 0) and np.all(point < workspace)):
+        raise ConfigError(f"{path}: {point.tolist()} is outside the workspace")
+
+
+def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Motion:
+    """One obstacle's ``motion:`` (:class:`Motion`; lbcs.motion for what each type does)."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{path}: expected a mapping like {{type: linear, velocity: [0.2, 0.0]}}")
+    kind = raw.get("type")
+    if kind is not None and kind not in MOTION_TYPES:
+        raise ConfigError(f"{path}.type: {_show(kind)} is not one of {', '.join(MOTION_TYPES)}")
+    if kind is None and "spin" not in raw:
+        raise ConfigError(f"{path}.type: missing (one of {', '.join(MOTION_TYPES)})")
+    for key in raw:
+        if key not in ("type", "spin", *_MOTION_KEYS[kind]):
+            raise ConfigError(f"{path}.{key}: not a key of type {kind} (it takes {', '.join(_MOTION_KEYS[kind])})")
+    if "spin" in raw and not ellipse:
+        raise ConfigError(f"{path}.spin: only an ellipse turns")
+    for key in _MOTION_KEYS[kind]:
+        if key not in raw and key not in ("segment", "loop"):
+            raise ConfigError(f"{path}.{key}: missing")
+    values: dict[str, Any] = {"type": kind, "spin": _rate(raw.get("spin", 0.0), f"{path}.spin")}
+    if kind == "linear":
+        velocity = _vector(raw["velocity"], f"{path}.velocity", 2)
+        _speed(float(np.hypot(*velocity)), f"{path}.velocity")
+        values.update(velocity=tuple(velocity.tolist()), segment=_non_negative(raw.get("segment", 0.0), f"{path}.segment"))
+    elif kind == "circle":
+        center = _vector(raw["center"], f"{path}.center", 2)
+        _inside(center, workspace, f"{path}.center")
+        values.update(center=tuple(center.tolist()), omega=_rate(raw["omega"], f"{path}.omega"))
+    elif kind == "path":
+        points = raw["waypoints"]
+        if not isinstance(points, list) or not 1 <= len(points) <= MAX_PATH_WAYPOINTS:
+            raise ConfigError(f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {_show(points)}")
+        waypoints = [_vector(p, f"{path}.waypoints[{i}]", 2) for i, p in enumerate(points)]
+        for i, point in enumerate(waypoints):
+            _inside(point, workspace, f"{path}.waypoints[{i}]")
+        loop = raw.get("loop", True)
+        if not isinstance(loop, bool):
+            raise ConfigError(f"{path}.loop: expected true or false, got {_show(loop)}")
+        values.update(waypoints=tuple(tuple(w.tolist()) for w in waypoints), loop=loop,
+                      speed=_speed(raw["speed"], f"{path}.speed"))  # fmt: skip
+    return Motion(**values)
+
+
+def _check_motion_start(motion: Motion, start: np.ndarray, path: str) -> None:
+    """What needs the obstacle's start (its reference point at t = 0): a circle's radius > 0,
+    a path's edges of nonzero length, the circle's speed within bounds."""
+    if motion.type == "circle":
+        radius = math.dist(start, motion.center)
+        if radius < 1e-9:
+            raise ConfigError(f"{path}.center: is the obstacle's own start {start.tolist()}; the circle needs a radius")
+        _speed(abs(motion.omega) * radius, f"{path}.omega (× radius {radius:g} m)")
+    if motion.type == "path":
+        points = np.vstack([start, np.asarray(motion.waypoints)])
+        edges = np.diff(np.vstack([points, points[:1]]) if motion.loop else points, axis=0)
+        short = np.hypot(edges[:, 0], edges[:, 1]) < 1e-9
+        if short.any():
+            raise ConfigError(f"{path}.waypoints: edge {int(np.argmax(short))} has zero length (a repeated point)")
 
 
 def _car_settings(block: Mapping[str, Any]) -> CarSettings:

@@ -14,12 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, integer
+from .bounds import MAX_OBSTACLE_SPEED, MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, integer
 from .errors import ConfigError, PlacementError
 from .kinematics import body_centres
-from .scenario import Scenario
+from .scenario import Motion, Scenario
 
 DEFAULTS = {"seed": 0, "ellipses": 20, "rods": 20, "margin": 0.5, "max_attempts": 1000}
+# obstacles.random.moving draws from its own stream, so a layout's obstacles are the same with or
+# without it: np.random.default_rng([seed, MOTION_STREAM])
+MOTION_STREAM = 1
 
 
 def _clearances(base: Scenario, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -51,6 +54,7 @@ def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
     if not isinstance(block, Mapping):
         raise ConfigError(f"{path}: expected a mapping like {{seed: 0, ellipses: 20, rods: 20}}")
     out = dict(DEFAULTS, **block)
+    out.pop("moving", None)  # draw_motions' (:func:`_read_moving`)
     out["seed"] = integer(out["seed"], f"{path}.seed")
     out["max_attempts"] = integer(out["max_attempts"], f"{path}.max_attempts", minimum=1)
     for key in ("ellipses", "rods"):
@@ -130,3 +134,43 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
         np.array([r[2] for r in rods]).reshape(-1, bodies),
     ]
     return int(spec["seed"]), ell, rod
+
+
+def _fraction_speeds(value: Any, path: str) -> tuple[float, float, float]:
+    """``moving: {fraction, speed: [min, max]}``: fraction in [0, 1], 0 <= min <= max [m/s]."""
+    if not isinstance(value, Mapping) or "fraction" not in value or "speed" not in value:
+        raise ConfigError(f"{path}: expected a mapping like {{fraction: 0.25, speed: [0.1, 0.3]}}")
+    fraction = value["fraction"]
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 <= fraction <= 1:
+        raise ConfigError(f"{path}.fraction: expected a number in [0, 1], got {fraction!r}")
+    speed = value["speed"]
+    ok = isinstance(speed, list) and len(speed) == 2
+    ok = ok and all(not isinstance(v, bool) and isinstance(v, (int, float)) for v in speed)
+    if not ok or not 0 <= speed[0] <= speed[1] <= MAX_OBSTACLE_SPEED:
+        raise ConfigError(
+            f"{path}.speed: expected [min, max] [m/s] with 0 <= min <= max <= {MAX_OBSTACLE_SPEED:g}, got {speed!r}"
+        )
+    return float(fraction), float(speed[0]), float(speed[1])
+
+
+def draw_motions(block: Mapping[str, Any], ellipses: int, rods: int, path: str = "obstacles.random"):
+    """Motions of the drawn obstacles under ``moving:`` (absent: all fixed, ``([], [])`` extended
+    by None). round(fraction × count) of them, chosen at random, move straight at a speed drawn in
+    [min, max] in a uniform direction, reflecting at the walls. Drawn from
+    ``default_rng([seed, MOTION_STREAM])``, after the layout, so the layout is unchanged."""
+    moving = block.get("moving")
+    fixed: tuple[list, list] = ([None] * ellipses, [None] * rods)
+    if moving is None:
+        return fixed
+    fraction, low, high = _fraction_speeds(moving, f"{path}.moving")
+    seed = integer(block.get("seed", DEFAULTS["seed"]), f"{path}.seed")
+    rng = np.random.default_rng([seed, MOTION_STREAM])
+    total = ellipses + rods
+    chosen = np.sort(rng.choice(total, size=round(fraction * total), replace=False)) if total else []
+    motions: list[Motion | None] = [None] * total
+    for i in chosen:
+        speed = rng.uniform(low, high)
+        heading = rng.uniform(-math.pi, math.pi)
+        velocity = (speed * math.cos(heading), speed * math.sin(heading))
+        motions[int(i)] = Motion(type="linear", velocity=velocity)
+    return motions[:ellipses], motions[ellipses:]

@@ -103,6 +103,50 @@ def steps_per_sample(sim: SimSettings, settings: MujocoSettings) -> int:
     return steps
 
 
+MOTION_TYPES = ("linear", "circle", "path")
+COMPENSATION = ("none", "cancel")  # obstacles.compensation (docs/moving_obstacles.md)
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """An obstacle's motion (``motion:`` of an ellipse or rod; :mod:`mm_mujoco.lbcs.motion`).
+
+    ``type`` None: no translation (an ellipse that only turns, ``spin`` ≠ 0). Lengths in metres,
+    speeds in m/s, rates in rad/s.
+    """
+
+    type: str | None = None  # linear | circle | path
+    velocity: tuple[float, float] = (0.0, 0.0)  # linear
+    segment: float = 0.0  # linear: back and forth over this length along velocity; 0: walls reflect
+    center: tuple[float, float] = (0.0, 0.0)  # circle
+    omega: float = 0.0  # circle: angular speed of the reference point about center
+    waypoints: tuple[tuple[float, float], ...] = ()  # path (after the start)
+    speed: float = 0.0  # path
+    loop: bool = True  # path: back to the start (True) or back along the same polyline
+    spin: float = 0.0  # ellipse: ψ̇
+
+    def as_dict(self) -> dict[str, Any]:
+        """The YAML mapping: the keys of its type (and spin when it turns)."""
+        keys = {None: (), "linear": ("velocity", "segment"), "circle": ("center", "omega"),
+                "path": ("waypoints", "speed", "loop")}[self.type]  # fmt: skip
+        out: dict[str, Any] = {} if self.type is None else {"type": self.type}
+        for key in keys:
+            value = getattr(self, key)
+            out[key] = [list(map(float, w)) for w in value] if key == "waypoints" else (
+                list(map(float, value)) if isinstance(value, tuple) else value)  # fmt: skip
+        if self.spin != 0.0:
+            out["spin"] = float(self.spin)
+        return out
+
+    def peak_speed(self, reference: np.ndarray) -> float:
+        """The largest speed of the reference point (starting at ``reference``) [m/s]."""
+        if self.type == "linear":
+            return math.hypot(*self.velocity)
+        if self.type == "circle":
+            return abs(self.omega) * math.dist(reference, self.center)
+        return self.speed if self.type == "path" else 0.0
+
+
 def _no_waypoints() -> np.ndarray:
     return np.empty((0, 2))
 
@@ -190,7 +234,12 @@ class Scenario:
     random_seed: int | None = None  # the Table II seed these obstacles came from (informational)
     model: str = "paper"  # robot.model: the kinematic model (mm_mujoco.robot_models)
     car: CarSettings = field(default_factory=CarSettings)
+    # one per ellipse / rod (None: fixed), or empty when every obstacle is fixed
+    ellipse_motion: tuple[Motion | None, ...] = ()
+    rod_motion: tuple[Motion | None, ...] = ()
+    compensation: str = "none"  # obstacles.compensation: none | cancel (docs/moving_obstacles.md)
     params: ControlParams = field(init=False, repr=False, compare=False)
+    motion: Any = field(init=False, repr=False, compare=False)  # lbcs.motion.MotionTable or None
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -200,6 +249,24 @@ class Scenario:
                 array.setflags(write=False)
                 object.__setattr__(self, f.name, array)
         object.__setattr__(self, "params", self._control_params())
+        moving = any(m is not None for m in (*self.ellipse_motion, *self.rod_motion))
+        object.__setattr__(self, "motion", self._motion_table() if moving else None)
+
+    @property
+    def moving(self) -> bool:
+        """Whether any obstacle moves."""
+        return self.motion is not None
+
+    @property
+    def obstacle_geometry(self) -> tuple[np.ndarray, ...]:
+        """(ellipse centres, angles, rod starts, rod ends) at t = 0, as the motion kernels take them."""
+        return (self.params.ell_center, np.ascontiguousarray(self.ellipse_angle.reshape(-1)),
+                self.params.rod_start, self.params.rod_end)  # fmt: skip
+
+    def _motion_table(self) -> Any:
+        from .lbcs.motion import motion_table
+
+        return motion_table(self)
 
     @property
     def n(self) -> int:
@@ -292,6 +359,12 @@ def guidance_dict(guidance: GuidanceSettings) -> dict[str, Any]:
     return out
 
 
+def _motion_entry(motions: tuple[Motion | None, ...], i: int) -> dict[str, Any]:
+    """``{"motion": ...}`` for a moving obstacle, nothing for a fixed one."""
+    motion = motions[i] if i < len(motions) else None
+    return {} if motion is None else {"motion": motion.as_dict()}
+
+
 def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     """The resolved YAML mapping: explicit obstacles, full gain lists, no ``random`` block."""
     out: dict[str, Any] = {
@@ -315,6 +388,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                     "axes": _floats(sc.ellipse_axes[i]),
                     "angle": float(sc.ellipse_angle[i]),
                     "gamma": _floats(sc.ellipse_gamma[i]),
+                    **_motion_entry(sc.ellipse_motion, i),
                 }
                 for i in range(sc.ellipse_center.shape[0])
             ],
@@ -323,6 +397,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                     "start": _floats(sc.rod_start[i]),
                     "end": _floats(sc.rod_end[i]),
                     "sigma": _floats(sc.rod_sigma[i]),
+                    **_motion_entry(sc.rod_motion, i),
                 }
                 for i in range(sc.rod_start.shape[0])
             ],
@@ -337,6 +412,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         "mujoco": settings_dict(sc.mujoco),
         "guidance": guidance_dict(sc.guidance),
     }
+    if sc.compensation != "none":  # written only when set: a fixed scenario's YAML stays as it was
+        out["obstacles"]["compensation"] = sc.compensation
     if sc.model != "paper":
         # only a non-default model is written, so the paper model's scenario.yaml stays as it was
         out["robot"].update(model=sc.model, car=settings_dict(sc.car))
