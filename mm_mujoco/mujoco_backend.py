@@ -177,7 +177,7 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     rec = loop.recording
     states = rec.state[:count].copy()
     times = rec.t[:count].copy()
-    u, lyap, ldot, minima = legs.signals(times, states)
+    u, lyap, ldot, minima, *_ = legs.signals(times, states)
     outcome, message = ending
     steps = loop.steps
     h = scenario.mujoco.timestep

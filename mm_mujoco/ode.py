@@ -5,6 +5,7 @@ The run ends with a recorded outcome, never an exception (the rules: :mod:`mm_mu
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -17,17 +18,29 @@ from .guidance.legs import Legs
 from .outcomes import Ending, Outcome
 from .results import Run
 from .robot_models import model_of
+from .robot_models.moving import MovingLoop
 from .scenario import Scenario
 
 _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.Radau}
 # The solver is stuck when this many steps advance the time by less than this in all: the
 # closed loop at a barrier (a normal step here is 1e-4..1e-1 s; stuck ones are 1e-12..1e-9 s).
 _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
+# Moving obstacles: every accepted step is also checked at these fractions of it (the dense output
+# against the obstacles at those times); a step across a barrier is taken again, at most a quarter
+# as long, down to _MIN_RETRY_S, where the barrier counts as reached.
+_INSIDE_STEP = (0.25, 0.5, 0.75)
+_MIN_RETRY_S = 1e-9
 __all__ = ["propagate", "simulate"]
 
 
-def _solver(scenario: Scenario, t0: float, x0: np.ndarray) -> integrate.OdeSolver:
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray, loop: MovingLoop | None = None,
+            max_step: float = math.inf) -> integrate.OdeSolver:  # fmt: skip
+    """The stiff solver of one leg from (t0, x0); with moving obstacles (``loop``) on their
+    known motion, its steps at most ``max_step`` long."""
     model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
+    if loop is not None:
+        return _SOLVERS[sim.method](loop.rhs, t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
+                                    jac=loop.jacobian, max_step=min(max_step, loop.max_step))  # fmt: skip
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     return _SOLVERS[sim.method](
         lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
@@ -53,9 +66,14 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     ending, steps = None, 0
     last = (0.0, scenario.initial_state.copy())  # the last finite step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
+    loop: MovingLoop | None = None
+    floors = outcomes.barrier_floors(scenario)
     while ending is None:
-        solver = _solver(legs.leg_scenario(), *last)
+        if scenario.moving:
+            loop = MovingLoop(legs.leg_scenario())
+        solver = _solver(legs.leg_scenario(), *last, loop)
         next_leg = False
+        retry_until = -math.inf  # a shortened solver (a step across a moving barrier) runs to here
         while ending is None and not next_leg:
             try:
                 step_message = solver.step()
@@ -66,6 +84,18 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if solver.status == "failed" or not np.all(np.isfinite(x)):
                 ending = Ending(*_broken_step(step_message if solver.status == "failed" else None, last))
                 break
+            if loop is not None:
+                span = t - last[0]
+                if _stepped_over(loop, solver, last[0], t, floors):
+                    if span / 4 < _MIN_RETRY_S:
+                        minima = loop.family_minima(t, x)
+                        ending = outcomes.barrier_reached(scenario, minima, t, span)
+                        break
+                    solver = _solver(legs.leg_scenario(), *last, loop, max_step=span / 4)
+                    retry_until = last[0] + 2 * span
+                    continue
+                if t > retry_until > -math.inf:  # past the crossing: back to the full step
+                    solver, retry_until = _solver(legs.leg_scenario(), t, x.copy(), loop), -math.inf
             last = (t, x.copy())
             recent.append(t)
             if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
@@ -77,7 +107,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                     states.append(dense(next_sample))
                     next_sample = sim.output_dt * (len(times))
             if ending is None:
-                outcome = legs.rules.check(t, x, model.family_minima(avoid_args, x))
+                if loop is None:
+                    outcome = legs.rules.check(t, x, model.family_minima(avoid_args, x))
+                else:
+                    outcome = legs.rules.check(t, x, loop.family_minima(t, x), loop.at(t)[1])
                 ending, next_leg = legs.step_end(x, t, outcome)
             if ending is None and solver.status == "finished":
                 ending = Ending(Outcome.TIMEOUT, "")
@@ -89,14 +122,24 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         states.append(last[1])
     t_arr = np.asarray(times)
     state_arr = np.asarray(states)
-    u, lyap, ldot, minima = legs.signals(t_arr, state_arr)
+    u, lyap, ldot, minima, *moving = legs.signals(t_arr, state_arr)
+    extra = legs.arrays(t_arr)
+    if moving:
+        extra["dLdt_obstacles"] = moving[0]
     outcome, message = ending
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=legs.arrays(t_arr),
+        extra_arrays=extra,
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
     ).described()  # fmt: skip
+
+
+def _stepped_over(loop: MovingLoop, solver: integrate.OdeSolver, t0: float, t1: float, floors: np.ndarray) -> bool:
+    """Whether the step t0 → t1 crossed a barrier inside it: some avoidance function at or below its
+    floor at one of :data:`_INSIDE_STEP` (obstacles where they are then; the end is the rules')."""
+    times = t0 + np.asarray(_INSIDE_STEP) * (t1 - t0)
+    return loop.crossed(times, solver.dense_output()(times), floors)
 
 
 def _broken_step(failure: str | None, last: tuple[float, np.ndarray]) -> tuple[Outcome, str]:

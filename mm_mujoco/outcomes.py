@@ -137,12 +137,13 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
                            f"the solver's steps collapsed to {step:.2g} s")  # fmt: skip
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
+def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
     :func:`barrier_floors` value has reached zero. ``stalled`` here is the instantaneous
-    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``.
+    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``. ``args``: the model's
+    kernel arguments at this time (moving obstacles where they are now); default the scenario's.
     """
     if not np.all(np.isfinite(state)):
         return Outcome.DIVERGED
@@ -157,7 +158,7 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outco
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
         return Outcome.REACHED
     model = model_of(scenario)  # its rule: |G/δ| small (the car: and φ̇, σ̇ at rest)
-    if model.stalled(scenario, model.kernel_args(scenario), state):
+    if model.stalled(scenario, model.kernel_args(scenario) if args is None else args, state):
         return Outcome.STALLED
     return None
 
@@ -175,8 +176,8 @@ class Rules:
         self.dwell = scenario.sim.stall_dwell
         self.stall_since: float | None = None
 
-    def check(self, t: float, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima)
+    def check(self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
+        outcome = classify(self.scenario, state, minima, args)
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

@@ -34,6 +34,7 @@ from matplotlib.path import Path as MplPath
 from .errors import RenderError
 from .guidance.figures import draw_route, mark_switches, switch_times
 from .kinematics import body_centres
+from .report.moving import DISTANCE_FILE, distance_figure, draw_tracks
 from .results import Run
 from .robot_models import model_of
 from .rundir import atomic_file
@@ -223,6 +224,8 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
             written.append(save_figure(build(view), out / name))
         if STEERING_STATES <= set(run.state_names):
             written.append(save_figure(steering_figure(run), out / STEERING_FILE))
+        if run.scenario.moving:
+            written.append(save_figure(distance_figure(run), out / DISTANCE_FILE))
     return written
 
 
@@ -287,6 +290,7 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     ax = fig.add_subplot(_grid(fig, 1, top=0.65, bottom=1.25)[0, 0])
     draw_workspace(ax, sc)
     draw_route(ax, sc)
+    draw_tracks(ax, sc, float(run.t[-1]))
     keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
     keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
     if keep.size:
@@ -397,9 +401,12 @@ def lyapunov_figure(run: Run) -> Figure:
         top.set_yscale("log")
     top.set_ylabel("L [m²]")
     fig.suptitle(f"Fig. 3 — Lyapunov function and its time derivative\n{describe_run(run)}")
-    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt")
+    dldt = run.extra_arrays.get("dLdt_obstacles")
+    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt" if dldt is None else "dL/dt = −Σδν² + ∂L/∂t")
     bottom.axhline(0.0, color="0.3", lw=0.6)
-    _symlog_to_data(bottom, run.Ldot)
+    if dldt is not None:  # moving obstacles: L may rise by ∂L/∂t (docs/moving_obstacles.md)
+        _line(bottom, run.t, dldt, color="purple", label="∂L/∂t (moving obstacles)")
+    _symlog_to_data(bottom, run.Ldot if dldt is None else np.concatenate([run.Ldot, dldt]))
     bottom.set_ylabel("dL/dt [m²/s]")
     bottom.set_xlabel("t [s]")
     switches = switch_times(run.extra_summary)

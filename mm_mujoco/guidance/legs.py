@@ -304,11 +304,12 @@ class Legs:
 
     def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
         """u, L, L̇ and the family minima per sample, each under its own leg's controller
-        (so L is the active leg's: it never rises within a leg and jumps at a switch)."""
+        (so L is the active leg's: it never rises within a leg and jumps at a switch); with moving
+        obstacles also ∂L/∂t, and L̇ includes it."""
         legs = self.leg_of(t)
         if legs.max(initial=0) == 0:
-            return _signals(self.leg_scenario(0), states)
-        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j]))
+            return _signals(self.leg_scenario(0), states, t)
+        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j], t[legs == j]))
                  for j in np.unique(legs)]  # fmt: skip
         out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
         for rows, values in parts:
@@ -355,7 +356,12 @@ def drive_delta(delta: np.ndarray, pull: float) -> np.ndarray:
     return leg
 
 
-def _signals(scenario: Scenario, states: np.ndarray) -> tuple[np.ndarray, ...]:
-    """u, L, L̇, minima at the states under the scenario's own model and target."""
+def _signals(scenario: Scenario, states: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u, L, L̇, minima at the states (sampled at t) under the scenario's own model and target;
+    with moving obstacles (where they are at each t) also ∂L/∂t."""
+    if scenario.moving:
+        from mm_mujoco.robot_models.moving import MovingLoop
+
+        return MovingLoop(scenario).signals(t, states)
     model = model_of(scenario)
     return model.sample_signals(model.kernel_args(scenario), states)

@@ -202,6 +202,42 @@ def _dldt_kernel(
     return 0.5 * (ex * ex + ey * ey) * total
 
 
+@njit(cache=True)
+def obstacle_minima_kernel(
+    times, states, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0,
+    lengths, radii, ell_axes,
+):  # fmt: skip
+    """(min EO, min RO) over every body, obstacle and time: states[:, j] at times[j], the obstacles
+    where they are then (+inf for an empty family). The moving barriers of one solver step."""
+    min_eo = np.inf
+    min_ro = np.inf
+    n3 = lengths.shape[0] + 2
+    for j in range(times.shape[0]):
+        ell_center, ell_rotation, _, _, rod_start, rod_end, _ = _poses_kernel(
+            times[j], kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0
+        )
+        p = body_centres(states[:n3, j].copy(), lengths)
+        for m in range(p.shape[0]):
+            r = radii[m]
+            for l in range(ell_center.shape[0]):
+                c = ell_rotation[l, 0]
+                s = ell_rotation[l, 1]
+                dx = p[m, 0] - ell_center[l, 0]
+                dy = p[m, 1] - ell_center[l, 1]
+                du = (dx * c + dy * s) / (ell_axes[l, 0] + r)
+                dv = (-dx * s + dy * c) / (ell_axes[l, 1] + r)
+                min_eo = min(min_eo, 0.5 * (du * du + dv * dv - 1.0))
+            for k in range(rod_start.shape[0]):
+                sx = rod_end[k, 0] - rod_start[k, 0]
+                sy = rod_end[k, 1] - rod_start[k, 1]
+                lam = ((p[m, 0] - rod_start[k, 0]) * sx + (p[m, 1] - rod_start[k, 1]) * sy) / (sx * sx + sy * sy)
+                lam = min(1.0, max(0.0, lam))
+                ex = p[m, 0] - (rod_start[k, 0] + lam * sx)
+                ey = p[m, 1] - (rod_start[k, 1] + lam * sy)
+                min_ro = min(min_ro, 0.5 * (ex * ex + ey * ey - r * r))
+    return min_eo, min_ro
+
+
 # ---------------------------------------------------------------- Python side
 def poses(table: MotionTable, geometry: tuple, t: float) -> ObstaclePoses:
     """The obstacles at time t; ``geometry`` = (ellipse centres (q, 2), angles (q,), rod starts

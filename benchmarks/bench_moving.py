@@ -1,0 +1,62 @@
+"""Per-simulated-second cost of a run with moving obstacles against the same run with them fixed.
+
+    .venv/bin/python benchmarks/bench_moving.py [--seeds 0 1 2] [--t-max 60] [--backend ode]
+
+Target (moving obstacles): a moving-obstacle run costs no more than 1.5× the static run per simulated
+second. The same Table II layouts (bundled paper_guided.yaml) with and without
+``obstacles.random.moving: {fraction: 0.25, speed: [0.1, 0.3]}``, alternated in one process after a
+warm-up (numba compiled), the wall time of each divided by the simulated time it reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from mm_mujoco import api
+from mm_mujoco.config import bundled_config_path, load_yaml, resolve
+
+MOVING = {"fraction": 0.25, "speed": [0.1, 0.3]}
+
+
+def scenario(seed: int, t_max: float, moving: bool, backend: str):
+    raw = load_yaml(bundled_config_path("paper_guided.yaml"))
+    raw["obstacles"]["random"]["seed"] = seed
+    if moving:
+        raw["obstacles"]["random"]["moving"] = MOVING
+    raw["sim"]["t_max"] = t_max
+    if backend == "mujoco":
+        raw.setdefault("mujoco", {})["platform"] = "ideal"
+    return resolve(raw)
+
+
+def cost(seed: int, t_max: float, moving: bool, backend: str) -> float:
+    """Wall seconds per simulated second of one run."""
+    sc = scenario(seed, t_max, moving, backend)
+    start = time.perf_counter()
+    run = api.simulate(sc, backend=backend)
+    return (time.perf_counter() - start) / max(float(run.t[-1]), 1e-9)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--t-max", type=float, default=60.0)
+    parser.add_argument("--backend", default="ode", choices=["ode", "mujoco"])
+    args = parser.parse_args()
+    cost(0, 1.0, True, args.backend)  # compile
+    cost(0, 1.0, False, args.backend)
+    ratios = []
+    for seed in args.seeds:
+        static = cost(seed, args.t_max, False, args.backend)
+        moving = cost(seed, args.t_max, True, args.backend)
+        ratios.append(moving / static)
+        print(f"seed {seed}: static {static * 1e3:.1f} ms/sim-s, moving {moving * 1e3:.1f} ms/sim-s, "
+              f"ratio {moving / static:.2f}")  # fmt: skip
+    print(f"median ratio moving/static over {len(ratios)} seeds ({args.backend}): {statistics.median(ratios):.2f} "
+          f"(target <= 1.5)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""What a person reads: figures, markdown and HTML pages."""

@@ -1,0 +1,120 @@
+"""A robot model's closed loop among obstacles that move as known functions of time.
+
+The model's kernels are the same compiled functions as for fixed obstacles; only their obstacle
+arrays are replaced by the obstacles' poses at time t (:mod:`mm_mujoco.lbcs.motion`). With
+``obstacles.compensation: cancel`` the controller adds the smallest (g-weighted) change of u that
+takes ∂L/∂t > 0 out of L̇ (docs/moving_obstacles.md):
+
+    Δu = −ν max(∂L/∂t, 0) / (Σ_r g_r ν_r² + ε),   so  Σ g_r ν_r Δu_r = −max(∂L/∂t, 0) Σgν²/(Σgν² + ε).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mm_mujoco.lbcs import motion
+from mm_mujoco.robot_models.registry import model_of
+from mm_mujoco.scenario import Scenario
+
+# [m²/s²] ε of the cancelling term: it acts fully once the g-weighted kinetic energy Σgν² is well
+# above this (|ν| ≳ 0.03), and fades to nothing at rest, where u cannot change L̇ at all.
+CANCEL_EPS = 1e-3
+# The solver's step is limited so that no obstacle moves more than this fraction of the smallest
+# protective radius in one step: the error control of a stiff solver sees only the robot's state.
+STEP_TRAVEL = 0.25
+
+
+@njit(cache=True)
+def cancel_term(nu, g, dldt, eps):
+    """Δu of the cancelling controller (module doc)."""
+    d = max(dldt, 0.0)
+    if d == 0.0:
+        return np.zeros(nu.shape[0])
+    return -d * nu / (np.sum(g * nu * nu) + eps)
+
+
+class MovingLoop:
+    """The closed loop of one leg's scenario with its obstacles at time t."""
+
+    def __init__(self, scenario: Scenario, args: tuple | None = None) -> None:
+        self.scenario = scenario
+        self.model = model_of(scenario)
+        self.args = self.model.kernel_args(scenario) if args is None else args
+        self.slots = motion.obstacle_slots(self.args, scenario.params)
+        self.avoid_args = self.model.avoidance_args(self.args)
+        self.avoid_slots = motion.obstacle_slots(self.avoid_args, scenario.params)
+        self.nu = self.model.nu_slice(scenario.n)
+        self.cancel = scenario.compensation == "cancel"
+        self.geometry = scenario.obstacle_geometry
+        self._cached: tuple[float, motion.ObstaclePoses, tuple, tuple] | None = None
+        speed = motion.peak_speed(scenario)
+        self.max_step = math.inf if speed == 0.0 else STEP_TRAVEL * float(np.min(scenario.radii)) / speed
+
+    def at(self, t: float) -> tuple[motion.ObstaclePoses, tuple]:
+        """The obstacles' poses and the kernel arguments at time t (the last one is kept)."""
+        if self._cached is None or self._cached[0] != t:
+            pose = motion.poses(self.scenario.motion, self.geometry, t)
+            for array in pose:
+                array.setflags(write=False)  # as Scenario's arrays: the same compiled kernels
+            self._cached = (t, pose, motion.posed_args(self.args, self.slots, pose),
+                            motion.posed_args(self.avoid_args, self.avoid_slots, pose))  # fmt: skip
+        return self._cached[1], self._cached[2]
+
+    def dldt(self, t: float, x: np.ndarray) -> float:
+        """∂L/∂t at (t, x): the obstacles' motion at fixed state."""
+        pose, _ = self.at(t)
+        return motion.dldt(self.scenario.params, pose, x)
+
+    def _delta_u(self, t: float, x: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return cancel_term(x[self.nu], g, self.dldt(t, x), CANCEL_EPS)
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """ẋ of the closed loop at (t, x)."""
+        _, args = self.at(t)
+        out = self.model.rhs_kernel(x, *args)
+        if self.cancel:
+            g = self.model.control_kernel(x, *args)[2]
+            out[self.nu] += self._delta_u(t, x, g)
+        return out
+
+    def jacobian(self, t: float, x: np.ndarray) -> np.ndarray:
+        """∂ẋ/∂x of the fixed-obstacle closed loop at the obstacles' poses at t (the solver's
+        Newton matrix; the cancelling term is left out of it)."""
+        return self.model.jacobian_kernel(x, *self.at(t)[1])
+
+    def family_minima(self, t: float, x: np.ndarray) -> np.ndarray:
+        """(5,) minimum of each avoidance family at (t, x)."""
+        self.at(t)
+        return self.model.family_minima(self._cached[3], x)
+
+    def crossed(self, times: np.ndarray, states: np.ndarray, floors: np.ndarray) -> bool:
+        """Whether an obstacle's avoidance function (EO, RO: the barriers that move) is at or below
+        its floor at one of the states (columns of ``states``, at ``times``), each against the
+        obstacles where they are then."""
+        params = self.scenario.params
+        eo, ro = motion.obstacle_minima_kernel(
+            times, states, *self.scenario.motion, *self.geometry, params.lengths, params.radii, params.ell_axes
+        )
+        return bool(eo <= floors[1] or ro <= floors[2])
+
+    def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
+        """u, L, L̇ (the total, ∂L/∂t included), family minima and ∂L/∂t at each sample."""
+        count = states.shape[0]
+        u = np.empty((count, self.model.delta(self.args).shape[0]))
+        lyap, ldot, dldt = np.empty(count), np.empty(count), np.empty(count)
+        minima = np.empty((count, 5))
+        for i in range(count):
+            ti, x = float(t[i]), states[i]
+            _, args = self.at(ti)
+            u[i], _, g, lyap[i], ldot[i] = self.model.control_kernel(x, *args)[:5]
+            dldt[i] = self.dldt(ti, x)
+            if self.cancel:
+                du = self._delta_u(ti, x, g)
+                u[i] += du
+                ldot[i] += float(np.sum(g * x[self.nu] * du))
+            ldot[i] += dldt[i]
+            minima[i] = self.family_minima(ti, x)
+        return u, lyap, ldot, minima, dldt
