@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from mm_mujoco.kinematics import body_centres
+from mm_mujoco.lbcs.kinematics import body_centres
 
 STATIC, REFLECT, PINGPONG, LOOP, CIRCLE = 0, 1, 2, 3, 4
 SPEC_SIZE = 6  # REFLECT: vx, vy, lo_x, lo_y, hi_x, hi_y; PINGPONG/LOOP: speed; CIRCLE: cx, cy, R, ω, φ0

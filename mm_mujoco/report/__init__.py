@@ -1,1 +1,1 @@
-"""What a person reads: figures, markdown and HTML pages."""
+"""What a person reads: figures (matplotlib), markdown and HTML pages."""

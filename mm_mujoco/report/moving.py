@@ -13,9 +13,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
-from mm_mujoco.kinematics import body_centres
+from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.lbcs.motion import scenario_poses
-from mm_mujoco.results import Run
+from mm_mujoco.runs.results import Run
 from mm_mujoco.scenario import Scenario
 
 DISTANCE_FILE = "moving_distance.png"
