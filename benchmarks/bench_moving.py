@@ -15,7 +15,7 @@ import statistics
 import time
 
 from mm_mujoco import api
-from mm_mujoco.config import bundled_config_path, load_yaml, resolve
+from mm_mujoco.config.load import bundled_config_path, load_yaml, resolve
 
 MOVING = {"fraction": 0.25, "speed": [0.1, 0.3]}
 
