@@ -53,7 +53,7 @@ from mm_mujoco.guidance.legs import Legs
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.outcomes import Outcome
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario
+from mm_mujoco.scenario import Scenario, require_fixed_obstacles
 from mm_mujoco.sim.platforms import get_platform
 
 ScenarioSource = str | Path | Mapping[str, Any] | Scenario | None
@@ -111,6 +111,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         platform_object = get_platform(platform, field="platform")
         self.backend, self.platform, self._reward = backend, platform, reward
         self.scenario = resolve_scenario(scenario, seed)
+        require_fixed_obstacles(self.scenario, "the environment")
         self._stepper = stepper.make(self.scenario, platform_object)
         self._model = model_of(self.scenario)
         self._avoid_args = self._model.avoidance_args(self._model.kernel_args(self.scenario))

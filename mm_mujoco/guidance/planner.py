@@ -64,19 +64,31 @@ def cell_centres(workspace: np.ndarray, cell: float) -> tuple[np.ndarray, np.nda
     return (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
 
 
+def _fixed(motions: tuple, count: int) -> list[bool]:
+    """Which of ``count`` obstacles stand still (``motions``: one per obstacle, or empty)."""
+    return [True] * count if not motions else [m is None for m in motions]
+
+
 def obstacle_mask(scenario: Scenario, cell: float) -> np.ndarray:
     """Cells (ny, nx) whose centre lies inside an ellipse or within half a cell diagonal of a rod
-    (so every rod is a 4-connected chain of cells that an 8-connected path cannot slip through)."""
+    (so every rod is a 4-connected chain of cells that an 8-connected path cannot slip through).
+    Only the fixed obstacles: moving ones are left to the controller (docs/moving_obstacles.md)."""
     xs, ys = cell_centres(scenario.workspace, cell)
     px, py = np.meshgrid(xs, ys)
     mask = np.zeros(px.shape, dtype=bool)
-    for c, (a, b), psi in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, strict=True):
+    ell_fixed = _fixed(scenario.ellipse_motion, scenario.ellipse_center.shape[0])
+    rod_fixed = _fixed(scenario.rod_motion, scenario.rod_start.shape[0])
+    for c, (a, b), psi, fixed in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle,
+                                     ell_fixed, strict=True):  # fmt: skip
+        if not fixed:
+            continue
         dx, dy = px - c[0], py - c[1]
         du = dx * math.cos(psi) + dy * math.sin(psi)
         dv = -dx * math.sin(psi) + dy * math.cos(psi)
         mask |= (du / a) ** 2 + (dv / b) ** 2 <= 1.0
-    for s, e in zip(scenario.rod_start, scenario.rod_end, strict=True):
-        mask |= _segment_distance(px, py, s, e) <= cell / math.sqrt(2.0)
+    for s, e, fixed in zip(scenario.rod_start, scenario.rod_end, rod_fixed, strict=True):
+        if fixed:
+            mask |= _segment_distance(px, py, s, e) <= cell / math.sqrt(2.0)
     return mask
 
 

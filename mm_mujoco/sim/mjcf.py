@@ -40,7 +40,7 @@ from dm_control import mjcf
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario
+from mm_mujoco.scenario import Scenario, require_fixed_obstacles
 from mm_mujoco.sim import names
 from mm_mujoco.sim.mjcf_parts import (
     ARMATURE,
@@ -351,8 +351,10 @@ def build_model(scenario: Scenario, platform: Platform | str | None = None, disc
             present but hidden (group :data:`DISC_GROUP`).
 
     Raises:
-        ConfigError: unknown platform, or mujoco settings that leave no room for the chassis.
+        ConfigError: unknown platform, or mujoco settings that leave no room for the chassis, or
+            moving obstacles (not modelled in MuJoCo yet: its backend, videos, viewer, environment).
     """
+    require_fixed_obstacles(scenario, "MuJoCo (its backend, videos, viewer and environment)")
     return _Builder(scenario, resolve_platform(scenario, platform), discs).build()
 
 

@@ -116,3 +116,26 @@ def test_a_step_across_a_moving_obstacle_is_caught_inside_it():
     ends = np.array([0.0, 2.8])  # the rod at y = 10 and y = -1.2 (reflected: 1.2), platform at y = 4.5
     assert not loop.crossed(ends, np.column_stack([x, x]), floors)
     assert loop.crossed(np.array([0.25, 1.4, 2.1]) * 1.0, np.column_stack([x, x, x]), floors)
+
+
+def test_the_route_is_planned_on_the_fixed_obstacles_only():
+    from mm_mujoco.guidance.planner import obstacle_mask
+
+    wall = {"center": [25.0, 25.0], "axes": [3.0, 3.0], "angle": 0.0}
+    fixed = mm.load_scenario({"obstacles": {"ellipses": [wall]}})
+    moving = mm.load_scenario({"obstacles": {"ellipses": [dict(wall, motion={"type": "linear", "velocity": [0.1, 0]})]}})
+    assert obstacle_mask(fixed, 0.5).any()
+    assert not obstacle_mask(moving, 0.5).any()
+
+
+def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
+    from mm_mujoco.envs.env import MobileManipulatorEnv
+    from mm_mujoco.errors import ConfigError
+    from mm_mujoco.sim.mjcf import build_model
+
+    rod = {"start": [30, 30], "end": [32, 30], "motion": {"type": "linear", "velocity": [0.0, 0.2]}}
+    sc = mm.load_scenario({"obstacles": {"rods": [rod]}})
+    with pytest.raises(ConfigError, match="moving obstacles run in the ODE backend.*MuJoCo"):
+        build_model(sc)
+    with pytest.raises(ConfigError, match="the environment does not model them"):
+        MobileManipulatorEnv(sc, backend="ode")
