@@ -170,6 +170,9 @@ class GuidanceSettings:
     patience: float = 0.0  # [s] an intermediate leg with no progress this long counts as stalled; 0: off
     pull: float = 1.0  # an intermediate leg's drive δ (of v0) is divided by up to this; 1: the paper's δ
     on_stall: str = "skip"  # skip | stop | detour
+    # [s] with moving obstacles: replan the rest of the route from the current state every this
+    # long, around the obstacles where they are then; 0: plan once, on the fixed obstacles
+    replan: float = 0.0
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)
 
@@ -365,6 +368,8 @@ def guidance_dict(guidance: GuidanceSettings) -> dict[str, Any]:
     """``guidance:`` as written to the resolved YAML (the route as a list of [x, y])."""
     out = settings_dict(guidance)
     out.pop("planning_time_s")
+    if guidance.replan == 0.0:  # written only when set: a fixed scenario's YAML stays as it was
+        out.pop("replan")
     out["waypoints"] = _floats(guidance.waypoints)
     return out
 

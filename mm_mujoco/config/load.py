@@ -91,6 +91,7 @@ _TEMPLATES: dict[str, Any] = {
                   "random": {**RANDOM_DEFAULTS, "moving": {"fraction": None, "speed": None}}},  # fmt: skip
     "source": {"random_seed": None},
     "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
+    "guidance": {"replan": 0.0},  # moving obstacles only (written when set)
 }
 
 
@@ -655,6 +656,11 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     waypoints = _waypoints([] if block["waypoints"] is None else block["waypoints"], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
     more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    more["replan"] = _non_negative(block.get("replan", 0.0), "guidance.replan")
+    if more["replan"] and not scenario.moving:
+        raise ConfigError("guidance.replan: only with moving obstacles (a fixed layout's route does not change)")
+    if more["replan"] and mode == "none":
+        raise ConfigError("guidance.replan: only with guidance.mode: route")
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")

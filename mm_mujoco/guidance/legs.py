@@ -29,7 +29,14 @@ import numpy as np
 
 from mm_mujoco import outcomes
 from mm_mujoco.guidance import get_mode
-from mm_mujoco.guidance.planner import Clearance, clearance, min_clearance_along, polyline_length
+from mm_mujoco.guidance.planner import (
+    Clearance,
+    NoRouteError,
+    clearance,
+    min_clearance_along,
+    plan_route,
+    polyline_length,
+)
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.outcomes import Ending, Outcome
 from mm_mujoco.robot_models import model_of
@@ -59,6 +66,7 @@ class Legs:
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
+    replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -297,6 +305,29 @@ class Legs:
         return Ending(Outcome.STALLED, f"no progress in leg {self.active + 1} of {len(self.targets)} for "
                       f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s"), False  # fmt: skip
 
+    def replan(self, t: float, state: np.ndarray, pose: Any) -> bool:
+        """With ``guidance.replan`` T > 0: every T s, plan the rest of the route from the
+        end-effector around every obstacle where ``pose`` (lbcs.motion.ObstaclePoses at t) has it,
+        and hand over to its first waypoint (a new leg). True if it did; no route found: keep it."""
+        every = self.scenario.guidance.replan
+        if every <= 0.0 or self.is_final or t < every * (len(self.replans) + 1):
+            return False
+        self.replans.append(float(t))
+        snapshot = dataclasses.replace(
+            self.scenario, initial_state=state, ellipse_center=pose.ell_center, rod_start=pose.rod_start,
+            rod_end=pose.rod_end, ellipse_angle=np.arctan2(pose.ell_rotation[:, 1], pose.ell_rotation[:, 0]),
+            ellipse_motion=(), rod_motion=(),
+        )  # fmt: skip
+        try:
+            route = plan_route(snapshot, self.scenario.guidance)
+        except NoRouteError:
+            return False
+        j = self.active
+        self.targets = np.vstack([self.targets[: j + 1], route.waypoints])
+        self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+        self.advance(t, state)
+        return True
+
     def leg_of(self, t: np.ndarray) -> np.ndarray:
         """The leg active at each sample time: a sample at a switch time still belongs to the
         leg that ended there (its u was computed for that leg's target)."""
@@ -341,6 +372,7 @@ class Legs:
             "leg_pulls": [float(p) for p in self.pulls],
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
+            **({"replan_times": list(self.replans)} if guidance.replan else {}),
         }
 
 

@@ -201,6 +201,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if ending is None:
                 outcome = legs.rules.check(t, x, leg.minima, None if loop is None else loop.at(t)[1])
                 ending, next_leg = legs.step_end(x, t, outcome)
+                if ending is None and not next_leg and loop is not None:
+                    next_leg = legs.replan(t, x, loop.at(t)[0])
             if ending is None and leg.finished:
                 ending = Ending(Outcome.TIMEOUT, "")
             if progress is not None:

@@ -139,3 +139,20 @@ def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
         build_model(sc)
     with pytest.raises(ConfigError, match="the environment does not model them"):
         MobileManipulatorEnv(sc, backend="ode")
+
+
+def test_replanning_hands_over_to_a_route_around_the_obstacles_where_they_are():
+    from mm_mujoco.config.load import bundled_config_path, load_yaml
+    from mm_mujoco.ode.backend import simulate
+
+    raw = load_yaml(bundled_config_path("moving_obstacles.yaml"))
+    raw["guidance"]["replan"] = 4.0
+    raw["sim"]["t_max"] = 9.0
+    run = simulate(mm.load_scenario(raw))
+    replans = run.extra_summary["replan_times"]
+    assert [round(t) for t in replans] == [4, 8]  # every 4 s (the first step end past each)
+    assert all(any(abs(s - t) < 1e-12 for s in run.extra_summary["switch_times"]) for t in replans)
+    from mm_mujoco.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="guidance.replan: only with moving"):
+        mm.load_scenario({"guidance": {"mode": "route", "replan": 5.0}})
