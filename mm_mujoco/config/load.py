@@ -20,7 +20,13 @@ import numpy as np
 import yaml
 
 from mm_mujoco.config import yaml_io
-from mm_mujoco.config.bounds import MAX_OBSTACLE_RATE, MAX_OBSTACLE_SPEED, MAX_PATH_WAYPOINTS, integer, is_number
+from mm_mujoco.config.bounds import (
+    MAX_OBSTACLE_RATE,
+    MAX_OBSTACLE_SPEED,
+    MAX_PATH_WAYPOINTS,
+    integer,
+    is_number,
+)
 from mm_mujoco.config.random_layout import DEFAULTS as RANDOM_DEFAULTS
 from mm_mujoco.errors import ConfigError, PlacementError, UnknownKeyError
 from mm_mujoco.lbcs.potentials import FAMILIES, body_name

@@ -230,7 +230,9 @@ def obstacle_minima_kernel(
             for k in range(rod_start.shape[0]):
                 sx = rod_end[k, 0] - rod_start[k, 0]
                 sy = rod_end[k, 1] - rod_start[k, 1]
-                lam = ((p[m, 0] - rod_start[k, 0]) * sx + (p[m, 1] - rod_start[k, 1]) * sy) / (sx * sx + sy * sy)
+                lam = ((p[m, 0] - rod_start[k, 0]) * sx + (p[m, 1] - rod_start[k, 1]) * sy) / (
+                    sx * sx + sy * sy
+                )
                 lam = min(1.0, max(0.0, lam))
                 ex = p[m, 0] - (rod_start[k, 0] + lam * sx)
                 ey = p[m, 1] - (rod_start[k, 1] + lam * sy)

@@ -39,7 +39,9 @@ def draw_tracks(ax: Axes, scenario: Scenario, t_end: float) -> None:
     poses = [scenario_poses(scenario, t) for t in times]
     for j, i in enumerate(ell):
         track = np.array([p.ell_center[i] for p in poses])
-        ax.plot(*track.T, ":", color="purple", lw=1.0, zorder=3, label="moving obstacle track" if j == 0 else None)
+        ax.plot(
+            *track.T, ":", color="purple", lw=1.0, zorder=3, label="moving obstacle track" if j == 0 else None
+        )
         last = poses[-1]
         angle = math.degrees(math.atan2(last.ell_rotation[i, 1], last.ell_rotation[i, 0]))
         a, b = scenario.ellipse_axes[i]
@@ -47,8 +49,16 @@ def draw_tracks(ax: Axes, scenario: Scenario, t_end: float) -> None:
                              ls="--", lw=0.8, zorder=3, label="moving obstacle at the end" if j == 0 else None))  # fmt: skip
     for j, k in enumerate(rod):
         mid = np.array([0.5 * (p.rod_start[k] + p.rod_end[k]) for p in poses])
-        ax.plot(*mid.T, ":", color="purple", lw=1.0, zorder=3, label=None if ell or j else "moving obstacle track")
-        ax.plot(*np.array([poses[-1].rod_start[k], poses[-1].rod_end[k]]).T, "--", color="purple", lw=1.4, zorder=3)
+        ax.plot(
+            *mid.T, ":", color="purple", lw=1.0, zorder=3, label=None if ell or j else "moving obstacle track"
+        )
+        ax.plot(
+            *np.array([poses[-1].rod_start[k], poses[-1].rod_end[k]]).T,
+            "--",
+            color="purple",
+            lw=1.4,
+            zorder=3,
+        )
 
 
 def _ellipse_distance(points: np.ndarray, center, rotation, axes) -> np.ndarray:

@@ -96,7 +96,13 @@ class MovingLoop:
         obstacles where they are then."""
         params = self.scenario.params
         eo, ro = motion.obstacle_minima_kernel(
-            times, states, *self.scenario.motion, *self.geometry, params.lengths, params.radii, params.ell_axes
+            times,
+            states,
+            *self.scenario.motion,
+            *self.geometry,
+            params.lengths,
+            params.radii,
+            params.ell_axes,
         )
         return bool(eo <= floors[1] or ro <= floors[2])
 

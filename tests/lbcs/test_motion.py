@@ -23,7 +23,13 @@ def _scenario(ellipse_motion=None, rod_motion=None, **obstacles):
 def test_linear_reflects_at_the_walls_by_its_bounding_box():
     # ellipse A = 2 along x: its centre turns at x = 50 − 2 = 48; 20 + 1·t reaches 48 at t = 28
     sc = _scenario({"type": "linear", "velocity": [1.0, 0.0]})
-    for t, x, vx in ((10.0, 30.0, 1.0), (28.0, 48.0, 1.0), (30.0, 46.0, -1.0), (72.0, 4.0, -1.0), (80.0, 8.0, 1.0)):
+    for t, x, vx in (
+        (10.0, 30.0, 1.0),
+        (28.0, 48.0, 1.0),
+        (30.0, 46.0, -1.0),
+        (72.0, 4.0, -1.0),
+        (80.0, 8.0, 1.0),
+    ):
         pose = scenario_poses(sc, t)
         assert pose.ell_center[0] == pytest.approx([x, 20.0], abs=1e-12)
         assert pose.ell_velocity[0] == pytest.approx([vx, 0.0], abs=1e-12)
@@ -52,8 +58,12 @@ def test_circle_closed_form():
     for t in (0.0, 1.3, 7.0, 40.0):
         pose = scenario_poses(sc, t)
         phase = 0.25 * t
-        assert pose.ell_center[0] == pytest.approx([17 + 3 * math.cos(phase), 20 + 3 * math.sin(phase)], abs=1e-12)
-        assert pose.ell_velocity[0] == pytest.approx([-0.75 * math.sin(phase), 0.75 * math.cos(phase)], abs=1e-12)
+        assert pose.ell_center[0] == pytest.approx(
+            [17 + 3 * math.cos(phase), 20 + 3 * math.sin(phase)], abs=1e-12
+        )
+        assert pose.ell_velocity[0] == pytest.approx(
+            [-0.75 * math.sin(phase), 0.75 * math.cos(phase)], abs=1e-12
+        )
 
 
 @pytest.mark.parametrize("loop", [True, False])
@@ -132,7 +142,10 @@ def test_random_moving_is_reproducible_and_keeps_the_layout():
         ({"type": "path", "waypoints": [], "speed": 1}, "motion.waypoints: expected 1..1000 points"),
         ({"type": "path", "waypoints": [[20, 20]], "speed": 1}, "motion.waypoints: edge 0 has zero length"),
         ({"type": "path", "waypoints": [[21, 20]], "speed": -1}, "motion.speed: must be >= 0"),
-        ({"type": "path", "waypoints": [[21, 20]], "speed": 1, "loop": "yes"}, "motion.loop: expected true or false"),
+        (
+            {"type": "path", "waypoints": [[21, 20]], "speed": 1, "loop": "yes"},
+            "motion.loop: expected true or false",
+        ),
         ({"type": "linear", "velocity": [1, "x"]}, "motion.velocity[1]: expected a number"),
         ([1, 2], "obstacles.ellipses[0].motion: expected a mapping"),
     ],

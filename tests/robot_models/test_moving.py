@@ -3,13 +3,11 @@ L̇ = −Σ δ_r ν_r² + ∂L/∂t along the closed-loop vector field (the canc
 
 import numpy as np
 import pytest
+from helpers import chain_config, random_legal_states
 
 import mm_mujoco as mm
-from mm_mujoco.lbcs import potentials
-from mm_mujoco.lbcs import motion
+from mm_mujoco.lbcs import motion, potentials
 from mm_mujoco.robot_models.moving import CANCEL_EPS, MovingLoop
-
-from helpers import chain_config, random_legal_states
 
 MOTIONS = {
     "linear": {"type": "linear", "velocity": [0.3, -0.2]},
@@ -22,7 +20,9 @@ MOTIONS = {
 def _scenario(kind, compensation="none"):
     ellipses = [{"center": [20.0, 20.0], "axes": [2.5, 1.0], "angle": 0.3, "motion": MOTIONS[kind]},
                 {"center": [12.0, 30.0], "axes": [1.0, 2.0], "angle": 1.0}]  # fmt: skip
-    rods = [{"start": [30.0, 12.0], "end": [33.0, 14.0], "motion": {"type": "linear", "velocity": [-0.4, 0.1]}}]
+    rods = [
+        {"start": [30.0, 12.0], "end": [33.0, 14.0], "motion": {"type": "linear", "velocity": [-0.4, 0.1]}}
+    ]
     return mm.load_scenario({"obstacles": {"ellipses": ellipses, "rods": rods, "compensation": compensation}})
 
 
@@ -123,7 +123,9 @@ def test_the_route_is_planned_on_the_fixed_obstacles_only():
 
     wall = {"center": [25.0, 25.0], "axes": [3.0, 3.0], "angle": 0.0}
     fixed = mm.load_scenario({"obstacles": {"ellipses": [wall]}})
-    moving = mm.load_scenario({"obstacles": {"ellipses": [dict(wall, motion={"type": "linear", "velocity": [0.1, 0]})]}})
+    moving = mm.load_scenario(
+        {"obstacles": {"ellipses": [dict(wall, motion={"type": "linear", "velocity": [0.1, 0]})]}}
+    )
     assert obstacle_mask(fixed, 0.5).any()
     assert not obstacle_mask(moving, 0.5).any()
 
