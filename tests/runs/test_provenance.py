@@ -55,9 +55,17 @@ def test_library_code_does_not_print():
     """Library modules log (``logging``); only the CLI writes to the terminal."""
     offenders = []
     for path in sorted((ROOT / "mm_mujoco").rglob("*.py")):
-        if path.name in ("cli.py", "__main__.py"):
+        if "cli" in path.relative_to(ROOT / "mm_mujoco").parts or path.name == "__main__.py":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print":
                 offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert not offenders, offenders
+
+
+def test_the_machine_fingerprint_names_cpu_and_libraries():
+    from mm_mujoco.runs.provenance import machine_fingerprint
+
+    fingerprint = machine_fingerprint()
+    assert {"cpu", "cpu_flags_sha256", "machine", "python", *DEPENDENCIES} <= set(fingerprint)
+    assert fingerprint["numpy"] == metadata.version("numpy") and len(fingerprint["cpu_flags_sha256"]) == 16
