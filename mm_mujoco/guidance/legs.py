@@ -351,7 +351,8 @@ class Legs:
     def warm_up(self) -> None:
         """Compute :meth:`signals` once at the initial state, so that its numba kernels are
         compiled (or loaded from the cache) before a run's clock starts on the simulation."""
-        _signals(self.leg_scenario(0), np.array(self.scenario.initial_state)[None])  # writable, as a run's
+        states = np.array(self.scenario.initial_state)[None]  # writable, as a run's
+        _signals(self.leg_scenario(0), states, np.zeros(1))
 
     def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
