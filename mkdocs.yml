@@ -54,6 +54,7 @@ nav:
       - How a run ends: outcomes.md
       - Videos: videos.md
       - Route guidance: guidance.md
+      - Moving obstacles: moving_obstacles.md
       - The car model: car-model.md
       - Physics fidelity: fidelity.md
       - Batches: batches.md

@@ -28,6 +28,10 @@ model. It can end as ``reached``, ``stalled``, ``timeout``, that ``constraint_vi
 ``diverged`` (a solver failure, a non-finite state, or steps that collapsed away from every
 barrier). ``collision`` (a contact, or a W/EO/RO function at 0 between the sampled controls) and
 an S/U function ≤ 0 as a physical event are the MuJoCo backend's.
+
+With moving obstacles L may rise (L̇ = −Σδ_r ν_r² + ∂L/∂t, docs/moving_obstacles.md), so the ideal
+model itself can reach a barrier: there the ODE ends by the family reached, ``collision`` for W,
+EO, RO and ``constraint_violation`` for S, U.
 """
 
 from __future__ import annotations
@@ -101,6 +105,7 @@ BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 i
 # that moves the end by ~2e-5 (paper seeds 1, 7) and this onset by 0 samples (with 1e-3 here: by 4 and 2).
 REST_DISTANCE = 1e-2
 OUTSIDE = "the solver could not stay inside the barrier"  # the ODE's numerical constraint_violation
+MOVING_NOTE = "(L may rise by ∂L/∂t: docs/moving_obstacles.md)"
 
 
 class Ending(NamedTuple):
@@ -158,9 +163,17 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
     f = int(np.argmin(relative))
     if relative[f] > BARRIER_NEAR:
         return Ending(Outcome.DIVERGED, f"the solver's steps collapsed to {step:.2g} s at t = {t:.6g} s")
+    if scenario.moving:  # L may rise: the barrier is reached in the model itself
+        return Ending(_family_outcome(f), f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at "
+                      f"t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the solver's steps collapsed "
+                      f"to {step:.2g} s)")  # fmt: skip
     return Ending(Outcome.CONSTRAINT_VIOLATION,
                   f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: {OUTSIDE} "
                   f"(its steps collapsed to {step:.2g} s)")  # fmt: skip
+
+
+def _family_outcome(f: int) -> Outcome:
+    return Outcome.COLLISION if f in COLLISION_FAMILIES else Outcome.CONSTRAINT_VIOLATION
 
 
 def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: float) -> Ending:
@@ -168,19 +181,24 @@ def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: floa
     ``minima`` are the (5,) family minima where the last one ended. ``constraint_violation``
     whatever the family (module doc); the run ends at the last state inside."""
     fam = [FAMILIES[i] for i in range(5) if minima[i] <= barrier_floors(scenario)[i]]
+    if scenario.moving:  # L may rise: the barrier is reached in the model itself
+        first = next(i for i in range(5) if minima[i] <= barrier_floors(scenario)[i])
+        return Ending(_family_outcome(first), f"avoidance function(s) {', '.join(fam)} ≤ 0 within {step:.2g} s "
+                      f"of t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the last state inside is recorded)")  # fmt: skip
     return Ending(Outcome.CONSTRAINT_VIOLATION,
                   f"{OUTSIDE}: a step of {step:.2g} s from t = {t:.6g} s took avoidance function(s) "
                   f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)")  # fmt: skip
 
 
 def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
-             floors: np.ndarray | None = None) -> Outcome | None:  # fmt: skip
+             floors: np.ndarray | None = None, args: tuple | None = None) -> Outcome | None:  # fmt: skip
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
     :func:`barrier_floors` value has reached zero (``floors``: those values, if the caller holds
     them). ``stalled`` here is the instantaneous condition; :class:`Rules` requires it to hold for
-    ``sim.stall_dwell``.
+    ``sim.stall_dwell``. ``args``: the model's kernel arguments at this time (moving obstacles
+    where they are now); default the scenario's.
     """
     if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
         return Outcome.DIVERGED
@@ -192,7 +210,7 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
         return Outcome.REACHED
     model = model_of(scenario)  # its rule: |G/δ| small (the car: and φ̇, σ̇ at rest)
-    if model.stalled(scenario, model.kernel_args(scenario), state):
+    if model.stalled(scenario, model.kernel_args(scenario) if args is None else args, state):
         return Outcome.STALLED
     return None
 
@@ -214,8 +232,8 @@ class Rules:
         self.stall_since: float | None = None
         self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
 
-    def check(self, t: float, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima, self.floors)
+    def check(self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
+        outcome = classify(self.scenario, state, minima, self.floors, args)
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

@@ -72,6 +72,7 @@ class Legs:
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
     _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it
+    replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -373,6 +374,29 @@ class Legs:
         return Ending(Outcome.STALLED, f"no progress in leg {self.active + 1} of {len(self.targets)} for "
                       f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s"), False  # fmt: skip
 
+    def replan(self, t: float, state: np.ndarray, pose: Any) -> bool:
+        """With ``guidance.replan`` T > 0: every T s, plan the rest of the route from the
+        end-effector around every obstacle where ``pose`` (lbcs.motion.ObstaclePoses at t) has it,
+        and hand over to its first waypoint (a new leg). True if it did; no route found: keep it."""
+        every = self.scenario.guidance.replan
+        if every <= 0.0 or self.is_final or t < every * (len(self.replans) + 1):
+            return False
+        self.replans.append(float(t))
+        snapshot = dataclasses.replace(
+            self.scenario, initial_state=state, ellipse_center=pose.ell_center, rod_start=pose.rod_start,
+            rod_end=pose.rod_end, ellipse_angle=np.arctan2(pose.ell_rotation[:, 1], pose.ell_rotation[:, 0]),
+            ellipse_motion=(), rod_motion=(),
+        )  # fmt: skip
+        try:
+            route = plan_route(snapshot, self.scenario.guidance)
+        except NoRouteError:
+            return False
+        j = self.active
+        self.targets = np.vstack([self.targets[: j + 1], route.waypoints])
+        self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+        self.advance(t, state)
+        return True
+
     def leg_of(self, t: np.ndarray) -> np.ndarray:
         """The leg active at each sample time: a sample at a switch time still belongs to the
         leg that ended there (its u was computed for that leg's target)."""
@@ -380,11 +404,12 @@ class Legs:
 
     def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
         """u, L, L̇ and the family minima per sample, each under its own leg's controller
-        (so L is the active leg's: it never rises within a leg and jumps at a switch)."""
+        (so L is the active leg's: it never rises within a leg and jumps at a switch); with moving
+        obstacles also ∂L/∂t, and L̇ includes it."""
         legs = self.leg_of(t)
         if legs.max(initial=0) == 0:
-            return _signals(self.leg_scenario(0), states)
-        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j]))
+            return _signals(self.leg_scenario(0), states, t)
+        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j], t[legs == j]))
                  for j in np.unique(legs)]  # fmt: skip
         out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
         for rows, values in parts:
@@ -395,7 +420,8 @@ class Legs:
     def warm_up(self) -> None:
         """Compute :meth:`signals` once at the initial state, so that its numba kernels are
         compiled (or loaded from the cache) before a run's clock starts on the simulation."""
-        _signals(self.leg_scenario(0), np.array(self.scenario.initial_state)[None])  # writable, as a run's
+        states = np.array(self.scenario.initial_state)[None]  # writable, as a run's
+        _signals(self.leg_scenario(0), states, np.zeros(1))
 
     def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
@@ -422,6 +448,7 @@ class Legs:
             **({"final_recoveries": list(self.final_recoveries)} if guidance.final_patience > 0 else {}),
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
+            **({"replan_times": list(self.replans)} if guidance.replan else {}),
         }
 
 
@@ -437,7 +464,12 @@ def drive_delta(delta: np.ndarray, pull: float) -> np.ndarray:
     return leg
 
 
-def _signals(scenario: Scenario, states: np.ndarray) -> tuple[np.ndarray, ...]:
-    """u, L, L̇, minima at the states under the scenario's own model and target."""
+def _signals(scenario: Scenario, states: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u, L, L̇, minima at the states (sampled at t) under the scenario's own model and target;
+    with moving obstacles (where they are at each t) also ∂L/∂t."""
+    if scenario.moving:
+        from mm_mujoco.robot_models.moving import MovingLoop
+
+        return MovingLoop(scenario).signals(t, states)
     model = model_of(scenario)
     return model.sample_signals(model.kernel_args(scenario), states)

@@ -7,6 +7,11 @@ it, has an avoidance function at zero is rejected and retried with a smaller max
 avoidance function reaches 0; a solver that cannot stay inside all the same ends the run as
 ``constraint_violation`` and says so (:func:`mm_mujoco.outcomes.barrier_crossed`), never as
 ``collision``.
+
+With moving obstacles (:mod:`mm_mujoco.robot_models.moving`) the right-hand side takes them where
+they are at t, steps are at most as long as lets an obstacle travel a quarter of the smallest
+protective radius, and a step is also checked at :data:`_INSIDE_STEP` of it against the
+obstacles then; L may rise (∂L/∂t), so a barrier reached is an event of the model there.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from mm_mujoco import outcomes
 from mm_mujoco.guidance.legs import Legs
 from mm_mujoco.outcomes import Ending, Outcome
 from mm_mujoco.robot_models import model_of
+from mm_mujoco.robot_models.moving import MovingLoop
 from mm_mujoco.runs.results import Run
 from mm_mujoco.scenario import Scenario
 
@@ -33,11 +39,18 @@ _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
 # (until the time has passed the rejected step's end); one shorter than _MIN_STEP_S (the stuck
 # steps' scale) that still leaves it is where the solver could not stay inside the barrier.
 _RETRY_SHRINK, _MIN_STEP_S = 0.25, 1e-12
+# Moving obstacles: a step is also checked at these fractions of it (the dense output against the
+# obstacles at those times): an obstacle can cross a body inside a step whose ends are clear.
+_INSIDE_STEP = (0.25, 0.5, 0.75)
 __all__ = ["propagate", "simulate"]
 
 
-def _solver(scenario: Scenario, t0: float, x0: np.ndarray, max_step: float = np.inf) -> integrate.OdeSolver:
+def _solver(scenario: Scenario, t0: float, x0: np.ndarray, max_step: float = np.inf,
+            loop: MovingLoop | None = None) -> integrate.OdeSolver:  # fmt: skip
     model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
+    if loop is not None:  # moving obstacles: their known motion in the right-hand side
+        return _SOLVERS[sim.method](loop.rhs, t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
+                                    jac=loop.jacobian, max_step=min(max_step, loop.max_step))  # fmt: skip
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     return _SOLVERS[sim.method](
         lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
@@ -57,13 +70,14 @@ class _LegSolver:
     """
 
     def __init__(self, leg: Scenario, t0: float, x0: np.ndarray,
-                 family_minima: Callable[[np.ndarray], np.ndarray]) -> None:  # fmt: skip
-        self.leg, self.family_minima = leg, family_minima
+                 family_minima: Callable[[float, np.ndarray], np.ndarray],
+                 loop: MovingLoop | None = None) -> None:  # fmt: skip
+        self.leg, self.family_minima, self.loop = leg, family_minima, loop
         self.floors = outcomes.barrier_floors(leg)
         self.t, self.x = t0, x0
-        self.minima = family_minima(x0)
+        self.minima = family_minima(t0, x0)
         self.samples: list[tuple[float, np.ndarray]] = []
-        self.solver = _solver(leg, t0, x0)
+        self.solver = _solver(leg, t0, x0, loop=loop)
         self.capped_until: float | None = None  # a capped solver runs until t passes this
         self.spent_nfev = 0  # the evaluations of the solvers replaced
 
@@ -77,11 +91,23 @@ class _LegSolver:
 
     def _restart(self, max_step: float = np.inf) -> None:
         self.spent_nfev += int(getattr(self.solver, "nfev", 0))
-        self.solver = _solver(self.leg, self.t, self.x, max_step)
+        self.solver = _solver(self.leg, self.t, self.x, max_step, self.loop)
 
-    def _minima(self, x: np.ndarray) -> np.ndarray:
-        """The (5,) family minima at ``x`` (NaN for a non-finite state)."""
-        return self.family_minima(x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+    def _minima(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The (5,) family minima at (t, x) (NaN for a non-finite state)."""
+        return self.family_minima(t, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+
+    def _inside_step(self, solver: integrate.OdeSolver, t: float) -> np.ndarray | None:
+        """Moving obstacles: the family minima at the first of :data:`_INSIDE_STEP` of the step
+        self.t → t where a moving barrier is crossed, or None (fixed obstacles: None)."""
+        if self.loop is None:
+            return None
+        times = self.t + np.asarray(_INSIDE_STEP) * (t - self.t)
+        states = solver.dense_output()(times)
+        if not self.loop.crossed(times, states, self.floors):
+            return None
+        return next((m for m in (self._minima(float(tk), states[:, j]) for j, tk in enumerate(times))
+                     if not self._inside(m)), None)  # fmt: skip
 
     def _inside(self, minima: np.ndarray) -> bool:
         """Every family above its zero floor (:func:`mm_mujoco.outcomes.barrier_floors`)."""
@@ -101,12 +127,14 @@ class _LegSolver:
             if solver.status == "failed":
                 return outcomes.solver_failure(self.t, failure or "")
             t, x = solver.t, solver.y
-            minima = self._minima(x)
+            minima = self._minima(t, x)
             times = sample_times(t) if self._inside(minima) else []
             dense = solver.dense_output() if times else None
             samples = [(tk, dense(tk)) for tk in times] if dense is not None else []
-            ends = (minima, *(self._minima(xk) for _, xk in samples))
+            ends = (minima, *(self._minima(tk, xk) for tk, xk in samples))
             left = next((m for m in ends if not self._inside(m)), None)
+            if left is None:
+                left = self._inside_step(solver, t)
             if left is None:
                 self.t, self.x, self.minima, self.samples = t, x.copy(), minima, samples
                 if self.capped_until is not None and t >= self.capped_until and not self.finished:
@@ -140,7 +168,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     legs = Legs.of(scenario)
     model = model_of(scenario)
     avoid_args = model.avoidance_args(model.kernel_args(scenario))  # the same for every leg
-    family_minima = lambda x: model.family_minima(avoid_args, x)  # noqa: E731
+    family_minima = lambda t, x: model.family_minima(avoid_args, x)  # noqa: E731
     _warm_up(model, scenario, legs, avoid_args)
     startup = time.perf_counter() - start_wall
     times = [0.0]
@@ -157,7 +185,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     last = (0.0, scenario.initial_state.copy())  # the last accepted step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
     while ending is None:
-        leg = _LegSolver(legs.leg_scenario(), *last, family_minima)
+        loop = MovingLoop(legs.leg_scenario()) if scenario.moving else None
+        leg = _LegSolver(legs.leg_scenario(), *last, family_minima if loop is None else loop.family_minima, loop)
         next_leg = False
         while ending is None and not next_leg:
             ending = leg.step(sample_times)
@@ -172,8 +201,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 times.append(tk)
                 states.append(xk)
             if ending is None:
-                outcome = legs.rules.check(t, x, leg.minima)
+                outcome = legs.rules.check(t, x, leg.minima, None if loop is None else loop.at(t)[1])
                 ending, next_leg = legs.step_end(x, t, outcome)
+                if ending is None and not next_leg and loop is not None:
+                    next_leg = legs.replan(t, x, loop.at(t)[0])
             if ending is None and leg.finished:
                 ending = Ending(Outcome.TIMEOUT, "")
             if progress is not None:
@@ -184,12 +215,15 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         states.append(last[1])
     t_arr = np.asarray(times)
     state_arr = np.asarray(states)
-    u, lyap, ldot, minima = legs.signals(t_arr, state_arr)
+    u, lyap, ldot, minima, *moving = legs.signals(t_arr, state_arr)
+    extra = legs.arrays(t_arr)
+    if moving:  # ∂L/∂t of the obstacles' motion (docs/moving_obstacles.md)
+        extra["dLdt_obstacles"] = moving[0]
     outcome, message = ending
     return Run(
         scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
         Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
-        extra_arrays=legs.arrays(t_arr),
+        extra_arrays=extra,
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
         startup_wall_s=startup,
     ).described()  # fmt: skip
