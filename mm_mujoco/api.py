@@ -10,7 +10,7 @@ from mm_mujoco.config.load import save_scenario
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.registry import Registry
 from mm_mujoco.runs.progress import Progress, run_outcome
-from mm_mujoco.runs.results import Recording, Run, write_run
+from mm_mujoco.runs.results import Recording, Run, read_summary, write_run
 from mm_mujoco.runs.results import load_run as read_run
 from mm_mujoco.runs.rundir import RunDir
 from mm_mujoco.scenario import Scenario
@@ -96,9 +96,7 @@ def check_names(scenario: Scenario) -> Scenario:
 
 def load_run(run_dir: str | Path) -> Run:
     """Read a run folder back into a :class:`Run`, with its backend's recording."""
-    import json
-
-    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    summary = read_summary(Path(run_dir) / "summary.json")  # a damaged file is named (RunDirError)
     backend = BACKENDS.get(summary.get("backend"), "summary.json: backend")
     return read_run(run_dir, backend.read_recording)
 

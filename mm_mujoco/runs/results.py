@@ -247,7 +247,7 @@ def load_run(run_dir: str | Path, read_recording: RecordingReader | None = None)
     """
     run_dir = Path(run_dir)
     scenario = load_scenario(run_dir / "scenario.yaml")
-    summary = _read_summary(run_dir / "summary.json")
+    summary = read_summary(run_dir / "summary.json")
     arrays = _read_arrays(run_dir / "trajectory.npz")
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
@@ -269,7 +269,7 @@ def _damaged(path: Path, why: str) -> RunDirError:
     return RunDirError(f"{path}: damaged ({why}); the run folder cannot be read, run it again")
 
 
-def _read_summary(path: Path) -> dict[str, Any]:
+def read_summary(path: Path) -> dict[str, Any]:
     """summary.json as a mapping with a run's backend and outcome."""
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
