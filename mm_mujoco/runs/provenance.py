@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 import platform
 import subprocess
 import sys
@@ -59,6 +60,8 @@ def machine_fingerprint() -> dict[str, str | None]:
         "cpu_flags_sha256": hashlib.sha256(flags.encode()).hexdigest()[:16],
         "machine": platform.machine(),
         "python": platform.python_version(),
+        # numba compiles for this CPU unless told otherwise: another target, other SIMD, other bits
+        "numba_cpu_name": os.environ.get("NUMBA_CPU_NAME", "host"),
         **dependency_versions(),
     }
 
