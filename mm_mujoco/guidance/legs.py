@@ -422,6 +422,8 @@ class Legs:
         compiled (or loaded from the cache) before a run's clock starts on the simulation."""
         states = np.array(self.scenario.initial_state)[None]  # writable, as a run's
         _signals(self.leg_scenario(0), states, np.zeros(1))
+        model = model_of(self.scenario)  # the family minima the outcome rules ask for from Python
+        model.family_minima(model.avoidance_args(model.kernel_args(self.scenario)), states[0])
 
     def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """``trajectory.npz`` extras of a guided run: ``target`` (T, 2), the active target."""
