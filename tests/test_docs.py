@@ -72,8 +72,8 @@ def test_the_configuration_reference_lists_every_default_with_its_value(referenc
     tool, page = reference
     rows = {line.split("|")[1].strip(" `"): line for line in page.splitlines() if line.startswith("| `")}
     defaults = dict(_default_leaves(config.default_scenario_dict()))
-    defaults.update({f"obstacles.ellipses[].{k}": v for k, v in config.ELLIPSE_ITEM.items()})
-    defaults.update({f"obstacles.rods[].{k}": v for k, v in config.ROD_ITEM.items()})
+    for kind, item in (("ellipses", config.ELLIPSE_ITEM), ("rods", config.ROD_ITEM)):
+        defaults.update(_default_leaves(item, f"obstacles.{kind}[]"))
     defaults.update({f"obstacles.random.{k}": v for k, v in config.RANDOM_DEFAULTS.items()})
     defaults.pop("obstacles.ellipses"), defaults.pop("obstacles.rods")  # empty lists: their items above
     assert set(defaults) - set(rows) == set()

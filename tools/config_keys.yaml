@@ -93,3 +93,30 @@ guidance.on_stall: {unit: "", meaning: "a stalled leg: `skip` to the next waypoi
 guidance.waypoints: {unit: m, meaning: "the planned route, [x, y] pairs ending at `target.center`; written by the planner into the resolved `scenario.yaml` (route mode only)"}
 
 source.random_seed: {unit: "", meaning: "written into a resolved scenario: the seed its random obstacles came from (for reference)"}
+
+# added with route recovery and moving obstacles
+guidance.final_patience: {unit: s, meaning: "a final leg that stalls or makes no progress this long re-approaches the target (0: off; needs mode route); see [Tuning](tune.md)"}
+guidance.final_retries: {unit: "", meaning: "re-approaches of the final leg at most, per run (with final_patience > 0)"}
+guidance.final_recovery: {unit: "", meaning: "how the final leg re-approaches: `detour` (a clear point, then the target) or `replan` (a route planned afresh from the stall)"}
+guidance.replan: {unit: s, meaning: "with moving obstacles: replan the rest of the route every this long around where they are then (0: plan once, on the fixed obstacles); see [Moving obstacles](moving_obstacles.md)"}
+obstacles.compensation: {unit: "", meaning: "moving obstacles: `none` (the paper's controller, obstacles where they are now) or `cancel` (a term that cancels a rising ∂L/∂t where ν allows)"}
+obstacles.random.moving.fraction: {unit: "", meaning: "the share of the drawn obstacles that move (straight, reflecting at the walls), in [0, 1]"}
+obstacles.random.moving.speed: {unit: m/s, meaning: "[min, max] of their speeds, drawn uniformly from the seed's own motion stream"}
+obstacles.ellipses[].motion.type: {unit: "", meaning: "`linear` (straight, reflecting at the walls, or back and forth along `segment`), `circle`, or `path`; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.velocity: {unit: m/s, meaning: "linear: the velocity (vx, vy); see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.segment: {unit: m, meaning: "linear: two points to go back and forth between instead of reflecting at the walls; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.center: {unit: m, meaning: "circle: the centre the obstacle circles; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.omega: {unit: rad/s, meaning: "circle: the angular speed about the centre; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.waypoints: {unit: m, meaning: "path: the points visited in order; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.speed: {unit: m/s, meaning: "path: the speed along the path; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.loop: {unit: "", meaning: "path: true returns to the first point, false goes back and forth; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.ellipses[].motion.spin: {unit: rad/s, meaning: "an ellipse's rotation rate about its centre; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.type: {unit: "", meaning: "`linear` (straight, reflecting at the walls, or back and forth along `segment`), `circle`, or `path`; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.velocity: {unit: m/s, meaning: "linear: the velocity (vx, vy); see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.segment: {unit: m, meaning: "linear: two points to go back and forth between instead of reflecting at the walls; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.center: {unit: m, meaning: "circle: the centre the obstacle circles; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.omega: {unit: rad/s, meaning: "circle: the angular speed about the centre; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.waypoints: {unit: m, meaning: "path: the points visited in order; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.speed: {unit: m/s, meaning: "path: the speed along the path; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.loop: {unit: "", meaning: "path: true returns to the first point, false goes back and forth; see [Moving obstacles](moving_obstacles.md)"}
+obstacles.rods[].motion.spin: {unit: rad/s, meaning: "an ellipse's rotation rate about its centre; see [Moving obstacles](moving_obstacles.md)"}

@@ -388,11 +388,15 @@ def compile_xml(xml: str) -> mujoco.MjModel:
 
 
 def bundled_model_files() -> dict[str, tuple[str, str]]:
-    """``models/`` file name → (bundled config name, platform), for every bundled config."""
+    """``models/`` file name → (bundled config name, platform), for every bundled config the
+    builder models (not those with moving obstacles, which it refuses)."""
     from importlib import resources
+
+    from mm_mujoco.config.load import bundled_config_path, load_scenario
 
     configs = sorted(p.name for p in resources.files("mm_mujoco").joinpath("configs").iterdir()
                      if p.name.endswith(".yaml"))  # fmt: skip
+    configs = [name for name in configs if not load_scenario(bundled_config_path(name)).moving]
     return {
         f"{Path(name).stem}_{platform}.xml": (name, platform) for name in configs for platform in PLATFORMS
     }
