@@ -37,8 +37,8 @@ EO, RO and ``constraint_violation`` for S, U.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
-from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -46,6 +46,15 @@ import numpy as np
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.scenario import Scenario
+
+if sys.version_info >= (3, 11):
+    from enum import StrEnum
+else:  # Python 3.10: the same str-valued members (str() and format() give the value)
+    from enum import Enum
+
+    class StrEnum(str, Enum):
+        def __str__(self) -> str:
+            return str(self.value)
 
 
 class Outcome(StrEnum):
@@ -181,22 +190,21 @@ def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: floa
                   f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)")  # fmt: skip
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
+def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
+             floors: np.ndarray | None = None, args: tuple | None = None) -> Outcome | None:  # fmt: skip
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
-    :func:`barrier_floors` value has reached zero. ``stalled`` here is the instantaneous
-    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``. ``args``: the model's
-    kernel arguments at this time (moving obstacles where they are now); default the scenario's.
+    :func:`barrier_floors` value has reached zero (``floors``: those values, if the caller holds
+    them). ``stalled`` here is the instantaneous condition; :class:`Rules` requires it to hold for
+    ``sim.stall_dwell``. ``args``: the model's kernel arguments at this time (moving obstacles
+    where they are now); default the scenario's.
     """
-    if not np.all(np.isfinite(state)):
+    if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
         return Outcome.DIVERGED
-    floors = barrier_floors(scenario)
-    hit = minima <= floors
-    if np.any(hit[list(COLLISION_FAMILIES)]):
-        return Outcome.COLLISION
-    if np.any(hit[list(CONSTRAINT_FAMILIES)]):
-        return Outcome.CONSTRAINT_VIOLATION
+    hit = minima <= (barrier_floors(scenario) if floors is None else floors)
+    if hit.any():
+        return Outcome.COLLISION if hit[_COLLISION_INDEX].any() else Outcome.CONSTRAINT_VIOLATION
     if not at_rest(scenario, state):
         return None
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
@@ -205,6 +213,9 @@ def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray, args: tu
     if model.stalled(scenario, model.kernel_args(scenario) if args is None else args, state):
         return Outcome.STALLED
     return None
+
+
+_COLLISION_INDEX = np.array(COLLISION_FAMILIES)  # every family is W, EO, RO (collision) or S, U
 
 
 class Rules:
@@ -219,9 +230,10 @@ class Rules:
         self.scenario = scenario
         self.dwell = scenario.sim.stall_dwell
         self.stall_since: float | None = None
+        self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
 
     def check(self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima, args)
+        outcome = classify(self.scenario, state, minima, self.floors, args)
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

@@ -173,6 +173,11 @@ class GuidanceSettings:
     # [s] with moving obstacles: replan the rest of the route from the current state every this
     # long, around the obstacles where they are then; 0: plan once, on the fixed obstacles
     replan: float = 0.0
+    # [s] the final leg re-approaches the target via a detour point when it stalls or makes no
+    # progress this long (the arrival rule stays the paper's); 0: off
+    final_patience: float = 0.0
+    final_retries: int = 2  # re-approaches of the final leg at most, per run (with final_patience > 0)
+    final_recovery: str = "detour"  # detour (a clear point, then the target) | replan (a new route from here)
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)
 
@@ -184,8 +189,8 @@ class GuidanceSettings:
 
 @dataclass(frozen=True, slots=True)
 class CarSettings:
-    """The car model's steering servo and gear (``robot.car:``; issue 11, used when
-    ``robot.model`` is ``car``)."""
+    """The car model's steering servo and gear (``robot.car:``, used when ``robot.model`` is
+    ``car``)."""
 
     steer_limit: float = 0.95  # φ_s / φ_max: the servo's steering authority, < 1
     steer_rate: float = 4.0  # [rad/s] ω_φ, the steering rate limit

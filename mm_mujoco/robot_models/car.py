@@ -1,9 +1,9 @@
-"""The car model (issue 11): the paper's construction with the yaw rate of a car.
+"""The car model: the paper's construction with the yaw rate of a car.
 
 State (x, y, θ0..θn, v0, ω1..ωn, φ, σ): the configuration q = (x, y, θ0..θn) and speeds
 ν = (v0, ω1..ωn) of the Lyapunov argument, then the steering angle φ and the gear σ ∈ (−1, 1),
 which L does not depend on. No ω0: the yaw rate is θ̇0 = κ v0 with κ = tan φ / ℓ0 (the rear
-axle rolls without sideslip as in the paper, and now the steered front axle too), so
+axle rolls without sideslip as in the paper, and here the steered front axle too), so
 
     q̇ = B_car(q, φ) ν,   B_car = B(q) M(φ),   M(φ)(v0, ω1..ωn) = (v0, κ v0, ω1..ωn),
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from numba import njit
@@ -37,8 +37,8 @@ from mm_mujoco.lbcs.potentials import (
     FAMILIES,
     _avoidance_kernel,
     _lyapunov_kernel,
+    families_minima,
     family_minima_kernel_args,
-    minima_of,
 )
 from mm_mujoco.robot_models.base import RobotModel
 from mm_mujoco.robot_models.loop import register_loop_kernels
@@ -191,6 +191,18 @@ def _car_avoidance_kernel(
 
 
 @njit(cache=True)
+def _car_minima_kernel(
+    state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
+):  # fmt: skip
+    """(5,) family minima of :func:`_car_avoidance_kernel` (compiled: checked at every solver step)."""
+    walls, eo, ro, s, ubound = _car_avoidance_kernel(
+        state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start,
+        rod_end, nu_max,
+    )  # fmt: skip
+    return families_minima(walls, eo, ro, s, ubound)
+
+
+@njit(cache=True)
 def _car_held_rhs(state, u, lengths, held, car):
     """(B_car(q, φ) ν, u, φ̇, σ̇) with ν̇ = u held and the steering and gear driven by the held
     G_v, G_w and floor of N (``held``), as the MuJoCo loop holds them over a control period."""
@@ -314,7 +326,7 @@ class CarModel(RobotModel):
         return (args[0][PHI_MAX_AT], *family_minima_kernel_args(ControlParams(*args[1:])))
 
     def family_minima(self, avoid_args: tuple, state: np.ndarray) -> np.ndarray:
-        return minima_of(_car_avoidance_kernel(state, *avoid_args))
+        return _car_minima_kernel(state, *avoid_args)
 
     def avoidance(self, scenario: Scenario, state: np.ndarray) -> dict[str, np.ndarray]:
         args = self.avoidance_args(self.kernel_args(scenario))
@@ -322,7 +334,8 @@ class CarModel(RobotModel):
         return dict(zip(FAMILIES, values, strict=True))
 
     def singularity_labels(self, n: int) -> tuple[str, ...]:
-        return (*PaperModel.singularity_labels(self, n), "|φ| must be < φ_max (the steering lock)")
+        return (*PaperModel.singularity_labels(cast(PaperModel, self), n),  # reads nothing of self
+                "|φ| must be < φ_max (the steering lock)")
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """The paper's rule, and the steering and the gear at rest too (|φ̇|, |σ̇| < speed_tol)."""
