@@ -136,6 +136,7 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
     return int(spec["seed"]), ell, rod_arrays
 
 
+
 def _fraction_speeds(value: Any, path: str) -> tuple[float, float, float]:
     """``moving: {fraction, speed: [min, max]}``: fraction in [0, 1], 0 <= min <= max [m/s]."""
     if not isinstance(value, Mapping) or "fraction" not in value or "speed" not in value:
@@ -166,7 +167,7 @@ def draw_motions(block: Mapping[str, Any], ellipses: int, rods: int, path: str =
     seed = integer(block.get("seed", DEFAULTS["seed"]), f"{path}.seed")
     rng = np.random.default_rng([seed, MOTION_STREAM])
     total = ellipses + rods
-    chosen = np.sort(rng.choice(total, size=round(fraction * total), replace=False)) if total else []
+    chosen: Any = np.sort(rng.choice(total, size=round(fraction * total), replace=False)) if total else []
     motions: list[Motion | None] = [None] * total
     for i in chosen:
         speed = rng.uniform(low, high)

@@ -71,8 +71,8 @@ class Legs:
     aims: list[np.ndarray] = field(init=False, repr=False)  # the controller target of each leg begun
     pulls: list[float] = field(init=False, repr=False)  # each leg's divisor of the drive's δ (:meth:`_pull`)
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
-    replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
     _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it
+    replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]

@@ -40,7 +40,7 @@ class MotionTable(NamedTuple):
     kind: np.ndarray
     spec: np.ndarray
     verts: np.ndarray
-    count: np.ndarray
+    count: np.ndarray  # type: ignore[assignment]  # a field, shadowing tuple.count (numba reads it by name)
     spin: np.ndarray
     ref0: np.ndarray
 

@@ -88,6 +88,7 @@ class MovingLoop:
     def family_minima(self, t: float, x: np.ndarray) -> np.ndarray:
         """(5,) minimum of each avoidance family at (t, x)."""
         self.at(t)
+        assert self._cached is not None  # at(t) filled it
         return self.model.family_minima(self._cached[3], x)
 
     def crossed(self, times: np.ndarray, states: np.ndarray, floors: np.ndarray) -> bool:
@@ -95,7 +96,7 @@ class MovingLoop:
         its floor at one of the states (columns of ``states``, at ``times``), each against the
         obstacles where they are then."""
         params = self.scenario.params
-        eo, ro = motion.obstacle_minima_kernel(
+        eo, ro = motion.obstacle_minima_kernel(  # type: ignore[call-arg]
             times,
             states,
             *self.scenario.motion,
