@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import outcomes
+from . import bounds, outcomes
 from .batch_report import write_report
 from .batch_spec import (
     RESULT_FIELDS,
@@ -270,9 +270,10 @@ def execute_tasks(
 def default_workers() -> int:
     """The CPUs this process may use."""
     try:
-        return len(os.sched_getaffinity(0))
+        cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+        cpus = os.cpu_count() or 1
+    return min(cpus, bounds.MAX_WORKERS)
 
 
 def run_batch(
@@ -309,8 +310,8 @@ def run_batch(
     start = time.perf_counter()
     if executor not in ("process", "dask"):
         raise ConfigError(f"executor: {executor!r} is not one of process, dask")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"workers: expected a positive integer, got {workers!r}")
+    if workers is not None:
+        workers = bounds.workers(workers)
     spec = load_batch(batch_path)
     out = Path(out_dir)
     tasks = expand(spec, out / "runs")

@@ -11,6 +11,8 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
+
 from .errors import ConfigError
 
 # Integers end up in numpy/numba int64 (seeds, step counts): a larger one cannot be represented.
@@ -18,9 +20,24 @@ MAX_INT = 2**63 - 1
 # Runs in one batch: validation alone costs ~0.3 ms a run and a run 1-30 s; 10 000 runs is days of
 # CPU on a 2-core machine. A larger sweep is several batches.
 MAX_RUNS = 10_000
-# Random obstacles per kind: Table II uses 20; a run's cost grows linearly with the count
-# (40 obstacles: ~25 s for the paper run), so 1000 per kind is already a ~10-minute run.
-MAX_RANDOM_OBSTACLES = 1000
+# Obstacles per kind, explicit and random together: Table II uses 20; a run's cost grows linearly
+# with the count (40 obstacles: ~25 s for the paper run), so 1000 per kind is already a ~10-minute run.
+MAX_OBSTACLES = 1000
+MAX_RANDOM_OBSTACLES = MAX_OBSTACLES
+# Links: the bundled robots have 3 to 5. A simulated second of a 100-link chain among 40 obstacles
+# takes ~3 s in the ODE (20 links: 0.5 s), and its workspace must exceed 2Σr_m (~100 m).
+MAX_LINKS = 100
+# Samples one run records (sim.t_max / sim.output_dt): the bundled configs record at most 75 000
+# (1500 s every 0.02 s). A sample holds ~0.5 kB in memory (the MuJoCo recording, the run's signals),
+# so 5e6 samples (1e5 s every 0.02 s) is ~2.5 GB, reached only by a run that lasts that long.
+MAX_SAMPLES = 5_000_000
+# Worker processes of a batch or a render: each is a spawned Python with numba and MuJoCo loaded
+# (~0.3 GB); more than 256 would exhaust memory before they helped.
+MAX_WORKERS = 256
+# Physics steps of one MuJoCo run (sim.t_max / mujoco.timestep): the bundled configs take at most
+# 7.5e5 (1500 s at 2 ms); at ~5 µs a step 1e10 steps is ~14 CPU-hours, and step counts stay exact
+# in the kernel's int64 and the float times k·h.
+MAX_PHYSICS_STEPS = 10**10
 # Placement attempts over a whole random layout (~20 µs each, i.e. ~4 s): the default layout
 # needs ~40 and may use (20 + 20) x max_attempts = 40 000.
 MAX_PLACEMENT_ATTEMPTS = 200_000
@@ -59,10 +76,43 @@ def range_length(spec: list[int], where: str) -> int:
     return length
 
 
+def at_most(count: int, limit: int, path: str, what: str) -> int:
+    """``count`` items of a list at ``path`` (``what``: its items, plural), refused past ``limit``
+    (before the items are read)."""
+    if count > limit:
+        raise ConfigError(f"{path}: {count} {what}; a scenario has at most {limit}")
+    return count
+
+
+def workers(value: Any, path: str = "workers") -> int:
+    """A number of worker processes: a whole number in 1..:data:`MAX_WORKERS` (NumPy's too)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= MAX_WORKERS:
+        raise ConfigError(f"{path}: {value!r} is not a whole number of processes in 1..{MAX_WORKERS}")
+    return int(value)
+
+
+def run_length(t_max: float, output_dt: float, timestep: float) -> tuple[float, float]:
+    """(samples, physics steps) of a run to ``sim.t_max``, refused past :data:`MAX_SAMPLES` or
+    :data:`MAX_PHYSICS_STEPS` (floats: an overflow to inf is refused too)."""
+    samples, steps = t_max / output_dt, t_max / timestep
+    if not samples <= MAX_SAMPLES:
+        raise ConfigError(
+            f"sim.t_max: {t_max:g} s is {samples:.3g} samples of sim.output_dt = {output_dt:g} s; a run "
+            f"records at most {MAX_SAMPLES} (a shorter t_max or a larger output_dt)"
+        )
+    if not steps <= MAX_PHYSICS_STEPS:
+        raise ConfigError(
+            f"sim.t_max: {t_max:g} s is {steps:.3g} physics steps of mujoco.timestep = {timestep:g} s; "
+            f"a run takes at most {MAX_PHYSICS_STEPS:.0e} (a shorter t_max or a larger timestep)"
+        )
+    return samples, steps
+
+
 def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-__all__ = ["MAX_INT", "MAX_PLACEMENT_ATTEMPTS", "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "grid_size",
-           "integer", "range_length"]  # fmt: skip
+__all__ = ["MAX_INT", "MAX_LINKS", "MAX_OBSTACLES", "MAX_PHYSICS_STEPS", "MAX_PLACEMENT_ATTEMPTS",
+           "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "MAX_SAMPLES", "MAX_WORKERS", "at_most", "grid_size",
+           "integer", "range_length", "run_length", "workers"]  # fmt: skip

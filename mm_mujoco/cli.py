@@ -126,11 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _load(args: argparse.Namespace):
+def _load(args: argparse.Namespace, plan: bool = True):
     from .config import load_scenario, parse_override
 
     overrides = [parse_override(text) for text in args.overrides]
-    return load_scenario(args.config, seed=args.seed, overrides=overrides)
+    return load_scenario(args.config, seed=args.seed, overrides=overrides, plan=plan)
 
 
 def _default_out(args: argparse.Namespace, suffix: str) -> Path:
@@ -173,7 +173,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_model(args: argparse.Namespace) -> int:
     from .mujoco_backend import write_model_xml
 
-    scenario = _load(args)
+    scenario = _load(args, plan=False)  # the model holds no route: validated, never planned
     if args.output.is_dir():
         raise _usage(f"-o {args.output}: is a folder; give a FILE.xml")
     try:

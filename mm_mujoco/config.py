@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from . import yaml_io
-from .bounds import integer
+from .bounds import MAX_LINKS, MAX_OBSTACLES, at_most, integer, run_length
 from .errors import ConfigError, PlacementError, UnknownKeyError
 from .platforms import get_platform
 from .potentials import FAMILIES, body_name
@@ -271,6 +271,7 @@ def load_scenario(
     *,
     seed: int | None = None,
     overrides: Sequence[tuple[str, Any]] = (),
+    plan: bool = True,
 ) -> Scenario:
     """Load, validate and resolve a scenario.
 
@@ -278,6 +279,8 @@ def load_scenario(
         source: a YAML path, an already-parsed mapping, or None for the bundled paper scenario.
         seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
         overrides: ``(dotted.key, value)`` pairs applied before validation.
+        plan: plan the guidance (a route's waypoints); False validates it only (the size of the
+            plan included), for callers that never run the scenario (``mm-mujoco model``).
 
     Raises:
         ConfigError (or a subclass) with a one-line message naming the field.
@@ -295,11 +298,12 @@ def load_scenario(
             raise ConfigError("--seed: the scenario has no obstacles.random block to seed")
         random_block["seed"] = seed
     _check_keys(raw, _SCHEMA, "")
-    return resolve(raw)
+    return resolve(raw, plan=plan)
 
 
-def resolve(raw: Mapping[str, Any]) -> Scenario:
-    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario."""
+def resolve(raw: Mapping[str, Any], *, plan: bool = True) -> Scenario:
+    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario
+    (``plan``: as in :func:`load_scenario`)."""
     cfg = _merge(default_scenario_dict(), raw)
     base = _robot_fields(cfg["robot"])
     n = base["links"].size
@@ -311,8 +315,9 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     base["sim"] = _sim_settings(cfg["sim"])
     base["mujoco"] = _mujoco_settings(cfg["mujoco"])
     steps_per_sample(base["sim"], base["mujoco"])
-    ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
-    rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
+    run_length(base["sim"].t_max, base["sim"].output_dt, base["mujoco"].timestep)
+    ellipses = _explicit_ellipses(_items(cfg["obstacles"], "ellipses"), n)
+    rods = _explicit_rods(_items(cfg["obstacles"], "rods"), n)
     random_block = cfg["obstacles"].get("random")
     source_block = cfg.get("source") or {}
     random_seed = None
@@ -328,11 +333,20 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
         random_seed = _integer(source_block["random_seed"], "source.random_seed")
     scenario = _scenario(base, ellipses, rods, random_seed)
     check_initial_domain(scenario)
-    return _with_guidance(scenario, cfg["guidance"])
+    return _with_guidance(scenario, cfg["guidance"], plan)
+
+
+def _items(obstacles: Mapping[str, Any], kind: str) -> list[Any]:
+    """The explicit obstacles of a kind, counted before they are read (:data:`MAX_OBSTACLES`)."""
+    items = obstacles.get(kind) or []
+    at_most(len(items), MAX_OBSTACLES, f"obstacles.{kind}", kind)
+    return items
 
 
 def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
     """``robot:``: links, platform size, clearances and limits."""
+    if isinstance(robot["links"], (list, tuple)):
+        at_most(len(robot["links"]), MAX_LINKS, "robot.links", "links")
     links = _vector(robot["links"], "robot.links", None, _positive)
     if links.size == 0:
         raise ConfigError("robot.links: need at least one link")
@@ -540,6 +554,9 @@ def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
     """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
     if not isinstance(items, list):
         raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+    from .guidance.planner import MAX_WAYPOINTS
+
+    at_most(len(items), MAX_WAYPOINTS, "guidance.waypoints", "waypoints")
     points = np.array([_vector(p, f"guidance.waypoints[{i}]", 2) for i, p in enumerate(items)])
     if not len(points):
         return np.empty((0, 2))
@@ -554,15 +571,18 @@ def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
     return points
 
 
-def _with_guidance(scenario: Scenario, block: Mapping[str, Any]) -> Scenario:
-    """The scenario with its guidance validated and planned (mode none: unchanged)."""
+def _with_guidance(scenario: Scenario, block: Mapping[str, Any], plan: bool) -> Scenario:
+    """The scenario with its guidance validated, its plan's size checked, and (``plan``) planned
+    (mode none: unchanged)."""
     from dataclasses import replace
 
     from .guidance import get_mode
 
     settings = _guidance_settings(block, scenario)
     scenario = replace(scenario, guidance=settings)
-    return replace(scenario, guidance=get_mode(settings.mode).plan(scenario))
+    mode = get_mode(settings.mode)
+    mode.check(scenario)
+    return replace(scenario, guidance=mode.plan(scenario)) if plan else scenario
 
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:

@@ -43,6 +43,11 @@ from .scenario import Scenario, steps_per_sample
 __all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
            "resolve_platform"]  # fmt: skip
 
+# Samples the recording holds at first; it doubles whenever a run fills it, up to the samples of a
+# run to sim.t_max, so a run that ends early never pays for its t_max (the bundled runs of 600 s
+# record 30 000 samples).
+INITIAL_SAMPLES = 4096
+
 
 # ---------------------------------------------------------------- setup
 def load_physics(scenario: Scenario, platform: str | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -118,9 +123,12 @@ class ClosedLoop:
         self.avoid_args = robot.avoidance_args(robot.kernel_args(scenario))
         self.k = 0
         self.pending = False
-        if capacity is None:
+        if capacity is None:  # grown as the run records, up to a run to sim.t_max
             k_max = round(scenario.sim.t_max / scenario.mujoco.timestep)
-            capacity = k_max // int(self.status["per_sample"]) + 2
+            self.max_samples = k_max // int(self.status["per_sample"]) + 2
+            capacity = min(self.max_samples, INITIAL_SAMPLES)
+        else:  # fixed: samples past it are not recorded
+            self.max_samples = capacity
         self.recording = Recording.allocate(m, self.ls.state.size, self.ls.u.size, capacity)
         self.precording = self.platform.allocate_recording(capacity)
 
@@ -172,13 +180,38 @@ class ClosedLoop:
 
         mjData is left after mj_step1 of step ``self.k``; returns the kernel's code.
         """
-        self.k, code = _advance(
-            *self.addresses, self.k + self.pending, k_return, self.pending, self.layout,
-            self.consts, self.views, self.ls, self.pmodel, self.pstate, self.mk, self.params,
-            self.avoid_args, self.recording, self.precording,
-        )  # fmt: skip
-        self.pending = code != WARNING
-        return code
+        while True:  # in spans the recording has rows for; the same steps as one call
+            self.k, code = _advance(
+                *self.addresses, self.k + self.pending, self._span_end(k_return), self.pending,
+                self.layout, self.consts, self.views, self.ls, self.pmodel, self.pstate, self.mk,
+                self.params, self.avoid_args, self.recording, self.precording,
+            )  # fmt: skip
+            self.pending = code != WARNING
+            if code != SAMPLE or self.k >= k_return:
+                return code
+
+    def _span_end(self, k_return: int) -> int:
+        """The last step the kernel may run to now: ``k_return``, or earlier where the recording
+        (grown first if nearly full) would run out of rows; one row stays for :meth:`record_now`."""
+        size = self.recording.t.size
+        if size >= self.max_samples:
+            return k_return
+        if size - self.samples < 2:
+            self._grow(min(self.max_samples, 2 * size))
+            return self._span_end(k_return)
+        # steps k0..k0 + j·per_sample record at most j + 1 samples
+        rows = size - self.samples - 2
+        return min(k_return, self.k + self.pending + rows * int(self.status["per_sample"]))
+
+    def _grow(self, capacity: int) -> None:
+        """Move the recorded samples into a recording of ``capacity`` rows."""
+        count = self.samples
+        grown = Recording.allocate(self.model, self.ls.state.size, self.ls.u.size, capacity)
+        pgrown = self.platform.allocate_recording(capacity)
+        for old, new in ((self.recording, grown), (self.precording, pgrown)):
+            for name in old._fields:
+                getattr(new, name)[:count] = getattr(old, name)[:count]
+        self.recording, self.precording = grown, pgrown
 
     def step_control(self, u: np.ndarray) -> int:
         """Apply the accelerations u (|ν|,) for one control period in place of the controller.

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, integer
+from .bounds import MAX_OBSTACLES, MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, at_most, integer
 from .errors import ConfigError, PlacementError
 from .kinematics import body_centres
 from .scenario import Scenario
@@ -94,6 +94,9 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
          [starts (z,2), ends (z,2), sigma (z, n+1)])
     """
     spec = _read_block(block, path)
+    for key, given in (("ellipses", len(base.ellipse_center)), ("rods", len(base.rod_start))):
+        what = f"{key} with the {given} of obstacles.{key}"
+        at_most(given + spec[key], MAX_OBSTACLES, f"{path}.{key}", what)
     rng = np.random.default_rng(spec["seed"])
     eta = base.workspace
     bodies = base.n + 1

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import RenderError
+from . import bounds
+from .errors import ConfigError, RenderError
 from .render_scene import FrameRenderer, FrameSpec, Layout, LegendEntry
 
 CHUNK_FRAMES = 4  # frames per task: few enough to keep workers level, enough to amortise the IPC
@@ -41,9 +42,10 @@ def check_workers(workers: Any) -> int:
     """``workers`` (``--render-workers``): a whole number ≥ 1 (None: :func:`available_cores`)."""
     if workers is None:
         return available_cores()
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or not 1 <= workers <= 256:
-        raise RenderError(f"workers: {workers!r} is not a whole number of processes in 1..256")
-    return int(workers)
+    try:
+        return bounds.workers(workers)
+    except ConfigError as exc:
+        raise RenderError(str(exc)) from None
 
 
 class Drawing:

@@ -94,7 +94,7 @@ def steps_per_sample(sim: SimSettings, settings: MujocoSettings) -> int:
     """Physics steps per recorded sample: sim.output_dt must be k mujoco.timesteps (the MuJoCo
     backend records every k-th step); a ConfigError naming ``sim.output_dt`` otherwise."""
     ratio = sim.output_dt / settings.timestep
-    steps = round(ratio)
+    steps = round(ratio) if ratio < 2**53 else 0  # a float past 2**53 (or inf) cannot be checked
     if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
         raise ConfigError(
             f"sim.output_dt: {sim.output_dt:g} must be a whole multiple of mujoco.timestep = "

@@ -15,6 +15,10 @@ class GuidanceMode(ABC):
 
     name: str
 
+    def check(self, scenario: Scenario) -> None:  # noqa: B027 — optional: most modes plan nothing
+        """Refuse (ConfigError) a scenario whose plan or run would pass the work bounds, before
+        anything is planned; the default has nothing to check."""
+
     @abstractmethod
     def plan(self, scenario: Scenario) -> GuidanceSettings:
         """The scenario's guidance settings completed for a run (e.g. with planned waypoints)."""

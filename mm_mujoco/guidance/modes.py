@@ -9,7 +9,7 @@ import numpy as np
 
 from ..scenario import GuidanceSettings, Scenario
 from .base import GuidanceMode
-from .planner import plan_route
+from .planner import check_size, grid_cells, plan_route
 
 
 class NoGuidance(GuidanceMode):
@@ -28,6 +28,13 @@ class RouteGuidance(GuidanceMode):
     """A clearance-aware route; its waypoints are the legs' targets (planned once, then recorded)."""
 
     name = "route"
+
+    def check(self, scenario: Scenario) -> None:
+        settings = scenario.guidance
+        if settings.waypoints.size:  # recorded: no plan, but the legs' clearance uses the grid
+            grid_cells(scenario.workspace, settings.grid)
+        else:
+            check_size(scenario, settings)
 
     def plan(self, scenario: Scenario) -> GuidanceSettings:
         settings = scenario.guidance

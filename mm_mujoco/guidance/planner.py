@@ -9,6 +9,10 @@ margin, r0 the platform's protective radius) are very expensive rather than forb
 or target inside an inflation still gets a route; only cells inside an obstacle are forbidden.
 Waypoints are taken every ``spacing`` of arc length along the path, the last one the target:
 each leg then is a plain LbCS problem (paper Theorem 1 with p = the waypoint).
+
+The grid's cells and the route's waypoints are counted before either is allocated
+(:func:`grid_cells`, :func:`waypoint_count`): past :data:`MAX_CELLS` or :data:`MAX_WAYPOINTS`
+the input is refused with a ConfigError naming ``guidance.grid`` or ``guidance.spacing``.
 """
 
 from __future__ import annotations
@@ -30,6 +34,12 @@ from ..scenario import GuidanceSettings, Scenario
 CLEAR_WEIGHT = 4.0
 INFLATION_COST = 1000.0
 _STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8 neighbours; edges are symmetric
+# Cells of the planning grid. The bundled configs plan 200 x 200 = 40 000 (0.25 m on 50 m); a cell
+# costs ~450 B at the peak and ~6 µs, so 1e6 cells (0.05 m on 50 m) plan in ~6 s and ~0.45 GB.
+MAX_CELLS = 1_000_000
+# Waypoints of a route. The bundled routes have ~25 (one every 3 m); each is a leg of the run, and
+# a waypoint closer than a grid cell to the next adds legs but no guidance.
+MAX_WAYPOINTS = 10_000
 
 
 class NoRouteError(ConfigError):
@@ -57,10 +67,41 @@ class Clearance:
     cell: float
 
 
+def grid_cells(workspace: np.ndarray, cell: float) -> tuple[int, int]:
+    """(nx, ny) cells of side ``cell`` covering the workspace; a ConfigError naming
+    ``guidance.grid`` past :data:`MAX_CELLS` (checked in floats, before anything is allocated)."""
+    fx, fy = max(1.0, float(workspace[0]) / cell), max(1.0, float(workspace[1]) / cell)
+    if not fx * fy <= MAX_CELLS:  # an upper bound of the count, and false for inf
+        raise ConfigError(
+            f"guidance.grid: {cell:g} m on the {workspace[0]:g} × {workspace[1]:g} m workspace is "
+            f"{fx * fy:.3g} cells; the route planner takes at most {MAX_CELLS} (a coarser grid)"
+        )
+    return max(1, int(math.floor(fx))), max(1, int(math.floor(fy)))
+
+
+def waypoint_count(length: float, spacing: float, along: str = "the planned route") -> float:
+    """About how many waypoints ``length`` [m] of route gets (one every ``spacing``); a
+    ConfigError naming ``guidance.spacing`` past :data:`MAX_WAYPOINTS`."""
+    count = length / spacing
+    if not count <= MAX_WAYPOINTS:
+        raise ConfigError(
+            f"guidance.spacing: {spacing:g} m along {along} ({length:.4g} m) is {count:.3g} waypoints; "
+            f"a route has at most {MAX_WAYPOINTS} (a larger spacing)"
+        )
+    return count
+
+
+def check_size(scenario: Scenario, settings: GuidanceSettings) -> None:
+    """Refuse a route whose grid or waypoints would pass the bounds, before planning: the grid's
+    cells, and the waypoints of the straight line from start to target (no route is shorter)."""
+    grid_cells(scenario.workspace, settings.grid)
+    shortest = math.dist(scenario.initial_state[:2], scenario.target_center)
+    waypoint_count(shortest, settings.spacing, "the straight line from initial.ee to target.center")
+
+
 def cell_centres(workspace: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     """x (nx,) and y (ny,) of the cell centres covering the workspace [0, η1] × [0, η2]."""
-    nx = max(1, int(math.floor(workspace[0] / cell)))
-    ny = max(1, int(math.floor(workspace[1] / cell)))
+    nx, ny = grid_cells(workspace, cell)
     return (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
 
 
@@ -182,6 +223,7 @@ def resample(path: np.ndarray, spacing: float) -> np.ndarray:
     seg = np.hypot(*np.diff(path, axis=0).T)
     arc = np.concatenate([[0.0], np.cumsum(seg)])
     total = float(arc[-1])
+    waypoint_count(total, spacing)
     marks = np.arange(spacing, total - 0.5 * spacing, spacing)
     inner = np.stack([np.interp(marks, arc, path[:, 0]), np.interp(marks, arc, path[:, 1])], axis=1)
     return np.vstack([inner.reshape(-1, 2), path[-1:]])
@@ -195,6 +237,7 @@ def polyline_length(points: np.ndarray) -> float:
 def plan_route(scenario: Scenario, settings: GuidanceSettings) -> Route:
     """The route of ``settings`` (grid, margin, spacing) for this scenario (see module doc)."""
     start_wall = time.perf_counter()
+    check_size(scenario, settings)
     path = cell_path(scenario, settings)
     waypoints = resample(path, settings.spacing)
     return Route(path, waypoints, polyline_length(path), time.perf_counter() - start_wall)
