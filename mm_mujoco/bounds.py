@@ -28,15 +28,16 @@ MAX_RANDOM_OBSTACLES = MAX_OBSTACLES
 # takes ~3 s in the ODE (20 links: 0.5 s), and its workspace must exceed 2Σr_m (~100 m).
 MAX_LINKS = 100
 # Samples one run records (sim.t_max / sim.output_dt): the bundled configs record at most 75 000
-# (1500 s every 0.02 s). A sample holds ~0.5 kB in memory (the MuJoCo recording, the run's signals),
-# so 5e6 samples (1e5 s every 0.02 s) is ~2.5 GB, reached only by a run that lasts that long.
+# (1500 s every 0.02 s). A sample costs ~0.4 kB (ODE) to ~1.1 kB (wheeled MuJoCo) at the run's peak
+# memory, so 5e6 samples (1e5 s every 0.02 s) is 2-5 GB, reached only by a run that lasts that long
+# (the MuJoCo recording grows as it records).
 MAX_SAMPLES = 5_000_000
 # Worker processes of a batch or a render: each is a spawned Python with numba and MuJoCo loaded
 # (~0.3 GB); more than 256 would exhaust memory before they helped.
 MAX_WORKERS = 256
 # Physics steps of one MuJoCo run (sim.t_max / mujoco.timestep): the bundled configs take at most
-# 7.5e5 (1500 s at 2 ms); at ~5 µs a step 1e10 steps is ~14 CPU-hours, and step counts stay exact
-# in the kernel's int64 and the float times k·h.
+# 7.5e5 (1500 s at 2 ms); a closed-loop step costs tens of µs (300 µs measured on a loaded 2-core
+# machine), so 1e10 steps is days of CPU; the counts stay exact in int64 and in the times k·h.
 MAX_PHYSICS_STEPS = 10**10
 # Placement attempts over a whole random layout (~20 µs each, i.e. ~4 s): the default layout
 # needs ~40 and may use (20 + 20) x max_attempts = 40 000.
@@ -47,12 +48,21 @@ def integer(value: Any, path: str, minimum: int = 0, maximum: int = MAX_INT) -> 
     """A whole number in [minimum, maximum] (an integral float such as ``1e3`` is accepted)."""
     bad = isinstance(value, bool) or not isinstance(value, (int, float))
     if bad or (isinstance(value, float) and not (math.isfinite(value) and value.is_integer())):
-        raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
+        raise ConfigError(f"{path}: expected an integer, got {show(value)}")
     if value < minimum:
-        raise ConfigError(f"{path}: must be >= {minimum}, got {value:g}")
+        raise ConfigError(f"{path}: must be >= {minimum}, got {magnitude(value)}")
     if value > maximum:
-        raise ConfigError(f"{path}: must be <= {maximum}, got {value:g}")
+        raise ConfigError(f"{path}: must be <= {maximum}, got {magnitude(value)}")
     return int(value)
+
+
+def magnitude(value: float) -> str:
+    """A number for a message: ``%g``, or the order of magnitude of an integer too large for a
+    float (a YAML integer may have thousands of digits)."""
+    try:
+        return f"{value:g}"
+    except OverflowError:
+        return f"{'-' if value < 0 else ''}~1e{int(abs(value).bit_length() * math.log10(2))} (an integer)"
 
 
 def grid_size(axis_lengths: Iterable[int], where: str = "sweep") -> int:
@@ -108,11 +118,16 @@ def run_length(t_max: float, output_dt: float, timestep: float) -> tuple[float, 
     return samples, steps
 
 
-def _show(value: Any) -> str:
-    text = repr(value)
+def show(value: Any) -> str:
+    """A value for a message: its repr, cut to 60 characters (an integer past Python's 4300-digit
+    repr limit by its magnitude, a container holding one by its type)."""
+    try:
+        text = repr(value)
+    except ValueError:
+        text = magnitude(value) if isinstance(value, int) else f"a {type(value).__name__} of huge integers"
     return text if len(text) <= 60 else text[:57] + "..."
 
 
 __all__ = ["MAX_INT", "MAX_LINKS", "MAX_OBSTACLES", "MAX_PHYSICS_STEPS", "MAX_PLACEMENT_ATTEMPTS",
            "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "MAX_SAMPLES", "MAX_WORKERS", "at_most", "grid_size",
-           "integer", "range_length", "run_length", "workers"]  # fmt: skip
+           "integer", "magnitude", "range_length", "run_length", "show", "workers"]  # fmt: skip

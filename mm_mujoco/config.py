@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
 from importlib import resources
@@ -20,7 +21,7 @@ import numpy as np
 import yaml
 
 from . import yaml_io
-from .bounds import MAX_LINKS, MAX_OBSTACLES, at_most, integer, run_length
+from .bounds import MAX_LINKS, MAX_OBSTACLES, at_most, integer, magnitude, run_length, show
 from .errors import ConfigError, PlacementError, UnknownKeyError
 from .platforms import get_platform
 from .potentials import FAMILIES, body_name
@@ -107,39 +108,44 @@ _SCHEMA: dict[str, Any] = _with_templates(_schema_of(default_scenario_dict()), _
 def _check_keys(value: Any, schema: Any, path: str) -> None:
     if isinstance(schema, dict):
         if not isinstance(value, Mapping):
-            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {_show(value)}")
+            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {show(value)}")
         for key in value:
             if not isinstance(key, str) or key not in schema:
                 close = difflib.get_close_matches(str(key), list(schema), n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
-                where = f"{path}.{key}" if path else str(key)
+                where = f"{path}.{_key_text(key)}" if path else _key_text(key)
                 allowed = ", ".join(schema)
                 raise UnknownKeyError(f"{where}: unknown key{hint}; allowed here: {allowed}")
             _check_keys(value[key], schema[key], f"{path}.{key}" if path else key)
     elif isinstance(schema, list):
         if not isinstance(value, list):
-            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
+            raise ConfigError(f"{path}: expected a list, got {show(value)}")
         for i, item in enumerate(value):
             _check_keys(item, schema[0], f"{path}[{i}]")
 
 
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+def _key_text(key: Any) -> str:
+    """A key as a message shows it: as written, or quoted where it is empty or not printable
+    (a newline in a key must not break the one-line message)."""
+    text = str(key)
+    return text if text and text.isprintable() and len(text) <= 60 else show(text)
 
 
 # ---------------------------------------------------------------- typed leaf readers
 def _number(value: Any, path: str) -> float:
     if isinstance(value, bool) or value is None:
-        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+        raise ConfigError(f"{path}: expected a number, got {show(value)}")
     if isinstance(value, str):
         try:
             value = float(value)
         except ValueError:
-            raise ConfigError(f"{path}: expected a number, got {_show(value)}") from None
+            raise ConfigError(f"{path}: expected a number, got {show(value)}") from None
     if not isinstance(value, (int, float)):
-        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
-    value = float(value)
+        raise ConfigError(f"{path}: expected a number, got {show(value)}")
+    try:
+        value = float(value)
+    except OverflowError:  # an integer past 1.8e308
+        raise ConfigError(f"{path}: must be finite, got {magnitude(value)}") from None
     if not math.isfinite(value):
         raise ConfigError(f"{path}: must be finite, got {value}")
     return value
@@ -168,7 +174,7 @@ def _vector(
     what: str = "",
 ) -> np.ndarray:  # fmt: skip
     if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"{path}: expected a list of numbers, got {_show(value)}")
+        raise ConfigError(f"{path}: expected a list of numbers, got {show(value)}")
     if length is not None and len(value) != length:
         raise ConfigError(f"{path}: expected {length} values{what}, got {len(value)}")
     return np.array([reader(v, f"{path}[{i}]") for i, v in enumerate(value)], dtype=float)
@@ -205,7 +211,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level, got {_show(data)}")
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {show(data)}")
     return data
 
 
@@ -224,15 +230,15 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
     """
     parts = dotted_key.split(".")
     if not dotted_key or any(not p for p in parts):
-        raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
+        raise ConfigError(f"{show(dotted_key)}: not a dotted key like gains.delta")
     node: Any = raw
     default: Any = default_scenario_dict()
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
-        where = ".".join(parts[: i + 1])
+        where = ".".join(_key_text(p) for p in parts[: i + 1])
         if isinstance(node, list):
-            if not part.lstrip("-").isdigit() or not -len(node) <= int(part) < len(node):
-                raise ConfigError(f"{where}: no list item {part} (the list has {len(node)})")
+            if not re.fullmatch(r"-?[0-9]+", part) or not -len(node) <= int(part) < len(node):
+                raise ConfigError(f"{where}: no list item {_key_text(part)} (the list has {len(node)})")
             if last:
                 node[int(part)] = value
             else:
@@ -245,7 +251,7 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
             else:
                 node = node.setdefault(part, copy.deepcopy(default) if default is not None else {})
         else:
-            raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
+            raise ConfigError(f"{where}: cannot set a key inside {show(node)}")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -253,7 +259,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ConfigError(f"--set {text!r}: expected key.path=value")
-    return key.strip(), yaml_io.loads(value, f"--set {key}")
+    return key.strip(), yaml_io.loads(value, f"--set {_key_text(key.strip())}")
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -359,7 +365,7 @@ def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
         raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
     model = robot["model"]
     if model not in model_names():
-        raise ConfigError(f"robot.model: {_show(model)} is not one of {', '.join(model_names())}")
+        raise ConfigError(f"robot.model: {show(model)} is not one of {', '.join(model_names())}")
     return dict(
         model=model,
         car=_car_settings(robot["car"]),
@@ -498,7 +504,7 @@ def _car_settings(block: Mapping[str, Any]) -> CarSettings:
 def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
     method = block["method"]
     if method not in _METHODS:
-        raise ConfigError(f"sim.method: {_show(method)} is not one of {', '.join(_METHODS)}")
+        raise ConfigError(f"sim.method: {show(method)} is not one of {', '.join(_METHODS)}")
     values = {
         name: _positive(block[name], f"sim.{name}")
         for name in ("t_max", "output_dt", "rtol", "atol", "speed_tol", "stall_tol")
@@ -517,7 +523,7 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
             values[f.name] = get_platform(value, path).name
         elif isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
+                raise ConfigError(f"{path}: expected true or false, got {show(value)}")
             values[f.name] = value
         elif isinstance(default, int):
             values[f.name] = _integer(value, path, minimum=1)
@@ -534,9 +540,9 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
 
     mode, on_stall = block["mode"], block["on_stall"]
     if mode not in mode_names():
-        raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
+        raise ConfigError(f"guidance.mode: {show(mode)} is not one of {', '.join(mode_names())}")
     if on_stall not in _ON_STALL:
-        raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
+        raise ConfigError(f"guidance.on_stall: {show(on_stall)} is not one of {', '.join(_ON_STALL)}")
     values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
@@ -553,7 +559,7 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
     """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
     if not isinstance(items, list):
-        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {show(items)}")
     from .guidance.planner import MAX_WAYPOINTS
 
     at_most(len(items), MAX_WAYPOINTS, "guidance.waypoints", "waypoints")

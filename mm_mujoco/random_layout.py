@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import MAX_OBSTACLES, MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, at_most, integer
+from .bounds import MAX_OBSTACLES, MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, at_most, integer, show
 from .errors import ConfigError, PlacementError
 from .kinematics import body_centres
 from .scenario import Scenario
@@ -37,14 +37,16 @@ def _ellipse_clear(points, radii, center, axes, angle) -> bool:
     d = points - center
     du = (d[:, 0] * c + d[:, 1] * s) / (axes[0] + radii)
     dv = (-d[:, 0] * s + d[:, 1] * c) / (axes[1] + radii)
-    return bool(np.all(du * du + dv * dv > 1.0))
+    with np.errstate(over="ignore"):  # in a huge workspace a far point squares to inf: clear, as it is
+        return bool(np.all(du * du + dv * dv > 1.0))
 
 
 def _rod_clear(points, radii, start, end) -> bool:
     seg = end - start
     lam = np.clip(((points - start) @ seg) / (seg @ seg), 0.0, 1.0)
     closest = start + lam[:, None] * seg
-    return bool(np.all(np.linalg.norm(points - closest, axis=1) > radii))
+    with np.errstate(over="ignore"):  # as in _ellipse_clear
+        return bool(np.all(np.linalg.norm(points - closest, axis=1) > radii))
 
 
 def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
@@ -56,8 +58,8 @@ def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
     for key in ("ellipses", "rods"):
         out[key] = integer(out[key], f"{path}.{key}", maximum=MAX_RANDOM_OBSTACLES)
     margin = out["margin"]
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
-        raise ConfigError(f"{path}.margin: expected a number >= 0, got {margin!r}")
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < 1e308:
+        raise ConfigError(f"{path}.margin: expected a number >= 0, got {show(margin)}")
     return out
 
 

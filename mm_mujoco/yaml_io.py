@@ -64,6 +64,19 @@ class StrictLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
+    def construct_object(self, node: Node, deep: bool = False) -> Any:
+        """A value a constructor cannot build (``!!int x``, a date 2001-13-45, an integer of
+        more than Python's 4300 digits) is a ConfigError naming its line."""
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ConfigError, yaml.YAMLError):
+            raise
+        except (ValueError, KeyError, TypeError, ArithmeticError):
+            value = node.value if isinstance(node.value, str) else ""
+            shown = repr(value) if len(value) <= 40 else f"{value[:20]!r}... ({len(value)} characters)"
+            line = node.start_mark.line + 1
+            raise ConfigError(f"line {line}: {shown} is not a valid {_tag(node)}") from None
+
     def construct_mapping(self, node: MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
@@ -78,6 +91,11 @@ class StrictLoader(yaml.SafeLoader):
             except TypeError:
                 continue  # an unhashable key: the base class reports it
         return super().construct_mapping(node, deep=deep)
+
+
+def _tag(node: Node) -> str:
+    """``!!int`` for the core schema's tags, the tag itself otherwise."""
+    return node.tag.replace("tag:yaml.org,2002:", "!!")
 
 
 StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+.0123456789"))
@@ -117,8 +135,9 @@ def _expanded_size(root: Node) -> int:
 
 def loads(text: str, where: str = "<text>") -> Any:
     """Parse one YAML document strictly; ``where`` prefixes every error message."""
-    loader = StrictLoader(text)
+    loader = None
     try:
+        loader = StrictLoader(text)  # reads the text: a control character is refused here
         node = loader.get_single_node()
         if node is None:
             return None
@@ -129,7 +148,8 @@ def loads(text: str, where: str = "<text>") -> Any:
     except yaml.constructor.ConstructorError as exc:
         mark = exc.problem_mark
         at = f" (line {mark.line + 1})" if mark else ""
-        raise ConfigError(f"{where}: YAML tag not allowed{at}: {exc.problem}") from None
+        what = "YAML tag not allowed" if "constructor for the tag" in str(exc.problem) else "invalid YAML"
+        raise ConfigError(f"{where}: {what}{at}: {exc.problem}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -138,7 +158,8 @@ def loads(text: str, where: str = "<text>") -> Any:
     except RecursionError:  # a guard of last resort: the depth bound should come first
         raise ConfigError(f"{where}: nesting too deep") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_text(path: str | Path) -> str:
@@ -161,10 +182,14 @@ def read_text(path: str | Path) -> str:
         raise ConfigError(f"{path}: {info.st_size} bytes; a config file is at most {MAX_BYTES}")
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with os.fdopen(fd, "rb") as fh:
-            data = fh.read(MAX_BYTES + 1)
+        with os.fdopen(fd, "rb") as fh:  # the size it has, then whatever it grew by, up to the cap
+            data = fh.read(info.st_size + 1)
+            if len(data) > info.st_size:
+                data += fh.read(MAX_BYTES + 1 - len(data))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from None
+    if len(data) > MAX_BYTES:  # it grew while being read
+        raise ConfigError(f"{path}: more than {MAX_BYTES} bytes; a config file is at most {MAX_BYTES}")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
