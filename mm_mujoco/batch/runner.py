@@ -67,6 +67,7 @@ from mm_mujoco.batch.workers import (
     result_row,
     run_task,
 )
+from mm_mujoco.config import bounds
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.outcomes import BATCH_FAILURES
 from mm_mujoco.report.html import write_index
@@ -284,9 +285,10 @@ def execute_tasks(
 def default_workers() -> int:
     """The CPUs this process may use."""
     try:
-        return len(os.sched_getaffinity(0))
+        cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+        cpus = os.cpu_count() or 1
+    return min(cpus, bounds.MAX_WORKERS)
 
 
 def run_batch(
@@ -323,8 +325,8 @@ def run_batch(
     start = time.perf_counter()
     if executor not in ("process", "dask"):
         raise ConfigError(f"executor: {executor!r} is not one of process, dask")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"workers: expected a positive integer, got {workers!r}")
+    if workers is not None:
+        workers = bounds.workers(workers)
     spec = load_batch(batch_path)
     out = Path(out_dir)
     tasks = expand(spec, out / "runs")

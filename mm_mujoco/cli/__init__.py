@@ -163,12 +163,12 @@ def _tune_parser(verbs: argparse._SubParsersAction) -> None:
     tune.add_argument("--no-heldout", action="store_true", help="skip the held-out evaluation")
 
 
-def _load(args: argparse.Namespace):
+def _load(args: argparse.Namespace, plan: bool = True):
     from mm_mujoco.api import check_names
     from mm_mujoco.config.load import load_scenario, parse_override
 
     overrides = [parse_override(text) for text in args.overrides]
-    return check_names(load_scenario(args.config, seed=args.seed, overrides=overrides))
+    return check_names(load_scenario(args.config, seed=args.seed, overrides=overrides, plan=plan))
 
 
 def _default_out(args: argparse.Namespace, suffix: str) -> Path:
@@ -216,7 +216,7 @@ def wall_split(run) -> str:
 def _cmd_model(args: argparse.Namespace) -> int:
     from mm_mujoco.sim.backend import write_model_xml
 
-    scenario = _load(args)
+    scenario = _load(args, plan=False)  # the model holds no route: validated, never planned
     if args.output.is_dir():
         raise _usage(f"-o {args.output}: is a folder; give a FILE.xml")
     try:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
 from importlib import resources
@@ -21,11 +22,17 @@ import yaml
 
 from mm_mujoco.config import yaml_io
 from mm_mujoco.config.bounds import (
+    MAX_LINKS,
     MAX_OBSTACLE_RATE,
     MAX_OBSTACLE_SPEED,
+    MAX_OBSTACLES,
     MAX_PATH_WAYPOINTS,
+    at_most,
     integer,
     is_number,
+    magnitude,
+    run_length,
+    show,
 )
 from mm_mujoco.config.random_layout import DEFAULTS as RANDOM_DEFAULTS
 from mm_mujoco.errors import ConfigError, PlacementError, UnknownKeyError
@@ -126,33 +133,38 @@ _SCHEMA: dict[str, Any] = _with_templates(_schema_of(default_scenario_dict()), _
 def _check_keys(value: Any, schema: Any, path: str) -> None:
     if isinstance(schema, dict):
         if not isinstance(value, Mapping):
-            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {_show(value)}")
+            raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {show(value)}")
         for key in value:
             if not isinstance(key, str) or key not in schema:
                 close = difflib.get_close_matches(str(key), list(schema), n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
-                where = f"{path}.{key}" if path else str(key)
+                where = f"{path}.{_key_text(key)}" if path else _key_text(key)
                 allowed = ", ".join(schema)
                 raise UnknownKeyError(f"{where}: unknown key{hint}; allowed here: {allowed}")
             _check_keys(value[key], schema[key], f"{path}.{key}" if path else key)
     elif isinstance(schema, list):
         if not isinstance(value, list):
-            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
+            raise ConfigError(f"{path}: expected a list, got {show(value)}")
         for i, item in enumerate(value):
             _check_keys(item, schema[0], f"{path}[{i}]")
 
 
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+def _key_text(key: Any) -> str:
+    """A key as a message shows it: as written, or quoted where it is empty or not printable
+    (a newline in a key must not break the one-line message)."""
+    text = str(key)
+    return text if text and text.isprintable() and len(text) <= 60 else show(text)
 
 
 # ---------------------------------------------------------------- typed leaf readers
 def _number(value: Any, path: str) -> float:
     """A finite real number: Python's or NumPy's; never a bool, nor a string (``'0.5'`` is text)."""
     if not is_number(value):
-        raise ConfigError(f"{path}: expected a number, got {_show(value)}")
-    value = float(value)
+        raise ConfigError(f"{path}: expected a number, got {show(value)}")
+    try:
+        value = float(value)
+    except OverflowError:  # an integer past 1.8e308
+        raise ConfigError(f"{path}: must be finite, got {magnitude(value)}") from None
     if not math.isfinite(value):
         raise ConfigError(f"{path}: must be finite, got {value}")
     return value
@@ -181,7 +193,7 @@ def _vector(
     what: str = "",
 ) -> np.ndarray:  # fmt: skip
     if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"{path}: expected a list of numbers, got {_show(value)}")
+        raise ConfigError(f"{path}: expected a list of numbers, got {show(value)}")
     if length is not None and len(value) != length:
         raise ConfigError(f"{path}: expected {length} values{what}, got {len(value)}")
     return np.array([reader(v, f"{path}[{i}]") for i, v in enumerate(value)], dtype=float)
@@ -218,7 +230,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level, got {_show(data)}")
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {show(data)}")
     return data
 
 
@@ -290,15 +302,15 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
     """
     parts = dotted_key.split(".")
     if not dotted_key or any(not p for p in parts):
-        raise ConfigError(f"{dotted_key!r}: not a dotted key like gains.delta")
+        raise ConfigError(f"{show(dotted_key)}: not a dotted key like gains.delta")
     node: Any = raw
     default: Any = default_scenario_dict()
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
-        where = ".".join(parts[: i + 1])
+        where = ".".join(_key_text(p) for p in parts[: i + 1])
         if isinstance(node, list):
-            if not part.lstrip("-").isdigit() or not -len(node) <= int(part) < len(node):
-                raise ConfigError(f"{where}: no list item {part} (the list has {len(node)})")
+            if not re.fullmatch(r"-?[0-9]+", part) or not -len(node) <= int(part) < len(node):
+                raise ConfigError(f"{where}: no list item {_key_text(part)} (the list has {len(node)})")
             if last:
                 node[int(part)] = value
             else:
@@ -311,7 +323,7 @@ def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
             else:
                 node = node.setdefault(part, copy.deepcopy(default) if default is not None else {})
         else:
-            raise ConfigError(f"{where}: cannot set a key inside {_show(node)}")
+            raise ConfigError(f"{where}: cannot set a key inside {show(node)}")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -319,7 +331,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ConfigError(f"--set {text!r}: expected key.path=value")
-    return key.strip(), yaml_io.loads(value, f"--set {key}")
+    return key.strip(), yaml_io.loads(value, f"--set {_key_text(key.strip())}")
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -337,6 +349,7 @@ def load_scenario(
     *,
     seed: int | None = None,
     overrides: Sequence[tuple[str, Any]] = (),
+    plan: bool = True,
 ) -> Scenario:
     """Load, validate and resolve a scenario.
 
@@ -345,6 +358,8 @@ def load_scenario(
             mapping, or None for the bundled paper scenario.
         seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
         overrides: ``(dotted.key, value)`` pairs applied before validation.
+        plan: plan the guidance (a route's waypoints); False validates it only (the size of the
+            plan included), for callers that never run the scenario (``mm-mujoco model``).
 
     Raises:
         ConfigError (or a subclass) with a one-line message naming the field.
@@ -362,11 +377,12 @@ def load_scenario(
             raise ConfigError("--seed: the scenario has no obstacles.random block to seed")
         random_block["seed"] = seed
     _check_keys(raw, _SCHEMA, "")
-    return resolve(raw)
+    return resolve(raw, plan=plan)
 
 
-def resolve(raw: Mapping[str, Any]) -> Scenario:
-    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario."""
+def resolve(raw: Mapping[str, Any], *, plan: bool = True) -> Scenario:
+    """Validate a raw mapping (already key-checked) over the defaults and build the Scenario
+    (``plan``: as in :func:`load_scenario`)."""
     cfg = _merge(default_scenario_dict(), raw)
     base = _robot_fields(cfg["robot"])
     n = base["links"].size
@@ -378,8 +394,9 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     base["sim"] = _sim_settings(cfg["sim"])
     base["mujoco"] = _mujoco_settings(cfg["mujoco"])
     steps_per_sample(base["sim"], base["mujoco"])
-    ellipses = _explicit_ellipses(cfg["obstacles"].get("ellipses") or [], n)
-    rods = _explicit_rods(cfg["obstacles"].get("rods") or [], n)
+    run_length(base["sim"].t_max, base["sim"].output_dt, base["mujoco"].timestep)
+    ellipses = _explicit_ellipses(_items(cfg["obstacles"], "ellipses"), n)
+    rods = _explicit_rods(_items(cfg["obstacles"], "rods"), n)
     motions = _explicit_motions(cfg["obstacles"], base["workspace"])
     random_block = cfg["obstacles"].get("random")
     source_block = cfg.get("source") or {}
@@ -399,11 +416,20 @@ def resolve(raw: Mapping[str, Any]) -> Scenario:
     scenario = _scenario(base, ellipses, rods, random_seed)
     scenario = _with_motions(scenario, motions, cfg["obstacles"].get("compensation", "none"))
     check_initial_domain(scenario)
-    return _with_guidance(scenario, cfg["guidance"])
+    return _with_guidance(scenario, cfg["guidance"], plan)
+
+
+def _items(obstacles: Mapping[str, Any], kind: str) -> list[Any]:
+    """The explicit obstacles of a kind, counted before they are read (:data:`MAX_OBSTACLES`)."""
+    items = obstacles.get(kind) or []
+    at_most(len(items), MAX_OBSTACLES, f"obstacles.{kind}", kind)
+    return items
 
 
 def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
     """``robot:``: links, platform size, clearances and limits."""
+    if isinstance(robot["links"], (list, tuple)):
+        at_most(len(robot["links"]), MAX_LINKS, "robot.links", "links")
     links = _vector(robot["links"], "robot.links", None, _positive)
     if links.size == 0:
         raise ConfigError("robot.links: need at least one link")
@@ -416,7 +442,7 @@ def _robot_fields(robot: Mapping[str, Any]) -> dict[str, Any]:
         raise ConfigError(f"robot.limits.phi_max: must be in (0, π/2), got {phi_max:g}")
     model = robot["model"]
     if model not in model_names():
-        raise ConfigError(f"robot.model: {_show(model)} is not one of {', '.join(model_names())}")
+        raise ConfigError(f"robot.model: {show(model)} is not one of {', '.join(model_names())}")
     return dict(
         model=model,
         car=_car_settings(robot["car"]),
@@ -555,7 +581,7 @@ def _with_motions(scenario: Scenario, motions: tuple[list, list], compensation: 
 
     if compensation not in COMPENSATION:
         raise ConfigError(
-            f"obstacles.compensation: {_show(compensation)} is not one of {', '.join(COMPENSATION)}"
+            f"obstacles.compensation: {show(compensation)} is not one of {', '.join(COMPENSATION)}"
         )
     if compensation != "none" and scenario.model != "paper":
         raise ConfigError(f"obstacles.compensation: {compensation} is for robot.model: paper only")
@@ -602,7 +628,7 @@ def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Mo
         raise ConfigError(f"{path}: expected a mapping like {{type: linear, velocity: [0.2, 0.0]}}")
     kind = raw.get("type")
     if kind is not None and kind not in MOTION_TYPES:
-        raise ConfigError(f"{path}.type: {_show(kind)} is not one of {', '.join(MOTION_TYPES)}")
+        raise ConfigError(f"{path}.type: {show(kind)} is not one of {', '.join(MOTION_TYPES)}")
     if kind is None and "spin" not in raw:
         raise ConfigError(f"{path}.type: missing (one of {', '.join(MOTION_TYPES)})")
     for key in raw:
@@ -625,13 +651,13 @@ def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Mo
     elif kind == "path":
         points = raw["waypoints"]
         if not isinstance(points, list) or not 1 <= len(points) <= MAX_PATH_WAYPOINTS:
-            raise ConfigError(f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {_show(points)}")
+            raise ConfigError(f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {show(points)}")
         waypoints = [_vector(p, f"{path}.waypoints[{i}]", 2) for i, p in enumerate(points)]
         for i, point in enumerate(waypoints):
             _inside(point, workspace, f"{path}.waypoints[{i}]")
         loop = raw.get("loop", True)
         if not isinstance(loop, bool):
-            raise ConfigError(f"{path}.loop: expected true or false, got {_show(loop)}")
+            raise ConfigError(f"{path}.loop: expected true or false, got {show(loop)}")
         values.update(waypoints=tuple(tuple(w.tolist()) for w in waypoints), loop=loop,
                       speed=_speed(raw["speed"], f"{path}.speed"))  # fmt: skip
     return Motion(**values)
@@ -670,7 +696,7 @@ def _car_settings(block: Mapping[str, Any]) -> CarSettings:
 def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
     method = block["method"]
     if method not in _METHODS:
-        raise ConfigError(f"sim.method: {_show(method)} is not one of {', '.join(_METHODS)}")
+        raise ConfigError(f"sim.method: {show(method)} is not one of {', '.join(_METHODS)}")
     values = {
         name: _positive(block[name], f"sim.{name}")
         for name in ("t_max", "output_dt", "rtol", "atol", "speed_tol", "stall_tol")
@@ -687,11 +713,11 @@ def _mujoco_settings(block: Mapping[str, Any]) -> MujocoSettings:
         value = block[f.name]
         if f.name == "platform":  # a name; the MuJoCo layer resolves it (api.check_names)
             if not isinstance(value, str) or not value:
-                raise ConfigError(f"{path}: expected a platform name, got {_show(value)}")
+                raise ConfigError(f"{path}: expected a platform name, got {show(value)}")
             values[f.name] = value
         elif isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
+                raise ConfigError(f"{path}: expected true or false, got {show(value)}")
             values[f.name] = value
         elif isinstance(default, int):
             values[f.name] = _integer(value, path, minimum=1)
@@ -708,9 +734,9 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
 
     mode, on_stall = block["mode"], block["on_stall"]
     if mode not in mode_names():
-        raise ConfigError(f"guidance.mode: {_show(mode)} is not one of {', '.join(mode_names())}")
+        raise ConfigError(f"guidance.mode: {show(mode)} is not one of {', '.join(mode_names())}")
     if on_stall not in _ON_STALL:
-        raise ConfigError(f"guidance.on_stall: {_show(on_stall)} is not one of {', '.join(_ON_STALL)}")
+        raise ConfigError(f"guidance.on_stall: {show(on_stall)} is not one of {', '.join(_ON_STALL)}")
     values: dict[str, Any] = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
@@ -739,7 +765,7 @@ def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
     recovery = block["final_recovery"]
     if recovery not in _FINAL_RECOVERY:
         allowed = ", ".join(_FINAL_RECOVERY)
-        raise ConfigError(f"guidance.final_recovery: {_show(recovery)} is not one of {allowed}")
+        raise ConfigError(f"guidance.final_recovery: {show(recovery)} is not one of {allowed}")
     retries = _integer(block["final_retries"], "guidance.final_retries", 1)
     return {"final_patience": patience, "final_retries": retries, "final_recovery": recovery}
 
@@ -747,7 +773,10 @@ def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
     """Recorded waypoints: [x, y] pairs inside the workspace, the last one the target."""
     if not isinstance(items, list):
-        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {_show(items)}")
+        raise ConfigError(f"guidance.waypoints: expected a list of [x, y], got {show(items)}")
+    from mm_mujoco.guidance.planner import MAX_WAYPOINTS
+
+    at_most(len(items), MAX_WAYPOINTS, "guidance.waypoints", "waypoints")
     points = np.array([_vector(p, f"guidance.waypoints[{i}]", 2) for i, p in enumerate(items)])
     if not len(points):
         return np.empty((0, 2))
@@ -762,15 +791,18 @@ def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
     return points
 
 
-def _with_guidance(scenario: Scenario, block: Mapping[str, Any]) -> Scenario:
-    """The scenario with its guidance validated and planned (mode none: unchanged)."""
+def _with_guidance(scenario: Scenario, block: Mapping[str, Any], plan: bool) -> Scenario:
+    """The scenario with its guidance validated, its plan's size checked, and (``plan``) planned
+    (mode none: unchanged)."""
     from dataclasses import replace
 
     from mm_mujoco.guidance import get_mode
 
     settings = _guidance_settings(block, scenario)
     scenario = replace(scenario, guidance=settings)
-    return replace(scenario, guidance=get_mode(settings.mode).plan(scenario))
+    mode = get_mode(settings.mode)
+    mode.check(scenario)
+    return replace(scenario, guidance=mode.plan(scenario)) if plan else scenario
 
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:

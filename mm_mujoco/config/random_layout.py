@@ -14,7 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from mm_mujoco.config.bounds import MAX_OBSTACLE_SPEED, MAX_PLACEMENT_ATTEMPTS, MAX_RANDOM_OBSTACLES, integer
+from mm_mujoco.config.bounds import (
+    MAX_OBSTACLE_SPEED,
+    MAX_OBSTACLES,
+    MAX_PLACEMENT_ATTEMPTS,
+    MAX_RANDOM_OBSTACLES,
+    at_most,
+    integer,
+    is_number,
+    show,
+)
 from mm_mujoco.errors import ConfigError, PlacementError
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.scenario import Motion, Scenario
@@ -40,14 +49,16 @@ def _ellipse_clear(points, radii, center, axes, angle) -> bool:
     d = points - center
     du = (d[:, 0] * c + d[:, 1] * s) / (axes[0] + radii)
     dv = (-d[:, 0] * s + d[:, 1] * c) / (axes[1] + radii)
-    return bool(np.all(du * du + dv * dv > 1.0))
+    with np.errstate(over="ignore"):  # in a huge workspace a far point squares to inf: clear, as it is
+        return bool(np.all(du * du + dv * dv > 1.0))
 
 
 def _rod_clear(points, radii, start, end) -> bool:
     seg = end - start
     lam = np.clip(((points - start) @ seg) / (seg @ seg), 0.0, 1.0)
     closest = start + lam[:, None] * seg
-    return bool(np.all(np.linalg.norm(points - closest, axis=1) > radii))
+    with np.errstate(over="ignore"):  # as in _ellipse_clear
+        return bool(np.all(np.linalg.norm(points - closest, axis=1) > radii))
 
 
 def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
@@ -60,8 +71,8 @@ def _read_block(block: Mapping[str, Any], path: str) -> dict[str, Any]:
     for key in ("ellipses", "rods"):
         out[key] = integer(out[key], f"{path}.{key}", maximum=MAX_RANDOM_OBSTACLES)
     margin = out["margin"]
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
-        raise ConfigError(f"{path}.margin: expected a number >= 0, got {margin!r}")
+    if not is_number(margin) or not 0 <= margin < 1e308:
+        raise ConfigError(f"{path}.margin: expected a number >= 0, got {show(margin)}")
     return out
 
 
@@ -98,6 +109,9 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
          [starts (z,2), ends (z,2), sigma (z, n+1)])
     """
     spec = _read_block(block, path)
+    for key, given in (("ellipses", len(base.ellipse_center)), ("rods", len(base.rod_start))):
+        what = f"{key} with the {given} of obstacles.{key}"
+        at_most(given + spec[key], MAX_OBSTACLES, f"{path}.{key}", what)
     rng = np.random.default_rng(spec["seed"])
     eta = base.workspace
     bodies = base.n + 1

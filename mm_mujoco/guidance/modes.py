@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 
 from mm_mujoco.guidance.base import GuidanceMode
-from mm_mujoco.guidance.planner import plan_route
+from mm_mujoco.guidance.planner import check_size, grid_cells, plan_route
 from mm_mujoco.scenario import GuidanceSettings, Scenario
 
 
@@ -28,6 +28,13 @@ class RouteGuidance(GuidanceMode):
     """A clearance-aware route; its waypoints are the legs' targets (planned once, then recorded)."""
 
     name = "route"
+
+    def check(self, scenario: Scenario) -> None:
+        settings = scenario.guidance
+        if settings.waypoints.size:  # recorded: no plan, but the legs' clearance uses the grid
+            grid_cells(scenario.workspace, settings.grid)
+        else:
+            check_size(scenario, settings)
 
     def plan(self, scenario: Scenario) -> GuidanceSettings:
         settings = scenario.guidance
