@@ -29,8 +29,11 @@ TINY = {
 
 
 def paper_batch(runs: int) -> dict:
-    return {"base": str(bundled_config_path("paper_3mm.yaml")),
-            "sweep": {"obstacles.random.seed": {"range": [0, runs]}}, "run": {"backend": "ode"}}  # fmt: skip
+    return {
+        "base": str(bundled_config_path("paper_3mm.yaml")),
+        "sweep": {"obstacles.random.seed": {"range": [0, runs]}},
+        "run": {"backend": "ode"},
+    }
 
 
 def rss_mib() -> float:
@@ -43,8 +46,10 @@ def rss_mib() -> float:
 
 def simulated_wall(out: Path) -> float:
     """Σ of each run's own simulation wall time (summary.json wall_time_s) [s]."""
-    return sum(json.loads((out / "runs" / r["run_id"] / "summary.json").read_text())["wall_time_s"]
-               for r in read_rows(out))  # fmt: skip
+    return sum(
+        json.loads((out / "runs" / r["run_id"] / "summary.json").read_text())["wall_time_s"]
+        for r in read_rows(out)
+    )
 
 
 def _cpu_work(_: int) -> float:
@@ -69,8 +74,10 @@ def machine_ceiling() -> float:
         alone = min(pool.map(_cpu_work, [0]))
         together = max(pool.map(_cpu_work, [0, 1]))
     ceiling = 2 * alone / together
-    print(f"machine ceiling: one job {alone:.2f} s alone, {together:.2f} s with a second beside it -> "
-          f"2-process speed-up at most {ceiling:.2f}x")
+    print(
+        f"machine ceiling: one job {alone:.2f} s alone, {together:.2f} s with a second beside it -> "
+        f"2-process speed-up at most {ceiling:.2f}x"
+    )
     return ceiling
 
 
@@ -92,10 +99,14 @@ def speedup(root: Path, runs: int) -> None:
     sim_wall = simulated_wall(out)
     start_s = one.worker_start_s[0]
     print(f"worker start (spawn + import + kernel load), once per worker: {start_s:.2f} s")
-    print(f"per-run overhead inside the worker (scenario build + writing the run dir): "
-          f"{(task_wall - sim_wall) / runs:.3f} s")  # fmt: skip
-    print(f"per-run overhead of the whole batch (1 worker: (wall - Σ simulation) / runs, incl. "
-          f"start, validation, report): {(times[1] - sim_wall) / runs:.3f} s (target < 1 s)")  # fmt: skip
+    print(
+        f"per-run overhead inside the worker (scenario build + writing the run dir): "
+        f"{(task_wall - sim_wall) / runs:.3f} s"
+    )
+    print(
+        f"per-run overhead of the whole batch (1 worker: (wall - Σ simulation) / runs, incl. "
+        f"start, validation, report): {(times[1] - sim_wall) / runs:.3f} s (target < 1 s)"
+    )
 
 
 def memory(root: Path, count: int) -> None:
@@ -119,15 +130,19 @@ def memory(root: Path, count: int) -> None:
     stop.set()
     thread.join()
     wall = time.perf_counter() - start
-    print(f"{count} tiny runs, 2 workers: {wall:.1f} s ({1000 * wall / count:.0f} ms per run), "
-          f"outcomes {result.outcomes}")  # fmt: skip
+    print(
+        f"{count} tiny runs, 2 workers: {wall:.1f} s ({1000 * wall / count:.0f} ms per run), "
+        f"outcomes {result.outcomes}"
+    )
 
     def at(fraction: float) -> float:
         return next(rss for done, rss in samples if done >= fraction * count)
 
     marks = {f: at(f) for f in (0.1, 0.5, 1.0)}
-    print(f"parent RSS [MiB]: before {before:.1f}, at 10 % {marks[0.1]:.1f}, 50 % {marks[0.5]:.1f}, "
-          f"100 % {marks[1.0]:.1f}, peak incl. report {max(r for _, r in samples):.1f}")  # fmt: skip
+    print(
+        f"parent RSS [MiB]: before {before:.1f}, at 10 % {marks[0.1]:.1f}, 50 % {marks[0.5]:.1f}, "
+        f"100 % {marks[1.0]:.1f}, peak incl. report {max(r for _, r in samples):.1f}"
+    )
     print(f"parent RSS growth from 10 % to 100 % of the runs: {marks[1.0] - marks[0.1]:+.1f} MiB")
 
 
@@ -136,8 +151,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=16)
     parser.add_argument("--tiny", type=int, default=1000)
     args = parser.parse_args()
-    print("load average (1, 5, 15 min) at the start: " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
-          + f" on {os.cpu_count()} CPUs")  # fmt: skip
+    print(
+        "load average (1, 5, 15 min) at the start: "
+        + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+        + f" on {os.cpu_count()} CPUs"
+    )
     with tempfile.TemporaryDirectory(prefix="bench_batch_") as tmp:
         root = Path(tmp)
         if args.runs:

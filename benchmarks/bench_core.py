@@ -101,13 +101,15 @@ def _car_against_paper(sc) -> None:
     for label, case in cases.items():
         best = {}
         for round_ in range(31):
-            for name in (("paper", "car") if round_ % 2 else ("car", "paper")):
+            for name in ("paper", "car") if round_ % 2 else ("car", "paper"):
                 start = time.thread_time()
                 case(name, *setups[name])
                 if round_:  # round 0 compiles and warms up
                     best[name] = min(best.get(name, np.inf), (time.thread_time() - start) / reps)
-        print(f"{label:14s} paper / car model: {best['paper'] * 1e6:6.2f} / {best['car'] * 1e6:6.2f} µs"
-              f"   ratio car / paper {best['car'] / best['paper']:.3f} (target ≤ 1)")
+        print(
+            f"{label:14s} paper / car model: {best['paper'] * 1e6:6.2f} / {best['car'] * 1e6:6.2f} µs"
+            f"   ratio car / paper {best['car'] / best['paper']:.3f} (target ≤ 1)"
+        )
 
 
 def main() -> None:
@@ -139,8 +141,10 @@ def main() -> None:
     for _ in range(3):
         run = ode.simulate(sc)
         walls.append(run.wall_time_s)
-    print(f"paper scenario ODE: outcome {run.outcome} at t = {run.t_final:.2f} s, "
-          f"wall {min(walls):.2f} s (best of 3; target well under 5 s), ratio to 5 s: {min(walls) / 5:.3f}")
+    print(
+        f"paper scenario ODE: outcome {run.outcome} at t = {run.t_final:.2f} s, "
+        f"wall {min(walls):.2f} s (best of 3; target well under 5 s), ratio to 5 s: {min(walls) / 5:.3f}"
+    )
 
 
 if __name__ == "__main__":

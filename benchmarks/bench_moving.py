@@ -52,10 +52,14 @@ def main() -> None:
         static = cost(seed, args.t_max, False, args.backend)
         moving = cost(seed, args.t_max, True, args.backend)
         ratios.append(moving / static)
-        print(f"seed {seed}: static {static * 1e3:.1f} ms/sim-s, moving {moving * 1e3:.1f} ms/sim-s, "
-              f"ratio {moving / static:.2f}")  # fmt: skip
-    print(f"median ratio moving/static over {len(ratios)} seeds ({args.backend}): {statistics.median(ratios):.2f} "
-          f"(target <= 1.5)")  # fmt: skip
+        print(
+            f"seed {seed}: static {static * 1e3:.1f} ms/sim-s, moving {moving * 1e3:.1f} ms/sim-s, "
+            f"ratio {moving / static:.2f}"
+        )
+    print(
+        f"median ratio moving/static over {len(ratios)} seeds ({args.backend}): {statistics.median(ratios):.2f} "  # noqa: E501
+        f"(target <= 1.5)"
+    )
 
 
 if __name__ == "__main__":

@@ -97,8 +97,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     sc = mm.load_scenario()
-    print(f"paper scenario: n = {sc.n}, {len(sc.ellipse_center)} ellipses, "
-          f"{len(sc.rod_start)} rods, timestep {sc.mujoco.timestep} s")  # fmt: skip
+    print(
+        f"paper scenario: n = {sc.n}, {len(sc.ellipse_center)} ellipses, "
+        f"{len(sc.rod_start)} rods, timestep {sc.mujoco.timestep} s"
+    )
     for platform in ("wheeled", "ideal"):
         r = step_rates(sc, platform, args.steps, args.repeats)
         print(
@@ -121,9 +123,11 @@ def main() -> None:
                 best[s.model] = min(best[s.model], time.thread_time() - start)
         paper, car = (args.steps / best[m] for m in ("paper", "car"))
         iters = {s.model: _solver_iterations(s, platform, args.steps) for s in (sc, car_sc)}
-        print(f"[{platform}] closed loop paper / car model: {paper:,.0f} / {car:,.0f} steps/s, "
-              f"time per step car / paper {paper / car:.3f}; MuJoCo solver iterations per step "
-              f"{iters['paper']:.2f} / {iters['car']:.2f}")  # fmt: skip
+        print(
+            f"[{platform}] closed loop paper / car model: {paper:,.0f} / {car:,.0f} steps/s, "
+            f"time per step car / paper {paper / car:.3f}; MuJoCo solver iterations per step "
+            f"{iters['paper']:.2f} / {iters['car']:.2f}"
+        )
     run = mb.simulate(sc, "wheeled")
     rec = run.recording
     print(

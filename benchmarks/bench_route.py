@@ -30,10 +30,14 @@ def main() -> None:
         lengths.append(route.length)
         counts.append(len(route.waypoints))
     cells = int(scenario.workspace[0] / settings.grid) * int(scenario.workspace[1] / settings.grid)
-    print(f"planning, {cells} cells ({settings.grid} m), seeds 0-19: median {np.median(times):.3f} s, "
-          f"worst {max(times):.3f} s (target: well under 1 s)")  # fmt: skip
-    print(f"route length median {np.median(lengths):.1f} m, waypoints median {np.median(counts):.0f} "
-          f"(spacing {settings.spacing} m)")  # fmt: skip
+    print(
+        f"planning, {cells} cells ({settings.grid} m), seeds 0-19: median {np.median(times):.3f} s, "
+        f"worst {max(times):.3f} s (target: well under 1 s)"
+    )
+    print(
+        f"route length median {np.median(lengths):.1f} m, waypoints median {np.median(counts):.0f} "
+        f"(spacing {settings.spacing} m)"
+    )
 
 
 if __name__ == "__main__":

@@ -108,8 +108,12 @@ def _against(rev: str, config: str, repeats: int) -> dict:
         env = {**os.environ, "PYTHONPATH": tmp}
         out = subprocess.run(
             [sys.executable, __file__, "--json", "--config", str(ROOT / config), "--repeats", str(repeats)],
-            env=env, cwd=tmp, check=True, capture_output=True, text=True,
-        )  # fmt: skip
+            env=env,
+            cwd=tmp,
+            check=True,
+            capture_output=True,
+            text=True,
+        )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -131,8 +135,10 @@ def main() -> None:
     if args.against:
         old = _against(args.against, args.config, args.repeats)
         same = "identical" if old["digest"] == _digest(run) else f"DIFFERENT ({old['digest']})"
-        print(f"{args.against}: run {old['run_s']:.3f} s, ratio run / kernels {old['run_s'] / kernel_s:.2f}; "
-              f"outcome {old['outcome']}, trajectory {same}")  # fmt: skip
+        print(
+            f"{args.against}: run {old['run_s']:.3f} s, ratio run / kernels {old['run_s'] / kernel_s:.2f}; "
+            f"outcome {old['outcome']}, trajectory {same}"
+        )
 
 
 if __name__ == "__main__":

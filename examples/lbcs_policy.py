@@ -38,8 +38,10 @@ def main(argv=None):
     env = MobileManipulatorEnv(scenario, backend=args.backend, platform=args.platform)
     start = time.perf_counter()
     decrease = run_episode(env, LbcsPolicy(scenario))
-    print(f"environment: {env.outcome} — {env.message} (L fell by {decrease:.4g}; "
-          f"{env.clipped_steps} clipped actions; {time.perf_counter() - start:.1f} s wall)")
+    print(
+        f"environment: {env.outcome} — {env.message} (L fell by {decrease:.4g}; "
+        f"{env.clipped_steps} clipped actions; {time.perf_counter() - start:.1f} s wall)"
+    )
     run = api.simulate(scenario, args.backend, platform=args.platform)
     print(f"mm-mujoco run: {run.outcome} — {run.message}")
     return 0 if env.outcome == run.outcome else 1

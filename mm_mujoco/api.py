@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     #: a platform object, its name, or None for the scenario's ``mujoco.platform``
     PlatformChoice: TypeAlias = "Platform | str | None"
 
+
 class Backend:
     """One way to run a scenario (``--backend``): its name, how it simulates, what it writes beside
     the run and how it reads its own recording back."""
@@ -32,9 +33,14 @@ class Backend:
     #: whether a video can be rendered from its runs (it records the MuJoCo state)
     has_video: bool = False
 
-    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
-                 progress: Callable[[float], None] | None = None,
-                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+    def simulate(
+        self,
+        scenario: Scenario,
+        *,
+        platform: PlatformChoice = None,
+        progress: Callable[[float], None] | None = None,
+        on_sample: Callable[..., None] | None = None,
+    ) -> Run:
         raise NotImplementedError
 
     def prepare(self, scenario: Scenario, out: Path, platform: PlatformChoice = None) -> None:
@@ -50,9 +56,14 @@ class OdeBackend(Backend):
 
     name = "ode"
 
-    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
-                 progress: Callable[[float], None] | None = None,
-                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+    def simulate(
+        self,
+        scenario: Scenario,
+        *,
+        platform: PlatformChoice = None,
+        progress: Callable[[float], None] | None = None,
+        on_sample: Callable[..., None] | None = None,
+    ) -> Run:
         from mm_mujoco.ode.backend import simulate
 
         return simulate(scenario, progress=progress)
@@ -64,9 +75,14 @@ class MujocoBackend(Backend):
     name = "mujoco"
     has_video = True
 
-    def simulate(self, scenario: Scenario, *, platform: PlatformChoice = None,
-                 progress: Callable[[float], None] | None = None,
-                 on_sample: Callable[..., None] | None = None) -> Run:  # fmt: skip
+    def simulate(
+        self,
+        scenario: Scenario,
+        *,
+        platform: PlatformChoice = None,
+        progress: Callable[[float], None] | None = None,
+        on_sample: Callable[..., None] | None = None,
+    ) -> Run:
         from mm_mujoco.sim.backend import simulate
 
         return simulate(scenario, platform=platform, progress=progress, on_sample=on_sample)
@@ -154,10 +170,16 @@ def execute(
     return run
 
 
-def run_into(out: Path, scenario: Scenario, backend: str | Backend = "ode", platform: PlatformChoice = None,
-             video: VideoOptions | Mapping[str, Any] | None = None, figures: bool = True,
-             progress: Callable[[float], None] | None = None,
-             render_progress: Any = None) -> Run:  # fmt: skip
+def run_into(
+    out: Path,
+    scenario: Scenario,
+    backend: str | Backend = "ode",
+    platform: PlatformChoice = None,
+    video: VideoOptions | Mapping[str, Any] | None = None,
+    figures: bool = True,
+    progress: Callable[[float], None] | None = None,
+    render_progress: Any = None,
+) -> Run:
     """The work of :func:`execute` inside a staging folder ``out`` (a caller's own RunDir). A
     :class:`~mm_mujoco.runs.progress.Progress` as ``progress`` is closed with the run's outcome when
     the simulation ends, and told when the figures start."""
@@ -168,8 +190,14 @@ def run_into(out: Path, scenario: Scenario, backend: str | Backend = "ode", plat
         from mm_mujoco.render.video import simulate_with_video
 
         options = resolve_options(video)
-        run = simulate_with_video(scenario, out, platform=platform, progress=progress,
-                                  render_progress=render_progress, options=options)  # fmt: skip
+        run = simulate_with_video(
+            scenario,
+            out,
+            platform=platform,
+            progress=progress,
+            render_progress=render_progress,
+            options=options,
+        )
     else:
         run = simulate(scenario, backend, platform=platform, progress=progress)
     if isinstance(progress, Progress):  # the bar ends with the simulation: its time is the simulation's

@@ -70,8 +70,14 @@ class Outcome(StrEnum):
     TIMEOUT_WALL = "timeout_wall"
 
 
-RUN_OUTCOMES = (Outcome.REACHED, Outcome.STALLED, Outcome.COLLISION, Outcome.CONSTRAINT_VIOLATION,
-                Outcome.TIMEOUT, Outcome.DIVERGED)  # fmt: skip
+RUN_OUTCOMES = (
+    Outcome.REACHED,
+    Outcome.STALLED,
+    Outcome.COLLISION,
+    Outcome.CONSTRAINT_VIOLATION,
+    Outcome.TIMEOUT,
+    Outcome.DIVERGED,
+)
 BATCH_FAILURES = (Outcome.ERROR, Outcome.TIMEOUT_WALL)  # a batch run that finished no simulation
 ALL_OUTCOMES = RUN_OUTCOMES + BATCH_FAILURES
 
@@ -80,17 +86,22 @@ DESCRIPTIONS = {
     Outcome.STALLED: "at rest outside the target with G/δ ≈ 0 (a local minimum of L)",
     Outcome.COLLISION: "a wall or obstacle avoidance function ≤ 0, or a physical contact (MuJoCo)",
     Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0, or the ODE "
-                                  "solver could not stay inside the barrier",
+    "solver could not stay inside the barrier",
     Outcome.TIMEOUT: "sim.t_max reached first",
     Outcome.DIVERGED: "non-finite state, solver failure or MuJoCo warning",
     Outcome.ERROR: "the run raised an exception (batch)",
     Outcome.TIMEOUT_WALL: "the batch's wall-clock limit stopped the run",
 }
 COLOURS = {  # matplotlib colours of the batch figures
-    Outcome.REACHED: "tab:green", Outcome.STALLED: "tab:orange", Outcome.COLLISION: "tab:red",
-    Outcome.CONSTRAINT_VIOLATION: "tab:purple", Outcome.TIMEOUT: "tab:gray",
-    Outcome.DIVERGED: "black", Outcome.ERROR: "tab:brown", Outcome.TIMEOUT_WALL: "tab:pink",
-}  # fmt: skip
+    Outcome.REACHED: "tab:green",
+    Outcome.STALLED: "tab:orange",
+    Outcome.COLLISION: "tab:red",
+    Outcome.CONSTRAINT_VIOLATION: "tab:purple",
+    Outcome.TIMEOUT: "tab:gray",
+    Outcome.DIVERGED: "black",
+    Outcome.ERROR: "tab:brown",
+    Outcome.TIMEOUT_WALL: "tab:pink",
+}
 UNKNOWN_COLOUR = "tab:cyan"
 
 COLLISION_FAMILIES = (0, 1, 2)  # W, EO, RO: positions in the (5,) family minima
@@ -134,10 +145,15 @@ def barrier_scales(scenario: Scenario) -> np.ndarray:
     """(5,) the size of the terms each avoidance family W, EO, RO, S, U is a difference of:
     W: positions ~ the workspace; EO: ½(Â + B̂ − 1) ~ 1; RO: ½(|p − c|² − r²) ~ r²; S: angles ~ π;
     U: ½(ν_max² − ν²)."""
-    return np.array([
-        float(np.max(scenario.workspace)), 1.0, float(np.max(scenario.radii)) ** 2, math.pi,
-        0.5 * float(np.max(scenario.nu_max)) ** 2,
-    ])  # fmt: skip
+    return np.array(
+        [
+            float(np.max(scenario.workspace)),
+            1.0,
+            float(np.max(scenario.radii)) ** 2,
+            math.pi,
+            0.5 * float(np.max(scenario.nu_max)) ** 2,
+        ]
+    )
 
 
 def barrier_floors(scenario: Scenario) -> np.ndarray:
@@ -164,12 +180,17 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
     if relative[f] > BARRIER_NEAR:
         return Ending(Outcome.DIVERGED, f"the solver's steps collapsed to {step:.2g} s at t = {t:.6g} s")
     if scenario.moving:  # L may rise: the barrier is reached in the model itself
-        return Ending(_family_outcome(f), f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at "
-                      f"t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the solver's steps collapsed "
-                      f"to {step:.2g} s)")  # fmt: skip
-    return Ending(Outcome.CONSTRAINT_VIOLATION,
-                  f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: {OUTSIDE} "
-                  f"(its steps collapsed to {step:.2g} s)")  # fmt: skip
+        return Ending(
+            _family_outcome(f),
+            f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at "
+            f"t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the solver's steps collapsed "
+            f"to {step:.2g} s)",
+        )
+    return Ending(
+        Outcome.CONSTRAINT_VIOLATION,
+        f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: {OUTSIDE} "
+        f"(its steps collapsed to {step:.2g} s)",
+    )
 
 
 def _family_outcome(f: int) -> Outcome:
@@ -183,15 +204,25 @@ def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: floa
     fam = [FAMILIES[i] for i in range(5) if minima[i] <= barrier_floors(scenario)[i]]
     if scenario.moving:  # L may rise: the barrier is reached in the model itself
         first = next(i for i in range(5) if minima[i] <= barrier_floors(scenario)[i])
-        return Ending(_family_outcome(first), f"avoidance function(s) {', '.join(fam)} ≤ 0 within {step:.2g} s "
-                      f"of t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the last state inside is recorded)")  # fmt: skip
-    return Ending(Outcome.CONSTRAINT_VIOLATION,
-                  f"{OUTSIDE}: a step of {step:.2g} s from t = {t:.6g} s took avoidance function(s) "
-                  f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)")  # fmt: skip
+        return Ending(
+            _family_outcome(first),
+            f"avoidance function(s) {', '.join(fam)} ≤ 0 within {step:.2g} s "
+            f"of t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the last state inside is recorded)",
+        )
+    return Ending(
+        Outcome.CONSTRAINT_VIOLATION,
+        f"{OUTSIDE}: a step of {step:.2g} s from t = {t:.6g} s took avoidance function(s) "
+        f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)",
+    )
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
-             floors: np.ndarray | None = None, args: tuple | None = None) -> Outcome | None:  # fmt: skip
+def classify(
+    scenario: Scenario,
+    state: np.ndarray,
+    minima: np.ndarray,
+    floors: np.ndarray | None = None,
+    args: tuple | None = None,
+) -> Outcome | None:
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
@@ -232,7 +263,9 @@ class Rules:
         self.stall_since: float | None = None
         self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
 
-    def check(self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
+    def check(
+        self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None
+    ) -> Outcome | None:
         outcome = classify(self.scenario, state, minima, self.floors, args)
         if outcome != Outcome.STALLED:
             self.stall_since = None
@@ -260,8 +293,9 @@ def rest_index(scenario: Scenario, states: np.ndarray, start: int = 0) -> int:
     return start + (int(away[-1]) + 1 if away.size else 0)
 
 
-def final_time(outcome: str, scenario: Scenario, t: np.ndarray, states: np.ndarray,
-               switch_times: Sequence[float] = ()) -> float:  # fmt: skip
+def final_time(
+    outcome: str, scenario: Scenario, t: np.ndarray, states: np.ndarray, switch_times: Sequence[float] = ()
+) -> float:
     """A run's ``t_final``: its last sample, or for a stall the time it came to rest
     (:func:`rest_index` over the samples of the last leg: from a guided run's last hand-over)."""
     t = np.asarray(t)
@@ -273,8 +307,14 @@ def final_time(outcome: str, scenario: Scenario, t: np.ndarray, states: np.ndarr
     return float(t[rest_index(scenario, states, start)])
 
 
-def describe(outcome: str, scenario: Scenario, state: np.ndarray, minima: np.ndarray, t: float,
-             t_rest: float | None = None) -> str:  # fmt: skip
+def describe(
+    outcome: str,
+    scenario: Scenario,
+    state: np.ndarray,
+    minima: np.ndarray,
+    t: float,
+    t_rest: float | None = None,
+) -> str:
     """A one-line description of how a run ended (both backends); ``t`` is when it stopped,
     ``t_rest`` when a stalled one came to rest (:func:`final_time`)."""
     dist = math.hypot(*(state[:2] - scenario.target_center))

@@ -127,13 +127,20 @@ class Motion:
 
     def as_dict(self) -> dict[str, Any]:
         """The YAML mapping: the keys of its type (and spin when it turns)."""
-        keys = {None: (), "linear": ("velocity", "segment"), "circle": ("center", "omega"),
-                "path": ("waypoints", "speed", "loop")}[self.type]  # fmt: skip
+        keys = {
+            None: (),
+            "linear": ("velocity", "segment"),
+            "circle": ("center", "omega"),
+            "path": ("waypoints", "speed", "loop"),
+        }[self.type]
         out: dict[str, Any] = {} if self.type is None else {"type": self.type}
         for key in keys:
             value = getattr(self, key)
-            out[key] = [list(map(float, w)) for w in value] if key == "waypoints" else (
-                list(map(float, value)) if isinstance(value, tuple) else value)  # fmt: skip
+            out[key] = (
+                [list(map(float, w)) for w in value]
+                if key == "waypoints"
+                else (list(map(float, value)) if isinstance(value, tuple) else value)
+            )
         if self.spin != 0.0:
             out["spin"] = float(self.spin)
         return out
@@ -268,8 +275,12 @@ class Scenario:
     @property
     def obstacle_geometry(self) -> tuple[np.ndarray, ...]:
         """(ellipse centres, angles, rod starts, rod ends) at t = 0, as the motion kernels take them."""
-        return (self.params.ell_center, np.ascontiguousarray(self.ellipse_angle.reshape(-1)),
-                self.params.rod_start, self.params.rod_end)  # fmt: skip
+        return (
+            self.params.ell_center,
+            np.ascontiguousarray(self.ellipse_angle.reshape(-1)),
+            self.params.rod_start,
+            self.params.rod_end,
+        )
 
     def _motion_table(self) -> Any:
         from mm_mujoco.lbcs.motion import motion_table

@@ -81,8 +81,13 @@ def beside(folder: Path) -> list[str]:
 
 
 def near_scene(**extra):
-    raw = chain_config(3, target={"center": [1.0, 8.0], "radius": 0.5}, sim={"t_max": 40.0},
-                       obstacles={"rods": [{"start": [8.0, 10.0], "end": [8.0, 12.0]}]}, **extra)  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [1.0, 8.0], "radius": 0.5},
+        sim={"t_max": 40.0},
+        obstacles={"rods": [{"start": [8.0, 10.0], "end": [8.0, 12.0]}]},
+        **extra,
+    )
     raw["robot"]["model"] = "car"
     raw["initial"].pop("omega")  # the car's default ω1..ωn
     return mm.load_scenario(raw)
@@ -90,9 +95,14 @@ def near_scene(**extra):
 
 def car_wall_scene(mode, **extra):
     """A rod wall between start and target (as test_guidance's), driven by the car model."""
-    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
-                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": mode}, sim={"t_max": 600.0}, **extra)  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [16.0, 6.0], "radius": 0.5},
+        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+        guidance={"mode": mode},
+        sim={"t_max": 600.0},
+        **extra,
+    )
     raw["robot"]["model"] = "car"
     raw["initial"].pop("omega")  # the car's default ω1..ωn
     return mm.load_scenario(raw)

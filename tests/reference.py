@@ -28,10 +28,15 @@ def lyapunov(sc, state):
     q, nu = state[: n + 3], state[n + 3 :]
     p = body_centres(q, lengths)
     pi = np.array(np.pi, dtype=dt)
-    walls = np.stack([
-        p[:, 0] - radii, p[:, 1] - radii,
-        P.workspace[0] - radii - p[:, 0], P.workspace[1] - radii - p[:, 1],
-    ], axis=1)  # fmt: skip
+    walls = np.stack(
+        [
+            p[:, 0] - radii,
+            p[:, 1] - radii,
+            P.workspace[0] - radii - p[:, 0],
+            P.workspace[1] - radii - p[:, 1],
+        ],
+        axis=1,
+    )
     phi = np.sum(P.alpha / walls)
     for l in range(P.ell_center.shape[0]):
         c, s = np.cos(dt.type(sc.ellipse_angle[l])), np.sin(dt.type(sc.ellipse_angle[l]))

@@ -139,8 +139,13 @@ def record() -> None:
         run = _run(name)
         rows = _picked(run)
         arrays[f"{name}/t"], arrays[f"{name}/state"] = run.t[rows], run.state[rows]
-        runs[name] = {"outcome": str(run.outcome), "t_final": run.t_final, "samples": int(run.t.size),
-                      "final_distance": run.final_distance, "sha256": _digest(run)}  # fmt: skip
+        runs[name] = {
+            "outcome": str(run.outcome),
+            "t_final": run.t_final,
+            "samples": int(run.t.size),
+            "final_distance": run.final_distance,
+            "sha256": _digest(run),
+        }
         print(name, runs[name])
     np.savez_compressed(REFERENCE_NPZ, **arrays)
     REFERENCE_JSON.write_text(

@@ -94,8 +94,11 @@ def test_every_config_key_has_a_unit_and_a_meaning(reference):
 
 def test_the_allowed_column_quotes_the_validators(reference):
     tool, page = reference
-    rows = {line.split("|")[1].strip(" `"): line.split("|")[4].strip() for line in page.splitlines()
-            if line.startswith("| `")}  # fmt: skip
+    rows = {
+        line.split("|")[1].strip(" `"): line.split("|")[4].strip()
+        for line in page.splitlines()
+        if line.startswith("| `")
+    }
     assert rows["sim.stall_dwell"] == ">= 0" and rows["sim.t_max"] == "> 0"
     assert "(0, π/2)" in rows["robot.limits.phi_max"]
     assert rows["sim.method"] == "one of LSODA, BDF, Radau"

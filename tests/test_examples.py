@@ -10,8 +10,9 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _run(name, *args):
-    result = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True,
-                            timeout=600)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=600
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     return result.stdout
 
@@ -26,10 +27,12 @@ def test_lbcs_policy_example_ends_as_mm_mujoco_run(platform):
 @pytest.mark.slow
 def test_lbcs_policy_example_reaches_the_target_as_mm_mujoco_run(tmp_path):
     config = tmp_path / "near.yaml"  # the paper robot, a 20 m workspace, 2 + 2 random obstacles
-    config.write_text("workspace: {width: 20.0, height: 20.0}\n"
-                      "target: {center: [12.0, 9.0], radius: 0.5}\n"
-                      "obstacles: {random: {seed: 0, ellipses: 2, rods: 2}}\n"
-                      "sim: {t_max: 80.0}\n")  # fmt: skip
+    config.write_text(
+        "workspace: {width: 20.0, height: 20.0}\n"
+        "target: {center: [12.0, 9.0], radius: 0.5}\n"
+        "obstacles: {random: {seed: 0, ellipses: 2, rods: 2}}\n"
+        "sim: {t_max: 80.0}\n"
+    )
     out = _run("lbcs_policy.py", str(config), "--backend", "mujoco", "--platform", "ideal")
     env_line, run_line = out.strip().splitlines()
     assert env_line.startswith("environment: reached") and run_line.startswith("mm-mujoco run: reached")

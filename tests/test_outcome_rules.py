@@ -16,12 +16,15 @@ from mm_mujoco.sim import backend as mujoco_backend
 
 
 @pytest.mark.parametrize(
-    "method", ["LSODA", pytest.param("BDF", marks=pytest.mark.slow), pytest.param("Radau", marks=pytest.mark.slow)]
+    "method",
+    ["LSODA", pytest.param("BDF", marks=pytest.mark.slow), pytest.param("Radau", marks=pytest.mark.slow)],
 )
 def test_a_speed_bound_reached_is_a_constraint_violation_with_finite_last_values(method):
     """gains.delta: 100 drives ω0 onto its bound at t ≈ 12.7 s. On main: LSODA 'diverged' with a NaN
     distance, BDF an internal error, Radau creeping on with 1e-10 s steps (t + 1e-5 s in 100 s of wall)."""
-    scenario = mm.load_scenario(overrides=[("gains.delta", 100.0), ("sim.method", method), ("sim.t_max", 30.0)])
+    scenario = mm.load_scenario(
+        overrides=[("gains.delta", 100.0), ("sim.method", method), ("sim.t_max", 30.0)]
+    )
     run = simulate(scenario)
     assert run.outcome == "constraint_violation", run.message
     assert "U" in run.message and 12.5 < run.t_final < 12.8

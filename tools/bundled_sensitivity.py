@@ -39,8 +39,13 @@ def _read_only(array: np.ndarray) -> np.ndarray:
 def _difference(a: mm.Run, b: mm.Run) -> dict:
     k = min(a.t.size, b.t.size) - 1  # the grid samples both have (the last one is off the grid)
     d = np.abs(a.state[:k] - b.state[:k])
-    return {"max": float(d.max()), "max_xy": float(d[:, :2].max()), "t_final": abs(a.t_final - b.t_final),
-            "outcome": str(b.outcome), "samples": [int(a.t.size), int(b.t.size)]}  # fmt: skip
+    return {
+        "max": float(d.max()),
+        "max_xy": float(d[:, :2].max()),
+        "t_final": abs(a.t_final - b.t_final),
+        "outcome": str(b.outcome),
+        "samples": [int(a.t.size), int(b.t.size)],
+    }
 
 
 def _variants(sc: mm.Scenario) -> dict[str, mm.Scenario]:

@@ -59,16 +59,24 @@ def main() -> None:
     print(f"seeds paired: {len(seeds)}; same outcome: {len(same)} ({100 * len(same) / len(seeds):.0f} %)")
     if values.size:
         worst = sorted(frechet, key=frechet.get, reverse=True)[:8]
-        print(f"both reached: {values.size}; end-effector path Fréchet [m]: median {np.median(values):.3f}, "
-              f"90th pct {np.percentile(values, 90):.3f}, max {values.max():.3f} (seed {worst[0]}), "
-              f"≤ 0.2 m: {np.count_nonzero(values <= 0.2)} of {values.size}")  # fmt: skip
+        print(
+            f"both reached: {values.size}; end-effector path Fréchet [m]: median {np.median(values):.3f}, "
+            f"90th pct {np.percentile(values, 90):.3f}, max {values.max():.3f} (seed {worst[0]}), "
+            f"≤ 0.2 m: {np.count_nonzero(values <= 0.2)} of {values.size}"
+        )
         print("largest: " + ", ".join(f"{s}: {frechet[s]:.3f}" for s in worst))
     print("\n| seed | ODE | t [s] | d [m] | MuJoCo | t [s] | d [m] |\n|---|---|---|---|---|---|---|")
     for seed in differ:
         (orow, _), (mrow, _) = ode[seed], mj[seed]
         o_out = known.get(seed, orow["outcome"]) + (" (rerun)" if seed in known else "")
-        cells = [o_out, f"{orow['t_final']:.1f}", f"{orow['final_distance']:.2f}", mrow["outcome"],
-                 f"{mrow['t_final']:.1f}", f"{mrow['final_distance']:.2f}"]  # fmt: skip
+        cells = [
+            o_out,
+            f"{orow['t_final']:.1f}",
+            f"{orow['final_distance']:.2f}",
+            mrow["outcome"],
+            f"{mrow['t_final']:.1f}",
+            f"{mrow['final_distance']:.2f}",
+        ]
         print(f"| {seed} | " + " | ".join(cells) + " |")
     if args.exceptions is not None:
         for seed in differ:

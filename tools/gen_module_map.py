@@ -21,8 +21,24 @@ PACKAGE = Path(__file__).resolve().parent.parent / "mm_mujoco"
 MARKER = "<!-- module-map -->"
 PAGE = "design.md"
 # Groups in the order of the import layers (lowest first); a group not named here comes last.
-ORDER = ("", "lbcs", "robot_models", "guidance", "config", "runs", "ode", "sim", "sim/platforms",
-         "report", "render", "fidelity", "batch", "tune", "envs", "cli")  # fmt: skip
+ORDER = (
+    "",
+    "lbcs",
+    "robot_models",
+    "guidance",
+    "config",
+    "runs",
+    "ode",
+    "sim",
+    "sim/platforms",
+    "report",
+    "render",
+    "fidelity",
+    "batch",
+    "tune",
+    "envs",
+    "cli",
+)
 LONG = 160  # characters of a summary before it is cut at its first colon
 # a full stop that ends a sentence (not "Sec. V", "Figs. 2", "e.g. x")
 _SENTENCE_END = (

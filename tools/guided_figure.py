@@ -1,6 +1,6 @@
 """The README's side-by-side picture: one Table II layout, faithful (stalls) and guided (arrives).
 
-    python tools/guided_figure.py [--seed 0] [--out docs/guided_vs_faithful.png]
+python tools/guided_figure.py [--seed 0] [--out docs/guided_vs_faithful.png]
 """
 
 from __future__ import annotations
@@ -20,9 +20,14 @@ def main() -> None:
     parser.add_argument("--out", default="docs/guided_vs_faithful.png")
     args = parser.parse_args()
     config = mm.config.load.bundled_config_path("paper_guided.yaml")
-    runs = [ode.simulate(mm.load_scenario(config, seed=args.seed, overrides=[("guidance.mode", mode)]))
-            for mode in ("none", "route")]  # fmt: skip
-    titles = [f"faithful LbCS (guidance: none), seed {args.seed}", f"guided LbCS (guidance: route), seed {args.seed}"]
+    runs = [
+        ode.simulate(mm.load_scenario(config, seed=args.seed, overrides=[("guidance.mode", mode)]))
+        for mode in ("none", "route")
+    ]
+    titles = [
+        f"faithful LbCS (guidance: none), seed {args.seed}",
+        f"guided LbCS (guidance: route), seed {args.seed}",
+    ]
     with matplotlib.rc_context(plots.STYLE):
         plots.save_figure(plots.side_by_side_figure(runs, titles), args.out)
     for run in runs:

@@ -44,8 +44,9 @@ def is_replicate(axis: Axis) -> bool:
 
 def group_keys(spec: BatchSpec) -> list[str]:
     """The swept keys that define groups: every key of the non-replicate axes but seeds."""
-    return [k for axis in spec.axes if not is_replicate(axis) for k in axis.keys
-            if k.rsplit(".", 1)[-1] != "seed"]  # fmt: skip
+    return [
+        k for axis in spec.axes if not is_replicate(axis) for k in axis.keys if k.rsplit(".", 1)[-1] != "seed"
+    ]
 
 
 def _label(values: Mapping[str, Any], spec: BatchSpec) -> str:
@@ -61,8 +62,12 @@ def _label(values: Mapping[str, Any], spec: BatchSpec) -> str:
 def _rate(rows: Sequence[BatchRow]) -> dict[str, Any]:
     reached = sum(row.reached for row in rows)
     lo, hi = wilson_interval(reached, len(rows))
-    return {"runs": len(rows), "reached": reached, "rate": reached / len(rows) if rows else 0.0,
-            "wilson95": [lo, hi]}  # fmt: skip
+    return {
+        "runs": len(rows),
+        "reached": reached,
+        "rate": reached / len(rows) if rows else 0.0,
+        "wilson95": [lo, hi],
+    }
 
 
 def _outcome_counts(rows: Sequence[BatchRow]) -> dict[str, int]:
@@ -80,12 +85,20 @@ def distribution(values: Sequence[float | None]) -> dict[str, float | int | None
     if data.size == 0:
         return {"count": 0, **dict.fromkeys(names)}
     q = np.percentile(data, [0, 25, 50, 75, 100])
-    return {"count": int(data.size), "mean": float(data.mean()), "min": float(q[0]),
-            "p25": float(q[1]), "median": float(q[2]), "p75": float(q[3]), "max": float(q[4])}  # fmt: skip
+    return {
+        "count": int(data.size),
+        "mean": float(data.mean()),
+        "min": float(q[0]),
+        "p25": float(q[1]),
+        "median": float(q[2]),
+        "p75": float(q[3]),
+        "max": float(q[4]),
+    }
 
 
-def summarize(spec: BatchSpec, tasks: Sequence[Task],
-              rows: Sequence[BatchRow | Mapping[str, Any]]) -> dict[str, Any]:  # fmt: skip
+def summarize(
+    spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[BatchRow | Mapping[str, Any]]
+) -> dict[str, Any]:
     """The batch summary (what summary.json holds); rows as BatchRow or as read from results.jsonl."""
     rows = [as_row(row) for row in rows]
     keys = group_keys(spec)
@@ -107,11 +120,18 @@ def summarize(spec: BatchSpec, tasks: Sequence[Task],
         "outcomes": _outcome_counts(rows),
         "group_keys": keys,
         "replicate_keys": [k for axis in spec.axes if is_replicate(axis) for k in axis.keys],
-        "groups": [{"label": label, "values": values_of[label], **_rate(members),
-                    "outcomes": _outcome_counts(members)} for label, members in groups.items()],
+        "groups": [
+            {
+                "label": label,
+                "values": values_of[label],
+                **_rate(members),
+                "outcomes": _outcome_counts(members),
+            }
+            for label, members in groups.items()
+        ],
         "final_distance": distribution([r.final_distance for r in rows]),
         "time_to_target": distribution([r.t_final for r in rows if r.reached]),
-    }  # fmt: skip
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -128,31 +148,56 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
     s = summary["success"]
     lo, hi = s["wilson95"]
     lines = [
-        f"# Batch summary: {summary['source']}", "",
-        f"{summary['recorded']} of {summary['runs']} runs recorded; backend `{summary['backend']}`.", "",
+        f"# Batch summary: {summary['source']}",
+        "",
+        f"{summary['recorded']} of {summary['runs']} runs recorded; backend `{summary['backend']}`.",
+        "",
         f"**Success rate (reached): {s['reached']}/{s['runs']} = {_pct(s['rate'])}** "
-        f"(95 % Wilson interval {_pct(lo)} – {_pct(hi)}).", "",
-        "## Outcomes", "", "| outcome | runs | share |", "|---|---:|---:|",
-    ]  # fmt: skip
+        f"(95 % Wilson interval {_pct(lo)} – {_pct(hi)}).",
+        "",
+        "## Outcomes",
+        "",
+        "| outcome | runs | share |",
+        "|---|---:|---:|",
+    ]
     total = max(summary["recorded"], 1)
     for outcome, count in summary["outcomes"].items():
         lines.append(f"| {outcome} | {count} | {_pct(count / total)} |")
     if summary["group_keys"]:
-        lines += ["", "## Success rate per group", "",
-                  "| group | runs | reached | rate | 95 % Wilson |", "|---|---:|---:|---:|---|"]  # fmt: skip
+        lines += [
+            "",
+            "## Success rate per group",
+            "",
+            "| group | runs | reached | rate | 95 % Wilson |",
+            "|---|---:|---:|---:|---|",
+        ]
         for g in summary["groups"]:
             glo, ghi = g["wilson95"]
-            lines.append(f"| `{g['label']}` | {g['runs']} | {g['reached']} | {_pct(g['rate'])} | "
-                         f"{_pct(glo)} – {_pct(ghi)} |")  # fmt: skip
-    for key, title in (("final_distance", "Final distance to the target [m] (finished runs)"),
-                       ("time_to_target", "Time to target [s] (reached runs)")):  # fmt: skip
+            lines.append(
+                f"| `{g['label']}` | {g['runs']} | {g['reached']} | {_pct(g['rate'])} | "
+                f"{_pct(glo)} – {_pct(ghi)} |"
+            )
+    for key, title in (
+        ("final_distance", "Final distance to the target [m] (finished runs)"),
+        ("time_to_target", "Time to target [s] (reached runs)"),
+    ):
         d = summary[key]
-        cells = [str(d["count"])] + ["–" if d[k] is None else f"{d[k]:.3g}"
-                                     for k in ("mean", "min", "p25", "median", "p75", "max")]  # fmt: skip
-        lines += ["", f"## {title}", "", "| count | mean | min | 25 % | median | 75 % | max |",
-                  "|---:|---:|---:|---:|---:|---:|---:|", "| " + " | ".join(cells) + " |"]  # fmt: skip
-    lines += ["", "Figures: `figures/success_rate.png`, `figures/layouts.png`, "
-              "`figures/distributions.png`.", ""]  # fmt: skip
+        cells = [str(d["count"])] + [
+            "–" if d[k] is None else f"{d[k]:.3g}" for k in ("mean", "min", "p25", "median", "p75", "max")
+        ]
+        lines += [
+            "",
+            f"## {title}",
+            "",
+            "| count | mean | min | 25 % | median | 75 % | max |",
+            "|---:|---:|---:|---:|---:|---:|---:|",
+            "| " + " | ".join(cells) + " |",
+        ]
+    lines += [
+        "",
+        "Figures: `figures/success_rate.png`, `figures/layouts.png`, `figures/distributions.png`.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -174,10 +219,21 @@ def success_rate_figure(summary: Mapping[str, Any]):
     x = np.arange(len(groups))
     ax.bar(x, rates, color="tab:green", alpha=0.75, yerr=[lo, hi], capsize=4, ecolor="0.2")
     for i, g in enumerate(groups):
-        ax.annotate(f"{g['reached']}/{g['runs']}", (i, min(rates[i] + hi[i], 1.0)),
-                    xytext=(0, 3), textcoords="offset points", ha="center", fontsize=8)  # fmt: skip
-    ax.set_xticks(x, [g["label"] for g in groups], rotation=30 if len(groups) > 3 else 0,
-                  ha="right" if len(groups) > 3 else "center", fontsize=8)  # fmt: skip
+        ax.annotate(
+            f"{g['reached']}/{g['runs']}",
+            (i, min(rates[i] + hi[i], 1.0)),
+            xytext=(0, 3),
+            textcoords="offset points",
+            ha="center",
+            fontsize=8,
+        )
+    ax.set_xticks(
+        x,
+        [g["label"] for g in groups],
+        rotation=30 if len(groups) > 3 else 0,
+        ha="right" if len(groups) > 3 else "center",
+        fontsize=8,
+    )
     ax.set_ylim(0.0, 1.08)
     ax.set_ylabel("success rate (reached)")
     ax.set_title("Success rate per group (95 % Wilson interval)")
@@ -228,8 +284,10 @@ def distributions_figure(summary: Mapping[str, Any], rows: Sequence[BatchRow]):
     left, right = fig.subplots(1, 2)
     dist = [r.final_distance for r in rows if r.final_distance is not None]
     times = [r.t_final for r in rows if r.reached]
-    for ax, data, label in ((left, dist, "final distance to the target [m]"),
-                            (right, times, "time to target [s] (reached)")):  # fmt: skip
+    for ax, data, label in (
+        (left, dist, "final distance to the target [m]"),
+        (right, times, "time to target [s] (reached)"),
+    ):
         if data:
             ax.hist(data, bins=min(30, max(5, len(data) // 3)), color="tab:blue", alpha=0.8)
         else:
@@ -269,8 +327,9 @@ def _short(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def write_report(out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task],
-                 rows: Sequence[BatchRow]) -> dict[str, Any]:  # fmt: skip
+def write_report(
+    out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[BatchRow]
+) -> dict[str, Any]:
     """Write summary.json, summary.md and figures/ (success_rate, layouts, distributions)."""
     rows = [as_row(row) for row in rows]
     import matplotlib

@@ -150,8 +150,9 @@ def _folder(out: Path) -> RunDir:
     """The batch folder as a transaction in place: locked beside it as a run folder is (so no
     run, comparison or other batch writes into it meanwhile) and refused unless new, empty or a
     batch folder."""
-    return RunDir(out, in_place=True, markers=BATCH_MARKERS, kind="batch folder", ignore=(BATCH_LOCK,),
-                  by="batch")  # fmt: skip
+    return RunDir(
+        out, in_place=True, markers=BATCH_MARKERS, kind="batch folder", ignore=(BATCH_LOCK,), by="batch"
+    )
 
 
 def drop_torn_line(path: Path) -> bool:
@@ -184,11 +185,20 @@ def _claim(out: Path, spec: BatchSpec, tasks: Sequence[Task]) -> None:
                 f"out_dir: {out} holds results of a different batch (batch.json hash {previous} ≠ "
                 f"{digest}); use another out_dir"
             )
-    write_json(meta, {
-        "hash": digest, "source": spec.source, "runs": len(tasks), "keys": list(spec.keys),
-        "axes": [list(a.keys) for a in spec.axes], "options": asdict(spec.options), "base": spec.base,
-        "sweep": spec.raw.get("sweep"), "zip": spec.raw.get("zip"),
-    })  # fmt: skip
+    write_json(
+        meta,
+        {
+            "hash": digest,
+            "source": spec.source,
+            "runs": len(tasks),
+            "keys": list(spec.keys),
+            "axes": [list(a.keys) for a in spec.axes],
+            "options": asdict(spec.options),
+            "base": spec.base,
+            "sweep": spec.raw.get("sweep"),
+            "zip": spec.raw.get("zip"),
+        },
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -228,8 +238,14 @@ class _Recorder:
         self.failed = sum(outcomes.is_failure(row.outcome) for row in done.values())
         self.reached = sum(row.reached for row in done.values())
         self.executed = 0
-        self.bar = tqdm(total=total, initial=len(done), unit="run", desc="batch",
-                        disable=None if progress else True, dynamic_ncols=True)  # fmt: skip
+        self.bar = tqdm(
+            total=total,
+            initial=len(done),
+            unit="run",
+            desc="batch",
+            disable=None if progress else True,
+            dynamic_ncols=True,
+        )
         self.bar.set_postfix(reached=self.reached, failed=self.failed)
 
     def __call__(self, row: BatchRow) -> None:
@@ -340,9 +356,15 @@ def run_batch(
         before = {r["run_id"]: r["outcome"] for r in read_rows(out) if r["run_id"] in ids}
         try:
             executed, starts = execute_tasks(
-                tasks, out, workers=workers or default_workers(), executor=executor,
-                address=address, progress=progress, runner=runner, retry_errors=retry_errors,
-            )  # fmt: skip
+                tasks,
+                out,
+                workers=workers or default_workers(),
+                executor=executor,
+                address=address,
+                progress=progress,
+                runner=runner,
+                retry_errors=retry_errors,
+            )
         finally:
             rows = [BatchRow.from_json(r) for r in read_rows(out) if r["run_id"] in ids]
             write_csv(out / "results.csv", rows, spec.keys)  # rebuilt from results.jsonl, whole
@@ -352,11 +374,18 @@ def run_batch(
         folder.commit()
     kept = 0 if retry_errors else sum(outcomes.is_failure(o) for o in before.values())
     return BatchResult(
-        out_dir=out, total=len(tasks), executed=executed, skipped=len(rows) - executed,
-        outcomes=dict(Counter(str(r.outcome) for r in rows)), success_rate=summary["success"]["rate"],
-        wilson95=tuple(summary["success"]["wilson95"]), wall_time_s=time.perf_counter() - start,
-        worker_start_s=starts, kept_failed=kept, torn_line_dropped=torn,
-    )  # fmt: skip
+        out_dir=out,
+        total=len(tasks),
+        executed=executed,
+        skipped=len(rows) - executed,
+        outcomes=dict(Counter(str(r.outcome) for r in rows)),
+        success_rate=summary["success"]["rate"],
+        wilson95=tuple(summary["success"]["wilson95"]),
+        wall_time_s=time.perf_counter() - start,
+        worker_start_s=starts,
+        kept_failed=kept,
+        torn_line_dropped=torn,
+    )
 
 
 __all__ = [  # what scripts and tests import from here (the workers' names re-exported)

@@ -220,9 +220,12 @@ def _read_options(block: Any) -> RunOptions:
     if not isinstance(figures, bool):
         raise ConfigError(f"run.figures: expected true or false, got {figures!r}")
     return RunOptions(
-        backend=backend, platform=platform, video=None if video is None else dict(video),
-        wall_limit_s=None if limit is None else float(limit), figures=figures,
-    )  # fmt: skip
+        backend=backend,
+        platform=platform,
+        video=None if video is None else dict(video),
+        wall_limit_s=None if limit is None else float(limit),
+        figures=figures,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -236,8 +239,11 @@ def expand(spec: BatchSpec, runs_dir: str | Path = "runs") -> list[Task]:
     width = max(4, len(str(len(steps) - 1)))
     tasks = []
     for index, combo in enumerate(steps):
-        values = {k: v for axis, step in zip(spec.axes, combo, strict=True)
-                  for k, v in zip(axis.keys, step, strict=True)}  # fmt: skip
+        values = {
+            k: v
+            for axis, step in zip(spec.axes, combo, strict=True)
+            for k, v in zip(axis.keys, step, strict=True)
+        }
         tasks.append(Task(f"run-{index:0{width}d}", values, spec.base, spec.options, str(runs_dir)))
     return tasks
 
@@ -274,8 +280,11 @@ def spec_hash(spec: BatchSpec) -> str:
     """A digest of what the runs depend on (base, grid, backend, platform, video, figures)."""
     options = asdict(spec.options)
     options.pop("wall_limit_s")  # raising the limit on resume is allowed
-    payload = {"base": spec.base, "axes": [[list(a.keys), list(a.values)] for a in spec.axes],
-               "options": options}  # fmt: skip
+    payload = {
+        "base": spec.base,
+        "axes": [[list(a.keys), list(a.values)] for a in spec.axes],
+        "options": options,
+    }
     text = json.dumps(payload, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -309,23 +318,30 @@ class BatchRow:
     def to_json(self) -> dict[str, Any]:
         """The flat mapping written to results.jsonl and batch_row.json (swept keys inline)."""
         return {
-            "run_id": self.run_id, **self.values, "outcome": str(self.outcome),
-            "t_final": self.t_final, "final_distance": self.final_distance,
+            "run_id": self.run_id,
+            **self.values,
+            "outcome": str(self.outcome),
+            "t_final": self.t_final,
+            "final_distance": self.final_distance,
             **{f"min_{f}": self.minima.get(f) for f in FAMILIES},
-            "wall_time_s": self.wall_time_s, "error": self.error,
-        }  # fmt: skip
+            "wall_time_s": self.wall_time_s,
+            "error": self.error,
+        }
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> BatchRow:
         """Read a flat mapping back (every key that is not a result field is a swept value)."""
         fixed = {"run_id", *RESULT_FIELDS}
         return cls(
-            run_id=data["run_id"], values={k: v for k, v in data.items() if k not in fixed},
-            outcome=data["outcome"], t_final=data.get("t_final"),
+            run_id=data["run_id"],
+            values={k: v for k, v in data.items() if k not in fixed},
+            outcome=data["outcome"],
+            t_final=data.get("t_final"),
             final_distance=data.get("final_distance"),
             minima={f: data.get(f"min_{f}") for f in FAMILIES},
-            wall_time_s=data.get("wall_time_s", 0.0), error=data.get("error", ""),
-        )  # fmt: skip
+            wall_time_s=data.get("wall_time_s", 0.0),
+            error=data.get("error", ""),
+        )
 
 
 def as_row(row: BatchRow | Mapping[str, Any]) -> BatchRow:

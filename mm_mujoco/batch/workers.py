@@ -61,8 +61,14 @@ def run_task(task: Task) -> BatchRow:
         scenario = load_scenario(task.base, overrides=task.overrides)
         opts = task.options
         with RunDir(final) as run_dir:
-            run = run_into(run_dir.stage, scenario, backend=opts.backend, platform=opts.platform,
-                           video=opts.video, figures=opts.figures)  # fmt: skip
+            run = run_into(
+                run_dir.stage,
+                scenario,
+                backend=opts.backend,
+                platform=opts.platform,
+                video=opts.video,
+                figures=opts.figures,
+            )
             row = result_row(task, run.summary(), time.perf_counter() - start)
             write_json(run_dir.path(ROW_FILE), row.to_json())
             run_dir.commit()
@@ -78,16 +84,25 @@ def run_task(task: Task) -> BatchRow:
 def result_row(task: Task, summary: Mapping[str, Any], wall_time_s: float) -> BatchRow:
     """A results row from a run's summary.json mapping."""
     return BatchRow(
-        run_id=task.run_id, values=dict(task.values), outcome=summary["outcome"],
-        t_final=summary["t_final"], final_distance=summary["final_distance"],
-        minima=dict(summary.get("min_avoidance") or {}), wall_time_s=wall_time_s,
-    )  # fmt: skip
+        run_id=task.run_id,
+        values=dict(task.values),
+        outcome=summary["outcome"],
+        t_final=summary["t_final"],
+        final_distance=summary["final_distance"],
+        minima=dict(summary.get("min_avoidance") or {}),
+        wall_time_s=wall_time_s,
+    )
 
 
 def failed_row(task: Task, outcome: str, message: str, wall_time_s: float) -> BatchRow:
     """A results row for a run that recorded no simulation outcome (``error``, ``timeout_wall``)."""
-    return BatchRow(run_id=task.run_id, values=dict(task.values), outcome=outcome,
-                    wall_time_s=wall_time_s, error=" ".join(message.split()))  # fmt: skip
+    return BatchRow(
+        run_id=task.run_id,
+        values=dict(task.values),
+        outcome=outcome,
+        wall_time_s=wall_time_s,
+        error=" ".join(message.split()),
+    )
 
 
 def _remove_tmp(runs_dir: str | Path, run_id: str | None = None) -> None:
@@ -145,8 +160,9 @@ class _Worker:
 
     def __init__(self, ctx: Any, runner: Runner) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, runner, os.getpid()),
-                                daemon=True, name="mm-batch-worker")  # fmt: skip
+        self.proc = ctx.Process(
+            target=_worker_main, args=(child, runner, os.getpid()), daemon=True, name="mm-batch-worker"
+        )
         self.born = time.perf_counter()
         self.proc.start()
         child.close()
@@ -194,8 +210,9 @@ class _Worker:
         self.conn.close()
 
 
-def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
-                      record: Callable[[BatchRow], None]) -> list[float]:  # fmt: skip
+def _run_process_pool(
+    tasks: Sequence[Task], workers: int, runner: Runner, record: Callable[[BatchRow], None]
+) -> list[float]:
     """Run the tasks on ``workers`` spawned processes; returns each worker's start time [s]."""
     ctx = mp.get_context("spawn")
     queue = deque(tasks)
@@ -206,8 +223,9 @@ def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
             for w in pool:
                 if w.start_s is not None and w.task is None and queue and w.dispatch(queue[0]):
                     queue.popleft()
-            wait_connections([w.conn for w in pool] + [w.proc.sentinel for w in pool],
-                             timeout=_poll_timeout(pool))  # fmt: skip
+            wait_connections(
+                [w.conn for w in pool] + [w.proc.sentinel for w in pool], timeout=_poll_timeout(pool)
+            )
             served = [_serve(w, ctx, runner, queue, record, starts) for w in pool]
             pool = [w for w in served if w is not None]
     finally:
@@ -222,13 +240,22 @@ def _run_process_pool(tasks: Sequence[Task], workers: int, runner: Runner,
 
 def _poll_timeout(pool: Sequence[_Worker]) -> float:
     now = time.perf_counter()
-    waits = [w.task.options.wall_limit_s - (now - w.since) for w in pool
-             if w.task is not None and w.task.options.wall_limit_s is not None]  # fmt: skip
+    waits = [
+        w.task.options.wall_limit_s - (now - w.since)
+        for w in pool
+        if w.task is not None and w.task.options.wall_limit_s is not None
+    ]
     return max(0.01, min([1.0, *waits]))
 
 
-def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[[BatchRow], None],
-           starts: list[float]) -> _Worker | None:  # fmt: skip
+def _serve(
+    w: _Worker,
+    ctx: Any,
+    runner: Runner,
+    queue: deque,
+    record: Callable[[BatchRow], None],
+    starts: list[float],
+) -> _Worker | None:
     """Handle one worker's news; returns the worker to keep (maybe a fresh one) or None."""
     message = w.receive()
     if message is not None and message[0] == "ready":
@@ -262,8 +289,13 @@ def _serve(w: _Worker, ctx: Any, runner: Runner, queue: deque, record: Callable[
 # ---------------------------------------------------------------------------------------------
 
 
-def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: Runner,
-              record: Callable[[BatchRow], None]) -> list[float]:  # fmt: skip
+def _run_dask(
+    tasks: Sequence[Task],
+    workers: int,
+    address: str | None,
+    runner: Runner,
+    record: Callable[[BatchRow], None],
+) -> list[float]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -277,13 +309,20 @@ def _run_dask(tasks: Sequence[Task], workers: int, address: str | None, runner: 
             except (OSError, TimeoutError) as exc:
                 raise ConfigError(f"address: no Dask scheduler at {address} ({exc})") from None
         else:
-            cluster = stack.enter_context(LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-            ))  # fmt: skip
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+            )
             client = stack.enter_context(Client(cluster))
         tag = uuid.uuid4().hex[:8]
-        futures = {client.submit(dask_task, t, runner, key=f"mm-batch-{tag}-{t.run_id}", pure=False): t
-                   for t in tasks}  # fmt: skip
+        futures = {
+            client.submit(dask_task, t, runner, key=f"mm-batch-{tag}-{t.run_id}", pure=False): t
+            for t in tasks
+        }
         for future in as_completed(list(futures)):
             task = futures.pop(future)
             try:
@@ -321,8 +360,13 @@ def _run_in_child(task: Task, runner: Runner) -> BatchRow:
     """Run a task in a fresh interpreter; SIGKILL it when its wall limit passes (timer starts warm)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     with tempfile.TemporaryFile() as errors:
-        proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, stderr=errors, env=env)  # fmt: skip
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _CHILD_CODE],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=errors,
+            env=env,
+        )
         assert proc.stdin is not None and proc.stdout is not None  # both PIPE
         try:
             proc.stdin.write(pickle.dumps((task, runner)))

@@ -28,53 +28,86 @@ if TYPE_CHECKING:
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 # OSErrors that are the machine's state, not a bug: a path the command cannot write or read
-_IO_FAULTS = frozenset({errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT,
-                        errno.ENAMETOOLONG, errno.EFBIG, errno.EIO, errno.ENOTDIR, errno.EISDIR})  # fmt: skip
+_IO_FAULTS = frozenset(
+    {
+        errno.EROFS,
+        errno.EACCES,
+        errno.EPERM,
+        errno.ENOSPC,
+        errno.EDQUOT,
+        errno.ENAMETOOLONG,
+        errno.EFBIG,
+        errno.EIO,
+        errno.ENOTDIR,
+        errno.EISDIR,
+    }
+)
 
 
 def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "config", nargs="?", default=None,
+        "config",
+        nargs="?",
+        default=None,
         help="scenario YAML, or a bundled config's name (mm-mujoco configs lists them; "
         "default: paper_3mm, the paper's scenario)",
-    )  # fmt: skip
+    )
     parser.add_argument("--seed", type=int, help="replace obstacles.random.seed")
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
         help="override one scenario value (YAML syntax), e.g. --set gains.delta=100; repeatable",
-    )  # fmt: skip
+    )
 
 
 def _video_args(parser: argparse.ArgumentParser, *, force: bool = False) -> None:
     parser.add_argument(
-        "--layout", choices=("split", "inset", "single"), default=None,
+        "--layout",
+        choices=("split", "inset", "single"),
+        default=None,
         help="split (default): the workspace and the robot close up side by side; inset: the "
         "overview with a close-up inset; single: one camera (--camera)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--camera", nargs="+", default=None, metavar="NAME",
+        "--camera",
+        nargs="+",
+        default=None,
+        metavar="NAME",
         help="single-camera videos video-NAME.mp4: overview, track and/or chase",
-    )  # fmt: skip
+    )
     parser.add_argument("--size", default="1280x720", help="frame size WxH (default 1280x720)")
     parser.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     parser.add_argument(
-        "--speed", type=float, default=None,
+        "--speed",
+        type=float,
+        default=None,
         help=f"simulated seconds per video second (default: from the run's duration, a "
         f"{VIDEO_MIN_S:g}-{VIDEO_SECONDS:g} s video; real time for a run under {VIDEO_SECONDS:g} s); "
         f"at most {MAX_FRAMES} frames",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--trail", action=argparse.BooleanOptionalAction, default=True,
+        "--trail",
+        action=argparse.BooleanOptionalAction,
+        default=True,
         help="draw the end-effector trail (default on)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--discs", action=argparse.BooleanOptionalAction, default=False,
+        "--discs",
+        action=argparse.BooleanOptionalAction,
+        default=False,
         help="draw every body's protective disc",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--render-workers", dest="render_workers", type=int, default=None, metavar="N",
+        "--render-workers",
+        dest="render_workers",
+        type=int,
+        default=None,
+        metavar="N",
         help="processes that render frames (default: the cores available)",
-    )  # fmt: skip
+    )
     if force:
         parser.add_argument("--force", action="store_true", help="replace an existing video of that name")
 
@@ -92,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="mm-mujoco",
         formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps --version on one line
-        description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",
+        description="Lyapunov-based control of an n-link mobile manipulator: ideal ODE model and MuJoCo physics.",  # noqa: E501
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     parser.add_argument("--version", action="version", version=_version_line())
@@ -101,10 +134,19 @@ def build_parser() -> argparse.ArgumentParser:
     run = verbs.add_parser("run", help="simulate one scenario into a run directory")
     _scenario_args(run)
     run.add_argument("--backend", choices=BACKENDS.names(), default="ode")
-    run.add_argument("--platform", choices=platform_names(), default=None,
-                     help="MuJoCo platform variant (default: mujoco.platform of the scenario)")  # fmt: skip
-    run.add_argument("--out", type=Path, default=None, metavar="DIR",
-                     help="run directory (default runs/<config>-<backend>)")  # fmt: skip
+    run.add_argument(
+        "--platform",
+        choices=platform_names(),
+        default=None,
+        help="MuJoCo platform variant (default: mujoco.platform of the scenario)",
+    )
+    run.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="run directory (default runs/<config>-<backend>)",
+    )
     run.add_argument("--video", action="store_true", help="render video.mp4 while simulating (mujoco)")
     run.add_argument("--no-figures", dest="figures", action="store_false", help="skip the figures")
     _video_args(run)
@@ -120,15 +162,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = verbs.add_parser("compare", help="compare MuJoCo physics against the ideal ODE model")
     _scenario_args(compare)
-    compare.add_argument("--out", type=Path, default=None, metavar="DIR",
-                         help="output directory (default runs/<config>-compare)")  # fmt: skip
+    compare.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output directory (default runs/<config>-compare)",
+    )
     compare.add_argument("--platform", choices=(*platform_names(), "both"), default="both")
 
     view = verbs.add_parser("view", help="watch the controller drive the robot in MuJoCo's viewer")
     _scenario_args(view)
     view.add_argument("--platform", choices=platform_names(), default=None)
-    view.add_argument("--duration", type=float, default=None, metavar="SECONDS",
-                      help="close the viewer after this much wall time (default: when closed)")  # fmt: skip
+    view.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="close the viewer after this much wall time (default: when closed)",
+    )
     view.add_argument("--speed", type=float, default=1.0, help="simulated s per wall s (default 1)")
 
     verbs.add_parser("configs", help="list the bundled configs, which run, compare and batch take by name")
@@ -139,14 +191,22 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
     batch.add_argument("--executor", choices=("process", "dask"), default="process")
     batch.add_argument("--address", default=None, help="Dask scheduler address (default: a local cluster)")
-    batch.add_argument("--retry-errors", action="store_true",
-                       help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)")  # fmt: skip
+    batch.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run again the runs recorded as error or timeout_wall (e.g. after a full disk)",
+    )
     _tune_parser(verbs)
 
     cache = verbs.add_parser("cache", help="list or clear the compiled numba kernels cached on disk")
-    cache.add_argument("action", nargs="?", choices=("info", "clear"), default="info",
-                       help="info (default): where the cache files are and how many; clear: remove "
-                            "them (after editing a kernel hook)")  # fmt: skip
+    cache.add_argument(
+        "action",
+        nargs="?",
+        choices=("info", "clear"),
+        default="info",
+        help="info (default): where the cache files are and how many; clear: remove "
+        "them (after editing a kernel hook)",
+    )
     return parser
 
 
@@ -154,8 +214,13 @@ def _tune_parser(verbs: argparse._SubParsersAction) -> None:
     tune = verbs.add_parser("tune", help="optimise gains and guidance over seeds (Optuna); evaluate held-out")
     tune.add_argument("tune_file", type=Path)
     tune.add_argument("--out", type=Path, required=True)
-    tune.add_argument("--trials", type=int, default=None, help="finished trials the study should hold "
-                      "(default: the spec's budget.trials; a rerun with more grows the study)")
+    tune.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        help="finished trials the study should hold "
+        "(default: the spec's budget.trials; a rerun with more grows the study)",
+    )
     tune.add_argument("--workers", type=int, default=1, help="optimising processes (or Dask workers)")
     tune.add_argument("--storage", default=None, help="an Optuna RDB URL (default: sqlite:///OUT/study.db)")
     tune.add_argument("--executor", choices=("process", "dask"), default="process")
@@ -181,10 +246,16 @@ def _video_options(args: argparse.Namespace) -> VideoOptions:
     from mm_mujoco.render.options import video_options
 
     return video_options(
-        layout=args.layout, camera=None if args.camera is None else tuple(args.camera), size=args.size,
-        fps=args.fps, speed=args.speed, trail=args.trail, discs=args.discs, workers=args.render_workers,
+        layout=args.layout,
+        camera=None if args.camera is None else tuple(args.camera),
+        size=args.size,
+        fps=args.fps,
+        speed=args.speed,
+        trail=args.trail,
+        discs=args.discs,
+        workers=args.render_workers,
         force=getattr(args, "force", False),
-    )  # fmt: skip
+    )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -198,8 +269,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out or _default_out(args, suffix)
     frames = None if video is None else Progress("render", 0, "frames")
     with Progress(args.backend, scenario.sim.t_max, "sim s", bound=True) as progress:
-        run = execute(scenario, out, backend=args.backend, platform=args.platform, video=video,
-                      figures=args.figures, progress=progress, render_progress=frames)  # fmt: skip
+        run = execute(
+            scenario,
+            out,
+            backend=args.backend,
+            platform=args.platform,
+            video=video,
+            figures=args.figures,
+            progress=progress,
+            render_progress=frames,
+        )
         progress.close(run_outcome(run))
     print(
         f"{run.backend}: {run.outcome} — {run.message}; final distance {run.final_distance:.3f} m; "
@@ -210,7 +289,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def wall_split(run) -> str:
     """How a run's wall time divides: the start-up (model, compiled kernels) and the simulation."""
-    return f"start-up {run.startup_wall_s:.2f} s: model, numba kernels; simulation {run.simulation_wall_s:.2f} s"
+    return (
+        f"start-up {run.startup_wall_s:.2f} s: model, numba kernels; simulation {run.simulation_wall_s:.2f} s"
+    )
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
@@ -251,8 +332,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     def bar(name: str, t_max: float) -> Progress:
         return Progress(name, t_max, "sim s", bound=True)
 
-    compare(scenario, out, platforms=platforms, run_progress=bar,
-            notes=lambda text: print(f"compare: {text}", file=sys.stderr, flush=True))  # fmt: skip
+    compare(
+        scenario,
+        out,
+        platforms=platforms,
+        run_progress=bar,
+        notes=lambda text: print(f"compare: {text}", file=sys.stderr, flush=True),
+    )
     print(f"wrote {out / 'fidelity.md'} and {out / 'fidelity.json'}")
     return EXIT_OK
 
@@ -265,8 +351,10 @@ def _cmd_configs(args: argparse.Namespace) -> int:
     scenarios = {k: v for k, v in configs.items() if not k.startswith("batch/")}
     batches = {k: v for k, v in configs.items() if k.startswith("batch/")}
     print(f"bundled configs (in {bundled_config_dir()}); give the name from any folder")
-    for title, group in (("scenarios: mm-mujoco run NAME", scenarios),
-                         ("batches: mm-mujoco batch NAME --out DIR", batches)):  # fmt: skip
+    for title, group in (
+        ("scenarios: mm-mujoco run NAME", scenarios),
+        ("batches: mm-mujoco batch NAME --out DIR", batches),
+    ):
         print(f"\n{title}")
         for name, description in group.items():
             print(f"  {name:<{width}}{description}")
@@ -277,18 +365,33 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from mm_mujoco.batch.runner import run_batch
 
     try:
-        result = run_batch(args.batch_file, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, progress=progress_enabled(),
-                           retry_errors=args.retry_errors)  # fmt: skip
+        result = run_batch(
+            args.batch_file,
+            args.out,
+            workers=args.workers,
+            executor=args.executor,
+            address=args.address,
+            progress=progress_enabled(),
+            retry_errors=args.retry_errors,
+        )
     except KeyboardInterrupt as exc:
-        print("mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "mm-mujoco batch: interrupted; finished runs are kept — rerun the same command to resume",
+            file=sys.stderr,
+        )
         return interrupt_status(exc)
     low, high = result.wilson95
     counts = ", ".join(f"{name} {count}" for name, count in sorted(result.outcomes.items()) if count)
-    kept = (f"; {result.kept_failed} error/timeout_wall rows kept from before (--retry-errors reruns them)"
-            if result.kept_failed else "")  # fmt: skip
-    torn = "; a torn last line of results.jsonl was dropped and its run redone" if result.torn_line_dropped else ""
+    kept = (
+        f"; {result.kept_failed} error/timeout_wall rows kept from before (--retry-errors reruns them)"
+        if result.kept_failed
+        else ""
+    )
+    torn = (
+        "; a torn last line of results.jsonl was dropped and its run redone"
+        if result.torn_line_dropped
+        else ""
+    )
     print(
         f"batch: {result.total} runs ({result.executed} run now, {result.skipped} resumed); "
         f"reached {result.success_rate:.1%} (95% CI {low:.1%}-{high:.1%}); {counts}{kept}{torn}; "
@@ -298,8 +401,20 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 # Library errors name the keyword argument (``size: ...``); the command names its flag (``--size``).
-_OPTIONS = ("video", "backend", "platform", "camera", "size", "fps", "speed", "workers", "executor",
-            "address", "layout", "force")  # fmt: skip
+_OPTIONS = (
+    "video",
+    "backend",
+    "platform",
+    "camera",
+    "size",
+    "fps",
+    "speed",
+    "workers",
+    "executor",
+    "address",
+    "layout",
+    "force",
+)
 _FLAGS = {name: f"--{name}" for name in _OPTIONS} | {"out_dir": "--out"}
 _VIDEO_FLAGS = {"workers": "--render-workers"}  # run and render: workers are the render workers
 _KEYWORD = re.compile(r"\b([a-z_]+)=(?:'([^']*)'|(\w+))")  # camera=NAME, layout='split', force=True
@@ -328,20 +443,36 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from mm_mujoco.tune import run_tune
 
     try:
-        result = run_tune(args.tune_file, args.out, trials=args.trials, workers=args.workers,
-                          storage=args.storage, executor=args.executor, address=args.address,
-                          heldout=not args.no_heldout)  # fmt: skip
+        result = run_tune(
+            args.tune_file,
+            args.out,
+            trials=args.trials,
+            workers=args.workers,
+            storage=args.storage,
+            executor=args.executor,
+            address=args.address,
+            heldout=not args.no_heldout,
+        )
     except KeyboardInterrupt as exc:
-        print("mm-mujoco tune: interrupted; finished trials are in the study — rerun the command to resume",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "mm-mujoco tune: interrupted; finished trials are in the study — rerun the command to resume",
+            file=sys.stderr,
+        )
         return interrupt_status(exc)
     info = result.info
     chosen = info["chosen"]
-    best = (f"chosen trial {chosen['number']}: arrival rate {chosen['arrival_rate']:.3f}, median time "
-            f"{chosen['median_time']:.1f} s" if chosen else "no feasible trial")  # fmt: skip
+    best = (
+        f"chosen trial {chosen['number']}: arrival rate {chosen['arrival_rate']:.3f}, median time "
+        f"{chosen['median_time']:.1f} s"
+        if chosen
+        else "no feasible trial"
+    )
     held = info["heldout"].get("heldout")
-    heldout = (f"; held-out {held['reached']}/{held['runs']} ({held['rate']:.1%}), "
-               f"median {held['median_time']} s" if held else "")  # fmt: skip
+    heldout = (
+        f"; held-out {held['reached']}/{held['runs']} ({held['rate']:.1%}), median {held['median_time']} s"
+        if held
+        else ""
+    )
     print(f"tune: {result.finished} finished trials; {best}{heldout}; results in {args.out}")
     return EXIT_OK
 
@@ -367,8 +498,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     by_clock = result.closed_by == "duration"
     closed = f"closed after --duration {args.duration:g} s" if by_clock else "window closed"
     ending = f"{result.outcome} — {result.message}" if result.outcome else "the run had not ended"
-    print(f"view: {closed}; {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s "
-          f"({result.frames} frames)")  # fmt: skip
+    print(
+        f"view: {closed}; {ending}; {result.sim_time:.2f} s simulated in {result.wall_time:.1f} s "
+        f"({result.frames} frames)"
+    )
     return EXIT_OK
 
 
@@ -381,15 +514,24 @@ def _usage(message: str) -> _UsageError:
 
 
 _VERBS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": _cmd_run, "model": _cmd_model, "render": _cmd_render, "compare": _cmd_compare,
-    "batch": _cmd_batch, "view": _cmd_view, "configs": _cmd_configs, "tune": _cmd_tune, "cache": _cmd_cache,
-}  # fmt: skip
+    "run": _cmd_run,
+    "model": _cmd_model,
+    "render": _cmd_render,
+    "compare": _cmd_compare,
+    "batch": _cmd_batch,
+    "view": _cmd_view,
+    "configs": _cmd_configs,
+    "tune": _cmd_tune,
+    "cache": _cmd_cache,
+}
 
 
 def _interrupted(verb: str, exc: KeyboardInterrupt, start: float) -> int:
     took = time.perf_counter() - start
-    print(f"mm-mujoco {verb}: interrupted ({exc or 'Ctrl-C'}) after {took:.1f} s; the output folder is as it was",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"mm-mujoco {verb}: interrupted ({exc or 'Ctrl-C'}) after {took:.1f} s; the output folder is as it was",  # noqa: E501
+        file=sys.stderr,
+    )
     return interrupt_status(exc)
 
 
@@ -416,7 +558,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"mm-mujoco {args.verb}: error: {where}{exc.strerror}", file=sys.stderr)
             return EXIT_BAD_INPUT
         print(
-            f"mm-mujoco {args.verb}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+            f"mm-mujoco {args.verb}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",  # noqa: E501
             file=sys.stderr,
         )
         return EXIT_INTERNAL

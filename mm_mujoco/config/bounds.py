@@ -51,8 +51,9 @@ def is_number(value: Any) -> bool:
 def integer(value: Any, path: str, minimum: int = 0, maximum: int = MAX_INT) -> int:
     """A whole number in [minimum, maximum], Python's or NumPy's (an integral float such as ``1e3``
     is accepted)."""
-    whole = isinstance(value, numbers.Integral) or (is_number(value) and math.isfinite(value)
-                                                    and float(value).is_integer())  # fmt: skip
+    whole = isinstance(value, numbers.Integral) or (
+        is_number(value) and math.isfinite(value) and float(value).is_integer()
+    )
     if not is_number(value) or not whole:
         raise ConfigError(f"{path}: expected an integer, got {show(value)}")
     if value < minimum:
@@ -136,10 +137,29 @@ def show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-__all__ = ["MAX_INT", "MAX_LINKS", "MAX_OBSTACLES", "MAX_PHYSICS_STEPS", "MAX_PLACEMENT_ATTEMPTS",
-           "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "MAX_SAMPLES", "MAX_WORKERS", "at_most", "grid_size",
-           "integer", "is_number", "magnitude", "range_length", "run_length", "show",
-           "workers", "MAX_OBSTACLE_SPEED", "MAX_OBSTACLE_RATE", "MAX_PATH_WAYPOINTS"]  # fmt: skip
+__all__ = [
+    "MAX_INT",
+    "MAX_LINKS",
+    "MAX_OBSTACLES",
+    "MAX_PHYSICS_STEPS",
+    "MAX_PLACEMENT_ATTEMPTS",
+    "MAX_RANDOM_OBSTACLES",
+    "MAX_RUNS",
+    "MAX_SAMPLES",
+    "MAX_WORKERS",
+    "at_most",
+    "grid_size",
+    "integer",
+    "is_number",
+    "magnitude",
+    "range_length",
+    "run_length",
+    "show",
+    "workers",
+    "MAX_OBSTACLE_SPEED",
+    "MAX_OBSTACLE_RATE",
+    "MAX_PATH_WAYPOINTS",
+]
 # Moving obstacles: the speed sweep goes to 1 m/s and the robot's v_max is 5 m/s; an obstacle
 # faster than 20 m/s crosses the Table II workspace in 2.5 s, which no setting of the paper's
 # controller escapes. Turning and circling rates likewise (10 rad/s: a turn in 0.6 s).

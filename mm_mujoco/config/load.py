@@ -96,13 +96,25 @@ def default_scenario_dict() -> dict[str, Any]:
 # The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
 # items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
 # are None; a list of mappings is a one-element list holding the item's schema.
-MOTION_ITEM = {key: None for key in ("type", "velocity", "segment", "center", "omega", "waypoints",
-                                     "speed", "loop", "spin")}  # fmt: skip
-ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0, "motion": MOTION_ITEM}  # None: required
+MOTION_ITEM = {
+    key: None
+    for key in ("type", "velocity", "segment", "center", "omega", "waypoints", "speed", "loop", "spin")
+}
+ELLIPSE_ITEM = {
+    "center": None,
+    "axes": None,
+    "angle": None,
+    "gamma": 3.0,
+    "motion": MOTION_ITEM,
+}  # None: required
 ROD_ITEM = {"start": None, "end": None, "sigma": 0.5, "motion": MOTION_ITEM}
 _TEMPLATES: dict[str, Any] = {
-    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "compensation": None,
-                  "random": {**RANDOM_DEFAULTS, "moving": {"fraction": None, "speed": None}}},  # fmt: skip
+    "obstacles": {
+        "ellipses": [ELLIPSE_ITEM],
+        "rods": [ROD_ITEM],
+        "compensation": None,
+        "random": {**RANDOM_DEFAULTS, "moving": {"fraction": None, "speed": None}},
+    },
     "source": {"random_seed": None},
     "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
     "guidance": {"replan": 0.0},  # moving obstacles only (written when set)
@@ -189,9 +201,12 @@ def _integer(value: Any, path: str, minimum: int = 0) -> int:
 
 
 def _vector(
-    value: Any, path: str, length: int | None, reader: Callable[[Any, str], float] = _number,
+    value: Any,
+    path: str,
+    length: int | None,
+    reader: Callable[[Any, str], float] = _number,
     what: str = "",
-) -> np.ndarray:  # fmt: skip
+) -> np.ndarray:
     if not isinstance(value, (list, tuple)):
         raise ConfigError(f"{path}: expected a list of numbers, got {show(value)}")
     if length is not None and len(value) != length:
@@ -225,7 +240,7 @@ def _is_nested(value: Sequence[Any]) -> bool:
 
 # ---------------------------------------------------------------- loading
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping with the strict loader (:mod:`mm_mujoco.config.yaml_io`); errors are ConfigErrors."""
+    """Read a YAML mapping with the strict loader (:mod:`mm_mujoco.config.yaml_io`); errors are ConfigErrors."""  # noqa: E501
     data = yaml_io.load_file(path)
     if data is None:
         data = {}
@@ -265,8 +280,9 @@ def find_config(source: str | Path) -> Path:
             name = name.with_name(name.name + ".yaml")
         if (bundled := bundled_config_dir() / name).is_file():
             return bundled
-    raise ConfigError(f"{path}: no such config file, nor a bundled config of that name "
-                      "(mm-mujoco configs lists them)")  # fmt: skip
+    raise ConfigError(
+        f"{path}: no such config file, nor a bundled config of that name (mm-mujoco configs lists them)"
+    )
 
 
 def bundled_configs() -> dict[str, str]:
@@ -484,10 +500,12 @@ def _initial_state(
 def _target_and_workspace(cfg: Mapping[str, Any], robot: Mapping[str, Any]) -> dict[str, Any]:
     """``target:`` inside ``workspace:``, which must exceed 2Σr_m per side (paper Sec. III-B-1)."""
     target = _vector(cfg["target"]["center"], "target.center", 2)
-    ws = np.array([
-        _positive(cfg["workspace"]["width"], "workspace.width"),
-        _positive(cfg["workspace"]["height"], "workspace.height"),
-    ])  # fmt: skip
+    ws = np.array(
+        [
+            _positive(cfg["workspace"]["width"], "workspace.width"),
+            _positive(cfg["workspace"]["height"], "workspace.height"),
+        ]
+    )
     if not (0 < target[0] < ws[0] and 0 < target[1] < ws[1]):
         raise ConfigError(
             f"target.center: {target.tolist()} is outside the workspace (0, {ws[0]:g}) × (0, {ws[1]:g})"
@@ -512,7 +530,12 @@ def _gains(gains: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
     """``gains:``, each a positive scalar or the full list in the paper's order."""
     speeds = f"n+2 = {n + 2}: v0, ω0, ω1..ω{n}"
     return dict(
-        alpha=_gain(gains["alpha"], "gains.alpha", (n + 1, 4), f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper"),
+        alpha=_gain(
+            gains["alpha"],
+            "gains.alpha",
+            (n + 1, 4),
+            f"(n+1)×4 = {n + 1}×4, per body: left, lower, right, upper",
+        ),
         xi=_gain(gains["xi"], "gains.xi", (2 * n - 1,), f"2n−1 = {2 * n - 1}, S_1..S_{2 * n - 1}"),
         beta=_gain(gains["beta"], "gains.beta", (n + 2,), speeds),
         delta=_gain(gains["delta"], "gains.delta", (n + 2,), speeds),
@@ -521,10 +544,16 @@ def _gains(gains: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
 
 def _scenario(base: dict[str, Any], ellipses, rods, seed: int | None) -> Scenario:
     return Scenario(
-        **base, ellipse_center=ellipses[0], ellipse_axes=ellipses[1], ellipse_angle=ellipses[2],
-        ellipse_gamma=ellipses[3], rod_start=rods[0], rod_end=rods[1], rod_sigma=rods[2],
+        **base,
+        ellipse_center=ellipses[0],
+        ellipse_axes=ellipses[1],
+        ellipse_angle=ellipses[2],
+        ellipse_gamma=ellipses[3],
+        rod_start=rods[0],
+        rod_end=rods[1],
+        rod_sigma=rods[2],
         random_seed=seed,
-    )  # fmt: skip
+    )
 
 
 def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
@@ -539,9 +568,11 @@ def _explicit_ellipses(items: list[Any], n: int) -> list[np.ndarray]:
         angles.append(_number(item["angle"], f"{path}.angle"))
         gammas.append(_per_body(item.get("gamma", ELLIPSE_ITEM["gamma"]), f"{path}.gamma", n + 1))
     return [
-        np.array(centers).reshape(-1, 2), np.array(axes).reshape(-1, 2),
-        np.array(angles).reshape(-1), np.array(gammas).reshape(-1, n + 1),
-    ]  # fmt: skip
+        np.array(centers).reshape(-1, 2),
+        np.array(axes).reshape(-1, 2),
+        np.array(angles).reshape(-1),
+        np.array(gammas).reshape(-1, n + 1),
+    ]
 
 
 def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
@@ -559,9 +590,10 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
         ends.append(end)
         sigmas.append(_per_body(item.get("sigma", ROD_ITEM["sigma"]), f"{path}.sigma", n + 1))
     return [
-        np.array(starts).reshape(-1, 2), np.array(ends).reshape(-1, 2),
+        np.array(starts).reshape(-1, 2),
+        np.array(ends).reshape(-1, 2),
         np.array(sigmas).reshape(-1, n + 1),
-    ]  # fmt: skip
+    ]
 
 
 def _explicit_motions(block: Mapping[str, Any], workspace: np.ndarray) -> tuple[list, list]:
@@ -588,8 +620,10 @@ def _with_motions(scenario: Scenario, motions: tuple[list, list], compensation: 
     ell, rod = motions
     if not any(m is not None for m in (*ell, *rod)):
         return replace(scenario, compensation=compensation)
-    for kind, items, centres in (("ellipses", ell, scenario.ellipse_center),
-                                 ("rods", rod, 0.5 * (scenario.rod_start + scenario.rod_end))):  # fmt: skip
+    for kind, items, centres in (
+        ("ellipses", ell, scenario.ellipse_center),
+        ("rods", rod, 0.5 * (scenario.rod_start + scenario.rod_end)),
+    ):
         for i, motion in enumerate(items):
             if motion is not None:
                 _check_motion_start(motion, centres[i], f"obstacles.{kind}[{i}].motion")
@@ -597,8 +631,12 @@ def _with_motions(scenario: Scenario, motions: tuple[list, list], compensation: 
 
 
 # keys each motion type takes (spin: any ellipse's); MOTION_ITEM lists them all
-_MOTION_KEYS = {None: (), "linear": ("velocity", "segment"), "circle": ("center", "omega"),
-                "path": ("waypoints", "speed", "loop")}  # fmt: skip
+_MOTION_KEYS = {
+    None: (),
+    "linear": ("velocity", "segment"),
+    "circle": ("center", "omega"),
+    "path": ("waypoints", "speed", "loop"),
+}
 
 
 def _speed(value: Any, path: str) -> float:
@@ -633,7 +671,9 @@ def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Mo
         raise ConfigError(f"{path}.type: missing (one of {', '.join(MOTION_TYPES)})")
     for key in raw:
         if key not in ("type", "spin", *_MOTION_KEYS[kind]):
-            raise ConfigError(f"{path}.{key}: not a key of type {kind} (it takes {', '.join(_MOTION_KEYS[kind])})")
+            raise ConfigError(
+                f"{path}.{key}: not a key of type {kind} (it takes {', '.join(_MOTION_KEYS[kind])})"
+            )
     if "spin" in raw and not ellipse:
         raise ConfigError(f"{path}.spin: only an ellipse turns")
     for key in _MOTION_KEYS[kind]:
@@ -643,7 +683,10 @@ def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Mo
     if kind == "linear":
         velocity = _vector(raw["velocity"], f"{path}.velocity", 2)
         _speed(float(np.hypot(*velocity)), f"{path}.velocity")
-        values.update(velocity=tuple(velocity.tolist()), segment=_non_negative(raw.get("segment", 0.0), f"{path}.segment"))
+        values.update(
+            velocity=tuple(velocity.tolist()),
+            segment=_non_negative(raw.get("segment", 0.0), f"{path}.segment"),
+        )
     elif kind == "circle":
         center = _vector(raw["center"], f"{path}.center", 2)
         _inside(center, workspace, f"{path}.center")
@@ -651,15 +694,20 @@ def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Mo
     elif kind == "path":
         points = raw["waypoints"]
         if not isinstance(points, list) or not 1 <= len(points) <= MAX_PATH_WAYPOINTS:
-            raise ConfigError(f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {show(points)}")
+            raise ConfigError(
+                f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {show(points)}"
+            )
         waypoints = [_vector(p, f"{path}.waypoints[{i}]", 2) for i, p in enumerate(points)]
         for i, point in enumerate(waypoints):
             _inside(point, workspace, f"{path}.waypoints[{i}]")
         loop = raw.get("loop", True)
         if not isinstance(loop, bool):
             raise ConfigError(f"{path}.loop: expected true or false, got {show(loop)}")
-        values.update(waypoints=tuple(tuple(w.tolist()) for w in waypoints), loop=loop,
-                      speed=_speed(raw["speed"], f"{path}.speed"))  # fmt: skip
+        values.update(
+            waypoints=tuple(tuple(w.tolist()) for w in waypoints),
+            loop=loop,
+            speed=_speed(raw["speed"], f"{path}.speed"),
+        )
     return Motion(**values)
 
 
@@ -669,14 +717,18 @@ def _check_motion_start(motion: Motion, start: np.ndarray, path: str) -> None:
     if motion.type == "circle":
         radius = math.dist(start, motion.center)
         if radius < 1e-9:
-            raise ConfigError(f"{path}.center: is the obstacle's own start {start.tolist()}; the circle needs a radius")
+            raise ConfigError(
+                f"{path}.center: is the obstacle's own start {start.tolist()}; the circle needs a radius"
+            )
         _speed(abs(motion.omega) * radius, f"{path}.omega (× radius {radius:g} m)")
     if motion.type == "path":
         points = np.vstack([start, np.asarray(motion.waypoints)])
         edges = np.diff(np.vstack([points, points[:1]]) if motion.loop else points, axis=0)
         short = np.hypot(edges[:, 0], edges[:, 1]) < 1e-9
         if short.any():
-            raise ConfigError(f"{path}.waypoints: edge {int(np.argmax(short))} has zero length (a repeated point)")
+            raise ConfigError(
+                f"{path}.waypoints: edge {int(np.argmax(short))} has zero length (a repeated point)"
+            )
 
 
 def _car_settings(block: Mapping[str, Any]) -> CarSettings:
@@ -737,23 +789,30 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         raise ConfigError(f"guidance.mode: {show(mode)} is not one of {', '.join(mode_names())}")
     if on_stall not in _ON_STALL:
         raise ConfigError(f"guidance.on_stall: {show(on_stall)} is not one of {', '.join(_ON_STALL)}")
-    values: dict[str, Any] = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    values: dict[str, Any] = {
+        k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")
+    }
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
     waypoints = _waypoints([] if block["waypoints"] is None else block["waypoints"], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
-    more: dict[str, Any] = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    more: dict[str, Any] = {
+        k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")
+    }
     more["replan"] = _non_negative(block.get("replan", 0.0), "guidance.replan")
     if more["replan"] and not scenario.moving:
-        raise ConfigError("guidance.replan: only with moving obstacles (a fixed layout's route does not change)")
+        raise ConfigError(
+            "guidance.replan: only with moving obstacles (a fixed layout's route does not change)"
+        )
     if more["replan"] and mode == "none":
         raise ConfigError("guidance.replan: only with guidance.mode: route")
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
     final: dict[str, Any] = _final_recovery(block, mode)
-    return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
-                            **values, **more, **final)  # fmt: skip
+    return GuidanceSettings(
+        mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull, **values, **more, **final
+    )
 
 
 def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:

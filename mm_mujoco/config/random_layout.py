@@ -150,7 +150,6 @@ def draw_layout(block: Mapping[str, Any], base: Scenario, path: str = "obstacles
     return int(spec["seed"]), ell, rod_arrays
 
 
-
 def _fraction_speeds(value: Any, path: str) -> tuple[float, float, float]:
     """``moving: {fraction, speed: [min, max]}``: fraction in [0, 1], 0 <= min <= max [m/s]."""
     if not isinstance(value, Mapping) or "fraction" not in value or "speed" not in value:
@@ -163,7 +162,7 @@ def _fraction_speeds(value: Any, path: str) -> tuple[float, float, float]:
     ok = ok and all(not isinstance(v, bool) and isinstance(v, (int, float)) for v in speed)
     if not ok or not 0 <= speed[0] <= speed[1] <= MAX_OBSTACLE_SPEED:
         raise ConfigError(
-            f"{path}.speed: expected [min, max] [m/s] with 0 <= min <= max <= {MAX_OBSTACLE_SPEED:g}, got {speed!r}"
+            f"{path}.speed: expected [min, max] [m/s] with 0 <= min <= max <= {MAX_OBSTACLE_SPEED:g}, got {speed!r}"  # noqa: E501
         )
     return float(fraction), float(speed[0]), float(speed[1])
 

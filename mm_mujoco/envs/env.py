@@ -84,9 +84,19 @@ def observation_spec(scenario: Scenario) -> dict[str, specs.Array]:
     model (``robot.model``: the paper's 2n+5 state, the car's 2n+6)."""
     n, model = scenario.n, model_of(scenario)
     dim = model.state_dim(n)
-    shapes = {"state": (dim,), "ee": (2,), "theta": (n + 1,), "nu": (len(model.nu_labels(n)),),
-              "control_state": (dim,), "target": (2,), "pull": (),
-              "distance": (), "L": (), **{f"min_{f}": () for f in FAMILIES}, "time": ()}  # fmt: skip
+    shapes = {
+        "state": (dim,),
+        "ee": (2,),
+        "theta": (n + 1,),
+        "nu": (len(model.nu_labels(n)),),
+        "control_state": (dim,),
+        "target": (2,),
+        "pull": (),
+        "distance": (),
+        "L": (),
+        **{f"min_{f}": () for f in FAMILIES},
+        "time": (),
+    }
     return {name: specs.Array(shape, np.float64, name=name) for name, shape in shapes.items()}
 
 
@@ -232,12 +242,21 @@ class MobileManipulatorEnv(dm_env.Environment):
         n = sc.n
         minima = self._minima(x)
         lyap = self._model.evaluate(self._leg_args, x).L if np.all(np.isfinite(x)) else math.nan
-        scalars = {"distance": math.hypot(*(x[:2] - sc.target_center)), "L": lyap,
-                   **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
-                   "pull": self._legs.pull, "time": self._stepper.t}  # fmt: skip
-        obs = {"state": x, "ee": x[:2].copy(), "theta": x[2 : n + 3].copy(),
-               "nu": x[self._model.nu_slice(n)].copy(), "control_state": self._stepper.control_state(),
-               "target": np.array(self._stepper.target, dtype=float)}  # fmt: skip
+        scalars = {
+            "distance": math.hypot(*(x[:2] - sc.target_center)),
+            "L": lyap,
+            **{f"min_{f}": minima[i] for i, f in enumerate(FAMILIES)},
+            "pull": self._legs.pull,
+            "time": self._stepper.t,
+        }
+        obs = {
+            "state": x,
+            "ee": x[:2].copy(),
+            "theta": x[2 : n + 3].copy(),
+            "nu": x[self._model.nu_slice(n)].copy(),
+            "control_state": self._stepper.control_state(),
+            "target": np.array(self._stepper.target, dtype=float),
+        }
         obs.update({name: np.array(value, dtype=np.float64) for name, value in scalars.items()})
         return obs
 

@@ -60,10 +60,12 @@ class MobileManipulatorGymEnv(gymnasium.Env):
         self.env = MobileManipulatorEnv(config, **self._options)
         spec = self.env.action_spec()
         self.action_space = spaces.Box(spec.minimum, spec.maximum, dtype=np.float64)
-        self.observation_space = spaces.Dict({
-            name: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float64)
-            for name, s in self.env.observation_spec().items()
-        })  # fmt: skip
+        self.observation_space = spaces.Dict(
+            {
+                name: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float64)
+                for name, s in self.env.observation_spec().items()
+            }
+        )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -91,8 +93,11 @@ class MobileManipulatorGymEnv(gymnasium.Env):
 
     def _info(self) -> dict[str, Any]:
         outcome = self.env.outcome
-        return {"outcome": None if outcome is None else str(outcome), "message": self.env.message,
-                "time": self.env.t}  # fmt: skip
+        return {
+            "outcome": None if outcome is None else str(outcome),
+            "message": self.env.message,
+            "time": self.env.t,
+        }
 
 
 def register() -> None:

@@ -2,7 +2,7 @@
 
 A policy maps an observation (the env's dict of named arrays) to an action u (the robot model's ``u_names``: n+2
 for the paper's model, n+1 for the car).
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 

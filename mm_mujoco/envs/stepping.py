@@ -257,5 +257,8 @@ class StepperKind(NamedTuple):
 
 STEPPERS: Registry[StepperKind] = Registry(
     "backend",
-    [StepperKind("ode", lambda scenario, platform: IdealStepper(scenario)), StepperKind("mujoco", MujocoStepper)],
+    [
+        StepperKind("ode", lambda scenario, platform: IdealStepper(scenario)),
+        StepperKind("mujoco", MujocoStepper),
+    ],
 )

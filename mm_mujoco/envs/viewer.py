@@ -104,10 +104,12 @@ def _draw_route(scene: Any, points: np.ndarray, start: np.ndarray, height: float
         if scene.ngeom >= scene.maxgeom:
             break
         geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                            ROUTE_RGBA)  # fmt: skip
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, ROUTE_WIDTH, np.array([*a, height]),
-                             np.array([*b, height]))  # fmt: skip
+        mujoco.mjv_initGeom(
+            geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), ROUTE_RGBA
+        )
+        mujoco.mjv_connector(
+            geom, mujoco.mjtGeom.mjGEOM_CAPSULE, ROUTE_WIDTH, np.array([*a, height]), np.array([*b, height])
+        )
         scene.ngeom += 1
 
 
@@ -145,8 +147,9 @@ def view(
     frames, closed_by = 0, "window"
     before = set(threading.enumerate())
     # the scene fills the window; Tab / Shift+Tab show MuJoCo's side panels, as in its own viewer
-    viewer = mujoco.viewer.launch_passive(model, data, key_callback=keys.on_key, show_left_ui=False,
-                                          show_right_ui=False)  # fmt: skip
+    viewer = mujoco.viewer.launch_passive(
+        model, data, key_callback=keys.on_key, show_left_ui=False, show_right_ui=False
+    )
     window_threads = [t for t in threading.enumerate() if t not in before]
     try:
         opened = last = time.monotonic()

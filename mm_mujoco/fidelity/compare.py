@@ -109,15 +109,18 @@ def compare(
             close = getattr(bar, "close", None)
             if run_progress is not None and close is not None:
                 close(run_outcome(run))
-            note(f"{name}: {run.outcome} at t = {run.t_final:.1f} s; wall {run.wall_time_s:.2f} s (start-up "
-                 f"{run.startup_wall_s:.2f} s, simulation {run.simulation_wall_s:.2f} s)")  # fmt: skip
+            note(
+                f"{name}: {run.outcome} at t = {run.t_final:.1f} s; wall {run.wall_time_s:.2f} s (start-up "
+                f"{run.startup_wall_s:.2f} s, simulation {run.simulation_wall_s:.2f} s)"
+            )
             return run
 
         ode_run = one("ode", "ode")
         mj_runs = {p: one(f"mujoco_{p}", "mujoco", p) for p in chosen}
         note("measuring the fidelity, drawing its figures")
-        data = write_comparison(ode_run, mj_runs, out, resync_count=resync_count,
-                                resync_horizon=resync_horizon)  # fmt: skip
+        data = write_comparison(
+            ode_run, mj_runs, out, resync_count=resync_count, resync_horizon=resync_horizon
+        )
         folder.commit()
     return data
 

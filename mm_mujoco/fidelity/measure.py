@@ -188,9 +188,11 @@ def measure(
     resync = replace(resync, origins=_model_error_origins(ref, other, signals, ode_signals["turn"], resync))
     ee_error = _error_stats(ee)
     agree = ode_run.outcome == mj_run.outcome
-    path = PathStats(PathDistances(ee_path.frechet, ee_path.hausdorff),
-                     PathDistances(centre_path.frechet, centre_path.hausdorff),
-                     EePlatform(ee_path.spacing, centre_path.spacing))  # fmt: skip
+    path = PathStats(
+        PathDistances(ee_path.frechet, ee_path.hausdorff),
+        PathDistances(centre_path.frechet, centre_path.hausdorff),
+        EePlatform(ee_path.spacing, centre_path.spacing),
+    )
     return PlatformFidelity(
         outcome=OutcomeAgreement(str(ode_run.outcome), str(mj_run.outcome), agree),
         timing=_timing(ode_run, ref, mj_run, other),
@@ -199,26 +201,32 @@ def measure(
         heading_error=_heading_error(ref, other),
         path=path,
         lag=_lag_summary(off_path, lag, other),
-        final_position_difference=EePlatform(float(np.linalg.norm(other.ee[-1] - ref.ee[-1])),
-                                             float(np.linalg.norm(other.centre[-1] - ref.centre[-1]))),
+        final_position_difference=EePlatform(
+            float(np.linalg.norm(other.ee[-1] - ref.ee[-1])),
+            float(np.linalg.norm(other.centre[-1] - ref.centre[-1])),
+        ),
         lyapunov=Pair(_lyapunov_summary(ode_run), _lyapunov_summary(mj_run)),
-        min_avoidance={f: Pair(finite_or_none(np.min(ode_run.minima[:, i])),
-                               finite_or_none(np.min(mj_run.minima[:, i]))) for i, f in enumerate(FAMILIES)},
-        steering_beyond_fraction=Pair(metrics.time_fraction(ref.t, ode_signals["turn"]),
-                                      metrics.time_fraction(other.t, signals["turn"])),
+        min_avoidance={
+            f: Pair(finite_or_none(np.min(ode_run.minima[:, i])), finite_or_none(np.min(mj_run.minima[:, i])))
+            for i, f in enumerate(FAMILIES)
+        },
+        steering_beyond_fraction=Pair(
+            metrics.time_fraction(ref.t, ode_signals["turn"]), metrics.time_fraction(other.t, signals["turn"])
+        ),
         physics=physics_summary(mj_run, other, signals),
         resync=resync,
         episodes=episodes,
         episode_count=count,
         judgement=_judgement(ee_error, path.ee.frechet, resync, episodes),
         series=Series(ee.t, ee.error, other.t, off_path),
-    )  # fmt: skip
+    )
 
 
 def _timing(ode_run: Run, ref: Track, mj_run: Run, other: Track) -> Timing:
     sc = ode_run.scenario
-    arrive = [metrics.first_entry_time(tr.t, tr.ee, sc.target_center, sc.target_radius)
-              for tr in (ref, other)]  # fmt: skip
+    arrive = [
+        metrics.first_entry_time(tr.t, tr.ee, sc.target_center, sc.target_radius) for tr in (ref, other)
+    ]
     first, second = arrive
     ratio = second / first if first is not None and second is not None and first > 0 else None
     return Timing(Pair(ode_run.t_final, mj_run.t_final), Pair(first, second), ratio)
@@ -240,9 +248,11 @@ def _lag_summary(off_path: np.ndarray, lag: np.ndarray, other: Track) -> Lag:
     return Lag(
         median_s=_median(moving),
         p90_abs_s=float(np.percentile(np.abs(moving), 90)) if moving.size else None,
-        off_path_median_m=float(np.median(off_path)), off_path_max_m=float(off_path[worst]),
-        off_path_max_t=float(other.t[worst]), off_path_max_xy=tuple(other.ee[worst].tolist()),
-    )  # fmt: skip
+        off_path_median_m=float(np.median(off_path)),
+        off_path_max_m=float(off_path[worst]),
+        off_path_max_t=float(other.t[worst]),
+        off_path_max_xy=tuple(other.ee[worst].tolist()),
+    )
 
 
 def _lyapunov_summary(run: Run) -> Lyapunov:
@@ -250,12 +260,20 @@ def _lyapunov_summary(run: Run) -> Lyapunov:
     finite = np.isfinite(lyap)
     t, lyap = t[finite], lyap[finite]
     if lyap.size < 2 or t[-1] <= t[0]:
-        return Lyapunov(finite_or_none(lyap[0]) if lyap.size else None,
-                        finite_or_none(lyap[-1]) if lyap.size else None, 0.0, 0.0)  # fmt: skip
+        return Lyapunov(
+            finite_or_none(lyap[0]) if lyap.size else None,
+            finite_or_none(lyap[-1]) if lyap.size else None,
+            0.0,
+            0.0,
+        )
     step = np.diff(lyap)
     rising = step > 1e-12 * np.maximum(np.abs(lyap[:-1]), 1.0)
-    return Lyapunov(float(lyap[0]), float(lyap[-1]), float(np.sum(np.diff(t)[rising]) / (t[-1] - t[0])),
-                    float(np.sum(step[rising])))  # fmt: skip
+    return Lyapunov(
+        float(lyap[0]),
+        float(lyap[-1]),
+        float(np.sum(np.diff(t)[rising]) / (t[-1] - t[0])),
+        float(np.sum(step[rising])),
+    )
 
 
 def _judgement(ee: ErrorStats, frechet: float, resync: Resync, episodes: Sequence[Episode]) -> Judgement:
@@ -315,11 +333,16 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
     errs = np.array(errors).reshape(-1, 3)
     column = [tuple(finite_or_none(v) for v in errs[:, j]) for j in range(3)]
     return Resync(
-        count=len(times), horizon_s=horizon, skipped_outside_domain=skipped,
-        solver_failures=int(np.count_nonzero(~np.isfinite(errs[:, 0]))), t=tuple(times),
-        ee_error=column[0], platform_error=column[1], heading_error=column[2],
+        count=len(times),
+        horizon_s=horizon,
+        skipped_outside_domain=skipped,
+        solver_failures=int(np.count_nonzero(~np.isfinite(errs[:, 0]))),
+        t=tuple(times),
+        ee_error=column[0],
+        platform_error=column[1],
+        heading_error=column[2],
         stats={name: _distribution(errs[:, j]) for j, name in enumerate(("ee", "platform", "heading"))},
-    )  # fmt: skip
+    )
 
 
 def _state_errors(scenario: Scenario, predicted: np.ndarray, actual: np.ndarray) -> list[float]:
@@ -338,8 +361,9 @@ def _distribution(values: np.ndarray) -> Distribution:
     values = values[np.isfinite(values)]
     if not values.size:
         return Distribution(None, None, None, None)
-    return Distribution(float(np.median(values)), float(np.percentile(values, 90)), float(values.max()),
-                        float(values.mean()))  # fmt: skip
+    return Distribution(
+        float(np.median(values)), float(np.percentile(values, 90)), float(values.max()), float(values.mean())
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,9 +372,15 @@ def _distribution(values: np.ndarray) -> Distribution:
 
 
 def _episodes(
-    ee: metrics.AlignedError, ref: Track, other: Track, off_path: np.ndarray, lag: np.ndarray,
-    signals: Mapping[str, Any], ode_turn: np.ndarray, resync: Resync,
-) -> tuple[tuple[Episode, ...], int]:  # fmt: skip
+    ee: metrics.AlignedError,
+    ref: Track,
+    other: Track,
+    off_path: np.ndarray,
+    lag: np.ndarray,
+    signals: Mapping[str, Any],
+    ode_turn: np.ndarray,
+    resync: Resync,
+) -> tuple[tuple[Episode, ...], int]:
     """The MAX_EPISODES largest intervals where the aligned ee error exceeds LARGE_ERROR, with
     their causes, and how many such intervals there are in all."""
     spans = _merge(metrics.intervals(ee.error > LARGE_ERROR), ee.t, MERGE_GAP)
@@ -364,15 +394,25 @@ def _episodes(
         # the build-up: from LOOKBACK before the threshold crossing to the peak
         build = (max(start - LOOKBACK, float(ee.t[0])), t_peak)
         inside = (other.t >= start) & (other.t <= end)
-        ind = _indicators(ref, other, signals, ode_turn, [build],
-                          f"the build-up t = {build[0]:.1f}–{build[1]:.1f} s")  # fmt: skip
+        ind = _indicators(
+            ref, other, signals, ode_turn, [build], f"the build-up t = {build[0]:.1f}–{build[1]:.1f} s"
+        )
         off, err, lag_s = _median(off_path[inside]), float(np.median(ee.error[i0:i1])), _median(lag[inside])
-        out.append(Episode(
-            t_start=start, t_end=end, t_peak=t_peak, peak_error=float(ee.error[peak]), median_error=err,
-            where=tuple(metrics.interpolate(other.t, other.ee, ee.t[peak : peak + 1])[0].tolist()),
-            off_path_median=off, lag_median_s=lag_s, indicators=ind,
-            resync_ee_max=_resync_max(resync, *build), causes=_causes(ind, off, err, lag_s),
-        ))  # fmt: skip
+        out.append(
+            Episode(
+                t_start=start,
+                t_end=end,
+                t_peak=t_peak,
+                peak_error=float(ee.error[peak]),
+                median_error=err,
+                where=tuple(metrics.interpolate(other.t, other.ee, ee.t[peak : peak + 1])[0].tolist()),
+                off_path_median=off,
+                lag_median_s=lag_s,
+                indicators=ind,
+                resync_ee_max=_resync_max(resync, *build),
+                causes=_causes(ind, off, err, lag_s),
+            )
+        )
     return tuple(out), total
 
 
@@ -394,17 +434,27 @@ def _model_error_origins(
             else f"the {len(starts)} windows of {h:g} s from t = {starts[0]:.1f} to {starts[-1]:.1f} s"
         )
         ind = _indicators(ref, other, signals, ode_turn, spans, where)
-        out.append(Origin(t_start=starts[0], t_end=starts[-1] + h, points=len(starts),
-                          resync_ee_max=max(cast("tuple[float, ...]", resync.ee_error[i0:i1])),  # all > LARGE
-                          indicators=ind,
-                          causes=_causes(ind, None, 0.0, None)))  # fmt: skip
+        out.append(
+            Origin(
+                t_start=starts[0],
+                t_end=starts[-1] + h,
+                points=len(starts),
+                resync_ee_max=max(cast("tuple[float, ...]", resync.ee_error[i0:i1])),  # all > LARGE
+                indicators=ind,
+                causes=_causes(ind, None, 0.0, None),
+            )
+        )
     return tuple(out)
 
 
 def _indicators(
-    ref: Track, other: Track, signals: Mapping[str, Any], ode_turn: np.ndarray,
-    spans: Sequence[tuple[float, float]], where: str,
-) -> Indicators:  # fmt: skip
+    ref: Track,
+    other: Track,
+    signals: Mapping[str, Any],
+    ode_turn: np.ndarray,
+    spans: Sequence[tuple[float, float]],
+    where: str,
+) -> Indicators:
     """The cause indicators over the union of time spans [a, b] of the MuJoCo run (and the ODE's
     turn demand over the same spans); ``where`` names the spans in sentences."""
     window = _in_spans(other.t, spans)
@@ -446,8 +496,7 @@ def _saturated_actuators(t: np.ndarray, signals: Mapping[str, Any], window: np.n
     by = signals["saturated_by"]
     if by is None or not window.any():
         return {}
-    shares = {name: _share(t, by[:, a], window) or 0.0
-              for a, name in enumerate(signals["actuators"])}  # fmt: skip
+    shares = {name: _share(t, by[:, a], window) or 0.0 for a, name in enumerate(signals["actuators"])}
     return {k: v for k, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= CAUSE_FRACTION}
 
 
@@ -490,27 +539,53 @@ def _causes(s: Indicators, off: float | None, err: float, lag: float | None) -> 
     found = []
     turn = max(s.turn_fraction or 0.0, s.ode_turn_fraction or 0.0)
     if turn >= CAUSE_FRACTION:
-        found.append(("turn limit", turn, (
-            f"the commanded yaw rate needed steering beyond φ_max for {pct(s.turn_fraction)} "
-            f"of {window}{_ode_turn_note(s.ode_turn_fraction)}, with "
-            f"v0 ≈ 0 for {pct(s.standstill_fraction)}")))  # fmt: skip
+        found.append(
+            (
+                "turn limit",
+                turn,
+                (
+                    f"the commanded yaw rate needed steering beyond φ_max for {pct(s.turn_fraction)} "
+                    f"of {window}{_ode_turn_note(s.ode_turn_fraction)}, with "
+                    f"v0 ≈ 0 for {pct(s.standstill_fraction)}"
+                ),
+            )
+        )
     slip = s.slip_fraction or 0.0
     if slip >= CAUSE_FRACTION:
-        found.append(("slip", slip, (
-            f"lateral slip above {SLIP_LIMIT:g} m/s for {pct(s.slip_fraction)} of {window}, "
-            f"up to {s.slip_max:.2f} m/s")))  # fmt: skip
+        found.append(
+            (
+                "slip",
+                slip,
+                (
+                    f"lateral slip above {SLIP_LIMIT:g} m/s for {pct(s.slip_fraction)} of {window}, "
+                    f"up to {s.slip_max:.2f} m/s"
+                ),
+            )
+        )
     saturation = s.saturation_fraction or 0.0
     if saturation >= CAUSE_FRACTION:
-        found.append(("saturation", saturation,
-                      f"an actuator saturated for {pct(s.saturation_fraction)} of {window}"
-                      + _actuator_list(s.saturated_actuators)))  # fmt: skip
+        found.append(
+            (
+                "saturation",
+                saturation,
+                f"an actuator saturated for {pct(s.saturation_fraction)} of {window}"
+                + _actuator_list(s.saturated_actuators),
+            )
+        )
     if s.contact_samples:
         found.append(("contact", 1.0, f"contact with an obstacle in {s.contact_samples} samples"))
     if off is not None and lag is not None and err > 0 and off < LAG_RATIO * err:
-        found.append(("time lag", 1.0 - off / err, (
-            f"the MuJoCo end-effector stays {length(off)} (median) from the ODE path while the "
-            f"time-aligned error is {err:.2f} m: it runs {abs(lag):.2f} s "
-            f"{'behind' if lag > 0 else 'ahead of'} the ODE")))  # fmt: skip
+        found.append(
+            (
+                "time lag",
+                1.0 - off / err,
+                (
+                    f"the MuJoCo end-effector stays {length(off)} (median) from the ODE path while the "
+                    f"time-aligned error is {err:.2f} m: it runs {abs(lag):.2f} s "
+                    f"{'behind' if lag > 0 else 'ahead of'} the ODE"
+                ),
+            )
+        )
     found.sort(key=lambda c: -c[1])
     return tuple(Cause(name, float(score), text) for name, score, text in found)
 
@@ -528,22 +603,39 @@ def _actuator_list(shares: Mapping[str, float]) -> str:
 
 def settings(resync_count: int, resync_horizon: float) -> dict[str, Any]:
     """The thresholds a comparison ran with (``fidelity.json`` ``settings``)."""
-    return {"resync_count": resync_count, "resync_horizon_s": resync_horizon,
-            "large_error_m": LARGE_ERROR, "lookback_s": LOOKBACK, "slip_limit_m_s": SLIP_LIMIT,
-            "standstill_speed_m_s": STANDSTILL_SPEED}  # fmt: skip
+    return {
+        "resync_count": resync_count,
+        "resync_horizon_s": resync_horizon,
+        "large_error_m": LARGE_ERROR,
+        "lookback_s": LOOKBACK,
+        "slip_limit_m_s": SLIP_LIMIT,
+        "standstill_speed_m_s": STANDSTILL_SPEED,
+    }
 
 
 def measure_all(
-    ode_run: Run, mj_runs: Mapping[str, Run], *, resync_count: int = RESYNC_COUNT,
-    resync_horizon: float = RESYNC_HORIZON, **options: Any,
-) -> Fidelity:  # fmt: skip
+    ode_run: Run,
+    mj_runs: Mapping[str, Run],
+    *,
+    resync_count: int = RESYNC_COUNT,
+    resync_horizon: float = RESYNC_HORIZON,
+    **options: Any,
+) -> Fidelity:
     """Each MuJoCo run measured against the ODE run: the whole :class:`Fidelity` result."""
     sc = ode_run.scenario
-    results = {p: measure(ode_run, run, resync_count=resync_count, resync_horizon=resync_horizon, **options)
-               for p, run in mj_runs.items()}  # fmt: skip
+    results = {
+        p: measure(ode_run, run, resync_count=resync_count, resync_horizon=resync_horizon, **options)
+        for p, run in mj_runs.items()
+    }
     return Fidelity(
-        scenario={"n_links": sc.n, "random_seed": sc.random_seed,
-                  "target_center": sc.target_center.tolist(), "target_radius": sc.target_radius},
-        settings=settings(resync_count, resync_horizon), ode=RunBrief.of(ode_run),
-        runs={p: RunBrief.of(run) for p, run in mj_runs.items()}, platforms=results,
-    )  # fmt: skip
+        scenario={
+            "n_links": sc.n,
+            "random_seed": sc.random_seed,
+            "target_center": sc.target_center.tolist(),
+            "target_radius": sc.target_radius,
+        },
+        settings=settings(resync_count, resync_horizon),
+        ode=RunBrief.of(ode_run),
+        runs={p: RunBrief.of(run) for p, run in mj_runs.items()},
+        platforms=results,
+    )

@@ -111,9 +111,13 @@ def aligned_error(t_a: np.ndarray, a: np.ndarray, t_b: np.ndarray, b: np.ndarray
     grid = common_grid(t_a, t_b)
     err = np.linalg.norm(interpolate(t_a, a, grid) - interpolate(t_b, b, grid), axis=1)
     return AlignedError(
-        t=grid, error=err, rms=time_rms(grid, err), max=float(err.max()), end=float(err[-1]),
+        t=grid,
+        error=err,
+        rms=time_rms(grid, err),
+        max=float(err.max()),
+        end=float(err[-1]),
         t_overlap=float(grid[-1] - grid[0]),
-    )  # fmt: skip
+    )
 
 
 def arc_length(points: np.ndarray) -> np.ndarray:

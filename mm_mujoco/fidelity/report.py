@@ -46,8 +46,10 @@ def fidelity_figures(
     out.mkdir(parents=True, exist_ok=True)
     builders = (paths_figure, errors_figure, lyapunov_figure, speeds_controls_figure)
     with matplotlib.rc_context(STYLE):
-        return [save_figure(build(fidelity, ode_run, mj_runs), out / name)
-                for name, build in zip(FIGURES, builders, strict=True)]  # fmt: skip
+        return [
+            save_figure(build(fidelity, ode_run, mj_runs), out / name)
+            for name, build in zip(FIGURES, builders, strict=True)
+        ]
 
 
 def _colour(key: str) -> str:
@@ -76,10 +78,14 @@ def paths_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) -
         (x, y) = lag.off_path_max_xy
         zoom.set_xlim(x - half, x + half)
         zoom.set_ylim(y - half, y + half)
-        zoom.set_title(f"zoom: {key} furthest from the ODE path,\n{lag.off_path_max_m:.3f} m at "
-                       f"t = {lag.off_path_max_t:.1f} s")  # fmt: skip
-    fig.suptitle("End-effector (solid) and platform-centre (dashed) paths; "
-                 "circles: peaks of large deviations (numbered as in fidelity.md)")  # fmt: skip
+        zoom.set_title(
+            f"zoom: {key} furthest from the ODE path,\n{lag.off_path_max_m:.3f} m at "
+            f"t = {lag.off_path_max_t:.1f} s"
+        )
+    fig.suptitle(
+        "End-effector (solid) and platform-centre (dashed) paths; "
+        "circles: peaks of large deviations (numbered as in fidelity.md)"
+    )
     whole.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
     return fig
 
@@ -92,17 +98,32 @@ def _draw_paths(
         tr = track(run)
         colour = _colour(key)
         lw, alpha = (1.0, 1.0) if key == "ode" else (2.4, 0.6)
-        ax.plot(tr.ee[:, 0], tr.ee[:, 1], "-", color=colour, lw=lw, alpha=alpha, zorder=4,
-                label=f"{label}: end-effector")  # fmt: skip
-        ax.plot(tr.centre[:, 0], tr.centre[:, 1], "--", color=colour, lw=0.8 * lw, alpha=alpha,
-                zorder=4)  # fmt: skip
+        ax.plot(
+            tr.ee[:, 0],
+            tr.ee[:, 1],
+            "-",
+            color=colour,
+            lw=lw,
+            alpha=alpha,
+            zorder=4,
+            label=f"{label}: end-effector",
+        )
+        ax.plot(tr.centre[:, 0], tr.centre[:, 1], "--", color=colour, lw=0.8 * lw, alpha=alpha, zorder=4)
         episodes = results[key].episodes if key in results else ()
         for j, ep in enumerate(episodes, start=1):
             ax.plot(*ep.where, "o", mfc="none", mec=colour, mew=1.6, ms=12, zorder=6)
             # the episode's mark, large and haloed so it reads over paths and obstacles
-            ax.annotate(f"{key[0]}{j}", ep.where, xytext=(7, 7), textcoords="offset points", color=colour,
-                        fontsize=12, fontweight="bold", zorder=7,
-                        path_effects=[patheffects.withStroke(linewidth=3, foreground="white")])  # fmt: skip
+            ax.annotate(
+                f"{key[0]}{j}",
+                ep.where,
+                xytext=(7, 7),
+                textcoords="offset points",
+                color=colour,
+                fontsize=12,
+                fontweight="bold",
+                zorder=7,
+                path_effects=[patheffects.withStroke(linewidth=3, foreground="white")],
+            )
     ax.plot(*ode_run.state[0, :2], "s", color="black", ms=6, zorder=8, label="start")
 
 
@@ -114,13 +135,32 @@ def errors_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[str, Run]) 
     floor = 1e-6  # log axes: exact agreement is drawn at the floor
     for p, result in fidelity.platforms.items():
         colour, res, series = _colour(p), result.resync, result.series
-        top.plot(series.aligned_t, np.maximum(series.aligned_error, floor), "-", color=colour, lw=1.1,
-                 label=f"{p}: time-aligned error")  # fmt: skip
-        top.plot(series.off_path_t, np.maximum(series.off_path, floor), ":", color=colour, lw=1.0,
-                 label=f"{p}: distance to the ODE path")  # fmt: skip
+        top.plot(
+            series.aligned_t,
+            np.maximum(series.aligned_error, floor),
+            "-",
+            color=colour,
+            lw=1.1,
+            label=f"{p}: time-aligned error",
+        )
+        top.plot(
+            series.off_path_t,
+            np.maximum(series.off_path, floor),
+            ":",
+            color=colour,
+            lw=1.0,
+            label=f"{p}: distance to the ODE path",
+        )
         values = np.maximum(np.array([np.nan if e is None else e for e in res.ee_error], dtype=float), floor)
-        top.plot(res.t, values, "o", color=colour, ms=3.5, mfc="none",
-                 label=f"{p}: re-synchronised error (h = {res.horizon_s:g} s)")  # fmt: skip
+        top.plot(
+            res.t,
+            values,
+            "o",
+            color=colour,
+            ms=3.5,
+            mfc="none",
+            label=f"{p}: re-synchronised error (h = {res.horizon_s:g} s)",
+        )
         finite = values[np.isfinite(values)]
         if finite.size:
             low = max(finite.min(), floor)  # one value (a short run, one re-sync): a decade above it
@@ -163,12 +203,16 @@ def speeds_controls_figure(fidelity: Fidelity, ode_run: Run, mj_runs: Mapping[st
     n = ode_run.scenario.n
     ode_run = paper_layout(ode_run)
     mj_runs = {key: paper_layout(run) for key, run in mj_runs.items()}
-    rows = [("$v_0$ [m/s]", lambda r: r.state[:, n + 3], False),
-            (r"$\omega_0$ [rad/s]", lambda r: r.state[:, n + 4], False),
-            (r"$u_1 = \dot v_0$ [m/s²]", lambda r: r.u[:, 0], True),
-            (r"$u_2 = \dot\omega_0$ [rad/s²]", lambda r: r.u[:, 1], True)]  # fmt: skip
-    rows += [(rf"$u_{{{k + 2}}} = \dot\omega_{{{k}}}$ [rad/s²]",
-              lambda r, k=k: r.u[:, k + 1], True) for k in range(1, n + 1)]  # fmt: skip
+    rows = [
+        ("$v_0$ [m/s]", lambda r: r.state[:, n + 3], False),
+        (r"$\omega_0$ [rad/s]", lambda r: r.state[:, n + 4], False),
+        (r"$u_1 = \dot v_0$ [m/s²]", lambda r: r.u[:, 0], True),
+        (r"$u_2 = \dot\omega_0$ [rad/s²]", lambda r: r.u[:, 1], True),
+    ]
+    rows += [
+        (rf"$u_{{{k + 2}}} = \dot\omega_{{{k}}}$ [rad/s²]", lambda r, k=k: r.u[:, k + 1], True)
+        for k in range(1, n + 1)
+    ]
     fig = Figure(figsize=(8.0, 1.7 * len(rows) + 1.0), layout="constrained")
     axes = fig.subplots(len(rows), 1, sharex=True)
     for ax, (ylabel, pick, clip) in zip(axes, rows, strict=True):
@@ -194,8 +238,15 @@ def _clip_axis(ax: Axes, later: np.ndarray, clip: bool) -> None:
     lo, hi = float(later.min()), float(later.max())
     pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
     ax.set_ylim(lo - pad, hi + pad)
-    ax.text(0.005, 0.96, f"y clipped to t ≥ {TRANSIENT_S:g} s", transform=ax.transAxes,
-            va="top", fontsize=7, color="0.35")  # fmt: skip
+    ax.text(
+        0.005,
+        0.96,
+        f"y clipped to t ≥ {TRANSIENT_S:g} s",
+        transform=ax.transAxes,
+        va="top",
+        fontsize=7,
+        color="0.35",
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -208,18 +259,24 @@ def fidelity_markdown(fidelity: Fidelity, figures: Sequence[Path]) -> str:
     with the causes their numbers point to, then the figures."""
     ode, sc = fidelity.ode, fidelity.scenario
     lines = [
-        "# Physics fidelity: MuJoCo against the ideal ODE model", "",
-        *(f"- {verdict_line(p, res)}" for p, res in fidelity.platforms.items()), "",
+        "# Physics fidelity: MuJoCo against the ideal ODE model",
+        "",
+        *(f"- {verdict_line(p, res)}" for p, res in fidelity.platforms.items()),
+        "",
         f"Scenario: n = {sc['n_links']}, obstacle seed {sc['random_seed']}, target "
         f"{_xy(sc['target_center'])} (radius {sc['target_radius']:g} m). "
-        f"ODE: {ode.outcome} at t = {ode.t_final:.2f} s ({ode.message}).", "",
-        _metric_table(fidelity.platforms), "",
-    ]  # fmt: skip
+        f"ODE: {ode.outcome} at t = {ode.t_final:.2f} s ({ode.message}).",
+        "",
+        _metric_table(fidelity.platforms),
+        "",
+    ]
     for platform, res in fidelity.platforms.items():
         lines += _platform_section(platform, res, fidelity.runs[platform].message) + [""]
     lines += ["## Figures", ""] + [f"- [{f.as_posix()}]({f.as_posix()})" for f in figures] + [""]
-    lines += ["Metric definitions: `mm_mujoco/fidelity/measure.py` and `mm_mujoco/fidelity/metrics.py` "
-              "(module docstrings); raw numbers and verdicts in `fidelity.json`."]  # fmt: skip
+    lines += [
+        "Metric definitions: `mm_mujoco/fidelity/measure.py` and `mm_mujoco/fidelity/metrics.py` "
+        "(module docstrings); raw numbers and verdicts in `fidelity.json`."
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -262,35 +319,54 @@ def _slash(*values: Any) -> str:
 
 _TABLE_ROWS: tuple[tuple[str, Callable[[PlatformFidelity], str]], ...] = (
     ("outcome (MuJoCo / agrees)", lambda r: f"{r.outcome.mujoco} / {'yes' if r.outcome.agree else 'no'}"),
-    ("arrival time ODE / MuJoCo [s]", lambda r: f"{fmt(r.timing.arrival_time.ode, 4)} / "
-     f"{fmt(r.timing.arrival_time.mujoco, 4)}"),
+    (
+        "arrival time ODE / MuJoCo [s]",
+        lambda r: f"{fmt(r.timing.arrival_time.ode, 4)} / {fmt(r.timing.arrival_time.mujoco, 4)}",
+    ),
     ("arrival-time ratio", lambda r: fmt(r.timing.arrival_time_ratio, 4)),
     ("ee error RMS / max / end [m]", lambda r: _slash(r.ee_error.rms, r.ee_error.max, r.ee_error.end)),
     ("overlap compared [s]", lambda r: fmt(r.ee_error.t_overlap, 4)),
     ("platform error RMS / max [m]", lambda r: _slash(r.platform_error.rms, r.platform_error.max)),
     ("heading error RMS / max [rad]", lambda r: _slash(r.heading_error.rms, r.heading_error.max)),
     ("ee path Fréchet / Hausdorff [m]", lambda r: _slash(r.path.ee.frechet, r.path.ee.hausdorff)),
-    ("platform path Fréchet / Hausdorff [m]",
-     lambda r: _slash(r.path.platform.frechet, r.path.platform.hausdorff)),
-    ("final-position difference ee / platform [m]",
-     lambda r: _slash(r.final_position_difference.ee, r.final_position_difference.platform)),
+    (
+        "platform path Fréchet / Hausdorff [m]",
+        lambda r: _slash(r.path.platform.frechet, r.path.platform.hausdorff),
+    ),
+    (
+        "final-position difference ee / platform [m]",
+        lambda r: _slash(r.final_position_difference.ee, r.final_position_difference.platform),
+    ),
     ("lag along the path, median [s]", lambda r: fmt(r.lag.median_s)),
-    ("distance to the ODE path median / max [m]",
-     lambda r: _slash(r.lag.off_path_median_m, r.lag.off_path_max_m)),
-    ("re-synchronised ee error median / p90 / max [m]", lambda r: _slash(
-        r.resync.stats["ee"].median, r.resync.stats["ee"].p90, r.resync.stats["ee"].max)),
+    (
+        "distance to the ODE path median / max [m]",
+        lambda r: _slash(r.lag.off_path_median_m, r.lag.off_path_max_m),
+    ),
+    (
+        "re-synchronised ee error median / p90 / max [m]",
+        lambda r: _slash(r.resync.stats["ee"].median, r.resync.stats["ee"].p90, r.resync.stats["ee"].max),
+    ),
     ("L initial / final, ODE", lambda r: _slash(r.lyapunov.ode.initial, r.lyapunov.ode.final)),
     ("L initial / final, MuJoCo", lambda r: _slash(r.lyapunov.mujoco.initial, r.lyapunov.mujoco.final)),
     ("time L rises, MuJoCo", lambda r: pct(r.lyapunov.mujoco.rise_time_fraction)),
-    *((f"min {fam} ODE / MuJoCo",
-       lambda r, fam=fam: _slash(r.min_avoidance[fam].ode, r.min_avoidance[fam].mujoco)) for fam in FAMILIES),
-    ("steering beyond φ_max: ODE / MuJoCo commanded",
-     lambda r: f"{pct(r.steering_beyond_fraction.ode)} / {pct(r.steering_beyond_fraction.mujoco)}"),
-    ("lateral slip max / RMS [m/s]",
-     lambda r: _slash(r.physics.lateral_slip_max, r.physics.lateral_slip_rms)),
+    *(
+        (
+            f"min {fam} ODE / MuJoCo",
+            lambda r, fam=fam: _slash(r.min_avoidance[fam].ode, r.min_avoidance[fam].mujoco),
+        )
+        for fam in FAMILIES
+    ),
+    (
+        "steering beyond φ_max: ODE / MuJoCo commanded",
+        lambda r: f"{pct(r.steering_beyond_fraction.ode)} / {pct(r.steering_beyond_fraction.mujoco)}",
+    ),
+    (
+        "lateral slip max / RMS [m/s]",
+        lambda r: _slash(r.physics.lateral_slip_max, r.physics.lateral_slip_rms),
+    ),
     ("actuator saturation (time)", lambda r: pct(r.physics.saturation_fraction)),
     ("samples with contact", lambda r: fmt(r.physics.contact_samples)),
-)  # fmt: skip
+)
 
 
 def _metric_table(platforms: Mapping[str, PlatformFidelity]) -> str:
@@ -309,8 +385,11 @@ def _platform_section(platform: str, res: PlatformFidelity, message: str) -> lis
     out += _origin_lines(res.resync.origins)
     episodes = res.episodes
     if not episodes:
-        return out + ["", f"No large deviation: the time-aligned end-effector error stays below "
-                      f"{LARGE_ERROR:g} m (max {length(res.ee_error.max)})."]  # fmt: skip
+        return out + [
+            "",
+            f"No large deviation: the time-aligned end-effector error stays below "
+            f"{LARGE_ERROR:g} m (max {length(res.ee_error.max)}).",
+        ]
     out += [
         "",
         f"Large deviations (time-aligned end-effector error > {LARGE_ERROR:g} "
@@ -322,8 +401,12 @@ def _platform_section(platform: str, res: PlatformFidelity, message: str) -> lis
         out.append(_episode_line(platform[0], j, ep, carried=j in res.judgement.carried_over))
     tally = res.judgement.cause_tally
     if tally:
-        out += ["", "Causes, by the total duration of the episodes they explain: "
-                + ", ".join(f"{c.cause} {c.seconds:.1f} s" for c in tally) + "."]  # fmt: skip
+        out += [
+            "",
+            "Causes, by the total duration of the episodes they explain: "
+            + ", ".join(f"{c.cause} {c.seconds:.1f} s" for c in tally)
+            + ".",
+        ]
     return out
 
 
@@ -352,10 +435,12 @@ def _timing_sentence(res: PlatformFidelity) -> str:
     """Is the time-aligned error a different path or the same path at a different time?"""
     lag, worst = res.lag.median_s, res.lag
     lag_text = "n/a" if lag is None else f"{lag:+.2f} s"
-    text = (f"End-effector path Fréchet distance {length(res.path.ee.frechet)} (furthest from the ODE path, "
-            f"{length(worst.off_path_max_m)}, at t = {worst.off_path_max_t:.1f} s near "
-            f"{_xy(worst.off_path_max_xy)}) against a time-aligned max of {length(res.ee_error.max)} "
-            f"(RMS {length(res.ee_error.rms)})")  # fmt: skip
+    text = (
+        f"End-effector path Fréchet distance {length(res.path.ee.frechet)} (furthest from the ODE path, "
+        f"{length(worst.off_path_max_m)}, at t = {worst.off_path_max_t:.1f} s near "
+        f"{_xy(worst.off_path_max_xy)}) against a time-aligned max of {length(res.ee_error.max)} "
+        f"(RMS {length(res.ee_error.rms)})"
+    )
     return text + _SPACE_TIME[res.judgement.space_time].format(lag=lag_text)
 
 
@@ -395,8 +480,10 @@ def _origin_lines(origins: Sequence[Origin]) -> list[str]:
     out = ["", f"Where the local model error exceeds {LARGE_ERROR:g} m:", ""]
     for o in origins:
         points = f"{o.points} point{'s' if o.points > 1 else ''}"
-        head = (f"- t = {o.t_start:.1f}–{o.t_end:.1f} s ({points}, re-synchronised error up "
-                f"to {length(o.resync_ee_max)})")  # fmt: skip
+        head = (
+            f"- t = {o.t_start:.1f}–{o.t_end:.1f} s ({points}, re-synchronised error up "
+            f"to {length(o.resync_ee_max)})"
+        )
         causes = _causes_text(o.causes)
         out.append(f"{head}: {causes}." if causes else f"{head}: no indicator crosses its threshold.")
     return out
@@ -420,4 +507,4 @@ def _episode_line(prefix: str, j: int, ep: Episode, carried: bool) -> str:
         f"slip max {length(ind.slip_max)}/s, saturation {pct(ind.saturation_fraction)}, "
         f"off-path {length(ep.off_path_median)} of {length(ep.median_error)}; {resync}): "
         "divergence carried over from earlier."
-    )  # fmt: skip
+    )

@@ -193,8 +193,12 @@ class Episode(_Result):
 
     def to_json(self) -> dict[str, Any]:
         out = {f.name: _plain(getattr(self, f.name)) for f in fields(self)[:8]}
-        return {**out, **self.indicators.to_json(), "resync_ee_max": _plain(self.resync_ee_max),
-                "causes": _plain(self.causes)}  # fmt: skip
+        return {
+            **out,
+            **self.indicators.to_json(),
+            "resync_ee_max": _plain(self.resync_ee_max),
+            "causes": _plain(self.causes),
+        }
 
 
 @dataclass(frozen=True)
@@ -273,8 +277,14 @@ class RunBrief(_Result):
 
     @classmethod
     def of(cls, run: Run) -> RunBrief:
-        return cls(run.backend, str(run.outcome), run.message, run.t_final,
-                   finite_or_none(run.final_distance), float(run.wall_time_s))  # fmt: skip
+        return cls(
+            run.backend,
+            str(run.outcome),
+            run.message,
+            run.t_final,
+            finite_or_none(run.final_distance),
+            float(run.wall_time_s),
+        )
 
 
 @dataclass(frozen=True)
@@ -292,8 +302,11 @@ class Fidelity(_Result):
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "scenario": _plain(self.scenario), "settings": _plain(self.settings),
+            "scenario": _plain(self.scenario),
+            "settings": _plain(self.settings),
             "ode": {"dir": "ode", **self.ode.to_json()},
-            "platforms": {p: {"dir": f"mujoco_{p}", "run": self.runs[p].to_json(), **res.to_json()}
-                          for p, res in self.platforms.items()},
-        }  # fmt: skip
+            "platforms": {
+                p: {"dir": f"mujoco_{p}", "run": self.runs[p].to_json(), **res.to_json()}
+                for p, res in self.platforms.items()
+            },
+        }

@@ -44,9 +44,12 @@ def track(run: Run) -> Track:
     count = max(count, 1)  # a run always has its initial state
     state = run.state[:count]
     return Track(
-        t=run.t[:count], state=state, ee=state[:, :2], centre=platform_centres(run.scenario, state),
+        t=run.t[:count],
+        state=state,
+        ee=state[:, :2],
+        centre=platform_centres(run.scenario, state),
         heading=np.unwrap(state[:, 2]),  # a backend may report θ0 wrapped to (−π, π]
-    )  # fmt: skip
+    )
 
 
 def platform_centres(scenario: Scenario, states: np.ndarray) -> np.ndarray:
@@ -119,10 +122,15 @@ def physics_summary(run: Run, tr: Track, signals: Mapping[str, Any]) -> Physics:
         lateral_slip_max=None if slip is None else float(slip.max()),
         lateral_slip_rms=None if slip is None else metrics.time_rms(t, slip),
         saturation_fraction=None if sat is None else metrics.time_fraction(t, sat),
-        saturation_by_actuator=(None if sat is None else {
-            name: metrics.time_fraction(t, signals["saturated_by"][:, a])
-            for a, name in enumerate(signals["actuators"])}),
+        saturation_by_actuator=(
+            None
+            if sat is None
+            else {
+                name: metrics.time_fraction(t, signals["saturated_by"][:, a])
+                for a, name in enumerate(signals["actuators"])
+            }
+        ),
         turn_limited_fraction=finite_or_none(own.get("turn_limited_fraction")),
         contact_samples=None if contact is None else int(np.count_nonzero(contact)),
         platform=run.platform,
-    )  # fmt: skip
+    )

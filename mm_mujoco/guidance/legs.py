@@ -165,8 +165,9 @@ class Legs:
             return self.scenario  # the final leg is the paper's problem itself
         if j not in self._leg_scenarios:
             delta = drive_delta(self.scenario.delta, self.pulls[j])
-            self._leg_scenarios[j] = dataclasses.replace(self.scenario, target_center=self.aims[j],
-                                                         delta=delta)  # fmt: skip
+            self._leg_scenarios[j] = dataclasses.replace(
+                self.scenario, target_center=self.aims[j], delta=delta
+            )
         return self._leg_scenarios[j]
 
     def hand_over(self, state: np.ndarray, t: float) -> bool:
@@ -176,13 +177,19 @@ class Legs:
         ee = state[:2]
         moved = False
         # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
-        while (not self._leg()[0] and math.dist(ee.tolist(), self._leg()[1]) < guidance.switch_radius
-               or self._passed(ee)):  # fmt: skip
+        while (
+            not self._leg()[0]
+            and math.dist(ee.tolist(), self._leg()[1]) < guidance.switch_radius
+            or self._passed(ee)
+        ):
             self.advance(t, state)
             moved = True
         # a detour leg looks no further: its next target is the waypoint the car could not turn to
-        while (not self.is_final and self.active not in self.detours
-               and self._in_sight(state, self.targets[self.active + 1])):  # fmt: skip
+        while (
+            not self.is_final
+            and self.active not in self.detours
+            and self._in_sight(state, self.targets[self.active + 1])
+        ):
             self.advance(t, state)
             moved = True
         return moved
@@ -217,8 +224,10 @@ class Legs:
     def _clear_lines(self, state: np.ndarray, point: np.ndarray, need: float) -> bool:
         """The straight lines to ``point`` from the end-effector and from the platform centre
         keep at least ``need`` of clearance."""
-        return all(min_clearance_along(self._grid(), np.array([start, point])) >= need
-                   for start in self._starts(state))  # fmt: skip
+        return all(
+            min_clearance_along(self._grid(), np.array([start, point])) >= need
+            for start in self._starts(state)
+        )
 
     def _detour_point(self, state: np.ndarray) -> np.ndarray | None:
         """Of the points 2·switch_radius from the end-effector at DETOUR_BEARINGS from the
@@ -228,12 +237,17 @@ class Legs:
         none is clear)."""
         reach = 2.0 * self.scenario.guidance.switch_radius
         heading = float(state[2])
-        points = [state[:2] + reach * np.array([math.cos(heading + a), math.sin(heading + a)])
-                  for a in DETOUR_BEARINGS]  # fmt: skip
+        points = [
+            state[:2] + reach * np.array([math.cos(heading + a), math.sin(heading + a)])
+            for a in DETOUR_BEARINGS
+        ]
         now = min(min_clearance_along(self._grid(), start[None]) for start in self._starts(state))
         need = min(self._inflation, now)
-        clear = [p for p in points if np.all(p > 0) and np.all(p < self.scenario.workspace)
-                 and self._clear_lines(state, p, need)]  # fmt: skip
+        clear = [
+            p
+            for p in points
+            if np.all(p > 0) and np.all(p < self.scenario.workspace) and self._clear_lines(state, p, need)
+        ]
         return min(clear, key=lambda p: math.dist(p, self.waypoint)) if clear else None
 
     @property
@@ -320,8 +334,11 @@ class Legs:
                 self.advance(t, state)
             return None, True
         dist = math.dist(state[:2], self.waypoint)
-        return Ending(Outcome.STALLED, f"stalled in leg {self.active + 1} of {len(self.targets)}, "
-                      f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)"), False  # fmt: skip
+        return Ending(
+            Outcome.STALLED,
+            f"stalled in leg {self.active + 1} of {len(self.targets)}, "
+            f"{dist:.2f} m from its waypoint at t = {t:.2f} s (G/δ ≈ 0, ν ≈ 0)",
+        ), False
 
     def _final_patience(self) -> float:
         """The final leg's patience: ``final_patience`` while re-approaches are left, else 0."""
@@ -371,8 +388,11 @@ class Legs:
             return None, True
         dist = math.dist(state[:2], self.waypoint)
         patience = self.scenario.guidance.patience
-        return Ending(Outcome.STALLED, f"no progress in leg {self.active + 1} of {len(self.targets)} for "
-                      f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s"), False  # fmt: skip
+        return Ending(
+            Outcome.STALLED,
+            f"no progress in leg {self.active + 1} of {len(self.targets)} for "
+            f"{patience:g} s, {dist:.2f} m from its waypoint at t = {t:.2f} s",
+        ), False
 
     def replan(self, t: float, state: np.ndarray, pose: Any) -> bool:
         """With ``guidance.replan`` T > 0: every T s, plan the rest of the route from the
@@ -383,10 +403,15 @@ class Legs:
             return False
         self.replans.append(float(t))
         snapshot = dataclasses.replace(
-            self.scenario, initial_state=state, ellipse_center=pose.ell_center, rod_start=pose.rod_start,
-            rod_end=pose.rod_end, ellipse_angle=np.arctan2(pose.ell_rotation[:, 1], pose.ell_rotation[:, 0]),
-            ellipse_motion=(), rod_motion=(),
-        )  # fmt: skip
+            self.scenario,
+            initial_state=state,
+            ellipse_center=pose.ell_center,
+            rod_start=pose.rod_start,
+            rod_end=pose.rod_end,
+            ellipse_angle=np.arctan2(pose.ell_rotation[:, 1], pose.ell_rotation[:, 0]),
+            ellipse_motion=(),
+            rod_motion=(),
+        )
         try:
             route = plan_route(snapshot, self.scenario.guidance)
         except NoRouteError:
@@ -409,8 +434,10 @@ class Legs:
         legs = self.leg_of(t)
         if legs.max(initial=0) == 0:
             return _signals(self.leg_scenario(0), states, t)
-        parts = [(legs == j, _signals(self.leg_scenario(int(j)), states[legs == j], t[legs == j]))
-                 for j in np.unique(legs)]  # fmt: skip
+        parts = [
+            (legs == j, _signals(self.leg_scenario(int(j)), states[legs == j], t[legs == j]))
+            for j in np.unique(legs)
+        ]
         out = [np.empty((states.shape[0],) + part.shape[1:]) for part in parts[0][1]]
         for rows, values in parts:
             for array, value in zip(out, values, strict=True):

@@ -41,9 +41,7 @@ class RouteGuidance(GuidanceMode):
         if settings.waypoints.size:
             return settings  # recorded in the resolved scenario: a rerun does not replan
         route = plan_route(scenario, settings)
-        return dataclasses.replace(
-            settings, waypoints=route.waypoints, planning_time_s=route.planning_time_s
-        )
+        return dataclasses.replace(settings, waypoints=route.waypoints, planning_time_s=route.planning_time_s)
 
     def leg_targets(self, scenario: Scenario) -> np.ndarray:
         return np.asarray(scenario.guidance.waypoints, dtype=float)

@@ -120,8 +120,9 @@ def obstacle_mask(scenario: Scenario, cell: float) -> np.ndarray:
     mask = np.zeros(px.shape, dtype=bool)
     ell_fixed = _fixed(scenario.ellipse_motion, scenario.ellipse_center.shape[0])
     rod_fixed = _fixed(scenario.rod_motion, scenario.rod_start.shape[0])
-    for c, (a, b), psi, fixed in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle,
-                                     ell_fixed, strict=True):  # fmt: skip
+    for c, (a, b), psi, fixed in zip(
+        scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, ell_fixed, strict=True
+    ):
         if not fixed:
             continue
         dx, dy = px - c[0], py - c[1]
@@ -162,9 +163,13 @@ def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
     (:func:`_min_clearance_kernel`); the sample counts use ``math.dist`` as the plain-numpy
     version did, so the same cells are read."""
     polyline = np.asarray(polyline, dtype=float)
-    counts = np.array([max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell))
-                       for a, b in zip(polyline[:-1].tolist(), polyline[1:].tolist(), strict=True)],
-                      dtype=np.int64)  # fmt: skip
+    counts = np.array(
+        [
+            max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell))
+            for a, b in zip(polyline[:-1].tolist(), polyline[1:].tolist(), strict=True)
+        ],
+        dtype=np.int64,
+    )
     return float(_min_clearance_kernel(clear.distance, clear.cell, polyline, counts))
 
 
@@ -216,8 +221,9 @@ def _grid_graph(cost: np.ndarray, blocked: np.ndarray, cell: float) -> coo_matri
         cols.append(index[b][free])
         weights.append(w[free])
     r, c, w = (np.concatenate(v) for v in (rows, cols, weights))
-    return coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                      shape=(ny * nx, ny * nx))  # fmt: skip
+    return coo_matrix(
+        (np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx, ny * nx)
+    )
 
 
 def _cell_of(point: np.ndarray, shape: tuple[int, int], cell: float) -> tuple[int, int]:

@@ -107,6 +107,16 @@ def _signals_kernel(states, *params):
     for i in range(count):
         state = np.ascontiguousarray(states[i])
         u[i], _, _, lyap[i], ldot[i] = _control_kernel(state, *params)
-        minima[i] = _state_minima_kernel(state, p.lengths, p.radii, p.workspace, p.ell_center, p.ell_axes,
-                                         p.ell_rotation, p.rod_start, p.rod_end, p.nu_max)  # fmt: skip
+        minima[i] = _state_minima_kernel(
+            state,
+            p.lengths,
+            p.radii,
+            p.workspace,
+            p.ell_center,
+            p.ell_axes,
+            p.ell_rotation,
+            p.rod_start,
+            p.rod_end,
+            p.nu_max,
+        )
     return u, lyap, ldot, minima

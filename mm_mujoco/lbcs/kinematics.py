@@ -14,9 +14,7 @@ import numpy as np
 from numba import njit
 
 
-def protective_radii(
-    lengths: np.ndarray, width: float, eps1: float, eps2: float, eps3: float
-) -> np.ndarray:
+def protective_radii(lengths: np.ndarray, width: float, eps1: float, eps2: float, eps3: float) -> np.ndarray:
     """Protective disc radii r0..rn [m] (paper Sec. III-B).
 
     r0 = ½√((ℓ0+2ε1)² + (b0+2ε2)²), rk = ℓk/2 for k < n, rn = ℓn/2 + ε3.
@@ -91,9 +89,7 @@ def arm_base(q: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return centre + 0.5 * lengths[0] * np.array([math.cos(q[2]), math.sin(q[2])])
 
 
-def end_effector_from_base(
-    base_xy: np.ndarray, theta: np.ndarray, lengths: np.ndarray
-) -> np.ndarray:
+def end_effector_from_base(base_xy: np.ndarray, theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """End-effector from the rear axle and θ0..θn: rear + Σ_{k=0..n} ℓk e(φk) [m]."""
     phi = np.cumsum(theta)
     return np.asarray(base_xy, dtype=float) + np.array(

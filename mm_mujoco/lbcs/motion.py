@@ -161,9 +161,21 @@ def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angl
 
 @njit(cache=True)
 def _dldt_kernel(
-    state, lengths, radii, target, ell_center, ell_axes, ell_rotation, gamma, ell_velocity, ell_spin,
-    rod_start, rod_end, sigma, rod_velocity,
-):  # fmt: skip
+    state,
+    lengths,
+    radii,
+    target,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    gamma,
+    ell_velocity,
+    ell_spin,
+    rod_start,
+    rod_end,
+    sigma,
+    rod_velocity,
+):
     """∂L/∂t = F Σ_m (Σ_l −γ_ml/EO² ∂EO/∂t + Σ_k −σ_mk/RO² ∂RO/∂t) at fixed state (module doc)."""
     n3 = lengths.shape[0] + 2
     q = state[:n3]
@@ -204,9 +216,22 @@ def _dldt_kernel(
 
 @njit(cache=True)
 def obstacle_minima_kernel(
-    times, states, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0,
-    lengths, radii, ell_axes,
-):  # fmt: skip
+    times,
+    states,
+    kind,
+    spec,
+    verts,
+    count,
+    spin,
+    ref0,
+    ell_center0,
+    ell_angle0,
+    rod_start0,
+    rod_end0,
+    lengths,
+    radii,
+    ell_axes,
+):
     """(min EO, min RO) over every body, obstacle and time: states[:, j] at times[j], the obstacles
     where they are then (+inf for an empty family). The moving barriers of one solver step."""
     min_eo = np.inf
@@ -252,11 +277,22 @@ def dldt(params, pose: ObstaclePoses, state: np.ndarray) -> float:
     (its target, gains, radii; its obstacle arrays are not read)."""
     return float(
         _dldt_kernel(
-            np.asarray(state, dtype=float), params.lengths, params.radii, params.target, pose.ell_center,
-            params.ell_axes, pose.ell_rotation, params.gamma, pose.ell_velocity, pose.ell_spin,
-            pose.rod_start, pose.rod_end, params.sigma, pose.rod_velocity,
+            np.asarray(state, dtype=float),
+            params.lengths,
+            params.radii,
+            params.target,
+            pose.ell_center,
+            params.ell_axes,
+            pose.ell_rotation,
+            params.gamma,
+            pose.ell_velocity,
+            pose.ell_spin,
+            pose.rod_start,
+            pose.rod_end,
+            params.sigma,
+            pose.rod_velocity,
         )
-    )  # fmt: skip
+    )
 
 
 OBSTACLE_FIELDS = ("ell_center", "ell_rotation", "rod_start", "rod_end")

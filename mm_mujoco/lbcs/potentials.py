@@ -60,8 +60,18 @@ def _rod(px, py, r, start, end):
 
 @njit(cache=True)
 def _body_terms(
-    p, radii, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma, rod_start, rod_end, sigma,
-):  # fmt: skip
+    p,
+    radii,
+    workspace,
+    alpha,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    gamma,
+    rod_start,
+    rod_end,
+    sigma,
+):
     """Σ_m (Σα/W + Σγ/EO + Σσ/RO) over bodies m = 0..n, and h (n+1, 2): its gradient in each p_m."""
     h = np.zeros(p.shape)
     total = 0.0
@@ -141,9 +151,24 @@ def _theta_gradient(q, lengths, h):
 
 @njit(cache=True)
 def _lyapunov_kernel(
-    state, lengths, radii, target, workspace, alpha, ell_center, ell_axes, ell_rotation, gamma,
-    rod_start, rod_end, sigma, xi, beta, nu_max, delta,
-):  # fmt: skip
+    state,
+    lengths,
+    radii,
+    target,
+    workspace,
+    alpha,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    gamma,
+    rod_start,
+    rod_end,
+    sigma,
+    xi,
+    beta,
+    nu_max,
+    delta,
+):
     """L = F(1 + Φ) + ½|ν|², ∂L/∂q and g (Theorem 1; paper-notes "Lyapunov function")."""
     n3 = lengths.shape[0] + 2
     q = state[:n3]
@@ -169,8 +194,17 @@ def _lyapunov_kernel(
 
 @njit(cache=True)
 def _avoidance_kernel(
-    state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
-):  # fmt: skip
+    state,
+    lengths,
+    radii,
+    workspace,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    rod_start,
+    rod_end,
+    nu_max,
+):
     """Every avoidance function's value: W (n+1, 4), EO (n+1, q), RO (n+1, z), S (2n-1,), U (n+2,)."""
     n1 = lengths.shape[0]
     n = n1 - 1
@@ -218,9 +252,16 @@ def gradient(params: ControlParams, state: np.ndarray) -> np.ndarray:
 def family_minima_kernel_args(params: ControlParams) -> tuple:
     """The subset of ControlParams the avoidance kernel takes, in its order (bind once per run)."""
     return (
-        params.lengths, params.radii, params.workspace, params.ell_center, params.ell_axes,
-        params.ell_rotation, params.rod_start, params.rod_end, params.nu_max,
-    )  # fmt: skip
+        params.lengths,
+        params.radii,
+        params.workspace,
+        params.ell_center,
+        params.ell_axes,
+        params.ell_rotation,
+        params.rod_start,
+        params.rod_end,
+        params.nu_max,
+    )
 
 
 def avoidance(params: ControlParams, state: np.ndarray) -> dict[str, np.ndarray]:
@@ -253,11 +294,29 @@ def families_minima(walls, eo, ro, sing, ubound):
 
 @njit(cache=True)
 def _state_minima_kernel(
-    state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
-):  # fmt: skip
+    state,
+    lengths,
+    radii,
+    workspace,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    rod_start,
+    rod_end,
+    nu_max,
+):
     walls, eo, ro, sing, ubound = _avoidance_kernel(
-        state, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
-    )  # fmt: skip
+        state,
+        lengths,
+        radii,
+        workspace,
+        ell_center,
+        ell_axes,
+        ell_rotation,
+        rod_start,
+        rod_end,
+        nu_max,
+    )
     return families_minima(walls, eo, ro, sing, ubound)
 
 

@@ -45,17 +45,32 @@ _INSIDE_STEP = (0.25, 0.5, 0.75)
 __all__ = ["propagate", "simulate"]
 
 
-def _solver(scenario: Scenario, t0: float, x0: np.ndarray, max_step: float = np.inf,
-            loop: MovingLoop | None = None) -> integrate.OdeSolver:  # fmt: skip
+def _solver(
+    scenario: Scenario, t0: float, x0: np.ndarray, max_step: float = np.inf, loop: MovingLoop | None = None
+) -> integrate.OdeSolver:
     model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
     if loop is not None:  # moving obstacles: their known motion in the right-hand side
-        return _SOLVERS[sim.method](loop.rhs, t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
-                                    jac=loop.jacobian, max_step=min(max_step, loop.max_step))  # fmt: skip
+        return _SOLVERS[sim.method](
+            loop.rhs,
+            t0,
+            x0,
+            sim.t_max,
+            rtol=sim.rtol,
+            atol=sim.atol,
+            jac=loop.jacobian,
+            max_step=min(max_step, loop.max_step),
+        )
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     return _SOLVERS[sim.method](
-        lambda t, x: model.rhs_kernel(x, *args), t0, x0, sim.t_max, rtol=sim.rtol, atol=sim.atol,
-        jac=lambda t, x: model.jacobian_kernel(x, *args), max_step=max_step,
-    )  # fmt: skip
+        lambda t, x: model.rhs_kernel(x, *args),
+        t0,
+        x0,
+        sim.t_max,
+        rtol=sim.rtol,
+        atol=sim.atol,
+        jac=lambda t, x: model.jacobian_kernel(x, *args),
+        max_step=max_step,
+    )
 
 
 class _LegSolver:
@@ -69,9 +84,14 @@ class _LegSolver:
     bit for bit.
     """
 
-    def __init__(self, leg: Scenario, t0: float, x0: np.ndarray,
-                 family_minima: Callable[[float, np.ndarray], np.ndarray],
-                 loop: MovingLoop | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        leg: Scenario,
+        t0: float,
+        x0: np.ndarray,
+        family_minima: Callable[[float, np.ndarray], np.ndarray],
+        loop: MovingLoop | None = None,
+    ) -> None:
         self.leg, self.family_minima, self.loop = leg, family_minima, loop
         self.floors = outcomes.barrier_floors(leg)
         self.t, self.x = t0, x0
@@ -106,8 +126,14 @@ class _LegSolver:
         states = solver.dense_output()(times)
         if not self.loop.crossed(times, states, self.floors):
             return None
-        return next((m for m in (self._minima(float(tk), states[:, j]) for j, tk in enumerate(times))
-                     if not self._inside(m)), None)  # fmt: skip
+        return next(
+            (
+                m
+                for m in (self._minima(float(tk), states[:, j]) for j, tk in enumerate(times))
+                if not self._inside(m)
+            ),
+            None,
+        )
 
     def _inside(self, minima: np.ndarray) -> bool:
         """Every family above its zero floor (:func:`mm_mujoco.outcomes.barrier_floors`)."""
@@ -151,8 +177,10 @@ class _LegSolver:
         """Even a step of ``length`` s from the last accepted state left D(L) (``left``: the
         family minima where it ended, NaN for a non-finite state)."""
         if np.all(np.isnan(left)):
-            return Ending(Outcome.DIVERGED, f"non-finite state after t = {self.t:.6g} s "
-                                            "(the last finite state is recorded)")  # fmt: skip
+            return Ending(
+                Outcome.DIVERGED,
+                f"non-finite state after t = {self.t:.6g} s (the last finite state is recorded)",
+            )
         return outcomes.barrier_crossed(self.leg, left, self.t, length)
 
 
@@ -186,7 +214,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
     while ending is None:
         loop = MovingLoop(legs.leg_scenario()) if scenario.moving else None
-        leg = _LegSolver(legs.leg_scenario(), *last, family_minima if loop is None else loop.family_minima, loop)
+        leg = _LegSolver(
+            legs.leg_scenario(), *last, family_minima if loop is None else loop.family_minima, loop
+        )
         next_leg = False
         while ending is None and not next_leg:
             ending = leg.step(sample_times)
@@ -221,12 +251,21 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         extra["dLdt_obstacles"] = moving[0]
     outcome, message = ending
     return Run(
-        scenario=scenario, backend="ode", outcome=outcome, t=t_arr, state=state_arr, u=u, L=lyap,
-        Ldot=ldot, minima=minima, wall_time_s=time.perf_counter() - start_wall, message=message,
+        scenario=scenario,
+        backend="ode",
+        outcome=outcome,
+        t=t_arr,
+        state=state_arr,
+        u=u,
+        L=lyap,
+        Ldot=ldot,
+        minima=minima,
+        wall_time_s=time.perf_counter() - start_wall,
+        message=message,
         extra_arrays=extra,
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
         startup_wall_s=startup,
-    ).described()  # fmt: skip
+    ).described()
 
 
 def _warm_up(model, scenario: Scenario, legs: Legs, avoid_args: tuple) -> None:
@@ -240,7 +279,9 @@ def _warm_up(model, scenario: Scenario, legs: Legs, avoid_args: tuple) -> None:
     legs.warm_up()
 
 
-def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None) -> np.ndarray:
+def propagate(
+    scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None
+) -> np.ndarray:
     """Integrate the ideal closed loop from ``state`` for ``horizon`` seconds; the end state.
 
     Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state
@@ -251,10 +292,14 @@ def propagate(scenario: Scenario, state: np.ndarray, horizon: float, target: np.
     args = model.kernel_args(scenario, params)
     sim = scenario.sim
     result = integrate.solve_ivp(
-        lambda t, x: model.rhs_kernel(x, *args), (0.0, horizon), np.asarray(state, dtype=float),
-        method=sim.method, rtol=sim.rtol, atol=sim.atol,
+        lambda t, x: model.rhs_kernel(x, *args),
+        (0.0, horizon),
+        np.asarray(state, dtype=float),
+        method=sim.method,
+        rtol=sim.rtol,
+        atol=sim.atol,
         jac=lambda t, x: model.jacobian_kernel(x, *args),
-    )  # fmt: skip
+    )
     if not result.success:
         return np.full_like(np.asarray(state, dtype=float), np.nan)
     return result.y[:, -1]

@@ -31,9 +31,16 @@ class Mp4Writer:
         self.path = path
         self._tmp = temporary_name(path)  # renamed to path once complete
         self._writer = imageio_ffmpeg.write_frames(
-            str(self._tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
-            macro_block_size=2, ffmpeg_log_level="error", output_params=["-vf", "vflip", *X264],
-        )  # fmt: skip
+            str(self._tmp),
+            size,
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            quality=None,
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+            output_params=["-vf", "vflip", *X264],
+        )
         self._writer.send(None)  # starts ffmpeg
         self._queue: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=_QUEUE_FRAMES)
         self._error: BaseException | None = None

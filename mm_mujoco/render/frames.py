@@ -52,9 +52,16 @@ class Drawing:
     """What every process needs to draw: the model, the frame size, the layouts (one per video
     file), the legend, the GL backend, the scene capacity for overlay geoms, the geom groups."""
 
-    def __init__(self, model: Any, size: tuple[int, int], layouts: Sequence[Layout],
-                 legend: Sequence[LegendEntry], gl: str | None, extra_geoms: int,
-                 groups: Sequence[int] = ()) -> None:  # fmt: skip
+    def __init__(
+        self,
+        model: Any,
+        size: tuple[int, int],
+        layouts: Sequence[Layout],
+        legend: Sequence[LegendEntry],
+        gl: str | None,
+        extra_geoms: int,
+        groups: Sequence[int] = (),
+    ) -> None:
         self.model, self.size, self.layouts = model, size, tuple(layouts)
         self.legend, self.gl, self.extra_geoms = tuple(legend), gl, extra_geoms
         self.groups = tuple(groups)  # geom groups to show beyond MuJoCo's default 0-2
@@ -133,8 +140,9 @@ class FrameSource:
         if workers > 1:
             context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
             ready = context.Barrier(workers)
-            self._pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                                             initargs=(drawing, ready))  # fmt: skip
+            self._pool = ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_init_worker, initargs=(drawing, ready)
+            )
             self._warm = [self._pool.submit(_ready) for _ in range(workers)]
         else:
             self._renderer = drawing.renderer()

@@ -123,8 +123,10 @@ def _check_layout(layout: str | None, camera: str | Iterable[str] | None) -> tup
         raise RenderError(f"layout: {layout!r} is not one of {', '.join(LAYOUTS)}")
     if layout != "single":
         if camera is not None:
-            raise RenderError(f"camera: names single-camera videos; layout={layout!r} draws "
-                              "overview and chase together (drop one of the two)")  # fmt: skip
+            raise RenderError(
+                f"camera: names single-camera videos; layout={layout!r} draws "
+                "overview and chase together (drop one of the two)"
+            )
         return layout, ()
     return layout, check_cameras((names.OVERVIEW,) if camera is None else camera)
 
@@ -160,10 +162,17 @@ def video_options(
         raise RenderError(f"gl: {gl!r} is not one of {', '.join(GL_BACKENDS)}")
     layout, cameras = _check_layout(layout, camera)
     return VideoOptions(
-        layout=layout, cameras=cameras, size=parse_size(size), fps=int(fps),
-        speed=None if speed is None else float(speed), trail=bool(trail), discs=bool(discs), gl=gl,
-        workers=check_workers(workers), force=bool(force),
-    )  # fmt: skip
+        layout=layout,
+        cameras=cameras,
+        size=parse_size(size),
+        fps=int(fps),
+        speed=None if speed is None else float(speed),
+        trail=bool(trail),
+        discs=bool(discs),
+        gl=gl,
+        workers=check_workers(workers),
+        force=bool(force),
+    )
 
 
 def default_speed(duration: float) -> float:

@@ -172,8 +172,9 @@ def disc_legend(model: Any) -> LegendEntry:
     return LegendEntry("protective discs", geom_colour(model, model.geom(names.disc(0)).id))
 
 
-def frame_specs(samples: Samples, schedule: Sequence[tuple[int, int]],
-                overlays: Sequence[Overlay]) -> Iterator[FrameSpec]:  # fmt: skip
+def frame_specs(
+    samples: Samples, schedule: Sequence[tuple[int, int]], overlays: Sequence[Overlay]
+) -> Iterator[FrameSpec]:
     """The spec of each scheduled sample (one per entry of ``schedule``, not per repeat)."""
     for index, _ in schedule:
         yield frame_spec(samples, index, overlays)

@@ -26,8 +26,10 @@ class RouteOverlay:
         line = np.vstack([scenario.initial_state[:2], waypoints])
         self._line = Polyline(np.column_stack([line, np.full(len(line), _LIFT)]), _WIDTH, ROUTE_RGBA)
         self._radius = _MARK * float(np.max(scenario.workspace))
-        self._marks = tuple(Geom("sphere", (self._radius,) * 3, (float(x), float(y), _LIFT), ROUTE_RGBA)
-                            for x, y in waypoints[:-1])  # fmt: skip
+        self._marks = tuple(
+            Geom("sphere", (self._radius,) * 3, (float(x), float(y), _LIFT), ROUTE_RGBA)
+            for x, y in waypoints[:-1]
+        )
         self.max_geoms = len(line) + len(self._marks) + 1
 
     def legend(self) -> Sequence[LegendEntry]:

@@ -187,8 +187,9 @@ class LegendLayout:
         return (x + self.swatch // 2, y + (self.line - self.swatch) // 2, self.swatch, self.swatch)
 
 
-def legend_in(labels: Sequence[str], area: tuple[int, int, int, int],
-              font: FontMetrics) -> LegendLayout | None:  # fmt: skip
+def legend_in(
+    labels: Sequence[str], area: tuple[int, int, int, int], font: FontMetrics
+) -> LegendLayout | None:
     """Every label in as few balanced columns as ``area`` takes, right-aligned at its top; None
     when they do not fit."""
     left, bottom, width, height = area
@@ -209,12 +210,23 @@ def legend_in(labels: Sequence[str], area: tuple[int, int, int, int],
     for column, column_w in zip(columns, widths, strict=True):
         places += [(x, top - swatch // 4 - (k + 1) * line) for k in range(len(column))]
         x += column_w
-    return LegendLayout(font.scale, (left + width - box_w, top - box_h, box_w, box_h), tuple(places), line,
-                        swatch, len(labels))  # fmt: skip
+    return LegendLayout(
+        font.scale,
+        (left + width - box_w, top - box_h, box_w, box_h),
+        tuple(places),
+        line,
+        swatch,
+        len(labels),
+    )
 
 
-def place_legend(labels: Sequence[str], rect: tuple[int, int, int, int], beside: tuple[int, int],
-                 fonts: Sequence[FontMetrics], partial: bool = True) -> LegendLayout | None:  # fmt: skip
+def place_legend(
+    labels: Sequence[str],
+    rect: tuple[int, int, int, int],
+    beside: tuple[int, int],
+    fonts: Sequence[FontMetrics],
+    partial: bool = True,
+) -> LegendLayout | None:
     """The legend in ``rect`` beside a text box of size ``beside`` at its top left, else under it,
     in the first of ``fonts`` (largest first) where every label fits. ``partial``: when none
     does, as many as fit in the last font and a row ``+k more``; None when not even that fits
@@ -223,8 +235,10 @@ def place_legend(labels: Sequence[str], rect: tuple[int, int, int, int], beside:
 
     def areas(font: FontMetrics) -> list[tuple[int, int, int, int]]:
         gap = font.height // 2
-        return [(left + beside[0] + gap, bottom, width - beside[0] - gap, height),
-                (left, bottom, width, height - beside[1] - gap)]  # fmt: skip
+        return [
+            (left + beside[0] + gap, bottom, width - beside[0] - gap, height),
+            (left, bottom, width, height - beside[1] - gap),
+        ]
 
     for font in fonts:
         for area in areas(font):
@@ -240,8 +254,9 @@ def place_legend(labels: Sequence[str], rect: tuple[int, int, int, int], beside:
     return None
 
 
-def place_info(rows: Sequence[tuple[str, str]], labels: Sequence[str], layout: Layout,
-               fonts: Sequence[FontMetrics]) -> tuple[FontMetrics, LegendLayout | None]:  # fmt: skip
+def place_info(
+    rows: Sequence[tuple[str, str]], labels: Sequence[str], layout: Layout, fonts: Sequence[FontMetrics]
+) -> tuple[FontMetrics, LegendLayout | None]:
     """The text's font and the legend's place for ``layout``: where the two share a rectangle
     (split), the largest fonts that hold both, the text's never smaller than the legend's."""
     if not labels or layout.legend_rect is None:
@@ -261,8 +276,9 @@ def workspace_view(workspace: Sequence[float] | np.ndarray, aspect: float, fovy:
     ``fovy`` [deg]: the nearest distance at which every corner projects inside the viewport."""
     width, height = (float(v) for v in workspace)
     margin = 1.0  # [m] the walls and a little floor beyond them
-    corners = np.array([[x, y, z] for x in (-margin, width + margin) for y in (-margin, height + margin)
-                        for z in (0.0, 1.0)])  # fmt: skip
+    corners = np.array(
+        [[x, y, z] for x in (-margin, width + margin) for y in (-margin, height + margin) for z in (0.0, 1.0)]
+    )
     lookat = np.array([width / 2, height / 2, 0.0])
     el = math.radians(OVERVIEW_ELEVATION)
     forward = np.array([0.0, math.cos(el), math.sin(el)])  # azimuth 90: looking along +y, down
@@ -274,8 +290,11 @@ def workspace_view(workspace: Sequence[float] | np.ndarray, aspect: float, fovy:
     def fits(distance: float) -> bool:
         rel = corners - (lookat - distance * forward)
         depth = rel @ forward
-        return bool(np.all(depth > 0) and np.all(np.abs(rel @ right) <= tan_x * depth)
-                    and np.all(np.abs(rel @ up) <= tan_y * depth))  # fmt: skip
+        return bool(
+            np.all(depth > 0)
+            and np.all(np.abs(rel @ right) <= tan_x * depth)
+            and np.all(np.abs(rel @ up) <= tan_y * depth)
+        )
 
     low, high = 0.0, 10.0 * max(width, height) + 10.0
     for _ in range(50):  # bisection to well below a pixel
@@ -284,8 +303,13 @@ def workspace_view(workspace: Sequence[float] | np.ndarray, aspect: float, fovy:
     return View(None, (width / 2, height / 2, 0.0), high, 90.0, OVERVIEW_ELEVATION)
 
 
-def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float] | np.ndarray, fovy: float,
-                camera: str = names.OVERVIEW) -> Layout:  # fmt: skip
+def make_layout(
+    name: str,
+    size: tuple[int, int],
+    workspace: Sequence[float] | np.ndarray,
+    fovy: float,
+    camera: str = names.OVERVIEW,
+) -> Layout:
     """The panels of layout ``name`` (one of :data:`LAYOUTS`) for a frame of ``size`` (w, h)."""
     w, h = size
     pad = max(4, h // 90)
@@ -299,9 +323,13 @@ def make_layout(name: str, size: tuple[int, int], workspace: Sequence[float] | n
         inset = (w - iw - pad, pad, iw, ih)
         frame = (inset[0] - 2, inset[1] - 2, iw + 4, ih + 4)
         panels = (Panel((0, 0, w, h), View(names.OVERVIEW), marker), Panel(inset, View(CLOSE_CAMERA)))
-        return Layout(name, panels,
-                      (0, 0, w, h), legend_rect=(w - iw - pad, h - h // 2, iw, h // 2 - pad),
-                      borders=(frame,))  # fmt: skip
+        return Layout(
+            name,
+            panels,
+            (0, 0, w, h),
+            legend_rect=(w - iw - pad, h - h // 2, iw, h // 2 - pad),
+            borders=(frame,),
+        )
     if name != "split":
         raise RenderError(f"layout: {name!r} is not one of {', '.join(LAYOUTS)}")
     left = int(w * SPLIT_LEFT)
@@ -358,8 +386,12 @@ def _font_scale(height: int) -> int:
     import mujoco
 
     scale = mujoco.mjtFontScale
-    for limit, value in ((240, scale.mjFONTSCALE_50), (360, scale.mjFONTSCALE_100),
-                         (800, scale.mjFONTSCALE_150), (1200, scale.mjFONTSCALE_200)):  # fmt: skip
+    for limit, value in (
+        (240, scale.mjFONTSCALE_50),
+        (360, scale.mjFONTSCALE_100),
+        (800, scale.mjFONTSCALE_150),
+        (1200, scale.mjFONTSCALE_200),
+    ):
         if height <= limit:
             return int(value)
     return int(scale.mjFONTSCALE_250)
@@ -435,8 +467,9 @@ class FrameRenderer:
                 fonts.append(font)
         return fonts
 
-    def place_info(self, layout: Layout, rows: Sequence[tuple[str, str]],
-                   legend: Sequence[LegendEntry]) -> tuple[FontMetrics, LegendLayout | None]:  # fmt: skip
+    def place_info(
+        self, layout: Layout, rows: Sequence[tuple[str, str]], legend: Sequence[LegendEntry]
+    ) -> tuple[FontMetrics, LegendLayout | None]:
         """The text's font and the legend's place in ``layout`` (:func:`place_info`); the same for
         every frame of a video (the rows' values count at a fixed width)."""
         key = (layout, tuple(label for label, _ in rows), tuple(e.label for e in legend))
@@ -479,8 +512,9 @@ class FrameRenderer:
         """Append the robot's geoms at the current pose, translucent (keyframe snapshots)."""
         mj = self._mj
         first = self.scene.ngeom
-        mj.mjv_addGeoms(self.model, self.data, self.option, self._perturb,
-                        int(mj.mjtCatBit.mjCAT_DYNAMIC), self.scene)  # fmt: skip
+        mj.mjv_addGeoms(
+            self.model, self.data, self.option, self._perturb, int(mj.mjtCatBit.mjCAT_DYNAMIC), self.scene
+        )
         for j in range(first, self.scene.ngeom):
             self.scene.geoms[j].rgba[3] *= alpha
 
@@ -504,8 +538,14 @@ class FrameRenderer:
                 mj.mjv_connector(geom, line, width, a, b)
             return
         kind = getattr(mj.mjtGeom, f"mjGEOM_{item.kind.upper()}")
-        mj.mjv_initGeom(self._next_geom(), kind, np.asarray(item.size, float), np.asarray(item.pos, float),
-                        np.eye(3).ravel(), np.asarray(item.rgba, np.float32))  # fmt: skip
+        mj.mjv_initGeom(
+            self._next_geom(),
+            kind,
+            np.asarray(item.size, float),
+            np.asarray(item.pos, float),
+            np.eye(3).ravel(),
+            np.asarray(item.rgba, np.float32),
+        )
 
     def add_disc(self, centre: Sequence[float], radius: float, z: float, rgba: Sequence[float]) -> None:
         """A flat translucent cylinder of ``radius`` [m] centred at (x, y, z)."""
@@ -531,17 +571,26 @@ class FrameRenderer:
     def fill(self, rect: tuple[int, int, int, int], rgba: Sequence[float]) -> None:
         self._mj.mjr_rectangle(self._mj.MjrRect(*rect), *rgba)
 
-    def overlay(self, rows: Sequence[tuple[str, str]], rect: tuple[int, int, int, int] | None = None,
-                scale: int | None = None) -> None:
+    def overlay(
+        self,
+        rows: Sequence[tuple[str, str]],
+        rect: tuple[int, int, int, int] | None = None,
+        scale: int | None = None,
+    ) -> None:
         """Two columns of text (labels, values) at the top left of ``rect`` (the whole frame), in
         the font of ``scale`` (the frame's)."""
         if not rows:
             return
         mj = self._mj
         labels, values = ("\n".join(column) for column in zip(*rows, strict=True))
-        mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT,
-                       self._rect if rect is None else mj.MjrRect(*rect), labels, values,
-                       self.font(self._scale if scale is None else scale))  # fmt: skip
+        mj.mjr_overlay(
+            mj.mjtFont.mjFONT_NORMAL,
+            mj.mjtGridPos.mjGRID_TOPLEFT,
+            self._rect if rect is None else mj.MjrRect(*rect),
+            labels,
+            values,
+            self.font(self._scale if scale is None else scale),
+        )
 
     def legend(self, entries: Sequence[LegendEntry], placed: LegendLayout) -> None:
         """Draw ``entries`` where :meth:`place_info` placed them: a colour swatch and a label each."""

@@ -44,8 +44,10 @@ class SteeringOverlay:
         self._authority = math.degrees(scenario.car.steer_limit * scenario.phi_max)
 
     def legend(self) -> Sequence[LegendEntry]:
-        return [LegendEntry("steering (forward)", FORWARD_RGBA),
-                LegendEntry("steering (reverse)", REVERSE_RGBA)]  # fmt: skip
+        return [
+            LegendEntry("steering (forward)", FORWARD_RGBA),
+            LegendEntry("steering (reverse)", REVERSE_RGBA),
+        ]
 
     def frame(self, samples, index: int) -> OverlayItems:  # samples: render_overlays.Samples
         state = samples.arrays["state"][index]
@@ -54,8 +56,10 @@ class SteeringOverlay:
 
     def rows(self, phi: float, sigma: float) -> tuple[tuple[str, str], ...]:
         # ASCII only: MuJoCo's overlay font has no φ, σ or °
-        return (("steering angle", f"{math.degrees(phi):+.1f} deg (max {self._authority:.0f})"),
-                ("gear", f"{gear_word(sigma)} ({sigma:+.2f})"))  # fmt: skip
+        return (
+            ("steering angle", f"{math.degrees(phi):+.1f} deg (max {self._authority:.0f})"),
+            ("gear", f"{gear_word(sigma)} ({sigma:+.2f})"),
+        )
 
     def line(self, state: np.ndarray, phi: float, sigma: float) -> Polyline:
         """From the front axle (p0 + ℓ0/2 e(θ0)) along θ0 + φ, coloured by the gear."""

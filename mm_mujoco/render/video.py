@@ -82,12 +82,29 @@ if TYPE_CHECKING:
     from mm_mujoco.sim.platforms import Platform
 
 __all__ = [
-    "CAMERAS", "GL_BACKENDS", "LAYOUTS", "FrameRenderer", "Geom", "LegendEntry", "Overlay", "OverlayItems",
-    "Polyline", "Samples",
-    "VideoOptions", "default_overlays", "make_gl_context", "render_run", "render_run_dir",
-    "simulate_with_video", "video_options",
-    "DEFAULT_FPS", "DEFAULT_LAYOUT", "DEFAULT_SPEED", "check_cameras", "parse_size",  # video_options
-]  # fmt: skip
+    "CAMERAS",
+    "GL_BACKENDS",
+    "LAYOUTS",
+    "FrameRenderer",
+    "Geom",
+    "LegendEntry",
+    "Overlay",
+    "OverlayItems",
+    "Polyline",
+    "Samples",
+    "VideoOptions",
+    "default_overlays",
+    "make_gl_context",
+    "render_run",
+    "render_run_dir",
+    "simulate_with_video",
+    "video_options",
+    "DEFAULT_FPS",
+    "DEFAULT_LAYOUT",
+    "DEFAULT_SPEED",
+    "check_cameras",
+    "parse_size",  # video_options
+]
 
 # the render time is estimated from the time per frame after the first ESTIMATE_FRAMES (which
 # include the workers' first scenes and fonts, twice as slow on the car run), over as many more
@@ -135,8 +152,9 @@ def count_frames(times: Sequence[float] | np.ndarray, frame_dt: float) -> int:
 # ---------------------------------------------------------------------------------------------
 
 
-def make_drawing(model: Any, scenario: Scenario, options: VideoOptions,
-                 overlays: Sequence[Overlay]) -> Drawing:  # fmt: skip
+def make_drawing(
+    model: Any, scenario: Scenario, options: VideoOptions, overlays: Sequence[Overlay]
+) -> Drawing:
     """The layouts (one per video file), legend and scene capacity of a video job."""
     fovy = float(model.vis.global_.fovy)
     cameras = options.cameras if options.layout == "single" else (names.OVERVIEW,)
@@ -176,8 +194,14 @@ class VideoResult:
         return sum(self.timings.values())
 
 
-def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options: VideoOptions,
-                   overlays: Sequence[Overlay], progress: Progress | None) -> VideoResult:  # fmt: skip
+def _render_videos(
+    samples: Samples,
+    source: FrameSource,
+    out_dir: Path,
+    options: VideoOptions,
+    overlays: Sequence[Overlay],
+    progress: Progress | None,
+) -> VideoResult:
     """Draw the frames of ``samples`` through ``source`` into the videos, posters and keyframes;
     ``progress`` is told the frame count first, then the render time expected from the time per
     frame measured early on (:data:`ESTIMATE_FRAMES`)."""
@@ -189,8 +213,10 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
     total = count_frames(samples.t, options.frame_dt)
     schedule = frame_schedule(samples.t, options.frame_dt)
     if progress is not None:
-        progress.note(f"{total} frames, a {total / options.fps:.1f} s video of {duration:.1f} s simulated "
-                      f"({options.speed:g}x, {options.fps} fps)")  # fmt: skip
+        progress.note(
+            f"{total} frames, a {total / options.fps:.1f} s video of {duration:.1f} s simulated "
+            f"({options.speed:g}x, {options.fps} fps)"
+        )
     start = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     writers = [Mp4Writer(out_dir / name, options.size, options.fps) for name in options.videos()]
@@ -200,8 +226,9 @@ def _render_videos(samples: Samples, source: FrameSource, out_dir: Path, options
         gl = source.gl_backend
         timings["setup_s"] = time.perf_counter() - start
         done, early, estimated = 0, (0, 0.0), bar is None  # early: (frames, time) at ESTIMATE_FRAMES
-        for (_, repeat), frames in zip(schedule, source.frames(frame_specs(samples, schedule, overlays)),
-                                       strict=True):  # fmt: skip
+        for (_, repeat), frames in zip(
+            schedule, source.frames(frame_specs(samples, schedule, overlays)), strict=True
+        ):
             for writer, frame in zip(writers, frames, strict=True):
                 writer.write(frame, repeat)
             done += repeat
@@ -255,8 +282,9 @@ def _keyframes(samples: Samples, source: FrameSource, overlays: Sequence[Overlay
     return np.flipud(source.call(draw_keyframes, final, ghosts, ("snapshots at t [s]", times)))
 
 
-def draw_keyframes(renderer: FrameRenderer, final: FrameSpec, ghosts: Sequence[np.ndarray],
-                   text: tuple[str, str]) -> np.ndarray:  # fmt: skip
+def draw_keyframes(
+    renderer: FrameRenderer, final: FrameSpec, ghosts: Sequence[np.ndarray], text: tuple[str, str]
+) -> np.ndarray:
     """The keyframes still on ``renderer`` (module level: runs in a render worker too)."""
     renderer.set_qpos(final.qpos)
     renderer.update_scene(renderer.camera_id(KEYFRAME_CAMERA))
@@ -272,12 +300,18 @@ def draw_keyframes(renderer: FrameRenderer, final: FrameSpec, ghosts: Sequence[n
 def describe(options: VideoOptions, result: VideoResult) -> dict[str, dict[str, Any]]:
     """``summary.json`` entries (``videos``): video file name → what it shows and how it was made."""
     shared = {
-        "layout": options.layout, "size": list(options.size), "fps": options.fps,
-        "speed": result.speed, "frames": result.frames, "trail": options.trail,
-        "discs": options.discs, "gl": result.gl, "workers": result.workers,
+        "layout": options.layout,
+        "size": list(options.size),
+        "fps": options.fps,
+        "speed": result.speed,
+        "frames": result.frames,
+        "trail": options.trail,
+        "discs": options.discs,
+        "gl": result.gl,
+        "workers": result.workers,
         "render_wall_s": round(result.wall_s, 3),
         **{key: round(value, 3) for key, value in result.timings.items()},
-    }  # fmt: skip
+    }
     cameras = (
         [[c] for c in options.cameras] if options.layout == "single" else [[names.OVERVIEW, names.CHASE]]
     )
@@ -345,8 +379,9 @@ def simulate_with_video(
         run = simulate(scenario, platform, progress=progress)
         if isinstance(progress, Progress):
             progress.close(run_outcome(run))  # the simulation's bar ends before the frames' starts
-        result = _render_videos(run_samples(run, model), source, Path(out_dir), opts, overlays,
-                                render_progress)  # fmt: skip
+        result = _render_videos(
+            run_samples(run, model), source, Path(out_dir), opts, overlays, render_progress
+        )
     run.extra_summary["videos"] = describe(opts, result)
     return run
 
@@ -370,8 +405,10 @@ def _refuse_existing(out: Path, options: VideoOptions, shown: Path | None = None
         return
     present = [name for name in options.videos() if (out / name).exists()]
     if present:
-        raise RenderError(f"{(shown or out) / present[0]}: exists; force=True replaces it "
-                          "(or camera=NAME writes video-NAME.mp4 beside it)")  # fmt: skip
+        raise RenderError(
+            f"{(shown or out) / present[0]}: exists; force=True replaces it "
+            "(or camera=NAME writes video-NAME.mp4 beside it)"
+        )
 
 
 def render_run_dir(
@@ -399,8 +436,7 @@ def render_run_dir(
     """
     opts = resolve_options(options, **keywords)
     run_dir = Path(run_dir)
-    missing = [f for f in ("scenario.yaml", "summary.json", "trajectory.npz")
-               if not (run_dir / f).is_file()]  # fmt: skip
+    missing = [f for f in ("scenario.yaml", "summary.json", "trajectory.npz") if not (run_dir / f).is_file()]
     if missing:
         raise RenderError(f"run_dir: {run_dir} is not a run directory (no {', '.join(missing)})")
     run = load_run(run_dir, MujocoRecording.from_saved)

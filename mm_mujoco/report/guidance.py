@@ -22,10 +22,19 @@ def draw_route(ax: Axes, scenario: Scenario) -> list[Artist]:
         return []
     line = np.vstack([scenario.initial_state[:2], waypoints])
     artists: list[Artist] = []
-    artists += ax.plot(*line.T, ":", color="tab:purple", lw=1.2, zorder=3.5, gid=ROUTE_GID,
-                       label="planned route")  # fmt: skip
-    artists += ax.plot(*waypoints[:-1].T, "o", color="tab:purple", ms=3.0, mfc="white", zorder=3.6,
-                       gid=ROUTE_GID, label=f"waypoints ({len(waypoints) - 1} + target)")  # fmt: skip
+    artists += ax.plot(
+        *line.T, ":", color="tab:purple", lw=1.2, zorder=3.5, gid=ROUTE_GID, label="planned route"
+    )
+    artists += ax.plot(
+        *waypoints[:-1].T,
+        "o",
+        color="tab:purple",
+        ms=3.0,
+        mfc="white",
+        zorder=3.6,
+        gid=ROUTE_GID,
+        label=f"waypoints ({len(waypoints) - 1} + target)",
+    )
     return artists
 
 
@@ -38,6 +47,15 @@ def mark_switches(ax: Axes, times: np.ndarray, label: bool = True) -> list[Artis
     """Thin vertical lines at the leg switch times (L is the active leg's: it jumps there)."""
     artists: list[Artist] = []
     for i, t in enumerate(np.unique(times)):  # hand-overs past several waypoints share a time
-        artists.append(ax.axvline(t, color="tab:purple", lw=0.6, alpha=0.5, zorder=0.5, gid=SWITCH_GID,
-                                  label="leg switch" if label and i == 0 else None))  # fmt: skip
+        artists.append(
+            ax.axvline(
+                t,
+                color="tab:purple",
+                lw=0.6,
+                alpha=0.5,
+                zorder=0.5,
+                gid=SWITCH_GID,
+                label="leg switch" if label and i == 0 else None,
+            )
+        )
     return artists

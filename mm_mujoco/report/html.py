@@ -143,8 +143,13 @@ def _figure(path: Path, folder: Path, caption: str | None = None) -> str:
     )
 
 
-def _figures_section(folder: Path, title: str = "Figures", order: Sequence[str] = (),
-                     captions: dict[str, str] | None = None, skip: Sequence[str] = ()) -> str:  # fmt: skip
+def _figures_section(
+    folder: Path,
+    title: str = "Figures",
+    order: Sequence[str] = (),
+    captions: dict[str, str] | None = None,
+    skip: Sequence[str] = (),
+) -> str:
     """The PNGs of ``figures/`` but ``skip``: those named in ``order`` first, in its order, then
     the rest by name."""
     pngs = sorted((folder / "figures").glob("*.png")) if (folder / "figures").is_dir() else []
@@ -192,8 +197,11 @@ def _videos_section(folder: Path, summary: dict[str, Any]) -> str:
     names = sorted(
         {*listed, *(p.name for p in folder.glob("video*.mp4"))}, key=lambda n: (n != "video.mp4", n)
     )
-    videos = [_video(folder, n, listed.get(n, {})) for n in names
-              if (folder / n).is_file() and _inside(folder / n, folder)]  # fmt: skip
+    videos = [
+        _video(folder, n, listed.get(n, {}))
+        for n in names
+        if (folder / n).is_file() and _inside(folder / n, folder)
+    ]
     stills = (
         [_figure(folder / "keyframes.png", folder, "keyframes.png: the path with robot snapshots")]
         if (folder / "keyframes.png").is_file()
@@ -354,8 +362,10 @@ def _wall_rows(summary: dict[str, Any]) -> list[tuple[str, Any]]:
     """The run's wall time, split into start-up and simulation where the summary has the split."""
     if "simulation_wall_s" not in summary:
         return [("wall time, start-up included [s]", summary.get("wall_time_s"))]
-    return [("start-up wall time: model, numba compilation [s]", summary.get("startup_wall_s")),
-            ("simulation wall time [s]", summary.get("simulation_wall_s"))]  # fmt: skip
+    return [
+        ("start-up wall time: model, numba compilation [s]", summary.get("startup_wall_s")),
+        ("simulation wall time [s]", summary.get("simulation_wall_s")),
+    ]
 
 
 def _sub_index_links(folder: Path, names: Iterable[str]) -> str:
@@ -374,10 +384,11 @@ def _compare_body(folder: Path) -> str:
     runs = sorted(p.name for p in folder.iterdir() if p.is_dir() and (p / "summary.json").is_file())
     return (
         f"<h1>{html.escape(published_name(folder))}: MuJoCo against the ideal ODE model</h1>"
-        + _compare_verdicts(text) + markdown_html(_drop_section(_drop_title(text), "Figures"))
+        + _compare_verdicts(text)
+        + markdown_html(_drop_section(_drop_title(text), "Figures"))
         + _figures_section(folder)
         + ("<h2>Runs</h2>" + _sub_index_links(folder, runs) if runs else "")
-    )  # fmt: skip
+    )
 
 
 def _compare_verdicts(markdown: str) -> str:
@@ -406,8 +417,10 @@ def _drop_section(markdown: str, heading: str) -> str:
     if f"## {heading}" not in lines:
         return markdown
     start = lines.index(f"## {heading}")
-    end = next((k for k in range(start + 1, len(lines)) if lines[k].strip() and not _BULLET.match(lines[k])),
-               len(lines))  # fmt: skip
+    end = next(
+        (k for k in range(start + 1, len(lines)) if lines[k].strip() and not _BULLET.match(lines[k])),
+        len(lines),
+    )
     return "\n".join(lines[:start] + lines[end:])
 
 
@@ -442,8 +455,9 @@ def _tune_body(folder: Path) -> str:
     pareto = folder / "pareto.png"
     figure = _figure(pareto, folder, "arrival rate against median time to target") if pareto.is_file() else ""
     batches = [sub / INDEX for sub in sorted(folder.iterdir()) if (sub / INDEX).is_file()]
-    links = "".join(f'<li><a href="{_href(page, folder)}">{html.escape(page.parent.name)}</a></li>'
-                    for page in batches)  # fmt: skip
+    links = "".join(
+        f'<li><a href="{_href(page, folder)}">{html.escape(page.parent.name)}</a></li>' for page in batches
+    )
     return (
         f"<h1>{html.escape(published_name(folder))}: tune</h1>"
         + figure

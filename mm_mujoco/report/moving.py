@@ -45,8 +45,20 @@ def draw_tracks(ax: Axes, scenario: Scenario, t_end: float) -> None:
         last = poses[-1]
         angle = math.degrees(math.atan2(last.ell_rotation[i, 1], last.ell_rotation[i, 0]))
         a, b = scenario.ellipse_axes[i]
-        ax.add_patch(Ellipse(tuple(last.ell_center[i]), 2 * a, 2 * b, angle=angle, fill=False, ec="purple",
-                             ls="--", lw=0.8, zorder=3, label="moving obstacle at the end" if j == 0 else None))  # fmt: skip
+        ax.add_patch(
+            Ellipse(
+                tuple(last.ell_center[i]),
+                2 * a,
+                2 * b,
+                angle=angle,
+                fill=False,
+                ec="purple",
+                ls="--",
+                lw=0.8,
+                zorder=3,
+                label="moving obstacle at the end" if j == 0 else None,
+            )
+        )
     for j, k in enumerate(rod):
         mid = np.array([0.5 * (p.rod_start[k] + p.rod_end[k]) for p in poses])
         ax.plot(

@@ -53,7 +53,11 @@ SNAPSHOTS = 6  # robot snapshots along the end-effector path in Fig. 2
 PATH_POINTS = 4000  # at most this many samples drawn per path in Fig. 2
 # rcParams applied (via rc_context, never globally) while these figures are built and saved
 STYLE: dict[RcKeyType, Any] = {
-    "font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "legend.fontsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
 }
 
 _SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
@@ -93,21 +97,53 @@ def draw_workspace(ax: Axes, scenario: Scenario, *, target: bool = True) -> list
     for i, ((cx, cy), (a, b), psi) in enumerate(
         zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, strict=True)
     ):
-        artists.append(ax.add_patch(Ellipse(
-            (cx, cy), 2 * a, 2 * b, angle=math.degrees(psi), fc="0.72", ec="0.35", lw=0.6,
-            gid=OBSTACLE_GID, zorder=2, label="ellipse obstacle" if i == 0 else None,
-        )))  # fmt: skip
+        artists.append(
+            ax.add_patch(
+                Ellipse(
+                    (cx, cy),
+                    2 * a,
+                    2 * b,
+                    angle=math.degrees(psi),
+                    fc="0.72",
+                    ec="0.35",
+                    lw=0.6,
+                    gid=OBSTACLE_GID,
+                    zorder=2,
+                    label="ellipse obstacle" if i == 0 else None,
+                )
+            )
+        )
     for i, (start, end) in enumerate(zip(scenario.rod_start, scenario.rod_end, strict=True)):
         path = MplPath(np.array([start, end]), [MplPath.MOVETO, MplPath.LINETO])
-        artists.append(ax.add_patch(PathPatch(
-            path, fill=False, ec="saddlebrown", lw=2.2, capstyle="round", gid=OBSTACLE_GID,
-            zorder=2, label="rod obstacle" if i == 0 else None,
-        )))  # fmt: skip
+        artists.append(
+            ax.add_patch(
+                PathPatch(
+                    path,
+                    fill=False,
+                    ec="saddlebrown",
+                    lw=2.2,
+                    capstyle="round",
+                    gid=OBSTACLE_GID,
+                    zorder=2,
+                    label="rod obstacle" if i == 0 else None,
+                )
+            )
+        )
     if target:
-        artists.append(ax.add_patch(Circle(
-            tuple(scenario.target_center), scenario.target_radius, fc="limegreen", ec="darkgreen",
-            lw=1.0, alpha=0.8, zorder=3, label="target",
-        )))  # fmt: skip
+        artists.append(
+            ax.add_patch(
+                Circle(
+                    tuple(scenario.target_center),
+                    scenario.target_radius,
+                    fc="limegreen",
+                    ec="darkgreen",
+                    lw=1.0,
+                    alpha=0.8,
+                    zorder=3,
+                    label="target",
+                )
+            )
+        )
     ax.set_xlim(0.0, eta1)
     ax.set_ylim(0.0, eta2)
     ax.set_aspect("equal", adjustable="box")
@@ -123,9 +159,14 @@ def workspace_legend(where: Axes | Figure, *args: Any, **kwargs: Any) -> Legend:
 
 
 def _segment_legend_patch(
-    legend: Legend, orig_handle: Artist, xdescent: float, ydescent: float, width: float,
-    height: float, fontsize: float,
-) -> PathPatch:  # fmt: skip
+    legend: Legend,
+    orig_handle: Artist,
+    xdescent: float,
+    ydescent: float,
+    width: float,
+    height: float,
+    fontsize: float,
+) -> PathPatch:
     y = height / 2 - ydescent
     segment = MplPath([(-xdescent, y), (width - xdescent, y)], [MplPath.MOVETO, MplPath.LINETO])
     return PathPatch(segment, fill=False)
@@ -170,12 +211,21 @@ def draw_robot(
     theta0 = state[2]
     along = 0.5 * scenario.platform_length * np.array([math.cos(theta0), math.sin(theta0)])
     across = 0.5 * scenario.platform_width * np.array([-math.sin(theta0), math.cos(theta0)])
-    corners = centres[0] + np.array([along + across, -along + across, -along - across,
-                                     along - across])  # fmt: skip
-    artists: list[Artist] = [ax.add_patch(Polygon(
-        corners, closed=True, fc=color, ec="black", lw=0.6, alpha=0.55 * alpha, zorder=zorder,
-        label=label,
-    ))]  # fmt: skip
+    corners = centres[0] + np.array([along + across, -along + across, -along - across, along - across])
+    artists: list[Artist] = [
+        ax.add_patch(
+            Polygon(
+                corners,
+                closed=True,
+                fc=color,
+                ec="black",
+                lw=0.6,
+                alpha=0.55 * alpha,
+                zorder=zorder,
+                label=label,
+            )
+        )
+    ]
     joints = joint_points(scenario, state)
     artists += ax.plot(
         joints[:, 0],
@@ -191,10 +241,20 @@ def draw_robot(
     )
     if discs:
         for centre, radius in zip(centres, scenario.radii, strict=True):
-            artists.append(ax.add_patch(Circle(
-                tuple(centre), radius, fill=False, ec=color, lw=0.6, ls="--", alpha=0.8 * alpha,
-                zorder=zorder - 0.1,
-            )))  # fmt: skip
+            artists.append(
+                ax.add_patch(
+                    Circle(
+                        tuple(centre),
+                        radius,
+                        fill=False,
+                        ec=color,
+                        lw=0.6,
+                        ls="--",
+                        alpha=0.8 * alpha,
+                        zorder=zorder - 0.1,
+                    )
+                )
+            )
     return artists
 
 
@@ -222,8 +282,15 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
     view = paper_layout(run)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    builders = (workspace_figure, lyapunov_figure, platform_velocities_figure, link_rates_figure,
-                orientations_figure, platform_controls_figure, link_controls_figure)  # fmt: skip
+    builders = (
+        workspace_figure,
+        lyapunov_figure,
+        platform_velocities_figure,
+        link_rates_figure,
+        orientations_figure,
+        platform_controls_figure,
+        link_controls_figure,
+    )
     written = []
     with matplotlib.rc_context(STYLE):
         for name, build in zip(FIGURE_FILES, builders, strict=True):
@@ -267,16 +334,34 @@ def steering_figure(run: Run) -> Figure:
     reversing = v0 < 0
     if np.any(reversing):
         for ax in (top, bottom):
-            ax.fill_between(run.t, 0, 1, where=reversing, transform=ax.get_xaxis_transform(),
-                            color="tab:red", alpha=0.12, lw=0, label="reversing (v₀ < 0)")  # fmt: skip
+            ax.fill_between(
+                run.t,
+                0,
+                1,
+                where=reversing,
+                transform=ax.get_xaxis_transform(),
+                color="tab:red",
+                alpha=0.12,
+                lw=0,
+                label="reversing (v₀ < 0)",
+            )
     bottom.set_ylabel("gear σ")
     bottom.set_xlabel("t [s]")
     share = float(np.mean(reversing)) if reversing.size else 0.0
     fig.suptitle(f"Steering and gear of the car ({share:.0%} of the samples reversing)\n{describe_run(run)}")
-    entries = {label: handle for ax in (top, bottom)
-               for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}  # fmt: skip
-    fig.legend(list(entries.values()), list(entries), loc="lower center", ncol=len(entries), frameon=False,
-               bbox_to_anchor=(0.5, 0.01))  # fmt: skip
+    entries = {
+        label: handle
+        for ax in (top, bottom)
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)
+    }
+    fig.legend(
+        list(entries.values()),
+        list(entries),
+        loc="lower center",
+        ncol=len(entries),
+        frameon=False,
+        bbox_to_anchor=(0.5, 0.01),
+    )
     return fig
 
 
@@ -327,20 +412,28 @@ def side_by_side_figure(runs: Sequence[Run], titles: Sequence[str]) -> Figure:
         draw_route(ax, sc)
         keep = _stride_indices(run.t.size, PATH_POINTS)
         states = run.state[keep]
-        platform = np.array([body_centres(np.ascontiguousarray(x[: sc.n + 3]), sc.lengths)[0] for x in states])
+        platform = np.array(
+            [body_centres(np.ascontiguousarray(x[: sc.n + 3]), sc.lengths)[0] for x in states]
+        )
         ax.plot(*platform.T, "--", color="tab:orange", lw=1.0, zorder=4, label="platform-centre path")
         ax.plot(*states[:, :2].T, "-", color="tab:blue", lw=1.3, zorder=4, label="end-effector path")
         ax.plot(*states[-1, :2], "*", color="red", ms=11, mec="black", mew=0.5, zorder=9, label="end")
         ax.set_title(f"{title}\n{describe_run(run)}", fontsize=9)
     handles = {label: h for ax in axes for h, label in zip(*ax.get_legend_handles_labels(), strict=True)}
-    workspace_legend(fig, list(handles.values()), list(handles), loc="outside lower center", ncol=4, frameon=False)
+    workspace_legend(
+        fig, list(handles.values()), list(handles), loc="outside lower center", ncol=4, frameon=False
+    )
     return fig
 
 
 def _draw_snapshots(
-    ax: Axes, scenario: Scenario, states: np.ndarray, times: np.ndarray, platform: np.ndarray,
+    ax: Axes,
+    scenario: Scenario,
+    states: np.ndarray,
+    times: np.ndarray,
+    platform: np.ndarray,
     picks: Sequence[int],
-) -> None:  # fmt: skip
+) -> None:
     """The robot at the picked samples, coloured early→late, each labelled with its time."""
     cmap = matplotlib.colormaps["viridis"]
     digits = 0 if times[-1] >= 10 else 2
@@ -411,7 +504,9 @@ def lyapunov_figure(run: Run) -> Figure:
     top.set_ylabel("L [m²]")
     fig.suptitle(f"Fig. 3 — Lyapunov function and its time derivative\n{describe_run(run)}")
     dldt = run.extra_arrays.get("dLdt_obstacles")
-    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt" if dldt is None else "dL/dt = −Σδν² + ∂L/∂t")
+    _line(
+        bottom, run.t, run.Ldot, color="tab:red", label="dL/dt" if dldt is None else "dL/dt = −Σδν² + ∂L/∂t"
+    )
     bottom.axhline(0.0, color="0.3", lw=0.6)
     if dldt is not None:  # moving obstacles: L may rise by ∂L/∂t (docs/moving_obstacles.md)
         _line(bottom, run.t, dldt, color="purple", label="∂L/∂t (moving obstacles)")
@@ -508,10 +603,17 @@ def _series_figure(run: Run, title: str, rows: Sequence[tuple[np.ndarray, list[s
 
 
 def _grid(
-    fig: Figure, rows: int, width_ratios: Sequence[float] = (1,), *, left: float = 0.75,
-    right: float = 0.2, top: float = 0.7, bottom: float = 0.5, hgap: float = 0.55,
+    fig: Figure,
+    rows: int,
+    width_ratios: Sequence[float] = (1,),
+    *,
+    left: float = 0.75,
+    right: float = 0.2,
+    top: float = 0.7,
+    bottom: float = 0.5,
+    hgap: float = 0.55,
     wgap: float = 0.8,
-) -> GridSpec:  # fmt: skip
+) -> GridSpec:
     """A grid with margins and gaps in inches: a fixed layout is ~35 % cheaper to render than
     matplotlib's constrained layout, and these figures' label sizes are known in advance."""
     width, height = fig.get_size_inches()
@@ -519,9 +621,16 @@ def _grid(
     mean_w = (width - left - right - wgap * (cols - 1)) / cols
     mean_h = (height - top - bottom - hgap * (rows - 1)) / rows
     return fig.add_gridspec(
-        rows, cols, width_ratios=list(width_ratios), left=left / width, right=1 - right / width,
-        bottom=bottom / height, top=1 - top / height, wspace=wgap / mean_w, hspace=hgap / mean_h,
-    )  # fmt: skip
+        rows,
+        cols,
+        width_ratios=list(width_ratios),
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=wgap / mean_w,
+        hspace=hgap / mean_h,
+    )
 
 
 def _series_panel(ax: Axes, t: np.ndarray, values: np.ndarray, labels: list[str] | None, ylabel: str) -> None:
@@ -581,10 +690,15 @@ def _check_run(run: Run) -> None:
     if count == 0:
         raise RenderError("run.t: no samples to plot")
     model = model_of(run.scenario)
-    expected = {"state": (count, model.state_dim(n)), "u": (count, len(model.u_names(n))), "L": (count,),
-                "Ldot": (count,)}  # fmt: skip
+    expected = {
+        "state": (count, model.state_dim(n)),
+        "u": (count, len(model.u_names(n))),
+        "L": (count,),
+        "Ldot": (count,),
+    }
     for name, shape in expected.items():
         actual = np.shape(getattr(run, name))
         if actual != shape:
-            raise RenderError(f"run.{name}: shape {actual} does not fit n = {n} and {count} samples "
-                              f"(expected {shape})")  # fmt: skip
+            raise RenderError(
+                f"run.{name}: shape {actual} does not fit n = {n} and {count} samples (expected {shape})"
+            )

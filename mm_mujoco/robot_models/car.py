@@ -175,14 +175,32 @@ def _car_jacobian_kernel(state, car, *params):
 
 @njit(cache=True)
 def _car_avoidance_kernel(
-    state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
-):  # fmt: skip
+    state,
+    phi_max,
+    lengths,
+    radii,
+    workspace,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    rod_start,
+    rod_end,
+    nu_max,
+):
     """The paper's avoidance functions on (q, ν), with the steering lock S_φ appended to S."""
     n_core = lengths.shape[0] + 2 + nu_max.shape[0]
     walls, eo, ro, sing, ubound = _avoidance_kernel(
-        state[:n_core], lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start,
-        rod_end, nu_max,
-    )  # fmt: skip
+        state[:n_core],
+        lengths,
+        radii,
+        workspace,
+        ell_center,
+        ell_axes,
+        ell_rotation,
+        rod_start,
+        rod_end,
+        nu_max,
+    )
     phi = state[n_core]
     s = np.empty(sing.shape[0] + 1)
     s[:-1] = sing
@@ -192,13 +210,32 @@ def _car_avoidance_kernel(
 
 @njit(cache=True)
 def _car_minima_kernel(
-    state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start, rod_end, nu_max,
-):  # fmt: skip
+    state,
+    phi_max,
+    lengths,
+    radii,
+    workspace,
+    ell_center,
+    ell_axes,
+    ell_rotation,
+    rod_start,
+    rod_end,
+    nu_max,
+):
     """(5,) family minima of :func:`_car_avoidance_kernel` (compiled: checked at every solver step)."""
     walls, eo, ro, s, ubound = _car_avoidance_kernel(
-        state, phi_max, lengths, radii, workspace, ell_center, ell_axes, ell_rotation, rod_start,
-        rod_end, nu_max,
-    )  # fmt: skip
+        state,
+        phi_max,
+        lengths,
+        radii,
+        workspace,
+        ell_center,
+        ell_axes,
+        ell_rotation,
+        rod_start,
+        rod_end,
+        nu_max,
+    )
     return families_minima(walls, eo, ro, s, ubound)
 
 
@@ -234,10 +271,16 @@ def car_params(scenario: Scenario) -> CarParams:
     """The servo and gear constants from ``scenario.car`` and the steering lock."""
     c = scenario.car
     return CarParams(
-        phi_max=scenario.phi_max, phi_s=c.steer_limit * scenario.phi_max, steer_rate=c.steer_rate,
-        steer_tau=c.steer_tau, steer_gain=c.steer_gain, gear_gain=c.gear_gain,
-        gear_hysteresis=c.gear_hysteresis, gear_tau=c.gear_tau, eps=c.eps,
-    )  # fmt: skip
+        phi_max=scenario.phi_max,
+        phi_s=c.steer_limit * scenario.phi_max,
+        steer_rate=c.steer_rate,
+        steer_tau=c.steer_tau,
+        steer_gain=c.steer_gain,
+        gear_gain=c.gear_gain,
+        gear_hysteresis=c.gear_hysteresis,
+        gear_tau=c.gear_tau,
+        eps=c.eps,
+    )
 
 
 def without_omega0(params: ControlParams) -> ControlParams:
@@ -334,8 +377,10 @@ class CarModel(RobotModel):
         return dict(zip(FAMILIES, values, strict=True))
 
     def singularity_labels(self, n: int) -> tuple[str, ...]:
-        return (*PaperModel.singularity_labels(cast(PaperModel, self), n),  # reads nothing of self
-                "|φ| must be < φ_max (the steering lock)")
+        return (
+            *PaperModel.singularity_labels(cast(PaperModel, self), n),  # reads nothing of self
+            "|φ| must be < φ_max (the steering lock)",
+        )
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """The paper's rule, and the steering and the gear at rest too (|φ̇|, |σ̇| < speed_tol)."""
@@ -399,5 +444,12 @@ def _loop_avoidance(mk, state, avoid_args):
     return _car_avoidance_kernel(state, *avoid_args)
 
 
-register_loop_kernels(CarLoop, read_speeds=_loop_read_speeds, control=_loop_control, bounds=_loop_bounds,
-                      remember=_loop_remember, advance=_loop_advance, avoidance=_loop_avoidance)  # fmt: skip
+register_loop_kernels(
+    CarLoop,
+    read_speeds=_loop_read_speeds,
+    control=_loop_control,
+    bounds=_loop_bounds,
+    remember=_loop_remember,
+    advance=_loop_advance,
+    avoidance=_loop_avoidance,
+)

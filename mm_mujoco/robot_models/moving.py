@@ -59,8 +59,12 @@ class MovingLoop:
             pose = motion.poses(self.scenario.motion, self.geometry, t)
             for array in pose:
                 array.setflags(write=False)  # as Scenario's arrays: the same compiled kernels
-            self._cached = (t, pose, motion.posed_args(self.args, self.slots, pose),
-                            motion.posed_args(self.avoid_args, self.avoid_slots, pose))  # fmt: skip
+            self._cached = (
+                t,
+                pose,
+                motion.posed_args(self.args, self.slots, pose),
+                motion.posed_args(self.avoid_args, self.avoid_slots, pose),
+            )
         return self._cached[1], self._cached[2]
 
     def dldt(self, t: float, x: np.ndarray) -> float:

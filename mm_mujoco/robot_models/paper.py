@@ -152,5 +152,12 @@ def _loop_avoidance(mk, state, avoid_args):
     return potentials._avoidance_kernel(state, *avoid_args)
 
 
-register_loop_kernels(PaperLoop, read_speeds=_loop_read_speeds, control=_loop_control, bounds=_loop_bounds,
-                      remember=_loop_remember, advance=_loop_advance, avoidance=_loop_avoidance)  # fmt: skip
+register_loop_kernels(
+    PaperLoop,
+    read_speeds=_loop_read_speeds,
+    control=_loop_control,
+    bounds=_loop_bounds,
+    remember=_loop_remember,
+    advance=_loop_advance,
+    avoidance=_loop_avoidance,
+)

@@ -70,8 +70,14 @@ class Progress:
                 + self.unit
                 + " [{elapsed}<{remaining}]"
             )
-            self._bar = tqdm(total=round(self.total, 1), desc=self.label, unit=self.unit, leave=False,
-                             file=self.stream, bar_format=fmt)  # fmt: skip
+            self._bar = tqdm(
+                total=round(self.total, 1),
+                desc=self.label,
+                unit=self.unit,
+                leave=False,
+                file=self.stream,
+                bar_format=fmt,
+            )
 
     def update(self, done: float, total: float | None = None) -> None:
         """The amount done so far (and the total, when it is known only now)."""

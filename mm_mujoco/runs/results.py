@@ -251,18 +251,37 @@ def load_run(run_dir: str | Path, read_recording: RecordingReader | None = None)
     arrays = _read_arrays(run_dir / "trajectory.npz")
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
-    known = {"backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-             "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
-             "provenance"}  # fmt: skip
+    known = {
+        "backend",
+        "outcome",
+        "message",
+        "t_final",
+        "t_end",
+        "final_distance",
+        "min_avoidance",
+        "wall_time_s",
+        "startup_wall_s",
+        "simulation_wall_s",
+        "n_links",
+        "samples",
+        "random_seed",
+        "provenance",
+    }
     rest = {k: v for k, v in summary.items() if k not in known}
     recording = None if read_recording is None else read_recording(arrays, rest)
     return Run(
-        scenario=scenario, backend=summary["backend"], outcome=Outcome(summary["outcome"]), minima=minima,
-        wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
+        scenario=scenario,
+        backend=summary["backend"],
+        outcome=Outcome(summary["outcome"]),
+        minima=minima,
+        wall_time_s=summary.get("wall_time_s", 0.0),
+        message=summary.get("message", ""),
         startup_wall_s=summary.get("startup_wall_s", 0.0),
-        recording=recording, extra_arrays=arrays, extra_summary=rest,
+        recording=recording,
+        extra_arrays=arrays,
+        extra_summary=rest,
         **core,
-    )  # fmt: skip
+    )
 
 
 def _damaged(path: Path, why: str) -> RunDirError:

@@ -261,9 +261,17 @@ class RunDir:
             writable, or named too long (before anything is written).
     """
 
-    def __init__(self, final: str | Path, *, update: bool = False, markers: tuple[str, ...] = RUN_MARKERS,
-                 kind: str = "run folder", in_place: bool = False, ignore: tuple[str, ...] = (),
-                 by: str = "run") -> None:  # fmt: skip
+    def __init__(
+        self,
+        final: str | Path,
+        *,
+        update: bool = False,
+        markers: tuple[str, ...] = RUN_MARKERS,
+        kind: str = "run folder",
+        in_place: bool = False,
+        ignore: tuple[str, ...] = (),
+        by: str = "run",
+    ) -> None:
         self.final = Path(os.path.realpath(final))
         self.shown = Path(final)
         self.update, self.in_place = update, in_place
@@ -288,7 +296,9 @@ class RunDir:
             if self.in_place:
                 self._make_final()
                 return self
-            self.stage = self.final.parent / f".{self.final.name}{STAGING}{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            self.stage = (
+                self.final.parent / f".{self.final.name}{STAGING}{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            )
             if self.update:
                 shutil.copytree(self.final, self.stage, copy_function=os.link)
             else:
@@ -343,8 +353,10 @@ class RunDir:
         if parent is None or not parent.is_dir():
             raise RunDirError(f"{self.shown}: a parent path is an existing file, not a folder")
         if not os.access(parent, os.W_OK | os.X_OK):
-            raise RunDirError(f"{self.shown}: {parent} is not writable (the lock file and staging folder "
-                              "go beside the folder)")  # fmt: skip
+            raise RunDirError(
+                f"{self.shown}: {parent} is not writable (the lock file and staging folder "
+                "go beside the folder)"
+            )
 
     def _check_target(self) -> None:
         """Under the lock: ``final`` must be absent, empty or a run folder, and writable."""
@@ -409,6 +421,18 @@ class RunDir:
         self._created = []
 
 
-__all__ = ["BATCH_MARKERS", "COMPARE_MARKERS", "RUN_MARKERS", "STAGING", "RunDir", "atomic_file", "exclusive",
-           "is_run_dir", "max_folder_name", "published_name", "remove_leftovers", "temporary_name",
-           "write_atomic"]  # fmt: skip
+__all__ = [
+    "BATCH_MARKERS",
+    "COMPARE_MARKERS",
+    "RUN_MARKERS",
+    "STAGING",
+    "RunDir",
+    "atomic_file",
+    "exclusive",
+    "is_run_dir",
+    "max_folder_name",
+    "published_name",
+    "remove_leftovers",
+    "temporary_name",
+    "write_atomic",
+]

@@ -42,8 +42,18 @@ from mm_mujoco.sim.loop import (
 from mm_mujoco.sim.platforms import Platform
 from mm_mujoco.sim.recording import MujocoRecording
 
-__all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
-           "simulate", "write_model_xml"]  # fmt: skip
+__all__ = [
+    "CHECK",
+    "CONTACT",
+    "HANDOVER",
+    "NONFINITE",
+    "SAMPLE",
+    "WARNING",
+    "ClosedLoop",
+    "load_physics",
+    "simulate",
+    "write_model_xml",
+]
 PROGRESS_EVERY = 50  # samples between progress() calls
 
 
@@ -202,10 +212,20 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
         **loop.summary_counts(),
         max_contacts=int(rec.contacts[:count].max()),
         platform_summary=platform.summary(loop, steps),
-    )  # fmt: skip
+    )
     return Run(
-        scenario=scenario, backend="mujoco", outcome=outcome, t=times,
-        state=states, u=u, L=lyap, Ldot=ldot, minima=minima,
-        wall_time_s=time.perf_counter() - start_wall, message=message, recording=recording,
-        extra_arrays=legs.arrays(times), extra_summary=legs.summary(),
-    ).described()  # fmt: skip
+        scenario=scenario,
+        backend="mujoco",
+        outcome=outcome,
+        t=times,
+        state=states,
+        u=u,
+        L=lyap,
+        Ldot=ldot,
+        minima=minima,
+        wall_time_s=time.perf_counter() - start_wall,
+        message=message,
+        recording=recording,
+        extra_arrays=legs.arrays(times),
+        extra_summary=legs.summary(),
+    ).described()

@@ -24,7 +24,7 @@ state :class:`LoopState` (a :data:`STATUS` record, the held u, the active target
 platform adds its own model, state and recording tuples, the robot model its loop tuple. The active target (``target``,
 ``status.target_radius``) is read at every control evaluation. Python-side set-up and stepping:
 :mod:`mm_mujoco.sim.loop`.
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 
@@ -66,9 +66,17 @@ class Views(NamedTuple):
 
 def views(data: mujoco.MjData) -> Views:
     return Views(
-        data.sensordata, data.qpos, data.qvel, data.site_xpos, data.xmat, data.ctrl,
-        data.actuator_force, data.warning.number, data.qfrc_bias, data.qfrc_passive,
-    )  # fmt: skip
+        data.sensordata,
+        data.qpos,
+        data.qvel,
+        data.site_xpos,
+        data.xmat,
+        data.ctrl,
+        data.actuator_force,
+        data.warning.number,
+        data.qfrc_bias,
+        data.qfrc_passive,
+    )
 
 
 class Layout(NamedTuple):
@@ -143,10 +151,16 @@ class Recording(NamedTuple):
         """Rows for ``capacity`` samples of a model state of ``dim`` entries with |ν| = ``n_nu``."""
         c = capacity
         return cls(
-            np.empty(c), np.empty((c, dim)), np.empty((c, model.nq)), np.empty((c, model.nv)),
-            np.empty((c, model.nu)), np.empty((c, n_nu)), np.empty(c, dtype=np.int32), np.empty(c),
+            np.empty(c),
+            np.empty((c, dim)),
+            np.empty((c, model.nq)),
+            np.empty((c, model.nv)),
+            np.empty((c, model.nu)),
+            np.empty((c, n_nu)),
+            np.empty(c, dtype=np.int32),
+            np.empty(c),
             np.empty((c, model.nu), dtype=np.bool_),
-        )  # fmt: skip
+        )
 
 
 # ---------------------------------------------------------------- kernels
@@ -180,9 +194,12 @@ def _actuate_now(m_addr, d_addr, lay, views, ls, pm, ps, u):
 def _any_avoidance_violated(mk, state, avoid_args):
     walls, eo, ro, sing, ubound = avoidance(mk, state, avoid_args)
     return (
-        _nonpositive(walls) or _nonpositive(eo) or _nonpositive(ro) or _nonpositive(sing)
+        _nonpositive(walls)
+        or _nonpositive(eo)
+        or _nonpositive(ro)
+        or _nonpositive(sing)
         or _nonpositive(ubound)
-    )  # fmt: skip
+    )
 
 
 @njit(cache=True)
@@ -343,8 +360,9 @@ def _record_sample(rec, prec, k, consts, lay, views, ls, pm, ps):
 
 
 @njit(cache=True)
-def _advance(m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, ps, mk, params,
-             avoid_args, rec, prec):  # fmt: skip
+def _advance(
+    m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, ps, mk, params, avoid_args, rec, prec
+):
     """Step the closed loop from step k, recording samples; return (k, code), mjData after mj_step1.
 
     ``pending``: finish the step left after mj_step1 first (mj_step2, then k is the next step).

@@ -40,8 +40,17 @@ from mm_mujoco.sim.kernel import (
 from mm_mujoco.sim.platforms import Platform, resolve_platform
 from mm_mujoco.sim.platforms.base import copy_rows
 
-__all__ = ["CHECK", "CONTACT", "HANDOVER", "NONFINITE", "SAMPLE", "WARNING", "ClosedLoop", "load_physics",
-           "resolve_platform"]  # fmt: skip
+__all__ = [
+    "CHECK",
+    "CONTACT",
+    "HANDOVER",
+    "NONFINITE",
+    "SAMPLE",
+    "WARNING",
+    "ClosedLoop",
+    "load_physics",
+    "resolve_platform",
+]
 
 # Samples the recording holds at first; it doubles whenever a run fills it, up to the samples of a
 # run to sim.t_max, so a run that ends early never pays for its t_max (the bundled runs of 600 s
@@ -50,7 +59,9 @@ INITIAL_SAMPLES = 4096
 
 
 # ---------------------------------------------------------------- setup
-def load_physics(scenario: Scenario, platform: Platform | str | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:
+def load_physics(
+    scenario: Scenario, platform: Platform | str | None = None
+) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """Compiled model and data at the scenario's initial state (keyframe ``initial``, mj_forward)."""
     from mm_mujoco.sim.mjcf import compile_model
 
@@ -61,20 +72,20 @@ def load_physics(scenario: Scenario, platform: Platform | str | None = None) -> 
     return model, data
 
 
-
-
 def _layout(model: mujoco.MjModel, scenario: Scenario) -> Layout:
     n = scenario.n
     joints = [model.joint(names.joint(k)) for k in range(1, n + 1)]
     return Layout(
-        n, int(scenario.mujoco.control_every), model.site(names.EE).id,
+        n,
+        int(scenario.mujoco.control_every),
+        model.site(names.EE).id,
         int(model.sensor_adr[model.sensor(names.REAR_AXLE_VEL).id]),
         int(model.sensor_adr[model.sensor(names.CHASSIS_ANGVEL).id]),
         int(model.sensor_adr[model.sensor(names.ROBOT_CONTACTS).id]),
         np.array([j.qposadr[0] for j in joints], dtype=np.int64),
         np.array([j.dofadr[0] for j in joints], dtype=np.int64),
         np.array([model.actuator(names.arm_actuator(k)).id for k in range(1, n + 1)], dtype=np.int64),
-    )  # fmt: skip
+    )
 
 
 def _loop_state(model: mujoco.MjModel, scenario: Scenario) -> LoopState:
@@ -87,10 +98,15 @@ def _loop_state(model: mujoco.MjModel, scenario: Scenario) -> LoopState:
     status["per_sample"] = steps_per_sample(scenario.sim, scenario.mujoco)
     # the state starts at x0: the model's extra states (not measured) go on from there
     return LoopState(
-        status, np.zeros(n_nu), np.array(scenario.target_center, dtype=float),
-        x0.copy(), np.zeros(model.nu, dtype=np.bool_), np.zeros(model.nu, dtype=np.int64),
-        np.empty(x0.size), np.empty(x0.size),
-    )  # fmt: skip
+        status,
+        np.zeros(n_nu),
+        np.array(scenario.target_center, dtype=float),
+        x0.copy(),
+        np.zeros(model.nu, dtype=np.bool_),
+        np.zeros(model.nu, dtype=np.int64),
+        np.empty(x0.size),
+        np.empty(x0.size),
+    )
 
 
 class ClosedLoop:
@@ -100,7 +116,9 @@ class ClosedLoop:
     benchmarks and callers that step the loop themselves (:meth:`advance`, :meth:`step_control`).
     """
 
-    def __init__(self, scenario: Scenario, platform: Platform | str | None = None, capacity: int | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, platform: Platform | str | None = None, capacity: int | None = None
+    ) -> None:
         self.scenario = scenario
         self.robot = robot = model_of(scenario)
         self.platform = resolve_platform(scenario, platform)
@@ -108,8 +126,9 @@ class ClosedLoop:
         m, d = self.model, self.data
         self.addresses = (m._address, d._address)
         self.layout = _layout(m, scenario)
-        self.consts = Constants(float(scenario.mujoco.timestep), float(scenario.sim.speed_tol),
-                                float(scenario.sim.stall_tol))  # fmt: skip
+        self.consts = Constants(
+            float(scenario.mujoco.timestep), float(scenario.sim.speed_tol), float(scenario.sim.stall_tol)
+        )
         self.views = views(d)
         self.ls = _loop_state(m, scenario)
         self.pmodel = self.platform.loop_model(m, d, scenario)
@@ -179,10 +198,22 @@ class ClosedLoop:
         """
         while True:  # in spans the recording has rows for; the same steps as one call
             self.k, code = _advance(
-                *self.addresses, self.k + self.pending, self._span_end(k_return), self.pending,
-                self.layout, self.consts, self.views, self.ls, self.pmodel, self.pstate, self.mk,
-                self.params, self.avoid_args, self.recording, self.precording,
-            )  # fmt: skip
+                *self.addresses,
+                self.k + self.pending,
+                self._span_end(k_return),
+                self.pending,
+                self.layout,
+                self.consts,
+                self.views,
+                self.ls,
+                self.pmodel,
+                self.pstate,
+                self.mk,
+                self.params,
+                self.avoid_args,
+                self.recording,
+                self.precording,
+            )
             self.pending = code != WARNING
             if code != SAMPLE or self.k >= k_return:
                 return code
@@ -240,8 +271,17 @@ class ClosedLoop:
         """Record the current instant as a sample (unless it is already the last); its index."""
         st = self.status
         if st["last"] != self.k and self.samples < self.recording.t.size:
-            _record_sample(self.recording, self.precording, self.k, self.consts, self.layout,
-                           self.views, self.ls, self.pmodel, self.pstate)  # fmt: skip
+            _record_sample(
+                self.recording,
+                self.precording,
+                self.k,
+                self.consts,
+                self.layout,
+                self.views,
+                self.ls,
+                self.pmodel,
+                self.pstate,
+            )
         return self.samples - 1
 
     def reset_to_initial(self) -> None:
@@ -303,8 +343,7 @@ class ClosedLoop:
     def arrays(self) -> dict[str, np.ndarray]:
         """The extra arrays of a Run: the common recording (minus t, state) and the platform's."""
         count = self.samples
-        common = {name: getattr(self.recording, name)[:count].copy()
-                  for name in Recording._fields[2:]}  # fmt: skip
+        common = {name: getattr(self.recording, name)[:count].copy() for name in Recording._fields[2:]}
         return common | copy_rows(self.precording, count)
 
     def summary_counts(self) -> dict[str, Any]:

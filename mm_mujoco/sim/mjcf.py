@@ -179,11 +179,28 @@ class _Builder:
 
     def _assets(self) -> None:
         a = self.root.asset
-        a.add("texture", name="sky", type="skybox", builtin="gradient", rgb1=[0.6, 0.75, 0.9],
-              rgb2=[0.1, 0.15, 0.25], width=256, height=256)  # fmt: skip
-        a.add("texture", name="grid", type="2d", builtin="checker", rgb1=[0.85, 0.85, 0.82],
-              rgb2=[0.75, 0.75, 0.72], width=256, height=256, mark="edge",
-              markrgb=[0.6, 0.6, 0.6])  # fmt: skip
+        a.add(
+            "texture",
+            name="sky",
+            type="skybox",
+            builtin="gradient",
+            rgb1=[0.6, 0.75, 0.9],
+            rgb2=[0.1, 0.15, 0.25],
+            width=256,
+            height=256,
+        )
+        a.add(
+            "texture",
+            name="grid",
+            type="2d",
+            builtin="checker",
+            rgb1=[0.85, 0.85, 0.82],
+            rgb2=[0.75, 0.75, 0.72],
+            width=256,
+            height=256,
+            mark="edge",
+            markrgb=[0.6, 0.6, 0.6],
+        )
         a.add("material", name="ground", texture="grid", texrepeat=[0.5, 0.5], texuniform=True)
         for key, rgba in _COLORS.items():
             a.add("material", name=key, rgba=list(rgba))
@@ -193,21 +210,50 @@ class _Builder:
         w = self.root.worldbody
         width, height = self.sc.workspace
         margin = _WALL_THICKNESS + 2.0
-        w.add("light", name="sun", directional=True, pos=[width / 2, height / 2, 60.0],
-              dir=[0.2, 0.3, -1.0], diffuse=[0.6, 0.6, 0.6], castshadow=False)  # fmt: skip
+        w.add(
+            "light",
+            name="sun",
+            directional=True,
+            pos=[width / 2, height / 2, 60.0],
+            dir=[0.2, 0.3, -1.0],
+            diffuse=[0.6, 0.6, 0.6],
+            castshadow=False,
+        )
         mu = self.sc.mujoco.friction
-        w.add("geom", name=names.GROUND, type="plane", pos=[width / 2, height / 2, 0.0],
-              size=[width / 2 + margin, height / 2 + margin, 0.1], material="ground",
-              friction=[mu, 0.005, 0.0001], solref=[self.sc.mujoco.contact_timeconst, 1.0],
-              contype=GROUND_CONTACT[0], conaffinity=GROUND_CONTACT[1])  # fmt: skip
-        w.add("geom", name=names.TARGET, type="cylinder", pos=[*self.sc.target_center, 0.005],
-              size=[self.sc.target_radius, 0.005], material="target", contype=0, conaffinity=0,
-              group=1)  # fmt: skip
+        w.add(
+            "geom",
+            name=names.GROUND,
+            type="plane",
+            pos=[width / 2, height / 2, 0.0],
+            size=[width / 2 + margin, height / 2 + margin, 0.1],
+            material="ground",
+            friction=[mu, 0.005, 0.0001],
+            solref=[self.sc.mujoco.contact_timeconst, 1.0],
+            contype=GROUND_CONTACT[0],
+            conaffinity=GROUND_CONTACT[1],
+        )
+        w.add(
+            "geom",
+            name=names.TARGET,
+            type="cylinder",
+            pos=[*self.sc.target_center, 0.005],
+            size=[self.sc.target_radius, 0.005],
+            material="target",
+            contype=0,
+            conaffinity=0,
+            group=1,
+        )
         look = np.array([width / 2, 0.45 * height, 0.0])
         span = max(width, height)
         eye = np.array([width / 2, -0.35 * span, 1.05 * span])
-        w.add("camera", name=names.OVERVIEW, mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
-              fovy=45.0)  # fmt: skip
+        w.add(
+            "camera",
+            name=names.OVERVIEW,
+            mode="fixed",
+            pos=eye.tolist(),
+            xyaxes=_xyaxes(eye, look),
+            fovy=45.0,
+        )
 
     def _environment(self) -> None:
         """Walls (left, lower, right, upper: the paper's W order) and obstacles, one static body."""
@@ -221,9 +267,16 @@ class _Builder:
             "upper": ([width / 2, height + t / 2], [width / 2 + t, t / 2]),
         }
         for name, (centre, half) in walls.items():
-            env.add("geom", name=f"wall_{name}", type="box", pos=[*centre, top / 2],
-                    size=[*half, top / 2], material="wall", contype=ENVIRONMENT_CONTACT[0],
-                    conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
+            env.add(
+                "geom",
+                name=f"wall_{name}",
+                type="box",
+                pos=[*centre, top / 2],
+                size=[*half, top / 2],
+                material="wall",
+                contype=ENVIRONMENT_CONTACT[0],
+                conaffinity=ENVIRONMENT_CONTACT[1],
+            )
         angles = 2 * math.pi * np.arange(ELLIPSE_SIDES) / ELLIPSE_SIDES
         ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         unit_prism = (
@@ -234,16 +287,32 @@ class _Builder:
         for i, (centre, axes, angle) in enumerate(
             zip(self.sc.ellipse_center, self.sc.ellipse_axes, self.sc.ellipse_angle, strict=True)
         ):
-            mesh = self.root.asset.add("mesh", name=f"ellipse{i}", vertex=unit_prism.tolist(),
-                                       scale=[axes[0], axes[1], top])  # fmt: skip
-            env.add("geom", name=f"ellipse{i}", type="mesh", mesh=mesh, pos=[*centre, 0.0],
-                    quat=yaw_quat(float(angle)), material="ellipse",
-                    contype=ENVIRONMENT_CONTACT[0], conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
+            mesh = self.root.asset.add(
+                "mesh", name=f"ellipse{i}", vertex=unit_prism.tolist(), scale=[axes[0], axes[1], top]
+            )
+            env.add(
+                "geom",
+                name=f"ellipse{i}",
+                type="mesh",
+                mesh=mesh,
+                pos=[*centre, 0.0],
+                quat=yaw_quat(float(angle)),
+                material="ellipse",
+                contype=ENVIRONMENT_CONTACT[0],
+                conaffinity=ENVIRONMENT_CONTACT[1],
+            )
         z = self.h.arm
         for i, (start, end) in enumerate(zip(self.sc.rod_start, self.sc.rod_end, strict=True)):
-            env.add("geom", name=f"rod{i}", type="capsule", fromto=[*start, z, *end, z],
-                    size=[self.sc.mujoco.rod_radius], material="rod",
-                    contype=ENVIRONMENT_CONTACT[0], conaffinity=ENVIRONMENT_CONTACT[1])  # fmt: skip
+            env.add(
+                "geom",
+                name=f"rod{i}",
+                type="capsule",
+                fromto=[*start, z, *end, z],
+                size=[self.sc.mujoco.rod_radius],
+                material="rod",
+                contype=ENVIRONMENT_CONTACT[0],
+                conaffinity=ENVIRONMENT_CONTACT[1],
+            )
 
     # ------------------------------------------------------------------ robot
     def _chassis(self) -> Any:
@@ -252,24 +321,44 @@ class _Builder:
         body = self.platform.add_chassis(self)
         box_centre = 0.5 * (h.chassis_bottom + h.chassis_top) - h.wheel
         box_half = 0.5 * (h.chassis_top - h.chassis_bottom)
-        body.add("geom", name=names.CHASSIS_BOX, type="box", pos=[0, 0, box_centre],
-                 size=[half_l, half_b, box_half], mass=sc.mujoco.chassis_mass, material="chassis",
-                 contype=ROBOT_CONTACT[0], conaffinity=ROBOT_CONTACT[1])  # fmt: skip
+        body.add(
+            "geom",
+            name=names.CHASSIS_BOX,
+            type="box",
+            pos=[0, 0, box_centre],
+            size=[half_l, half_b, box_half],
+            mass=sc.mujoco.chassis_mass,
+            material="chassis",
+            contype=ROBOT_CONTACT[0],
+            conaffinity=ROBOT_CONTACT[1],
+        )
         body.add("site", name=names.REAR_AXLE, pos=[-half_l, 0, 0], size=[0.05], rgba=[1, 1, 0, 1])
-        body.add("site", name=names.ARM_BASE, pos=[half_l, 0, h.arm - h.wheel], size=[0.05],
-                 rgba=[1, 1, 0, 1])  # fmt: skip
+        body.add(
+            "site", name=names.ARM_BASE, pos=[half_l, 0, h.arm - h.wheel], size=[0.05], rgba=[1, 1, 0, 1]
+        )
         self._disc(body, 0, [0.0, 0.0, h.chassis_top - h.wheel + 0.01])
-        body.add("camera", name=names.TRACK, mode="track", pos=[0, 0, 14.0], xyaxes=[1, 0, 0, 0, 1, 0],
-                 fovy=45.0)  # fmt: skip
+        body.add(
+            "camera", name=names.TRACK, mode="track", pos=[0, 0, 14.0], xyaxes=[1, 0, 0, 0, 1, 0], fovy=45.0
+        )
         eye, look = np.array([-8.0, 0.0, 5.0]), np.array([3.0, 0.0, 0.5])
-        body.add("camera", name=names.CHASE, mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look),
-                 fovy=50.0)  # fmt: skip
+        body.add(
+            "camera", name=names.CHASE, mode="fixed", pos=eye.tolist(), xyaxes=_xyaxes(eye, look), fovy=50.0
+        )
         return body
 
     def _disc(self, body: Any, m: int, pos: list[float]) -> None:
-        body.add("geom", name=names.disc(m), type="cylinder", pos=pos, size=[self.sc.radii[m], 0.004],
-                 material="disc", group=self.disc_group, mass=0, contype=VISUAL[0],
-                 conaffinity=VISUAL[1])  # fmt: skip
+        body.add(
+            "geom",
+            name=names.disc(m),
+            type="cylinder",
+            pos=pos,
+            size=[self.sc.radii[m], 0.004],
+            material="disc",
+            group=self.disc_group,
+            mass=0,
+            contype=VISUAL[0],
+            conaffinity=VISUAL[1],
+        )
 
     def _arm(self, chassis: Any) -> None:
         sc, s, h = self.sc, self.sc.mujoco, self.h
@@ -279,34 +368,74 @@ class _Builder:
         for k in range(1, n + 1):
             ell = float(sc.links[k - 1])
             body = parent.add("body", name=names.link(k), pos=pos)
-            joint = body.add("joint", name=names.joint(k), type="hinge", axis=[0, 0, 1],
-                             range=list(limits[k - 1]), armature=ARMATURE)  # fmt: skip
+            joint = body.add(
+                "joint",
+                name=names.joint(k),
+                type="hinge",
+                axis=[0, 0, 1],
+                range=list(limits[k - 1]),
+                armature=ARMATURE,
+            )
             self.qpos.append(float(sc.initial_state[2 + k]))
             self.qvel.append(float(self.init.arm_rates[k - 1]))
             half = capsule_half_length(sc, k)
-            body.add("geom", name=names.link(k), type="capsule", size=[s.link_radius],
-                     fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0], density=s.link_density,
-                     material="link", contype=ROBOT_CONTACT[0], conaffinity=ROBOT_CONTACT[1])  # fmt: skip
-            body.add("geom", name=f"hub{k}", type="cylinder", size=[1.4 * s.link_radius, 1.2 * s.link_radius],
-                     material="hub", mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
+            body.add(
+                "geom",
+                name=names.link(k),
+                type="capsule",
+                size=[s.link_radius],
+                fromto=[ell / 2 - half, 0, 0, ell / 2 + half, 0, 0],
+                density=s.link_density,
+                material="link",
+                contype=ROBOT_CONTACT[0],
+                conaffinity=ROBOT_CONTACT[1],
+            )
+            body.add(
+                "geom",
+                name=f"hub{k}",
+                type="cylinder",
+                size=[1.4 * s.link_radius, 1.2 * s.link_radius],
+                material="hub",
+                mass=0,
+                contype=0,
+                conaffinity=0,
+                group=1,
+            )
             self._disc(body, k, [ell / 2, 0.0, -s.link_radius - 0.01])
             self.platform.add_arm_actuator(self, k, joint)
             parent, pos = body, [ell, 0.0, 0.0]
-        parent.add("site", name=names.EE, pos=[float(sc.links[-1]), 0, 0], size=[0.06], material="ee",
-                   group=1)  # fmt: skip
+        parent.add(
+            "site", name=names.EE, pos=[float(sc.links[-1]), 0, 0], size=[0.06], material="ee", group=1
+        )
 
     def tyre(self, body: Any, name: str, pos: np.ndarray) -> None:
         w = _TYRE_HALF_WIDTH
-        body.add("geom", name=name, type="cylinder", size=[self.sc.mujoco.wheel_radius],
-                 fromto=[pos[0], pos[1] - w, pos[2], pos[0], pos[1] + w, pos[2]], material="tyre",
-                 mass=0, contype=0, conaffinity=0, group=1)  # fmt: skip
+        body.add(
+            "geom",
+            name=name,
+            type="cylinder",
+            size=[self.sc.mujoco.wheel_radius],
+            fromto=[pos[0], pos[1] - w, pos[2], pos[0], pos[1] + w, pos[2]],
+            material="tyre",
+            mass=0,
+            contype=0,
+            conaffinity=0,
+            group=1,
+        )
 
     def _sensors(self) -> None:
         sensor = self.root.sensor
         sensor.add("velocimeter", name=names.REAR_AXLE_VEL, site=names.REAR_AXLE)
         sensor.add("frameangvel", name=names.CHASSIS_ANGVEL, objtype="body", objname=names.CHASSIS)
-        sensor.add("contact", name=names.ROBOT_CONTACTS, subtree1=names.CHASSIS, body2=names.ENVIRONMENT,
-                   data="found", reduce="none", num=1)  # fmt: skip
+        sensor.add(
+            "contact",
+            name=names.ROBOT_CONTACTS,
+            subtree1=names.CHASSIS,
+            body2=names.ENVIRONMENT,
+            data="found",
+            reduce="none",
+            num=1,
+        )
 
 
 class _InitialMotion:
@@ -340,7 +469,9 @@ class _InitialMotion:
         return out
 
 
-def build_model(scenario: Scenario, platform: Platform | str | None = None, discs: bool = False) -> mjcf.RootElement:
+def build_model(
+    scenario: Scenario, platform: Platform | str | None = None, discs: bool = False
+) -> mjcf.RootElement:
     """The MJCF tree of a scenario's robot, workspace and obstacles (see the module doc).
 
     Args:
@@ -366,7 +497,9 @@ def model_xml(scenario: Scenario, platform: Platform | str | None = None, discs:
     return root.to_xml_string()
 
 
-def compile_model(scenario: Scenario, platform: Platform | str | None = None, discs: bool = False) -> mujoco.MjModel:
+def compile_model(
+    scenario: Scenario, platform: Platform | str | None = None, discs: bool = False
+) -> mujoco.MjModel:
     """The compiled MjModel (the one place a generated tree becomes a model)."""
     return compile_xml(model_xml(scenario, platform, discs))
 
@@ -382,7 +515,9 @@ def compile_xml(xml: str) -> mujoco.MjModel:
     except ValueError as exc:
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         reason = lines[0].removeprefix("Error: ") if lines else "unknown error"
-        element = next((m.group(1) for line in lines[1:] if (m := re.search(r"Element name '([^']*)'", line))), "")
+        element = next(
+            (m.group(1) for line in lines[1:] if (m := re.search(r"Element name '([^']*)'", line))), ""
+        )
         at = f" (element '{element}')" if element else ""
         raise ConfigError(f"model: MuJoCo cannot compile the scenario: {reason}{at}; check sizes") from None
 
@@ -394,8 +529,9 @@ def bundled_model_files() -> dict[str, tuple[str, str]]:
 
     from mm_mujoco.config.load import bundled_config_path, load_scenario
 
-    configs = sorted(p.name for p in resources.files("mm_mujoco").joinpath("configs").iterdir()
-                     if p.name.endswith(".yaml"))  # fmt: skip
+    configs = sorted(
+        p.name for p in resources.files("mm_mujoco").joinpath("configs").iterdir() if p.name.endswith(".yaml")
+    )
     configs = [name for name in configs if not load_scenario(bundled_config_path(name)).moving]
     return {
         f"{Path(name).stem}_{platform}.xml": (name, platform) for name in configs for platform in PLATFORMS

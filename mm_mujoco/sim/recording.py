@@ -48,13 +48,26 @@ class MujocoRecording:
     platform_summary: Mapping[str, Any]
 
     SAMPLE_ARRAYS: ClassVar[tuple[str, ...]] = (
-        "qpos", "qvel", "ctrl", "u_applied", "contacts", "lateral_slip", "saturated",
-    )  # fmt: skip
+        "qpos",
+        "qvel",
+        "ctrl",
+        "u_applied",
+        "contacts",
+        "lateral_slip",
+        "saturated",
+    )
     RUN_KEYS: ClassVar[tuple[str, ...]] = (
-        "timestep", "control_every", "physics_steps", "controller_evaluations_per_step",
-        "real_time_factor", "saturation_fraction", "saturation_by_actuator", "max_lateral_slip",
-        "max_slip_ratio", "max_contacts",
-    )  # fmt: skip
+        "timestep",
+        "control_every",
+        "physics_steps",
+        "controller_evaluations_per_step",
+        "real_time_factor",
+        "saturation_fraction",
+        "saturation_by_actuator",
+        "max_lateral_slip",
+        "max_slip_ratio",
+        "max_contacts",
+    )
 
     @property
     def actuators(self) -> tuple[str, ...]:

@@ -100,13 +100,20 @@ def test_sweep_is_expanded_as_a_grid_with_the_last_key_fastest():
 def test_zipped_keys_move_together():
     batch = {
         "base": TINY,
-        "sweep": {"robot.links": [[0.8], [0.8, 0.8]], "gains.delta": [100, 500],
-                  "robot.limits.omega_max": [[1.0], [1.0, 1.0]]},
+        "sweep": {
+            "robot.links": [[0.8], [0.8, 0.8]],
+            "gains.delta": [100, 500],
+            "robot.limits.omega_max": [[1.0], [1.0, 1.0]],
+        },
         "zip": [["robot.links", "robot.limits.omega_max"]],
-    }  # fmt: skip
+    }
     values = [t.values for t in expand(load_batch(batch))]
     assert [(len(v["robot.links"]), len(v["robot.limits.omega_max"])) for v in values] == [
-        (1, 1), (1, 1), (2, 2), (2, 2)]  # fmt: skip
+        (1, 1),
+        (1, 1),
+        (2, 2),
+        (2, 2),
+    ]
     assert [v["gains.delta"] for v in values] == [100, 500, 100, 500]
 
 
@@ -125,8 +132,9 @@ def test_base_path_is_relative_to_the_batch_file(tmp_path):
     (tmp_path / "scenarios").mkdir()
     (tmp_path / "scenarios" / "tiny.yaml").write_text(yaml.safe_dump(TINY))
     (tmp_path / "batches").mkdir()
-    path = write_batch(tmp_path / "batches" / "b.yaml",
-                       {"base": "../scenarios/tiny.yaml", "sweep": {"initial.v0": [1.0]}})  # fmt: skip
+    path = write_batch(
+        tmp_path / "batches" / "b.yaml", {"base": "../scenarios/tiny.yaml", "sweep": {"initial.v0": [1.0]}}
+    )
     assert load_batch(path).base == TINY
 
 
@@ -140,16 +148,33 @@ def test_base_path_is_relative_to_the_batch_file(tmp_path):
         ({"sweep": {"obstacles.ellipses.0.center": [[1, 1]]}}, "sweep.obstacles.ellipses.0.center"),
         ({"sweep": {"gains.delta": {"range": [0.5, 3]}}}, "sweep.gains.delta.range"),
         ({"zip": [["gains.delta", "sim.t_max"]]}, "zip[0]: 'sim.t_max' is not a sweep key"),
-        ({"sweep": {"gains.delta": [1.0, 2.0], "initial.v0": [1.0]},
-          "zip": [["gains.delta", "initial.v0"]]}, "zip[0]: the zipped lists differ in length"),
+        (
+            {
+                "sweep": {"gains.delta": [1.0, 2.0], "initial.v0": [1.0]},
+                "zip": [["gains.delta", "initial.v0"]],
+            },
+            "zip[0]: the zipped lists differ in length",
+        ),
         ({"run": {"backend": "bullet"}}, "run.backend: 'bullet'"),
         ({"run": {"wall_limit_s": 0}}, "run.wall_limit_s"),
         ({"run": {"video": True}}, "run.video: needs run.backend: mujoco"),
         ({"runs": {}}, "runs: unknown key"),
     ],
-    ids=["unknown-axis", "empty-sweep", "empty-axis", "bad-value", "no-list-item", "float-range",
-         "zip-unknown", "zip-lengths", "backend", "wall-limit", "video-ode", "top-level"],
-)  # fmt: skip
+    ids=[
+        "unknown-axis",
+        "empty-sweep",
+        "empty-axis",
+        "bad-value",
+        "no-list-item",
+        "float-range",
+        "zip-unknown",
+        "zip-lengths",
+        "backend",
+        "wall-limit",
+        "video-ode",
+        "top-level",
+    ],
+)
 def test_bad_batch_input_is_reported_before_any_run(tmp_path, change, fragment):
     batch = {"base": TINY, "sweep": {"gains.delta": [100.0]}, **change}
     with pytest.raises(ConfigError) as info:
@@ -167,8 +192,11 @@ def test_unknown_axis_key_raises_unknown_key_error():
 
 def test_a_zip_group_that_fails_only_together_names_both_keys():
     # links of length 2 need 3 initial angles: the zip group is valid, robot.links alone is not
-    batch = {"base": TINY, "sweep": {"robot.links": [[0.8, 0.8]], "initial.theta": [[0.0, 1.0]]},
-             "zip": [["robot.links", "initial.theta"]]}  # fmt: skip
+    batch = {
+        "base": TINY,
+        "sweep": {"robot.links": [[0.8, 0.8]], "initial.theta": [[0.0, 1.0]]},
+        "zip": [["robot.links", "initial.theta"]],
+    }
     spec = load_batch(batch)
     with pytest.raises(ConfigError, match=r"sweep \(zip robot.links, initial.theta\)"):
         validate(spec, expand(spec))
@@ -198,15 +226,26 @@ def test_wilson_bounds_solve_the_score_equation(k, n):
 
 
 def test_summary_groups_by_non_seed_axes_and_pools_seeds():
-    spec = load_batch({"base": TINY, "sweep": {"gains.delta": [100.0, 500.0],
-                                               "obstacles.random.seed": {"range": [0, 4]}}})  # fmt: skip
+    spec = load_batch(
+        {"base": TINY, "sweep": {"gains.delta": [100.0, 500.0], "obstacles.random.seed": {"range": [0, 4]}}}
+    )
     tasks = expand(spec)
     reached = {"run-0000", "run-0001", "run-0002", "run-0007"}  # 3/4 at δ = 100, 1/4 at δ = 500
-    rows = [{"run_id": t.run_id, **t.values, "outcome": "reached" if t.run_id in reached else "stalled",
-             "t_final": 10.0, "final_distance": 0.1} for t in tasks]  # fmt: skip
+    rows = [
+        {
+            "run_id": t.run_id,
+            **t.values,
+            "outcome": "reached" if t.run_id in reached else "stalled",
+            "t_final": 10.0,
+            "final_distance": 0.1,
+        }
+        for t in tasks
+    ]
     summary = summarize(spec, tasks, rows)
     assert [(g["label"], g["reached"], g["runs"]) for g in summary["groups"]] == [
-        ("gains.delta=100.0", 3, 4), ("gains.delta=500.0", 1, 4)]  # fmt: skip
+        ("gains.delta=100.0", 3, 4),
+        ("gains.delta=500.0", 1, 4),
+    ]
     assert summary["success"]["rate"] == 0.5
     assert summary["outcomes"]["stalled"] == 4
 
@@ -229,7 +268,11 @@ def test_each_run_writes_its_directory_and_one_row(reference):
 def test_rows_carry_the_swept_values(reference):
     _, rows = reference
     assert [(r["gains.delta"], r["initial.v0"]) for r in rows] == [
-        (100.0, 0.5), (100.0, 1.0), (500.0, 0.5), (500.0, 1.0)]  # fmt: skip
+        (100.0, 0.5),
+        (100.0, 1.0),
+        (500.0, 0.5),
+        (500.0, 1.0),
+    ]
 
 
 def test_summary_and_figures_are_written(reference):
@@ -362,8 +405,9 @@ def test_sigkill_mid_run_leaves_no_partial_run_counted_as_done(reference, tmp_pa
 @pytest.mark.slow
 def test_dask_executor_gives_the_same_rows_as_the_process_pool(reference, tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
         # no wall limit: the runs execute in the Dask workers themselves
         batch = {**SMALL, "run": {"backend": "ode"}}
         run_batch(batch, tmp_path, executor="dask", address=cluster.scheduler_address, progress=False)
@@ -375,16 +419,30 @@ def test_dask_executor_kills_a_run_over_its_wall_limit(tmp_path):
     """No wall-clock race: the run to kill never finishes (so it is over any limit on any
     machine), and the runs that must pass finish a 1 s simulation under a 600 s limit."""
     distributed = pytest.importorskip("distributed")
-    tight = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
-             "run": {"backend": "ode", "wall_limit_s": 1}}  # fmt: skip
-    loose = {**SMALL, "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0]},
-             "run": {"backend": "ode", "wall_limit_s": 600}}  # fmt: skip
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster:  # fmt: skip
-        run_batch(tight, tmp_path / "tight", executor="dask", address=cluster.scheduler_address,
-                  progress=False, runner=hanging)  # fmt: skip
-        run_batch(loose, tmp_path / "loose", executor="dask", address=cluster.scheduler_address,
-                  progress=False)  # fmt: skip
+    tight = {
+        **SMALL,
+        "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0, 1.5]},
+        "run": {"backend": "ode", "wall_limit_s": 1},
+    }
+    loose = {
+        **SMALL,
+        "sweep": {"gains.delta": [100.0], "initial.v0": [0.5, 1.0]},
+        "run": {"backend": "ode", "wall_limit_s": 600},
+    }
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
+        run_batch(
+            tight,
+            tmp_path / "tight",
+            executor="dask",
+            address=cluster.scheduler_address,
+            progress=False,
+            runner=hanging,
+        )
+        run_batch(
+            loose, tmp_path / "loose", executor="dask", address=cluster.scheduler_address, progress=False
+        )
     assert read_rows(tmp_path / "tight")[2]["outcome"] == "timeout_wall"  # whatever runs 0-1 did
     rows = read_rows(tmp_path / "loose")  # both went through a child process each
     assert [r["outcome"] in ("error", "timeout_wall") for r in rows] == [False, False]
@@ -404,5 +462,8 @@ def test_a_row_with_non_finite_numbers_is_recorded_with_nulls(tmp_path):
     """A diverged run's NaN distance must not stop the batch from recording its row."""
     from mm_mujoco.batch.runner import _append_row
 
-    _append_row(tmp_path / "results.jsonl", {"run_id": "run-0000", "outcome": "diverged", "final_distance": float("nan")})
+    _append_row(
+        tmp_path / "results.jsonl",
+        {"run_id": "run-0000", "outcome": "diverged", "final_distance": float("nan")},
+    )
     assert read_rows(tmp_path) == [{"run_id": "run-0000", "outcome": "diverged", "final_distance": None}]

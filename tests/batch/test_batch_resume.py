@@ -21,7 +21,11 @@ TINY = {
     "obstacles": {"ellipses": [], "rods": []},
     "sim": {"t_max": 1.0},
 }
-SMALL = {"base": TINY, "sweep": {"gains.delta": [100.0, 500.0], "initial.v0": [0.5, 1.0]}, "run": {"backend": "ode"}}
+SMALL = {
+    "base": TINY,
+    "sweep": {"gains.delta": [100.0, 500.0], "initial.v0": [0.5, 1.0]},
+    "run": {"backend": "ode"},
+}
 
 
 def fails_run_0001_while_marked(task):
@@ -60,8 +64,9 @@ def test_error_rows_are_kept_and_counted_or_retried_on_request(tmp_path, capsys)
     (tmp_path / "FAIL").unlink()  # the disk was freed
     kept = run_batch(SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked)
     assert (kept.executed, kept.kept_failed, kept.outcomes["error"]) == (0, 1, 1)
-    retried = run_batch(SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked,
-                        retry_errors=True)  # fmt: skip
+    retried = run_batch(
+        SMALL, out, workers=1, progress=False, runner=fails_run_0001_while_marked, retry_errors=True
+    )
     assert (retried.executed, retried.kept_failed) == (1, 0) and "error" not in retried.outcomes
     assert len(read_rows(out)) == 4 and _csv_ids(out) == ["run-0000", "run-0001", "run-0002", "run-0003"]
 
@@ -69,8 +74,9 @@ def test_error_rows_are_kept_and_counted_or_retried_on_request(tmp_path, capsys)
 @pytest.mark.e2e
 def test_the_summary_line_says_how_many_error_rows_were_kept(tmp_path, capsys):
     batch = tmp_path / "b.yaml"
-    batch.write_text("base: {sim: {t_max: 1.0}, obstacles: {ellipses: [], rods: []}}\n"
-                     "sweep: {initial.v0: [0.5, 1.0]}\n")  # fmt: skip
+    batch.write_text(
+        "base: {sim: {t_max: 1.0}, obstacles: {ellipses: [], rods: []}}\nsweep: {initial.v0: [0.5, 1.0]}\n"
+    )
     out = tmp_path / "out"
     run_batch(batch, out, workers=1, progress=False)
     first, second = (json.loads(line) for line in (out / "results.jsonl").read_text().splitlines())
@@ -100,9 +106,12 @@ def test_the_batch_lock_is_removed_at_the_end_and_refuses_a_second_batch(tmp_pat
     "sweep, message",
     [
         ({"source.random_seed": {"range": [0, 10**12]}}, "1e\\+12 values; a batch holds at most 10000 runs"),
-        ({"gains.delta": {"range": [1, 501]}, "sim.t_max": {"range": [1, 401]}}, "200000 runs; a batch holds at most 10000"),
+        (
+            {"gains.delta": {"range": [1, 501]}, "sim.t_max": {"range": [1, 401]}},
+            "200000 runs; a batch holds at most 10000",
+        ),
     ],
-)  # fmt: skip
+)
 def test_a_sweep_too_large_is_refused_at_once(tmp_path, sweep, message):
     start = time.process_time()
     with pytest.raises(ConfigError, match=message):

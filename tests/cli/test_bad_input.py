@@ -43,8 +43,14 @@ def cli(tmp_path, monkeypatch, capsys):
 
 
 def _cli(*args, cwd, env=None):
-    return subprocess.run([sys.executable, "-m", "mm_mujoco", *args], capture_output=True, text=True,
-                          cwd=cwd, env={**os.environ, **(env or {})}, timeout=300)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+        timeout=300,
+    )
 
 
 def _one_line_exit_2(result, fragment):
@@ -67,10 +73,19 @@ def _ellipse_set(axes):
 
 
 BAD_RUNS = {
-    "control_every NaN": (["--set", "mujoco.control_every=.nan"], "mujoco.control_every: expected an integer, got nan"),
-    "control_every inf": (["--set", "mujoco.control_every=.inf"], "mujoco.control_every: expected an integer, got inf"),
+    "control_every NaN": (
+        ["--set", "mujoco.control_every=.nan"],
+        "mujoco.control_every: expected an integer, got nan",
+    ),
+    "control_every inf": (
+        ["--set", "mujoco.control_every=.inf"],
+        "mujoco.control_every: expected an integer, got inf",
+    ),
     "control_every 1e308": (["--set", "mujoco.control_every=1e308"], "mujoco.control_every: must be <="),
-    "random_seed NaN": ([FREE, "--set", "source.random_seed=.nan"], "source.random_seed: expected an integer"),
+    "random_seed NaN": (
+        [FREE, "--set", "source.random_seed=.nan"],
+        "source.random_seed: expected an integer",
+    ),
     "random_seed 1e308": ([FREE, "--set", "source.random_seed=1e308"], "source.random_seed: must be <="),
     "links too small for MuJoCo": (
         [FREE, "--backend", "mujoco", "--set", "robot.links=[1e-9, 0.8, 0.8]", "--set", "sim.t_max=1"],
@@ -80,12 +95,16 @@ BAD_RUNS = {
         [FREE, "--backend", "mujoco", "--set", _ellipse_set("1e-12"), "--set", "sim.t_max=1"],
         "model: MuJoCo cannot compile the scenario",
     ),
-    "100 000 random ellipses": (["--set", "obstacles.random.ellipses=100000"], "obstacles.random.ellipses: must be <= 1000"),
+    "100 000 random ellipses": (
+        ["--set", "obstacles.random.ellipses=100000"],
+        "obstacles.random.ellipses: must be <= 1000",
+    ),
     "list item of a default list": ([FREE, "--set", "robot.links.7=1"], "robot.links.7: no list item 7"),
     "video speed 1e-300": (
-        ["--backend", "mujoco", "--video", "--speed", "1e-300"], "--speed: 1e-300 sim s per video s"
+        ["--backend", "mujoco", "--video", "--speed", "1e-300"],
+        "--speed: 1e-300 sim s per video s",
     ),
-}  # fmt: skip
+}
 
 
 @pytest.mark.e2e
@@ -114,7 +133,9 @@ def test_a_directory_or_fifo_given_as_config_is_named_as_such(tmp_path, cli, kin
 
 
 @pytest.mark.e2e
-@pytest.mark.skipif(os.geteuid() == 0, reason="root reads a chmod 000 file (the reader is tested in test_yaml_io)")
+@pytest.mark.skipif(
+    os.geteuid() == 0, reason="root reads a chmod 000 file (the reader is tested in test_yaml_io)"
+)
 def test_an_unreadable_config_is_one_line_exit_2(tmp_path):
     path = tmp_path / "cfg.yaml"
     path.write_text("sim: {t_max: 1}\n")
@@ -135,7 +156,10 @@ def test_a_duplicate_key_names_the_key_and_line(tmp_path, cli):
     [
         (["run", "--set", "sim.t_max=1", "--out", "afile"], "afile: is an existing file, not a run folder"),
         (["run", "--set", "sim.t_max=1", "--out", "afile/run"], "a parent path is an existing file"),
-        (["model", "-o", "afile/m.xml"], "-o afile/m.xml: cannot create its folder (a parent path is a file)"),
+        (
+            ["model", "-o", "afile/m.xml"],
+            "-o afile/m.xml: cannot create its folder (a parent path is a file)",
+        ),
         (["model", "-o", "."], "is a folder; give a FILE.xml"),
         (["model", FREE, "-o", "m.xml", "--set", "robot.links=[1e-9, 0.8, 0.8]"], "MuJoCo cannot compile"),
     ],
@@ -165,11 +189,33 @@ def test_argparse_errors_are_one_line_with_the_usage_hint(cli, args, fragment):
 @pytest.mark.e2e
 def test_an_unknown_mujoco_gl_does_not_matter_to_a_run_without_video(tmp_path):
     env = {"MUJOCO_GL": "nonsense"}
-    ok = _cli("run", FREE, "--backend", "mujoco", "--set", "sim.t_max=0.2", "--no-figures", "--out", "a",
-              cwd=tmp_path, env=env)  # fmt: skip
+    ok = _cli(
+        "run",
+        FREE,
+        "--backend",
+        "mujoco",
+        "--set",
+        "sim.t_max=0.2",
+        "--no-figures",
+        "--out",
+        "a",
+        cwd=tmp_path,
+        env=env,
+    )
     assert ok.returncode == 0, ok.stderr
-    video = _cli("run", FREE, "--backend", "mujoco", "--video", "--set", "sim.t_max=0.2", "--out", "v",
-                 cwd=tmp_path, env=env)  # fmt: skip
+    video = _cli(
+        "run",
+        FREE,
+        "--backend",
+        "mujoco",
+        "--video",
+        "--set",
+        "sim.t_max=0.2",
+        "--out",
+        "v",
+        cwd=tmp_path,
+        env=env,
+    )
     _one_line_exit_2(video, "MUJOCO_GL: 'nonsense' cannot render headless")
     assert not (tmp_path / "v").exists()
 

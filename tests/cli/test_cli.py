@@ -16,7 +16,9 @@ def _cli(*args, cwd=None):
 @pytest.mark.e2e
 def test_run_writes_the_run_directory_contract(tmp_path):
     out = tmp_path / "run"
-    status = main(["run", "configs/obstacle_free.yaml", "--backend", "ode", "--out", str(out), "--set", "sim.t_max=30"])
+    status = main(
+        ["run", "configs/obstacle_free.yaml", "--backend", "ode", "--out", str(out), "--set", "sim.t_max=30"]
+    )
     assert status == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["backend"] == "ode" and summary["outcome"] == "timeout"
@@ -24,7 +26,9 @@ def test_run_writes_the_run_directory_contract(tmp_path):
     for key in ("t_final", "final_distance", "wall_time_s"):
         assert isinstance(summary[key], float)
     with np.load(out / "trajectory.npz") as data:
-        assert {"t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min_S", "min_U"} <= set(data.files)
+        assert {"t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min_S", "min_U"} <= set(
+            data.files
+        )
         assert data["state"].shape == (data["t"].size, 11) and data["u"].shape == (data["t"].size, 5)
     assert (out / "scenario.yaml").exists()
     assert len(list((out / "figures").glob("*.png"))) >= 7
@@ -92,14 +96,21 @@ def test_library_errors_name_the_option_and_the_command_its_flag(tmp_path):
         api.execute(mm.load_scenario(), tmp_path / "r", backend="ode", video={})
     assert str(caught.value) == "video: needs backend='mujoco'"
     assert as_flags(str(caught.value)) == "--video: needs --backend mujoco"
-    assert as_flags("workers: expected a positive integer, got 0") == "--workers: expected a positive integer, got 0"
+    assert (
+        as_flags("workers: expected a positive integer, got 0")
+        == "--workers: expected a positive integer, got 0"
+    )
     assert as_flags("gains.delta: must be > 0, got -1") == "gains.delta: must be > 0, got -1"
     # the video verbs' workers are the render workers; keyword phrases become flags too
-    assert as_flags("workers: 0 is not a whole number", "render") == "--render-workers: 0 is not a whole number"
+    assert (
+        as_flags("workers: 0 is not a whole number", "render") == "--render-workers: 0 is not a whole number"
+    )
     assert as_flags("camera: names single-camera videos; layout='split' draws", "run") == (
-        "--camera: names single-camera videos; --layout split draws")
+        "--camera: names single-camera videos; --layout split draws"
+    )
     assert as_flags("/r/video.mp4: exists; force=True replaces it (or camera=NAME writes it)") == (
-        "/r/video.mp4: exists; --force replaces it (or --camera NAME writes it)")
+        "/r/video.mp4: exists; --force replaces it (or --camera NAME writes it)"
+    )
 
 
 def test_the_command_builds_one_video_options_and_passes_it_down(tmp_path, monkeypatch):

@@ -61,10 +61,12 @@ def ode_run(tmp_path_factory):
 
 @pytest.mark.parametrize(
     "files, kind",
-    [({"scenario.yaml": "robot: {}", "summary.json": "{}", "trajectory.npz": "x"}, "run folder"),
-     ({"scenario.yaml": "robot: {}", "fidelity.json": "{}", "fidelity.md": "# report"}, "comparison"),
-     ({"thesis.tex": "precious", "photos/cat.jpg": "meow"}, "unrelated files")],
-)  # fmt: skip
+    [
+        ({"scenario.yaml": "robot: {}", "summary.json": "{}", "trajectory.npz": "x"}, "run folder"),
+        ({"scenario.yaml": "robot: {}", "fidelity.json": "{}", "fidelity.md": "# report"}, "comparison"),
+        ({"thesis.tex": "precious", "photos/cat.jpg": "meow"}, "unrelated files"),
+    ],
+)
 def test_a_batch_refuses_a_folder_that_is_not_a_batch_folder(tmp_path, batch_file, capsys, files, kind):
     out = tmp_path / "out"
     for name, text in files.items():
@@ -110,8 +112,11 @@ def test_an_output_folder_name_too_long_for_its_staging_sibling_is_refused(
     tmp_path, batch_file, capsys, verb
 ):
     out = tmp_path / ("a" * 235)
-    args = {"run": ["run", *QUICK], "compare": ["compare", "--set", "sim.t_max=0.1", "--platform", "ideal"],
-            "batch": ["batch", str(batch_file), "--workers", "1"]}[verb]  # fmt: skip
+    args = {
+        "run": ["run", *QUICK],
+        "compare": ["compare", "--set", "sim.t_max=0.1", "--platform", "ideal"],
+        "batch": ["batch", str(batch_file), "--workers", "1"],
+    }[verb]
     assert main([*args, "--out", str(out)]) == 2
     limit = max_folder_name(tmp_path)
     assert f"the folder name is 235 bytes long; at most {limit} here" in one_error_line(capsys, verb)
@@ -163,9 +168,11 @@ def test_a_read_only_destination_is_one_line_and_exit_2(tmp_path, batch_file, ca
     folder = tmp_path / "ro"
     folder.mkdir()
     batch = ["batch", str(batch_file), "--workers", "1", "--out"]
-    args = {"batch into a read-only folder": [*batch, str(folder)],
-            "batch inside one": [*batch, str(folder / "b")],
-            "model -o inside one": ["model", "-o", str(folder / "m.xml")]}[where]  # fmt: skip
+    args = {
+        "batch into a read-only folder": [*batch, str(folder)],
+        "batch inside one": [*batch, str(folder / "b")],
+        "model -o inside one": ["model", "-o", str(folder / "m.xml")],
+    }[where]
     undo = _make_read_only(folder)
     try:
         assert main(args) == 2
@@ -204,11 +211,14 @@ def _tear(path: Path) -> None:
 
 @pytest.mark.parametrize(
     "name, damage",
-    [("trajectory.npz", _tear), ("summary.json", _tear),
-     ("summary.json", lambda p: p.write_text("[]")),
-     ("trajectory.npz", lambda p: np.savez(p, t=np.zeros(2)))],
+    [
+        ("trajectory.npz", _tear),
+        ("summary.json", _tear),
+        ("summary.json", lambda p: p.write_text("[]")),
+        ("trajectory.npz", lambda p: np.savez(p, t=np.zeros(2))),
+    ],
     ids=["truncated npz", "torn json", "json not an object", "npz without the arrays"],
-)  # fmt: skip
+)
 def test_render_names_the_damaged_file_of_a_run_folder(tmp_path, ode_run, capsys, name, damage):
     run = tmp_path / "run"
     shutil.copytree(ode_run, run)

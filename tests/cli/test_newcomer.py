@@ -130,8 +130,14 @@ def test_the_simulation_compiles_nothing_the_start_up_did_not(backend):
     import subprocess
 
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    out = subprocess.run([sys.executable, "-c", _COMPILES, backend], capture_output=True, text=True, env=env,
-                         timeout=600, check=True).stdout.split(maxsplit=4)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", _COMPILES, backend],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=True,
+    ).stdout.split(maxsplit=4)
     dispatchers, compiled, startup, simulation, grown = out
     assert int(dispatchers) >= 5 and int(compiled) >= 3  # the kernels exist and the start-up made some
     assert startup == simulation == "True"

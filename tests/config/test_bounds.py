@@ -142,9 +142,14 @@ def bounded_python(
 ) -> subprocess.CompletedProcess:
     """``python -c script args`` in a fresh process limited to :data:`LIMIT_BYTES` of address space."""
     return subprocess.run(
-        [sys.executable, "-c", script, *args], input=stdin, capture_output=True, text=True,
-        timeout=timeout, preexec_fn=_limit_address_space, env={**os.environ, "NUMBA_NUM_THREADS": "1"},
-    )  # fmt: skip
+        [sys.executable, "-c", script, *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_limit_address_space,
+        env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+    )
 
 
 @pytest.fixture(scope="module")

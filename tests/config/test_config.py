@@ -14,7 +14,9 @@ from mm_mujoco.lbcs.potentials import avoidance
 def test_bundled_paper_scenario_is_table_ii(paper_scenario):
     sc = paper_scenario
     assert sc.n == 3 and sc.ellipse_center.shape == (20, 2) and sc.rod_start.shape == (20, 2)
-    np.testing.assert_allclose(sc.initial_state, [5, 5, 0, math.pi / 3, -math.pi / 4, -math.pi / 4, 1, 0.05, 0.05, 0.05, 0.05])
+    np.testing.assert_allclose(
+        sc.initial_state, [5, 5, 0, math.pi / 3, -math.pi / 4, -math.pi / 4, 1, 0.05, 0.05, 0.05, 0.05]
+    )
     assert sc.phi_max == pytest.approx(7 * math.pi / 18)
     np.testing.assert_array_equal(sc.alpha, np.ones((4, 4)))
     np.testing.assert_array_equal(sc.delta, np.full(5, 500.0))
@@ -54,15 +56,21 @@ def test_random_layout_is_seeded_and_keeps_the_start_and_target_clear():
 
 
 def test_explicit_and_random_obstacles_mix():
-    raw = {"obstacles": {"ellipses": [{"center": [25, 25], "axes": [1, 2], "angle": 0.3, "gamma": [1, 2, 3, 4]}],
-                         "random": {"seed": 1, "ellipses": 3, "rods": 2}}}
+    raw = {
+        "obstacles": {
+            "ellipses": [{"center": [25, 25], "axes": [1, 2], "angle": 0.3, "gamma": [1, 2, 3, 4]}],
+            "random": {"seed": 1, "ellipses": 3, "rods": 2},
+        }
+    }
     sc = mm.load_scenario(raw)
     assert sc.ellipse_center.shape == (4, 2) and sc.rod_start.shape == (2, 2)
     np.testing.assert_array_equal(sc.ellipse_gamma[0], [1, 2, 3, 4])
 
 
 def test_scalar_gains_expand_to_the_full_lists():
-    sc = mm.load_scenario(chain_config(2, gains={"alpha": 2.0, "xi": [0.1, 0.2, 0.3], "beta": 1.0, "delta": 100}))
+    sc = mm.load_scenario(
+        chain_config(2, gains={"alpha": 2.0, "xi": [0.1, 0.2, 0.3], "beta": 1.0, "delta": 100})
+    )
     assert sc.alpha.shape == (3, 4) and np.all(sc.alpha == 2.0)
     np.testing.assert_array_equal(sc.xi, [0.1, 0.2, 0.3])
     assert sc.beta.shape == (4,) and sc.delta.shape == (4,)
@@ -82,19 +90,43 @@ def _write(tmp_path, text, name="bad.yaml"):
         ({"target": {"radius": float("nan")}}, ConfigError, "target.radius: must be finite"),
         ({"workspace": {"width": float("inf")}}, ConfigError, "workspace.width: must be finite"),
         ({"robot": {"links": [0.8, 0.8]}}, ConfigError, "robot.limits.omega_max: expected 2 values"),
-        (chain_config(2) | {"initial": {"theta": [0, 1.0], "omega": [0, 0, 0]}}, ConfigError, "initial.theta: expected 3 values"),
+        (
+            chain_config(2) | {"initial": {"theta": [0, 1.0], "omega": [0, 0, 0]}},
+            ConfigError,
+            "initial.theta: expected 3 values",
+        ),
         ({"robot": {"platform": {"length": 0}}}, ConfigError, "robot.platform.length: must be > 0"),
         ({"robot": {"limits": {"v_max": -1}}}, ConfigError, "robot.limits.v_max: must be > 0"),
         ({"target": {"center": [60, 10]}}, ConfigError, "target.center"),
-        ({"workspace": {"width": 5, "height": 50}, "target": {"center": [4, 45]}}, ConfigError, "too small for the robot"),
-        ({"obstacles": {"ellipses": [{"center": [5, 5], "axes": [2, 2], "angle": 0}]}}, DomainError, "overlaps ellipse 0"),
+        (
+            {"workspace": {"width": 5, "height": 50}, "target": {"center": [4, 45]}},
+            ConfigError,
+            "too small for the robot",
+        ),
+        (
+            {"obstacles": {"ellipses": [{"center": [5, 5], "axes": [2, 2], "angle": 0}]}},
+            DomainError,
+            "overlaps ellipse 0",
+        ),
         ({"initial": {"ee": [1.0, 5.0]}}, DomainError, "wall"),
         ({"initial": {"theta": [0, 1.7, -0.7, -0.7]}}, DomainError, "θ1 must lie in"),
         ({"initial": {"theta": [0, 1.0, 0.0, -0.7]}}, DomainError, "θ2 must satisfy"),
         ({"initial": {"v0": 5.0}}, DomainError, "|v0| must be < 5"),
         ({"initial": {"omega": [0, 0, 1.5, 0]}}, DomainError, "|ω2| must be < 1"),
-        ({"obstacles": {"random": {"seed": 0, "ellipses": 3, "rods": 0, "margin": 40.0, "max_attempts": 50}}}, PlacementError, "could not place"),
-        ({"obstacles": {"rods": [{"start": [10, 10], "end": [10, 10]}]}}, ConfigError, "start and end coincide"),
+        (
+            {
+                "obstacles": {
+                    "random": {"seed": 0, "ellipses": 3, "rods": 0, "margin": 40.0, "max_attempts": 50}
+                }
+            },
+            PlacementError,
+            "could not place",
+        ),
+        (
+            {"obstacles": {"rods": [{"start": [10, 10], "end": [10, 10]}]}},
+            ConfigError,
+            "start and end coincide",
+        ),
         ({"sim": {"method": "Euler"}}, ConfigError, "sim.method"),
         ({"robot": {"limits": {"phi_max": 2.0}}}, ConfigError, "phi_max"),
     ],

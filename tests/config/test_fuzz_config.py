@@ -96,11 +96,61 @@ KEY_NAMES = sorted({str(part) for path in PATHS for part in path if isinstance(p
 TOP_KEYS = {path[0] for path in PATHS}
 
 # ---------------------------------------------------------------- odd values
-_ODD_NUMBERS = [0, 1, -1, 0.0, -0.0, 1e-300, 5e-324, -1e-9, 1e300, -1e300, 1.7976931348623157e308,
-                math.inf, -math.inf, math.nan, 2**53 + 1, 2**63, 2**64, -(2**63) - 1, 10**400, 0.001, 0.02,
-                0.25, 0.5, 3.0, 50.0, 1000, 1001, 1e6, 1e9]  # fmt: skip
-_WORDS = ["route", "none", "car", "paper", "wheeled", "ideal", "LSODA", "BDF", "Radau", "detour", "skip",
-          "stop", "1e3", "0.5", ".nan", "-.inf", "0x10", "", " ", "null", "∞", "²"]  # fmt: skip
+_ODD_NUMBERS = [
+    0,
+    1,
+    -1,
+    0.0,
+    -0.0,
+    1e-300,
+    5e-324,
+    -1e-9,
+    1e300,
+    -1e300,
+    1.7976931348623157e308,
+    math.inf,
+    -math.inf,
+    math.nan,
+    2**53 + 1,
+    2**63,
+    2**64,
+    -(2**63) - 1,
+    10**400,
+    0.001,
+    0.02,
+    0.25,
+    0.5,
+    3.0,
+    50.0,
+    1000,
+    1001,
+    1e6,
+    1e9,
+]
+_WORDS = [
+    "route",
+    "none",
+    "car",
+    "paper",
+    "wheeled",
+    "ideal",
+    "LSODA",
+    "BDF",
+    "Radau",
+    "detour",
+    "skip",
+    "stop",
+    "1e3",
+    "0.5",
+    ".nan",
+    "-.inf",
+    "0x10",
+    "",
+    " ",
+    "null",
+    "∞",
+    "²",
+]
 ODD_NUMBERS = st.sampled_from(_ODD_NUMBERS)
 NUMBERS = st.one_of(ODD_NUMBERS, st.floats(), st.integers(-(2**70), 2**70), st.integers(-3, 60))
 SCALARS = st.one_of(
@@ -203,16 +253,59 @@ RAW_TEXT = st.one_of(
 )
 
 # ---------------------------------------------------------------- --set overrides
-_ODD_KEYS = ["", ".", "a..b", ".gains", "gains.", "robot.links.99", "robot.links.-1", "robot.links.-99",
-             "robot.links.²", "robot.links.٣", "robot.links.0.x", "gains.delta.x", "sim.t_max.0",
-             "obstacles.ellipses.0.center", "obstacles.random.seed", "x" * 300, " gains.delta ", "=",
-             "initial.theta.1e3", "robot.links.00", "robot.links.+1"]  # fmt: skip
+_ODD_KEYS = [
+    "",
+    ".",
+    "a..b",
+    ".gains",
+    "gains.",
+    "robot.links.99",
+    "robot.links.-1",
+    "robot.links.-99",
+    "robot.links.²",
+    "robot.links.٣",
+    "robot.links.0.x",
+    "gains.delta.x",
+    "sim.t_max.0",
+    "obstacles.ellipses.0.center",
+    "obstacles.random.seed",
+    "x" * 300,
+    " gains.delta ",
+    "=",
+    "initial.theta.1e3",
+    "robot.links.00",
+    "robot.links.+1",
+]
 DOTTED = st.one_of(
     st.sampled_from([".".join(map(str, p)) for p in PATHS]), st.sampled_from(_ODD_KEYS), st.text(max_size=12)
 )
-_ODD_VALUE_TEXT = ["", ".nan", ".inf", "1e400", "1" + "0" * 5000, "[1, 2", "{a: 1}", "&a [*a]", "*a",
-                   "!!python/name:os.system", "null", "~", "'0.5'", "\"\\x00\"", "- 1", "a: b", "[" * 100,
-                   "0x1F", "0o17", "1_000", "+1", "-0", "2001-12-14", "!!binary aGk=", "? a"]  # fmt: skip
+_ODD_VALUE_TEXT = [
+    "",
+    ".nan",
+    ".inf",
+    "1e400",
+    "1" + "0" * 5000,
+    "[1, 2",
+    "{a: 1}",
+    "&a [*a]",
+    "*a",
+    "!!python/name:os.system",
+    "null",
+    "~",
+    "'0.5'",
+    '"\\x00"',
+    "- 1",
+    "a: b",
+    "[" * 100,
+    "0x1F",
+    "0o17",
+    "1_000",
+    "+1",
+    "-0",
+    "2001-12-14",
+    "!!binary aGk=",
+    "? a",
+]
 
 
 def _flow(value) -> str:

@@ -77,9 +77,19 @@ def test_a_merge_key_may_be_overridden_without_counting_as_a_duplicate(load):
 
 @pytest.mark.parametrize(
     "text, value",
-    [("1e3", 1000.0), ("1e6", 1e6), ("-2E-3", -0.002), ("1.5e+2", 150.0), (".5", 0.5), ("3.", 3.0),
-     (".inf", float("inf")), ("-.inf", float("-inf")), ("7", 7), ("'1e3'", "1e3")],
-)  # fmt: skip
+    [
+        ("1e3", 1000.0),
+        ("1e6", 1e6),
+        ("-2E-3", -0.002),
+        ("1.5e+2", 150.0),
+        (".5", 0.5),
+        ("3.", 3.0),
+        (".inf", float("inf")),
+        ("-.inf", float("-inf")),
+        ("7", 7),
+        ("'1e3'", "1e3"),
+    ],
+)
 def test_floats_follow_the_yaml_1_2_rule(load, text, value):
     got = load(f"v: {text}\n")["v"]
     assert got == value and type(got) is type(value)
@@ -122,6 +132,8 @@ def test_an_unreadable_file_is_a_config_error(tmp_path, monkeypatch):
         return real_open(file, *args, **kwargs)
 
     monkeypatch.setattr(os, "open", denied)  # root ignores chmod: fail the open itself
-    monkeypatch.setattr("builtins.open", lambda f, *a, **k: denied(f) if os.fspath(f) == os.fspath(path) else open(f, *a, **k))
+    monkeypatch.setattr(
+        "builtins.open", lambda f, *a, **k: denied(f) if os.fspath(f) == os.fspath(path) else open(f, *a, **k)
+    )
     with pytest.raises(ConfigError, match="cannot read the config file \\(Permission denied\\)"):
         load_yaml(path)

@@ -43,8 +43,9 @@ def test_lbcs_policy_reproduces_the_ode_run_within_the_sample_and_hold_error():
     (zero-order hold). Their difference is that hold: it stays below 1 cm and halves with the interval."""
     errors = []
     for timestep in (0.002, 0.001):
-        sc = mm.load_scenario(None, overrides=[("sim.t_max", 2.0), ("mujoco.timestep", timestep),
-                                               ("sim.output_dt", 0.02)])  # fmt: skip
+        sc = mm.load_scenario(
+            None, overrides=[("sim.t_max", 2.0), ("mujoco.timestep", timestep), ("sim.output_dt", 0.02)]
+        )
         env = MobileManipulatorEnv(sc, backend="ode")
         steps = episode(env, LbcsPolicy(sc))
         states = np.array([s.observation["state"] for s in steps])
@@ -115,11 +116,14 @@ def test_a_seed_draws_a_new_table_ii_layout():
     assert drawn != mm.load_scenario()
 
 
-@pytest.mark.parametrize(("kwargs", "fragment"), [
-    ({"backend": "bullet"}, "backend: 'bullet'"),
-    ({"platform": "tracked"}, "platform: 'tracked'"),
-    ({"scenario": mm.load_scenario(LEAN), "seed": 1}, "seed:"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"backend": "bullet"}, "backend: 'bullet'"),
+        ({"platform": "tracked"}, "platform: 'tracked'"),
+        ({"scenario": mm.load_scenario(LEAN), "seed": 1}, "seed:"),
+    ],
+)
 def test_bad_arguments_are_config_errors(kwargs, fragment):
     with pytest.raises(mm.ConfigError, match=fragment):
         MobileManipulatorEnv(**{"scenario": LEAN, "backend": "ode", **kwargs})
@@ -156,9 +160,13 @@ def test_a_route_is_followed_leg_by_leg_as_the_guided_run_does(pull):
 
     from mm_mujoco.ode.backend import simulate as simulate_guided
 
-    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
-                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": "route", "pull": pull}, sim={"t_max": 45.0})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [16.0, 6.0], "radius": 0.5},
+        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+        guidance={"mode": "route", "pull": pull},
+        sim={"t_max": 45.0},
+    )
     sc = mm.load_scenario(raw)
     run = simulate_guided(sc)
     env = MobileManipulatorEnv(sc, backend="ode")

@@ -93,8 +93,12 @@ def test_the_proportional_baseline_drives_only_v0_on_the_car_and_omega0_on_the_p
     car = near_scene()
     paper = mm.load_scenario({**chain_config(3, target={"center": [1.0, 8.0], "radius": 0.5})})
     for scenario, nu_size in ((car, 4), (paper, 5)):
-        observation = {"nu": np.zeros(nu_size), "theta": np.zeros(4),
-                       "ee": np.array([0.0, 0.0]), "target": np.array([0.0, 5.0])}  # fmt: skip
+        observation = {
+            "nu": np.zeros(nu_size),
+            "theta": np.zeros(4),
+            "ee": np.array([0.0, 0.0]),
+            "target": np.array([0.0, 5.0]),
+        }
         action = ProportionalPolicy(scenario)(observation)
         assert action.shape == (nu_size,)
         assert abs(action[0]) < 1e-12  # the target is abeam: cos(π/2) = 0, no speed

@@ -45,8 +45,11 @@ class WheeledEnvironmentContract(test_utils.EnvironmentTestMixin, unittest.TestC
 
 def test_driving_into_a_rod_ends_the_episode_as_a_collision():
     # a rod across the robot's way, 2 m ahead of the end-effector, and no braking
-    sc = {"sim": {"t_max": 3.0}, "initial": {"v0": 2.0},
-          "obstacles": {"rods": [{"start": [7.5, 2.0], "end": [7.5, 8.0]}]}}  # fmt: skip
+    sc = {
+        "sim": {"t_max": 3.0},
+        "initial": {"v0": 2.0},
+        "obstacles": {"rods": [{"start": [7.5, 2.0], "end": [7.5, 8.0]}]},
+    }
     env = MobileManipulatorEnv(sc, platform="ideal")
     step = env.reset()
     forward = np.zeros(env.action_spec().shape)

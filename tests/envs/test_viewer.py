@@ -24,16 +24,25 @@ SCREEN = "1280x720x24"
 
 def test_without_a_display_it_says_so_in_one_line_and_exits_2():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
-                            capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "no display" in result.stderr
 
 
 def test_an_unreachable_display_is_one_line_and_exit_2():
-    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
-                            capture_output=True, text=True, env={**os.environ, "DISPLAY": ":987"},
-                            timeout=120)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", "view", "--duration", "1"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "DISPLAY": ":987"},
+        timeout=120,
+    )
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "cannot open :987" in result.stderr
 
@@ -53,8 +62,12 @@ def test_keys_pause_reset_and_change_speed_as_in_mujocos_viewer():
 
 
 def test_bad_duration_is_named():
-    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "view", "--duration", "-1"],
-                            capture_output=True, text=True, timeout=120)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", "view", "--duration", "-1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2 and "--duration: must be > 0" in result.stderr
 
 
@@ -65,8 +78,11 @@ def test_route_points_are_empty_without_guidance():
 def _start_xvfb():
     """A private X server on a free display number (``-displayfd`` tells which)."""
     read, write = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", SCREEN, "-nolisten", "tcp"],
-                              pass_fds=(write,), stderr=subprocess.DEVNULL)  # fmt: skip
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", SCREEN, "-nolisten", "tcp"],
+        pass_fds=(write,),
+        stderr=subprocess.DEVNULL,
+    )
     os.close(write)
     with os.fdopen(read) as pipe:
         number = pipe.readline().strip()
@@ -93,9 +109,16 @@ _ulong, _ptr = ctypes.c_ulong, ctypes.c_void_p
 
 
 class _ClientMessage(ctypes.Structure):  # Xlib's XClientMessageEvent
-    _fields_ = [("type", ctypes.c_int), ("serial", _ulong), ("send_event", ctypes.c_int), ("display", _ptr),
-                ("window", _ulong), ("message_type", _ulong), ("format", ctypes.c_int),
-                ("data", ctypes.c_long * 5)]  # fmt: skip
+    _fields_ = [
+        ("type", ctypes.c_int),
+        ("serial", _ulong),
+        ("send_event", ctypes.c_int),
+        ("display", _ptr),
+        ("window", _ulong),
+        ("message_type", _ulong),
+        ("format", ctypes.c_int),
+        ("data", ctypes.c_long * 5),
+    ]
 
 
 class _Event(ctypes.Union):  # Xlib's XEvent: 24 longs
@@ -110,15 +133,24 @@ class _X11:
     SIGNATURES = {
         "XOpenDisplay": (_ptr, [ctypes.c_char_p]),
         "XDefaultRootWindow": (_ulong, [_ptr]),
-        "XQueryTree": (ctypes.c_int, [_ptr, _ulong, ctypes.POINTER(_ulong), ctypes.POINTER(_ulong),
-                                      ctypes.POINTER(_ptr), ctypes.POINTER(ctypes.c_uint)]),
+        "XQueryTree": (
+            ctypes.c_int,
+            [
+                _ptr,
+                _ulong,
+                ctypes.POINTER(_ulong),
+                ctypes.POINTER(_ulong),
+                ctypes.POINTER(_ptr),
+                ctypes.POINTER(ctypes.c_uint),
+            ],
+        ),
         "XFetchName": (ctypes.c_int, [_ptr, _ulong, ctypes.POINTER(_ptr)]),
         "XInternAtom": (_ulong, [_ptr, ctypes.c_char_p, ctypes.c_int]),
         "XSendEvent": (ctypes.c_int, [_ptr, _ulong, ctypes.c_int, ctypes.c_long, _ptr]),
         "XFlush": (ctypes.c_int, [_ptr]),
         "XFree": (ctypes.c_int, [_ptr]),
         "XCloseDisplay": (ctypes.c_int, [_ptr]),
-    }  # fmt: skip
+    }
 
     def __init__(self, display):
         self.x = ctypes.CDLL(ctypes.util.find_library("X11"))
@@ -147,8 +179,12 @@ class _X11:
         """What a window manager's close button sends."""
         event = _Event()
         atom = self.x.XInternAtom
-        event.xclient = _ClientMessage(type=self.CLIENT_MESSAGE, window=window, format=32,
-                                       message_type=atom(self.dpy, b"WM_PROTOCOLS", 0))  # fmt: skip
+        event.xclient = _ClientMessage(
+            type=self.CLIENT_MESSAGE,
+            window=window,
+            format=32,
+            message_type=atom(self.dpy, b"WM_PROTOCOLS", 0),
+        )
         event.xclient.data[0] = atom(self.dpy, b"WM_DELETE_WINDOW", 0)
         self.x.XSendEvent(self.dpy, window, 0, 0, ctypes.byref(event))
         self.x.XFlush(self.dpy)
@@ -172,8 +208,7 @@ def scene_pixels(image):
     rgb = image[..., :3].astype(float)
     grey = (rgb.max(axis=-1) - rgb.min(axis=-1) < 20) & (rgb.mean(axis=-1) > 140)
     chassis = (rgb[..., 2] - rgb[..., 0] > 100) & (rgb[..., 2] > 180)
-    return {"floor": grey.mean(), "obstacles": _like(rgb, COLOURS["ellipse"]).mean(),
-            "robot": chassis.mean()}  # fmt: skip
+    return {"floor": grey.mean(), "obstacles": _like(rgb, COLOURS["ellipse"]).mean(), "robot": chassis.mean()}
 
 
 @pytest.mark.slow
@@ -184,15 +219,21 @@ def test_the_viewer_window_shows_robot_and_obstacles(tmp_path):
     server, display = _start_xvfb()
     shot = Path(os.environ.get("MM_VIEWER_SHOT", tmp_path / "viewer.png"))
     env = {**os.environ, "DISPLAY": display}
-    viewer = subprocess.Popen([sys.executable, "-m", "mm_mujoco", "view", "--duration", "60"], env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    viewer = subprocess.Popen(
+        [sys.executable, "-m", "mm_mujoco", "view", "--duration", "60"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         seen = {"floor": 0.0, "obstacles": 0.0, "robot": 0.0}
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and viewer.poll() is None and min(seen.values()) == 0.0:
             time.sleep(2)  # until the window shows the scene, not black, "LOADING..." or a first view
-            subprocess.run(["import", "-display", display, "-window", "root", str(shot)], check=True,
-                           timeout=30)  # fmt: skip
+            subprocess.run(
+                ["import", "-display", display, "-window", "root", str(shot)], check=True, timeout=30
+            )
             seen = scene_pixels(iio.imread(shot))
     finally:
         try:

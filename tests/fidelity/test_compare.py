@@ -39,36 +39,60 @@ def _fake(run, *, state=None, t=None, extra=None, hold=0):
     if hold:
         t[:hold] = dt * np.arange(hold)
     return dataclasses.replace(
-        run, backend="mujoco", t=t, state=state, u=delay(run.u), L=delay(run.L),
-        Ldot=delay(run.Ldot), minima=delay(run.minima), recording=_recording(run, t.size, extra or {}),
-    )  # fmt: skip
+        run,
+        backend="mujoco",
+        t=t,
+        state=state,
+        u=delay(run.u),
+        L=delay(run.L),
+        Ldot=delay(run.Ldot),
+        minima=delay(run.minima),
+        recording=_recording(run, t.size, extra or {}),
+    )
 
 
 def _recording(run, count, arrays):
     """A MuJoCo recording of ``count`` samples: ``arrays`` given, the others zero (nothing happens)."""
-    one = {"qpos": (1,), "qvel": (1,), "ctrl": (1,), "u_applied": (run.scenario.n + 2,), "contacts": (),
-           "lateral_slip": (), "saturated": (1,)}  # fmt: skip
+    one = {
+        "qpos": (1,),
+        "qvel": (1,),
+        "ctrl": (1,),
+        "u_applied": (run.scenario.n + 2,),
+        "contacts": (),
+        "lateral_slip": (),
+        "saturated": (1,),
+    }
     values = {name: np.zeros((count, *shape)) for name, shape in one.items()} | arrays
     return MujocoRecording(
-        platform="ideal", **values, platform_arrays=IdealRecording(), timestep=0.002, control_every=1,
-        physics_steps=count, controller_evaluations_per_step=1.0, real_time_factor=None,
-        saturation_fraction=0.0, saturation_by_actuator={}, max_lateral_slip=0.0, max_slip_ratio=0.0,
-        max_contacts=0, platform_summary={},
-    )  # fmt: skip
+        platform="ideal",
+        **values,
+        platform_arrays=IdealRecording(),
+        timestep=0.002,
+        control_every=1,
+        physics_steps=count,
+        controller_evaluations_per_step=1.0,
+        real_time_factor=None,
+        saturation_fraction=0.0,
+        saturation_by_actuator={},
+        max_lateral_slip=0.0,
+        max_slip_ratio=0.0,
+        max_contacts=0,
+        platform_summary={},
+    )
 
 
 def test_a_run_against_itself_gives_zero_everywhere(ode_run):
     r = compare.compare_runs(ode_run, ode_run)
-    errors = [r[k][m] for k in ("ee_error", "platform_error", "heading_error")
-              for m in ("rms", "max", "end")]  # fmt: skip
+    errors = [r[k][m] for k in ("ee_error", "platform_error", "heading_error") for m in ("rms", "max", "end")]
     paths = [r["path"][k][m] for k in ("ee", "platform") for m in ("frechet", "hausdorff")]
     lag = [r["lag"][k] for k in ("median_s", "p90_abs_s", "off_path_median_m", "off_path_max_m")]
     values = errors + paths + lag + list(r["final_position_difference"].values())
     assert values == [0.0] * len(values)
     assert r["outcome"]["agree"] and r["timing"]["arrival_time_ratio"] == 1.0
     assert r["ee_error"]["t_overlap"] == pytest.approx(ode_run.t_final)
-    assert r["min_avoidance"] == {f: {"ode": v["ode"], "mujoco": v["ode"]}
-                                  for f, v in r["min_avoidance"].items()}  # fmt: skip
+    assert r["min_avoidance"] == {
+        f: {"ode": v["ode"], "mujoco": v["ode"]} for f, v in r["min_avoidance"].items()
+    }
     assert r["lyapunov"]["mujoco"] == r["lyapunov"]["ode"] and r["episodes"] == []
     # re-synchronised: the same model from its own samples, equal to the solver's tolerance
     assert r["resync"]["count"] == compare.RESYNC_COUNT
@@ -136,9 +160,8 @@ def _window(run, start, stop, name):
 
 @pytest.mark.parametrize(
     ("name", "cause"),
-    [("turn", "turn limit"), ("lateral_slip", "slip"), ("saturated", "saturation"),
-     ("contacts", "contact")],
-)  # fmt: skip
+    [("turn", "turn limit"), ("lateral_slip", "slip"), ("saturated", "saturation"), ("contacts", "contact")],
+)
 def test_an_indicator_during_a_deviation_is_named_its_cause(ode_run, name, cause):
     start, stop = 20.0, 30.0
     r = compare.compare_runs(ode_run, _window(ode_run, start, stop, name), resync_count=0)
@@ -163,8 +186,7 @@ def test_steering_beyond_fraction_counts_turning_at_standstill(ode_run):
     sc = ode_run.scenario
     states = np.array([_sideways(sc), ode_run.state[-1]])  # a turn on the spot, then at rest
     fake = _fake(ode_run, state=states, t=np.array([0.0, 1.0]))
-    fake = dataclasses.replace(fake, u=fake.u[:2], L=fake.L[:2], Ldot=fake.Ldot[:2],
-                               minima=fake.minima[:2])  # fmt: skip
+    fake = dataclasses.replace(fake, u=fake.u[:2], L=fake.L[:2], Ldot=fake.Ldot[:2], minima=fake.minima[:2])
     r = compare.compare_runs(ode_run, fake, resync_count=0)
     assert r["steering_beyond_fraction"]["mujoco"] == pytest.approx(0.5)
     assert r["steering_beyond_fraction"]["ode"] < 0.05
@@ -173,8 +195,11 @@ def test_steering_beyond_fraction_counts_turning_at_standstill(ode_run):
 def test_physics_summary_reads_slip_saturation_and_contacts(ode_run):
     t = ode_run.t
     slip = np.where(t < 10.0, 0.4, 0.0)
-    extra = {"lateral_slip": slip, "saturated": np.stack([t < 5.0, t < 1.0], axis=1),
-             "contacts": (t > 50.0).astype(int)}  # fmt: skip
+    extra = {
+        "lateral_slip": slip,
+        "saturated": np.stack([t < 5.0, t < 1.0], axis=1),
+        "contacts": (t > 50.0).astype(int),
+    }
     phys = compare.compare_runs(ode_run, _fake(ode_run, extra=extra), resync_count=0)["physics"]
     assert phys["lateral_slip_max"] == 0.4
     assert phys["lateral_slip_rms"] == pytest.approx(0.4 * np.sqrt(10.0 / t[-1]), rel=1e-3)

@@ -54,8 +54,9 @@ def test_a_rerun_replaces_the_comparison_whole(old):
         (mm_mujoco.fidelity.measure, "measure_all", RuntimeError("report failed"), 1),  # after both runs
     ],
 )
-def test_a_failed_or_interrupted_rerun_leaves_the_old_comparison_untouched(old, monkeypatch, module, name,
-                                                                           error, status):  # fmt: skip
+def test_a_failed_or_interrupted_rerun_leaves_the_old_comparison_untouched(
+    old, monkeypatch, module, name, error, status
+):
     before = snapshot(old)
 
     def fail(*args, **kwargs):
@@ -89,8 +90,11 @@ def test_a_folder_that_is_not_a_comparison_is_refused_before_writing(tmp_path, f
     existing = tmp_path / "file.txt"
     existing.write_text("precious")
     refused = "not empty and not a comparison folder"
-    for out, fragment in [(other, f"{refused} (no scenario.yaml and fidelity.json)"), (run, refused),
-                          (existing, "is an existing file")]:  # fmt: skip
+    for out, fragment in [
+        (other, f"{refused} (no scenario.yaml and fidelity.json)"),
+        (run, refused),
+        (existing, "is an existing file"),
+    ]:
         assert main([*QUICK, "--out", str(out)]) == 2
         assert fragment in capsys.readouterr().err
     assert sorted(p.name for p in other.iterdir()) == ["thesis.tex"]

@@ -16,7 +16,9 @@ from mm_mujoco.outcomes import Outcome
 def test_default_is_mode_none_with_no_waypoints(paper_scenario):
     assert paper_scenario.guidance.mode == "none"
     assert paper_scenario.guidance.waypoints.shape == (0, 2)
-    np.testing.assert_array_equal(get_mode("none").leg_targets(paper_scenario), [paper_scenario.target_center])
+    np.testing.assert_array_equal(
+        get_mode("none").leg_targets(paper_scenario), [paper_scenario.target_center]
+    )
 
 
 def test_registry_names_every_mode():
@@ -53,10 +55,12 @@ def test_bad_guidance_is_one_line_naming_the_field(key, value, fragment):
 
 @pytest.mark.parametrize(
     ("waypoints", "fragment"),
-    [([[10.0, 10.0], [40.0, 40.0]], "must be target.center"),
-     ([[60.0, 10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]: .* outside"),
-     ([[10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]")],
-)  # fmt: skip
+    [
+        ([[10.0, 10.0], [40.0, 40.0]], "must be target.center"),
+        ([[60.0, 10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]: .* outside"),
+        ([[10.0], [49.0, 45.0]], r"guidance.waypoints\[0\]"),
+    ],
+)
 def test_recorded_waypoints_are_checked(waypoints, fragment):
     with pytest.raises(ConfigError, match=fragment):
         mm.load_scenario(overrides=[("guidance.mode", "route"), ("guidance.waypoints", waypoints)])
@@ -80,8 +84,9 @@ def test_route_is_planned_once_and_recorded_so_a_rerun_does_not_replan(tmp_path,
 
 
 def test_a_scenario_with_no_route_is_a_config_error():
-    raw = chain_config(3, obstacles={"rods": [{"start": [25.0, 0.0], "end": [25.0, 50.0]}]},
-                       guidance={"mode": "route"})  # fmt: skip
+    raw = chain_config(
+        3, obstacles={"rods": [{"start": [25.0, 0.0], "end": [25.0, 50.0]}]}, guidance={"mode": "route"}
+    )
     with pytest.raises(planner.NoRouteError, match="guidance: no route"):
         mm.load_scenario(raw)
 
@@ -89,9 +94,13 @@ def test_a_scenario_with_no_route_is_a_config_error():
 # ---------------------------------------------------------------- guided legs in the ODE backend
 def wall_scene(mode, t_max=400.0, **guidance):
     """A rod wall between start and target: the faithful controller stalls against it."""
-    raw = chain_config(3, target={"center": [16.0, 6.0], "radius": 0.5},
-                       obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
-                       guidance={"mode": mode, **guidance}, sim={"t_max": t_max})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [16.0, 6.0], "radius": 0.5},
+        obstacles={"rods": [{"start": [10.0, 0.0], "end": [10.0, 12.0]}]},
+        guidance={"mode": mode, **guidance},
+        sim={"t_max": t_max},
+    )
     return mm.load_scenario(raw)
 
 
@@ -141,8 +150,12 @@ def test_lyapunov_never_rises_within_a_leg(guided_run):
 
     run = guided_run
     params = run.scenario.params
-    lyap = np.array([evaluate(params._replace(target=p), x).L
-                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
+    lyap = np.array(
+        [
+            evaluate(params._replace(target=p), x).L
+            for p, x in zip(run.extra_arrays["target"], run.state, strict=True)
+        ]
+    )
     assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
 
 
@@ -155,11 +168,18 @@ def test_faithful_stalls_where_guided_arrives(guided_run):
 @pytest.mark.parametrize(("on_stall", "outcome"), [("skip", "reached"), ("stop", "stalled")])
 def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome):
     # the first waypoint sits inside an ellipse: that leg can only stall
-    raw = chain_config(3, target={"center": [20.0, 8.0], "radius": 0.5},
-                       obstacles={"ellipses": [{"center": [12.0, 9.0], "axes": [1.0, 1.0], "angle": 0.0}]},
-                       guidance={"mode": "route", "waypoints": [[12.0, 9.0], [20.0, 8.0]],
-                                 "switch_radius": 0.5, "on_stall": on_stall},
-                       sim={"t_max": 300.0, "stall_tol": 1e-2, "speed_tol": 0.05})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [20.0, 8.0], "radius": 0.5},
+        obstacles={"ellipses": [{"center": [12.0, 9.0], "axes": [1.0, 1.0], "angle": 0.0}]},
+        guidance={
+            "mode": "route",
+            "waypoints": [[12.0, 9.0], [20.0, 8.0]],
+            "switch_radius": 0.5,
+            "on_stall": on_stall,
+        },
+        sim={"t_max": 300.0, "stall_tol": 1e-2, "speed_tol": 0.05},
+    )
     run = simulate_ode(mm.load_scenario(raw))
     assert run.outcome == outcome
     if on_stall == "skip":
@@ -171,8 +191,11 @@ def test_a_stalled_intermediate_leg_is_skipped_or_ends_the_run(on_stall, outcome
 def patient_legs(on_stall, patience=5.0):
     from mm_mujoco.guidance.legs import Legs
 
-    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
-                       guidance={"mode": "route", "patience": patience, "on_stall": on_stall})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [40.0, 20.0], "radius": 0.5},
+        guidance={"mode": "route", "patience": patience, "on_stall": on_stall},
+    )
     raw["initial"]["ee"] = [20.0, 20.0]  # in the open: every detour candidate is clear
     return Legs.of(mm.load_scenario(raw))
 
@@ -245,9 +268,12 @@ def test_a_detour_from_a_stall_inside_the_inflation_leaves_the_obstacle():
     from mm_mujoco.guidance.legs import Legs
     from mm_mujoco.guidance.planner import min_clearance_along
 
-    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
-                       obstacles={"rods": [{"start": [5.0, 15.5], "end": [35.0, 15.5]}]},
-                       guidance={"mode": "route", "patience": 5.0, "on_stall": "detour"})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [40.0, 20.0], "radius": 0.5},
+        obstacles={"rods": [{"start": [5.0, 15.5], "end": [35.0, 15.5]}]},
+        guidance={"mode": "route", "patience": 5.0, "on_stall": "detour"},
+    )
     raw["initial"]["ee"] = [20.0, 20.0]
     legs = Legs.of(mm.load_scenario(raw))
     state = legs.scenario.initial_state.copy()
@@ -274,8 +300,11 @@ def test_patience_zero_never_hands_over():
 def test_look_ahead_hands_over_to_the_farthest_waypoint_in_clear_sight():
     from mm_mujoco.guidance.legs import Legs
 
-    raw = chain_config(3, target={"center": [40.0, 5.0], "radius": 0.5},
-                       guidance={"mode": "route", "lookahead": 10.0, "spacing": 3.0})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [40.0, 5.0], "radius": 0.5},
+        guidance={"mode": "route", "lookahead": 10.0, "spacing": 3.0},
+    )
     raw["initial"]["ee"] = [5.0, 5.0]
     legs = Legs.of(mm.load_scenario(raw))
     assert legs.hand_over(legs.scenario.initial_state, 0.0)
@@ -374,8 +403,12 @@ def recomputed_lyapunov(run):
     from mm_mujoco.lbcs.controller import evaluate
 
     params = run.scenario.params
-    return np.array([evaluate(params._replace(target=p), x).L
-                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
+    return np.array(
+        [
+            evaluate(params._replace(target=p), x).L
+            for p, x in zip(run.extra_arrays["target"], run.state, strict=True)
+        ]
+    )
 
 
 def test_guided_run_directory_records_the_legs_and_reruns_bit_identically(tmp_path):
@@ -491,10 +524,17 @@ def test_route_overlay_draws_the_route_and_marks_the_active_waypoint(guided_run)
     scenario = guided_run.scenario
     model, _ = load_physics(scenario, "ideal")
     assert any(isinstance(o, RouteOverlay) for o in render_overlays.default_overlays(scenario, model))
-    assert not any(isinstance(o, RouteOverlay)
-                   for o in render_overlays.default_overlays(wall_scene("none"), model))  # fmt: skip
-    samples = render_overlays.Samples(scenario, guided_run.t, np.zeros((guided_run.t.size, 1)),
-                                      np.zeros((guided_run.t.size, 3)), None, guided_run.extra_arrays)  # fmt: skip
+    assert not any(
+        isinstance(o, RouteOverlay) for o in render_overlays.default_overlays(wall_scene("none"), model)
+    )
+    samples = render_overlays.Samples(
+        scenario,
+        guided_run.t,
+        np.zeros((guided_run.t.size, 1)),
+        np.zeros((guided_run.t.size, 3)),
+        None,
+        guided_run.extra_arrays,
+    )
     overlay = RouteOverlay(scenario)
     i = guided_run.t.size // 2
     geoms = overlay.frame(samples, i).geoms
@@ -509,9 +549,16 @@ def final_legs(final_patience=5.0, final_retries=2, on_stall="skip"):
     """A straight open route whose legs are all handed over but the final one."""
     from mm_mujoco.guidance.legs import Legs
 
-    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
-                       guidance={"mode": "route", "final_patience": final_patience,
-                                 "final_retries": final_retries, "on_stall": on_stall})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [40.0, 20.0], "radius": 0.5},
+        guidance={
+            "mode": "route",
+            "final_patience": final_patience,
+            "final_retries": final_retries,
+            "on_stall": on_stall,
+        },
+    )
     raw["initial"]["ee"] = [20.0, 20.0]
     legs = Legs.of(mm.load_scenario(raw))
     state = legs.scenario.initial_state.copy()
@@ -562,13 +609,15 @@ def test_final_recovery_is_off_by_default():
 
 @pytest.mark.parametrize(
     ("key", "value", "fragment"),
-    [("guidance.final_patience", -1.0, "guidance.final_patience"),
-     ("guidance.final_patience", "soon", "guidance.final_patience"),
-     ("guidance.final_patience", 30.0, "guidance.final_patience: only with guidance.mode: route"),
-     ("guidance.final_retries", 0, "guidance.final_retries: must be >= 1"),
-     ("guidance.final_retries", 1.5, "guidance.final_retries: expected an integer"),
-     ("guidance.final_recovery", "pray", "guidance.final_recovery")],
-)  # fmt: skip
+    [
+        ("guidance.final_patience", -1.0, "guidance.final_patience"),
+        ("guidance.final_patience", "soon", "guidance.final_patience"),
+        ("guidance.final_patience", 30.0, "guidance.final_patience: only with guidance.mode: route"),
+        ("guidance.final_retries", 0, "guidance.final_retries: must be >= 1"),
+        ("guidance.final_retries", 1.5, "guidance.final_retries: expected an integer"),
+        ("guidance.final_recovery", "pray", "guidance.final_recovery"),
+    ],
+)
 def test_bad_final_recovery_is_one_line_naming_the_field(key, value, fragment):
     with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")) as err:
         mm.load_scenario(overrides=[(key, value)])
@@ -578,9 +627,12 @@ def test_bad_final_recovery_is_one_line_naming_the_field(key, value, fragment):
 def test_a_final_leg_can_re_approach_along_a_route_planned_afresh():
     from mm_mujoco.guidance.legs import Legs
 
-    raw = chain_config(3, target={"center": [40.0, 20.0], "radius": 0.5},
-                       obstacles={"rods": [{"start": [30.0, 10.0], "end": [30.0, 30.0]}]},
-                       guidance={"mode": "route", "final_patience": 5.0, "final_recovery": "replan"})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [40.0, 20.0], "radius": 0.5},
+        obstacles={"rods": [{"start": [30.0, 10.0], "end": [30.0, 30.0]}]},
+        guidance={"mode": "route", "final_patience": 5.0, "final_recovery": "replan"},
+    )
     raw["initial"]["ee"] = [20.0, 20.0]
     legs = Legs.of(mm.load_scenario(raw))
     state = legs.scenario.initial_state.copy()

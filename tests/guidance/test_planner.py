@@ -12,8 +12,11 @@ from mm_mujoco.guidance.planner import NoRouteError, plan_route
 
 
 def room(start=(5.0, 5.0), target=(45.0, 45.0), ellipses=(), rods=(), **guidance):
-    raw = chain_config(3, target={"center": list(target), "radius": 0.5},
-                       obstacles={"ellipses": list(ellipses), "rods": list(rods)})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": list(target), "radius": 0.5},
+        obstacles={"ellipses": list(ellipses), "rods": list(rods)},
+    )
     raw["initial"]["ee"] = list(start)
     scenario = mm.load_scenario(raw)
     return scenario, planner.GuidanceSettings(**guidance)

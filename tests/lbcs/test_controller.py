@@ -61,7 +61,10 @@ def test_jacobian_matches_the_vector_field():
     x = sc.initial_state.copy()
     jac = controller.closed_loop_jacobian(sc.params, x)
     h = 1e-5
-    col = (controller.closed_loop_rhs(sc.params, x + h * np.eye(x.size)[7]) - controller.closed_loop_rhs(sc.params, x - h * np.eye(x.size)[7])) / (2 * h)
+    col = (
+        controller.closed_loop_rhs(sc.params, x + h * np.eye(x.size)[7])
+        - controller.closed_loop_rhs(sc.params, x - h * np.eye(x.size)[7])
+    ) / (2 * h)
     np.testing.assert_allclose(jac[:, 7], col, rtol=1e-4, atol=1e-6)
 
 
@@ -85,5 +88,7 @@ def test_printed_G_would_break_the_identity(cluttered):
     nu = x[n + 3 :]
     u = -(cluttered.delta * nu + big_g) / lyap.g
     ldot = lyap.grad_q @ (b @ nu) + np.sum(lyap.g * nu * u)
-    terms = np.sum(np.abs(potentials.gradient(cluttered.params, x) * controller.closed_loop_rhs(cluttered.params, x)))
+    terms = np.sum(
+        np.abs(potentials.gradient(cluttered.params, x) * controller.closed_loop_rhs(cluttered.params, x))
+    )
     assert abs(ldot - out.Ldot) > 1e-6 * abs(out.Ldot) + 1e-7 * terms

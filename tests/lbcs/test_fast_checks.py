@@ -79,8 +79,12 @@ def test_rules_with_held_floors_judge_as_classify():
     scenario = mm.load_scenario()
     rules = outcomes.Rules(scenario)
     floors = outcomes.barrier_floors(scenario)
-    cases = [np.array([1.0, 1.0, 1.0, 1.0, 1.0]), floors * np.array([1, 2, 2, 2, 2]),
-             floors * np.array([2, 2, 2, 1, 2]), np.array([np.nan, 1, 1, 1, 1])]  # fmt: skip
+    cases = [
+        np.array([1.0, 1.0, 1.0, 1.0, 1.0]),
+        floors * np.array([1, 2, 2, 2, 2]),
+        floors * np.array([2, 2, 2, 1, 2]),
+        np.array([np.nan, 1, 1, 1, 1]),
+    ]
     state = scenario.initial_state
     judged = [rules.check(0.0, state, m) for m in cases]
     assert judged == [outcomes.classify(scenario, state, m) for m in cases]

@@ -37,7 +37,11 @@ def test_links_join_end_to_end_from_the_front_axle(n):
     phi = np.cumsum(q[2:])
     p = body_centres(q, lengths)
     base = arm_base(q, lengths)
-    np.testing.assert_allclose(p[0], rear_axle(q, lengths) + 0.5 * lengths[0] * np.array([math.cos(q[2]), math.sin(q[2])]), atol=1e-12)
+    np.testing.assert_allclose(
+        p[0],
+        rear_axle(q, lengths) + 0.5 * lengths[0] * np.array([math.cos(q[2]), math.sin(q[2])]),
+        atol=1e-12,
+    )
     joint = base
     for k in range(1, n + 1):
         direction = np.array([math.cos(phi[k]), math.sin(phi[k])])

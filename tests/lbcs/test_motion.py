@@ -91,8 +91,11 @@ def test_an_ellipse_turns_at_its_spin():
 
 
 def test_resolved_yaml_records_every_motion():
-    sc = _scenario({"type": "path", "waypoints": [[24.0, 20.0]], "speed": 0.3, "loop": False, "spin": -0.1},
-                   {"type": "circle", "center": [31.0, 12.0], "omega": 0.2}, compensation="cancel")  # fmt: skip
+    sc = _scenario(
+        {"type": "path", "waypoints": [[24.0, 20.0]], "speed": 0.3, "loop": False, "spin": -0.1},
+        {"type": "circle", "center": [31.0, 12.0], "omega": 0.2},
+        compensation="cancel",
+    )
     again = mm.load_scenario(scenario_to_dict(sc))
     assert again == sc
     assert again.ellipse_motion == sc.ellipse_motion and again.rod_motion == sc.rod_motion
@@ -163,10 +166,12 @@ def test_bad_motion_keys_and_blocks_name_the_key():
         _scenario({"type": "path", "sped": 1})
     with pytest.raises(ConfigError, match=r"obstacles.compensation: 'some' is not one of none, cancel"):
         _scenario(compensation="some")
-    for moving, fragment in (({"fraction": 2, "speed": [0, 1]}, "moving.fraction: expected a number in [0, 1]"),
-                             ({"fraction": 0.5, "speed": [1, 0]}, "moving.speed: expected [min, max]"),
-                             ({"fraction": 0.5}, "obstacles.random.moving: expected a mapping"),
-                             ({"fraction": 0.5, "speed": [0, 1], "x": 1}, "obstacles.random.moving.x: unknown key")):  # fmt: skip
+    for moving, fragment in (
+        ({"fraction": 2, "speed": [0, 1]}, "moving.fraction: expected a number in [0, 1]"),
+        ({"fraction": 0.5, "speed": [1, 0]}, "moving.speed: expected [min, max]"),
+        ({"fraction": 0.5}, "obstacles.random.moving: expected a mapping"),
+        ({"fraction": 0.5, "speed": [0, 1], "x": 1}, "obstacles.random.moving.x: unknown key"),
+    ):
         with pytest.raises(ConfigError) as info:
             mm.load_scenario({"obstacles": {"random": dict(RANDOM, moving=moving)}})
         assert fragment in str(info.value)
@@ -177,10 +182,15 @@ def test_bad_motion_is_one_line_exit_2(tmp_path):
     import sys
 
     (tmp_path / "bad.yaml").write_text(
-        "obstacles:\n  ellipses:\n  - {center: [20, 20], axes: [2, 1], angle: 0, motion: {type: linear, velocity: [99, 0]}}\n"
+        "obstacles:\n  ellipses:\n  - {center: [20, 20], axes: [2, 1], angle: 0, motion: {type: linear, velocity: [99, 0]}}\n"  # noqa: E501
     )
-    result = subprocess.run([sys.executable, "-m", "mm_mujoco", "run", "bad.yaml", "--out", "o"], cwd=tmp_path,
-                            capture_output=True, text=True, env={**__import__("os").environ})  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "mm_mujoco", "run", "bad.yaml", "--out", "o"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={**__import__("os").environ},
+    )
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0
     assert "obstacles.ellipses[0].motion.velocity" in result.stderr

@@ -68,7 +68,9 @@ def test_ellipse_on_its_rotated_major_axis_hand_computed():
 )
 def test_rod_uses_the_clipped_closest_point(offset, expected_sq):
     """Rod from (20, 20) to (28, 20): closest point inside the segment, or an end point."""
-    sc = mm.load_scenario({"obstacles": {"rods": [{"start": [20.0, 20.0], "end": [28.0, 20.0], "sigma": 0.5}]}})
+    sc = mm.load_scenario(
+        {"obstacles": {"rods": [{"start": [20.0, 20.0], "end": [28.0, 20.0], "sigma": 0.5}]}}
+    )
     from mm_mujoco.lbcs.kinematics import body_centres
 
     x = sc.initial_state.copy()
@@ -85,7 +87,9 @@ def test_singularity_and_velocity_bounds_hand_computed():
     x[3] = 0.3  # θ1
     x[6:] = [2.0, 0.1, 0.2, -0.3, 0.4]
     values = potentials.avoidance(sc.params, x)
-    np.testing.assert_allclose(values["S"], [0.5, math.pi - 0.5, 2.0, math.pi - 2.0, 0.5 * (math.pi**2 / 4 - 0.09)])
+    np.testing.assert_allclose(
+        values["S"], [0.5, math.pi - 0.5, 2.0, math.pi - 2.0, 0.5 * (math.pi**2 / 4 - 0.09)]
+    )
     w0max = 5.0 * math.tan(7 * math.pi / 18) / 1.8
     np.testing.assert_allclose(values["U"], 0.5 * (np.array([25.0, w0max**2, 1, 1, 1]) - x[6:] ** 2))
 

@@ -29,8 +29,12 @@ def test_lyapunov_never_rises_within_a_leg(car_run):
     """L of the active leg recomputed from the states with the car's own kernels."""
     run = car_run
     sc = run.scenario
-    lyap = np.array([CAR.evaluate(CAR.kernel_args(sc, sc.params._replace(target=p)), x).L
-                     for p, x in zip(run.extra_arrays["target"], run.state, strict=True)])  # fmt: skip
+    lyap = np.array(
+        [
+            CAR.evaluate(CAR.kernel_args(sc, sc.params._replace(target=p)), x).L
+            for p, x in zip(run.extra_arrays["target"], run.state, strict=True)
+        ]
+    )
     assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
 
 

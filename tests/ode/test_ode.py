@@ -16,7 +16,9 @@ def free_run():
 def test_obstacle_free_run_reaches_the_target(free_run):
     assert free_run.outcome == "reached"
     assert free_run.final_distance <= free_run.scenario.target_radius
-    entered = free_run.t[np.argmax(np.hypot(*(free_run.state[:, :2] - free_run.scenario.target_center).T) <= 0.5)]
+    entered = free_run.t[
+        np.argmax(np.hypot(*(free_run.state[:, :2] - free_run.scenario.target_center).T) <= 0.5)
+    ]
     assert 100 < entered < 130  # paper-notes: n = 3 enters the target disc at t ≈ 113
 
 
@@ -27,7 +29,9 @@ def test_L_never_increases_along_the_run(free_run):
 
 def test_recorded_Ldot_is_minus_sum_delta_nu_squared(free_run):
     n = free_run.scenario.n
-    np.testing.assert_allclose(free_run.Ldot, -np.sum(free_run.scenario.delta * free_run.state[:, n + 3 :] ** 2, axis=1), rtol=1e-8)
+    np.testing.assert_allclose(
+        free_run.Ldot, -np.sum(free_run.scenario.delta * free_run.state[:, n + 3 :] ** 2, axis=1), rtol=1e-8
+    )
 
 
 def test_samples_are_on_the_output_grid(free_run):

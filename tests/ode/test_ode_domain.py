@@ -118,8 +118,11 @@ def test_barriers_the_solver_creeps_onto_are_constraint_violations_whatever_the_
 def test_a_guided_run_with_a_small_delta_does_not_step_over_an_obstacle():
     """Seed 200 of paper_guided.yaml with gains.delta 100: on main LSODA steps over an obstacle's
     RO barrier and the run ends as ``collision`` at t = 7.95 s."""
-    scenario = mm.load_scenario(bundled_config_path("paper_guided.yaml"), seed=200,
-                                overrides=[("gains.delta", 100.0), ("sim.t_max", 30.0)])  # fmt: skip
+    scenario = mm.load_scenario(
+        bundled_config_path("paper_guided.yaml"),
+        seed=200,
+        overrides=[("gains.delta", 100.0), ("sim.t_max", 30.0)],
+    )
     run = ode.simulate(scenario)
     assert run.outcome != "collision"
     assert _inside(run)

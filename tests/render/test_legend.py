@@ -20,7 +20,7 @@ from mm_mujoco.render.scene import (
     legend_in,
     place_info,
     place_legend,
-)  # fmt: skip
+)
 
 BIG = FontMetrics(150, 28, (14,) * 128)  # a 720p frame's font, 14 px per character
 SMALL = FontMetrics(100, 18, (9,) * 128)
@@ -93,8 +93,14 @@ def _first_frame(config, discs, layout="split", size=(1280, 720)):
     drawing = render.make_drawing(model, scenario, options, overlays)
     qpos = model.qpos0.copy()[None]
     state = scenario.initial_state[None]
-    samples = Samples(scenario, np.zeros(1), qpos, end_effector_path(model, qpos), state[:, scenario.n + 3],
-                      {"state": state})  # fmt: skip
+    samples = Samples(
+        scenario,
+        np.zeros(1),
+        qpos,
+        end_effector_path(model, qpos),
+        state[:, scenario.n + 3],
+        {"state": state},
+    )
     spec = frame_spec(samples, 0, overlays)
     with drawing.renderer() as renderer:
         _, placed = renderer.place_info(drawing.layouts[0], spec.rows, drawing.legend)

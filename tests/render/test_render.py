@@ -115,7 +115,9 @@ def test_video_options_live_in_their_module_and_render_re_exports_them():
     from mm_mujoco.render import options as video_options
 
     assert render.VideoOptions is video_options.VideoOptions
-    assert render.video_options is video_options.video_options and render.parse_size is video_options.parse_size
+    assert (
+        render.video_options is video_options.video_options and render.parse_size is video_options.parse_size
+    )
 
 
 def test_options_come_from_one_source():

@@ -49,8 +49,11 @@ def outputs(tmp_path_factory):
         root = tmp_path_factory.mktemp("figures")
         scenario = mm.load_scenario()  # the paper run: its seven-entry error legend had no free corner
         compare(scenario, root / "compare", platforms=("wheeled", "ideal"))
-        spec = {"base": {"sim": {"t_max": 1.0}}, "sweep": {"obstacles.random.seed": [1, 2, 3],
-                "gains.delta": [1.0, 2.0]}, "run": {"backend": "ode"}}  # fmt: skip
+        spec = {
+            "base": {"sim": {"t_max": 1.0}},
+            "sweep": {"obstacles.random.seed": [1, 2, 3], "gains.delta": [1.0, 2.0]},
+            "run": {"backend": "ode"},
+        }
         run_batch(spec, root / "batch", workers=1, progress=False)
     finally:
         monkey.undo()
@@ -70,14 +73,20 @@ def _snapshot(fig):
     for ax in fig.axes:
         legend = ax.get_legend()
         inside = legend is not None and _inside_axes(legend, ax, renderer)
-        axes.append({
-            "title": ax.get_title(),
-            "box": ax.get_window_extent(renderer).frozen(),
-            "legend": legend.get_window_extent(renderer).frozen() if inside else None,
-            "points": _data_points(ax),
-        })  # fmt: skip
-    return {"tight": tight.frozen(), "size": fig.bbox_inches.frozen(), "axes": axes,
-            "texts": [(t.get_text(), t.get_fontsize()) for ax in fig.axes for t in ax.texts]}  # fmt: skip
+        axes.append(
+            {
+                "title": ax.get_title(),
+                "box": ax.get_window_extent(renderer).frozen(),
+                "legend": legend.get_window_extent(renderer).frozen() if inside else None,
+                "points": _data_points(ax),
+            }
+        )
+    return {
+        "tight": tight.frozen(),
+        "size": fig.bbox_inches.frozen(),
+        "axes": axes,
+        "texts": [(t.get_text(), t.get_fontsize()) for ax in fig.axes for t in ax.texts],
+    }
 
 
 def _inside_axes(legend: Legend, ax, renderer) -> bool:
@@ -92,8 +101,11 @@ def _inside_axes(legend: Legend, ax, renderer) -> bool:
 
 def _data_points(ax) -> np.ndarray:
     """Display coordinates of what the axes plots: line vertices, collection offsets, bar tops."""
-    points = [line.get_transform().transform(line.get_xydata()) for line in ax.get_lines()
-              if len(line.get_xydata()) and line.get_visible()]  # fmt: skip
+    points = [
+        line.get_transform().transform(line.get_xydata())
+        for line in ax.get_lines()
+        if len(line.get_xydata()) and line.get_visible()
+    ]
     for artist in ax.collections:
         if isinstance(artist, Collection) and len(artist.get_offsets()):
             points.append(artist.get_offset_transform().transform(artist.get_offsets()))

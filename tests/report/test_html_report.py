@@ -20,16 +20,30 @@ import mm_mujoco as mm
 from mm_mujoco.report.html import INDEX, folder_kind, markdown_html, write_index
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed "
-                                    "(bash tools/setup-gl.sh --browser)")  # fmt: skip
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--no-first-run"]  # fmt: skip
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian's chromium is not installed (bash tools/setup-gl.sh --browser)"
+)
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
 
 def chromium(page: Path, profile: Path, *args: str) -> str:
     """Run headless Chromium on ``page`` (a fresh profile, no network); its stdout."""
-    command = [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=8000", *args,
-               page.resolve().as_uri()]  # fmt: skip
+    command = [
+        CHROMIUM,
+        *FLAGS,
+        f"--user-data-dir={profile}",
+        "--virtual-time-budget=8000",
+        *args,
+        page.resolve().as_uri(),
+    ]
     return subprocess.run(command, capture_output=True, text=True, timeout=120, check=True).stdout
 
 
@@ -135,8 +149,11 @@ def test_ode_run_page_in_chromium(ode_run_dir, tmp_path):
 def test_batch_page_in_chromium(tmp_path):
     from mm_mujoco.batch.runner import run_batch
 
-    spec = {"base": {"sim": {"t_max": 0.5}}, "sweep": {"gains.delta": [1.0, 2.0]},
-            "run": {"backend": "ode", "figures": False}}  # fmt: skip
+    spec = {
+        "base": {"sim": {"t_max": 0.5}},
+        "sweep": {"gains.delta": [1.0, 2.0]},
+        "run": {"backend": "ode", "figures": False},
+    }
     out = tmp_path / "batch"
     run_batch(spec, out, workers=1)
     write_index(out)

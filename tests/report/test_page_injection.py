@@ -22,12 +22,21 @@ import mm_mujoco as mm
 from mm_mujoco.report.html import INDEX, _table, _verdict, markdown_html, safe_link, write_index
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed "
-                                    "(bash tools/setup-gl.sh --browser)")  # fmt: skip
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian's chromium is not installed (bash tools/setup-gl.sh --browser)"
+)
 # autofocus and image errors fire within the virtual time budget once every compositor stage runs
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
-         "--disable-component-update", "--disable-sync", "--run-all-compositor-stages-before-draw",
-         "--virtual-time-budget=3000"]  # fmt: skip
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--no-first-run",
+    "--disable-component-update",
+    "--disable-sync",
+    "--run-all-compositor-stages-before-draw",
+    "--virtual-time-budget=3000",
+]
 
 # What an attacker would write where text enters a page; each sets the title if it ever runs.
 BREAKOUT = '[y](x"tabindex="1"autofocus="1"onfocus="document.title=1")'
@@ -93,8 +102,12 @@ def injected(page: str) -> list[str]:
 
 @pytest.mark.parametrize("payload", PAYLOADS)
 def test_markdown_with_markup_makes_no_element_and_no_attribute(payload):
-    for text in (f"# Batch summary: {payload}", f"| `{payload}` | 1 |\n|---|---|\n| {payload} | 2 |",
-                 f"- **{payload}**", f"A line with {payload} in it."):  # fmt: skip
+    for text in (
+        f"# Batch summary: {payload}",
+        f"| `{payload}` | 1 |\n|---|---|\n| {payload} | 2 |",
+        f"- **{payload}**",
+        f"A line with {payload} in it.",
+    ):
         page = markdown_html(text)
         assert injected(page) == [], page
 
@@ -108,17 +121,41 @@ def test_a_quote_in_a_link_target_never_leaves_the_attribute():
 
 @pytest.mark.parametrize(
     "url",
-    ["javascript:document.title=1", "JavaScript:alert(1)", " javascript:alert(1)", "java\tscript:alert(1)",
-     "\x01javascript:alert(1)", "data:text/html,x", "vbscript:x", "file:///etc/passwd", "//evil.example/x",
-     "/etc/passwd", "\\\\evil.example\\x", 'x"onmouseover="alert(1)', "x'y", "a<b", "http://", "https:x"],
-)  # fmt: skip
+    [
+        "javascript:document.title=1",
+        "JavaScript:alert(1)",
+        " javascript:alert(1)",
+        "java\tscript:alert(1)",
+        "\x01javascript:alert(1)",
+        "data:text/html,x",
+        "vbscript:x",
+        "file:///etc/passwd",
+        "//evil.example/x",
+        "/etc/passwd",
+        "\\\\evil.example\\x",
+        'x"onmouseover="alert(1)',
+        "x'y",
+        "a<b",
+        "http://",
+        "https:x",
+    ],
+)
 def test_links_other_than_relative_paths_and_http_are_refused(url):
     assert safe_link(url) is None
     assert "<a" not in markdown_html(f"[label]({url})")
 
 
-@pytest.mark.parametrize("url", ["figures/a.png", "runs/run-0001/index.html", "a.md#part", "../b/c.json",
-                                 "http://example.org/x", "HTTPS://example.org/p?q=1&r=2"])  # fmt: skip
+@pytest.mark.parametrize(
+    "url",
+    [
+        "figures/a.png",
+        "runs/run-0001/index.html",
+        "a.md#part",
+        "../b/c.json",
+        "http://example.org/x",
+        "HTTPS://example.org/p?q=1&r=2",
+    ],
+)
 def test_relative_paths_and_http_become_links(url):
     assert safe_link(url) == url
     links = [attrs for tag, attrs in _Dom(markdown_html(f"[label]({url})")).tags if tag == "a"]
@@ -155,8 +192,18 @@ def _compare_folder(parent: Path, run: Path) -> Path:
     out = parent / f"compare{IMG}"
     out.mkdir()
     (out / "fidelity.json").write_text("{}")
-    lines = [f"# Fidelity: {BREAKOUT}", "", f"- **ideal**: {IMG} {JS_LINK}", "", f"## {SCRIPT}", "",
-             "| run | note |", "|---|---|", f"| `{ATTR}` | {DATA_LINK} |", ""]  # fmt: skip
+    lines = [
+        f"# Fidelity: {BREAKOUT}",
+        "",
+        f"- **ideal**: {IMG} {JS_LINK}",
+        "",
+        f"## {SCRIPT}",
+        "",
+        "| run | note |",
+        "|---|---|",
+        f"| `{ATTR}` | {DATA_LINK} |",
+        "",
+    ]
     (out / "fidelity.md").write_text("\n".join(lines))
     shutil.copytree(run, out / ATTR.replace("/", ""))
     write_index(out)
@@ -205,8 +252,13 @@ def test_pages_with_markup_in_every_input_run_no_injected_script(tmp_path):
     for folder in folders:
         page = (folder / INDEX).read_text()
         assert injected(page) == [], folder.name
-        command = [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom",
-                   (folder / INDEX).resolve().as_uri()]  # fmt: skip
+        command = [
+            CHROMIUM,
+            *FLAGS,
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--dump-dom",
+            (folder / INDEX).resolve().as_uri(),
+        ]
         dom = subprocess.run(command, capture_output=True, text=True, timeout=120, check=True).stdout
         assert injected(dom) == [], (folder.name, injected(dom))
         title = _Dom(dom).title

@@ -17,9 +17,15 @@ from mm_mujoco.report.html import INDEX, write_index
 
 def _fake_run_folder(folder, figures):
     (folder / "figures").mkdir(parents=True)
-    summary = {"backend": "mujoco", "outcome": "reached", "message": "at rest in the target",
-               "wall_time_s": 3.0, "startup_wall_s": 1.0, "simulation_wall_s": 2.0,
-               "videos": {"video.mp4": {"frames": 3}}}  # fmt: skip
+    summary = {
+        "backend": "mujoco",
+        "outcome": "reached",
+        "message": "at rest in the target",
+        "wall_time_s": 3.0,
+        "startup_wall_s": 1.0,
+        "simulation_wall_s": 2.0,
+        "videos": {"video.mp4": {"frames": 3}},
+    }
     (folder / "summary.json").write_text(json.dumps(summary))
     for name in figures:
         (folder / "figures" / name).write_bytes(b"")
@@ -60,8 +66,11 @@ def test_a_compare_page_has_one_figures_section_of_images(tmp_path, capsys):
     assert "- [figures/paths.png](figures/paths.png)" in md  # fidelity.md links its figures
     err = capsys.readouterr().err.splitlines()
     assert err[0] == "compare: run 1 of 2: ode/"
-    assert re.fullmatch(r"compare: ode: timeout at t = 1\.0 s; wall [\d.]+ s \(start-up [\d.]+ s, "
-                        r"simulation [\d.]+ s\)", err[1]), err[1]  # fmt: skip
+    assert re.fullmatch(
+        r"compare: ode: timeout at t = 1\.0 s; wall [\d.]+ s \(start-up [\d.]+ s, "
+        r"simulation [\d.]+ s\)",
+        err[1],
+    ), err[1]
     assert err[2] == "compare: run 2 of 2: mujoco_ideal/"
     assert err[-1] == "compare: measuring the fidelity, drawing its figures"
 
@@ -71,8 +80,12 @@ def reversing_car_run():
     """An ODE car run that reverses (the target behind and to the left of the car)."""
     from helpers import chain_config
 
-    raw = chain_config(3, target={"center": [1.0, 8.0], "radius": 0.5}, sim={"t_max": 40.0},
-                       obstacles={"rods": [{"start": [8.0, 10.0], "end": [8.0, 12.0]}]})  # fmt: skip
+    raw = chain_config(
+        3,
+        target={"center": [1.0, 8.0], "radius": 0.5},
+        sim={"t_max": 40.0},
+        obstacles={"rods": [{"start": [8.0, 10.0], "end": [8.0, 12.0]}]},
+    )
     raw["robot"]["model"] = "car"
     raw["initial"].pop("omega")
     from mm_mujoco import api

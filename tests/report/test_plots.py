@@ -131,9 +131,11 @@ def obstacle_patches(ax):
 
 EXPLICIT = {
     "ellipses": [{"center": [30.0, 30.0], "axes": [2.0, 1.0], "angle": 0.7, "gamma": 1.0}],
-    "rods": [{"start": [20.0, 10.0], "end": [22.0, 14.0], "sigma": 1.0},
-             {"start": [40.0, 20.0], "end": [36.0, 23.0], "sigma": 1.0}],
-}  # fmt: skip
+    "rods": [
+        {"start": [20.0, 10.0], "end": [22.0, 14.0], "sigma": 1.0},
+        {"start": [40.0, 20.0], "end": [36.0, 23.0], "sigma": 1.0},
+    ],
+}
 
 
 @pytest.mark.parametrize("obstacles", [TABLE_II, EXPLICIT, {}], ids=["table2", "explicit", "none"])

@@ -251,16 +251,26 @@ def test_stalled_also_needs_the_steering_and_the_gear_at_rest():
 
 
 def test_car_config_round_trips_and_paper_yaml_has_no_model_key(tmp_path, paper_scenario):
-    sc = mm.load_scenario(car_config(2, robot={"links": [0.8, 0.8], "limits": {"omega_max": [1.0, 1.0]},
-                                               "model": "car", "car": {"steer_rate": 3.0}}))  # fmt: skip
+    sc = mm.load_scenario(
+        car_config(
+            2,
+            robot={
+                "links": [0.8, 0.8],
+                "limits": {"omega_max": [1.0, 1.0]},
+                "model": "car",
+                "car": {"steer_rate": 3.0},
+            },
+        )
+    )
     assert sc.car.steer_rate == 3.0 and sc.initial_state.shape == (2 * 2 + 6,)
     mm.save_scenario(sc, tmp_path / "car.yaml")
     assert mm.load_scenario(tmp_path / "car.yaml") == sc
     assert "model" not in mm.scenario.scenario_to_dict(paper_scenario)["robot"]
     names = ("x", "y", "theta0", "theta1", "theta2", "v0", "omega1", "omega2", "phi", "gear")
     assert CAR.state_names(2) == names
-    np.testing.assert_array_equal(CAR.paper_view(sc, sc.initial_state)[0, [0, 1, 2, 5, 7]],
-                                  sc.initial_state[[0, 1, 2, 5, 6]])  # fmt: skip
+    np.testing.assert_array_equal(
+        CAR.paper_view(sc, sc.initial_state)[0, [0, 1, 2, 5, 7]], sc.initial_state[[0, 1, 2, 5, 6]]
+    )
 
 
 @pytest.mark.parametrize(

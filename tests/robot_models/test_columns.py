@@ -16,8 +16,14 @@ def run_dir(tmp_path_factory):
 
 
 def test_names_follow_the_paper_state_order():
-    cols = column_names(mm.load_scenario({"robot": {"links": [1.0, 1.0], "limits": {"omega_max": [1, 1]}},
-                                          "initial": {"theta": [0, 1, -1], "omega": [0, 0, 0]}}))  # fmt: skip
+    cols = column_names(
+        mm.load_scenario(
+            {
+                "robot": {"links": [1.0, 1.0], "limits": {"omega_max": [1, 1]}},
+                "initial": {"theta": [0, 1, -1], "omega": [0, 0, 0]},
+            }
+        )
+    )
     assert cols.state == ("x", "y", "theta0", "theta1", "theta2", "v0", "omega0", "omega1", "omega2")
     assert cols.u == ("u1", "u2", "u3", "u4")
 

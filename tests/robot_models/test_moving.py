@@ -18,8 +18,10 @@ MOTIONS = {
 
 
 def _scenario(kind, compensation="none"):
-    ellipses = [{"center": [20.0, 20.0], "axes": [2.5, 1.0], "angle": 0.3, "motion": MOTIONS[kind]},
-                {"center": [12.0, 30.0], "axes": [1.0, 2.0], "angle": 1.0}]  # fmt: skip
+    ellipses = [
+        {"center": [20.0, 20.0], "axes": [2.5, 1.0], "angle": 0.3, "motion": MOTIONS[kind]},
+        {"center": [12.0, 30.0], "axes": [1.0, 2.0], "angle": 1.0},
+    ]
     rods = [
         {"start": [30.0, 12.0], "end": [33.0, 14.0], "motion": {"type": "linear", "velocity": [-0.4, 0.1]}}
     ]
@@ -93,8 +95,12 @@ def test_an_obstacle_faster_than_the_robot_ends_the_ode_run_at_a_barrier():
     # a 40 m wide ellipse sweeping down at 15 m/s onto a one-link robot at the lower wall: the
     # controller drives a speed to its bound (U → 0) or the obstacle reaches a body (EO → 0); the
     # run ends there and never records a state inside the moving obstacle
-    ellipse = {"center": [20.0, 12.0], "axes": [20.0, 1.0], "angle": 0.0,
-               "motion": {"type": "linear", "velocity": [0.0, -15.0]}}  # fmt: skip
+    ellipse = {
+        "center": [20.0, 12.0],
+        "axes": [20.0, 1.0],
+        "angle": 0.0,
+        "motion": {"type": "linear", "velocity": [0.0, -15.0]},
+    }
     sc = mm.load_scenario(chain_config(1, obstacles={"ellipses": [ellipse]}, sim={"t_max": 8.0}))
     from mm_mujoco.ode.backend import simulate
 

@@ -16,9 +16,17 @@ def test_a_diverged_run_keeps_its_samples_on_disk(tmp_path):
     """A run whose last sample is non-finite still writes trajectory.npz and summary.json."""
     sc = mm.load_scenario(chain_config(1))
     states = np.vstack([sc.initial_state, np.full(sc.initial_state.size, np.nan)])
-    run = Run(scenario=sc, backend="ode", outcome="diverged", t=np.array([0.0, 0.02]), state=states,
-              u=np.zeros((2, 3)), L=np.array([1.0, np.nan]), Ldot=np.array([-1.0, np.nan]),
-              minima=np.array([[1.0] * 5, [np.nan] * 5]))  # fmt: skip
+    run = Run(
+        scenario=sc,
+        backend="ode",
+        outcome="diverged",
+        t=np.array([0.0, 0.02]),
+        state=states,
+        u=np.zeros((2, 3)),
+        L=np.array([1.0, np.nan]),
+        Ldot=np.array([-1.0, np.nan]),
+        minima=np.array([[1.0] * 5, [np.nan] * 5]),
+    )
     write_run(run, tmp_path, figures=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["outcome"] == "diverged" and summary["final_distance"] is None

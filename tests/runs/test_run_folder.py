@@ -46,7 +46,12 @@ def old_run(tmp_path, finished_run):
 def test_a_rerun_replaces_the_folder_whole(old_run):
     assert (old_run / "figures").is_dir()
     assert main(["run", *QUICK, "--set", "sim.t_max=1", "--no-figures", "--out", str(old_run)]) == 0
-    assert sorted(p.name for p in old_run.iterdir()) == ["index.html", "scenario.yaml", "summary.json", "trajectory.npz"]
+    assert sorted(p.name for p in old_run.iterdir()) == [
+        "index.html",
+        "scenario.yaml",
+        "summary.json",
+        "trajectory.npz",
+    ]
     with np.load(old_run / "trajectory.npz") as data:
         assert data["t"][-1] == pytest.approx(1.0)
     assert beside(old_run) == []
@@ -83,7 +88,9 @@ def _signal_in_compiled_code():
         ("trajectory", OSError(errno.ENOSPC, "No space left on device"), 2),  # a full disk: an I/O fault
     ],
 )
-def test_a_failed_or_interrupted_rerun_leaves_the_old_run_untouched(old_run, monkeypatch, where, error, status):
+def test_a_failed_or_interrupted_rerun_leaves_the_old_run_untouched(
+    old_run, monkeypatch, where, error, status
+):
     before = snapshot(old_run)
     if where == "simulation":
         _fail_on_call(monkeypatch, mm_mujoco.ode.backend, "simulate", error)
@@ -105,8 +112,11 @@ def test_a_failed_or_interrupted_rerun_leaves_the_old_run_untouched(old_run, mon
 @pytest.mark.e2e
 def test_a_run_interrupted_by_sigterm_cleans_up_and_leaves_the_old_run(old_run):
     before = snapshot(old_run)
-    proc = subprocess.Popen([sys.executable, "-m", "mm_mujoco", "run", FREE, "--set", "sim.t_max=100000",
-                             "--out", str(old_run)], stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mm_mujoco", "run", FREE, "--set", "sim.t_max=100000", "--out", str(old_run)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         while not any(".staging-" in name for name in beside(old_run)):  # the run has started
@@ -126,10 +136,15 @@ def test_a_run_interrupted_by_sigterm_cleans_up_and_leaves_the_old_run(old_run):
 def test_a_second_run_into_a_folder_in_use_exits_2_naming_the_holder(tmp_path):
     out = tmp_path / "r"
     with RunDir(out):  # a run in progress in this process
-        result = subprocess.run([sys.executable, "-m", "mm_mujoco", "run", *QUICK, "--out", str(out)],
-                                capture_output=True, text=True)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-m", "mm_mujoco", "run", *QUICK, "--out", str(out)],
+            capture_output=True,
+            text=True,
+        )
     assert result.returncode == 2
-    assert result.stderr.strip() == f"mm-mujoco run: error: {out} is in use by another run (pid {os.getpid()})"
+    assert (
+        result.stderr.strip() == f"mm-mujoco run: error: {out} is in use by another run (pid {os.getpid()})"
+    )
     assert not out.exists()
 
 

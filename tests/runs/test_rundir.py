@@ -70,7 +70,7 @@ def test_a_second_run_into_a_folder_in_use_is_refused_naming_the_holder(tmp_path
 
 def test_a_lock_dies_with_its_process(tmp_path):
     out = tmp_path / "run"
-    code = "import os, sys; from mm_mujoco.runs.rundir import RunDir; RunDir(sys.argv[1]).__enter__(); os._exit(9)"
+    code = "import os, sys; from mm_mujoco.runs.rundir import RunDir; RunDir(sys.argv[1]).__enter__(); os._exit(9)"  # noqa: E501
     assert subprocess.run([sys.executable, "-c", code, str(out)]).returncode == 9  # stage and lock left
     assert any(".staging-" in name for name in _siblings(out))
     with RunDir(out) as rd:  # takes the lock, removes the dead run's stage

@@ -219,8 +219,11 @@ def _same_model_text(a: str, b: str) -> bool:
     parts_a, parts_b = _NUMBER.split(a), _NUMBER.split(b)
     if len(parts_a) != len(parts_b) or parts_a[0::2] != parts_b[0::2]:
         return False
-    return bool(np.allclose(np.array(parts_a[1::2], float), np.array(parts_b[1::2], float), rtol=MODEL_RTOL,
-                            atol=1e-15))  # fmt: skip
+    return bool(
+        np.allclose(
+            np.array(parts_a[1::2], float), np.array(parts_b[1::2], float), rtol=MODEL_RTOL, atol=1e-15
+        )
+    )
 
 
 def test_model_text_comparison_allows_rounding_and_nothing_more():

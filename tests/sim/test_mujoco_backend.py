@@ -210,16 +210,59 @@ def test_a_run_round_trips_through_its_run_directory(tmp_path):
 
 
 # the public run-directory contract of a wheeled run (README "Outputs"), in the order written
-WHEELED_NPZ = ("t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min_S", "min_U", "qpos",
-               "qvel", "ctrl", "u_applied", "contacts", "lateral_slip", "saturated", "nu_ref", "steer",
-               "state_names", "u_names", "u_applied_names", "nu_ref_names")  # fmt: skip
-WHEELED_SUMMARY = ("backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-                   "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
-                   "platform", "timestep",
-                   "control_every", "physics_steps", "controller_evaluations_per_step",
-                   "real_time_factor", "saturation_fraction", "saturation_by_actuator",
-                   "max_lateral_slip", "max_slip_ratio", "max_contacts", "turn_limited_fraction",
-                   "provenance")  # fmt: skip
+WHEELED_NPZ = (
+    "t",
+    "state",
+    "u",
+    "L",
+    "Ldot",
+    "min_W",
+    "min_EO",
+    "min_RO",
+    "min_S",
+    "min_U",
+    "qpos",
+    "qvel",
+    "ctrl",
+    "u_applied",
+    "contacts",
+    "lateral_slip",
+    "saturated",
+    "nu_ref",
+    "steer",
+    "state_names",
+    "u_names",
+    "u_applied_names",
+    "nu_ref_names",
+)
+WHEELED_SUMMARY = (
+    "backend",
+    "outcome",
+    "message",
+    "t_final",
+    "t_end",
+    "final_distance",
+    "min_avoidance",
+    "wall_time_s",
+    "startup_wall_s",
+    "simulation_wall_s",
+    "n_links",
+    "samples",
+    "random_seed",
+    "platform",
+    "timestep",
+    "control_every",
+    "physics_steps",
+    "controller_evaluations_per_step",
+    "real_time_factor",
+    "saturation_fraction",
+    "saturation_by_actuator",
+    "max_lateral_slip",
+    "max_slip_ratio",
+    "max_contacts",
+    "turn_limited_fraction",
+    "provenance",
+)
 
 
 def test_the_recording_is_typed_and_keeps_the_file_names(tmp_path):
@@ -234,7 +277,9 @@ def test_the_recording_is_typed_and_keeps_the_file_names(tmp_path):
     rec = run.recording
     with pytest.raises(dataclasses.FrozenInstanceError):
         rec.platform = "ideal"
-    assert isinstance(rec.platform_arrays, WheeledRecording) and "turn_limited_fraction" in rec.platform_summary
+    assert (
+        isinstance(rec.platform_arrays, WheeledRecording) and "turn_limited_fraction" in rec.platform_summary
+    )
     assert list(rec.saturation_by_actuator) == list(rec.actuators)  # one order: the platform's
     write_run(run, tmp_path, figures=False)
     with np.load(tmp_path / "trajectory.npz") as data:

@@ -53,8 +53,16 @@ def test_every_platform_provides_model_kernels_and_records(paper_scenario, name)
     assert type(loop.pmodel) in base._HOOKS  # one compiled loop per platform model type
     assert platform.allocate_recording(3)._fields == platform.extra_arrays
     loop.advance(0)
-    assert set(loop.arrays()) == {"qpos", "qvel", "ctrl", "u_applied", "contacts", "lateral_slip",
-                                  "saturated", *platform.extra_arrays}  # fmt: skip
+    assert set(loop.arrays()) == {
+        "qpos",
+        "qvel",
+        "ctrl",
+        "u_applied",
+        "contacts",
+        "lateral_slip",
+        "saturated",
+        *platform.extra_arrays,
+    }
 
 
 @pytest.mark.parametrize("name", platform_names())
@@ -84,9 +92,13 @@ def test_the_names_the_code_reads_exist_in_every_model(paper_scenario, name):
 def _string_constants(module) -> set[str]:
     """String literals of a module's code, docstrings left out."""
     tree = ast.parse(inspect.getsource(module))
-    docs = {id(node.body[0].value) for node in ast.walk(tree)
-            if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef)) and node.body
-            and isinstance(node.body[0], ast.Expr)}  # fmt: skip
+    docs = {
+        id(node.body[0].value)
+        for node in ast.walk(tree)
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef))
+        and node.body
+        and isinstance(node.body[0], ast.Expr)
+    }
     return {
         node.value
         for node in ast.walk(tree)

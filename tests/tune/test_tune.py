@@ -284,8 +284,14 @@ def test_a_tune_on_dask_runs_the_same_trials_as_locally(tmp_path):
     with distributed.LocalCluster(
         n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
     ) as cluster:
-        remote = run_tune(tiny_spec(), tmp_path / "dask", trials=2, heldout=False, executor="dask",
-                          address=cluster.scheduler_address)  # fmt: skip
+        remote = run_tune(
+            tiny_spec(),
+            tmp_path / "dask",
+            trials=2,
+            heldout=False,
+            executor="dask",
+            address=cluster.scheduler_address,
+        )
     keep = ("number", "state", "arrival_rate", "median_time", "param.gains.delta", "param.guidance.on_stall")
     rows = [
         [{k: r[k] for k in keep} for r in _csv(result.out_dir / "trials.csv")] for result in (local, remote)

@@ -41,4 +41,11 @@ def resolve_platform(scenario: Scenario, platform: Platform | str | None = None)
     return get_platform(scenario.mujoco.platform if platform is None else platform)
 
 
-__all__ = ["PLATFORMS", "Platform", "UnknownPlatformError", "get_platform", "platform_names", "resolve_platform"]
+__all__ = [
+    "PLATFORMS",
+    "Platform",
+    "UnknownPlatformError",
+    "get_platform",
+    "platform_names",
+    "resolve_platform",
+]

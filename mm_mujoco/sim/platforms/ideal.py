@@ -87,8 +87,7 @@ class IdealPlatform(Platform):
 
     def add_arm_actuator(self, builder: ModelBuilder, k: int, joint: Any) -> None:
         limit = builder.sc.mujoco.arm_torque_max
-        builder.root.actuator.add("motor", name=names.arm_actuator(k), joint=joint,
-                                  ctrlrange=[-limit, limit])  # fmt: skip
+        builder.root.actuator.add("motor", name=names.arm_actuator(k), joint=joint, ctrlrange=[-limit, limit])
         builder.ctrl.append(0.0)
 
     def add_running_gear(self, builder: ModelBuilder, chassis: Any) -> None:
@@ -104,11 +103,16 @@ class IdealPlatform(Platform):
             return int(model.joint(name).dofadr[0])
 
         return IdealModel(
-            int(model.joint(YAW_JOINT).qposadr[0]), dof(X_JOINT), dof(Y_JOINT), dof(YAW_JOINT),
-            model.actuator(X_ACTUATOR).id, model.actuator(Y_ACTUATOR).id,
-            model.actuator(YAW_ACTUATOR).id, float(scenario.mujoco.timestep),
+            int(model.joint(YAW_JOINT).qposadr[0]),
+            dof(X_JOINT),
+            dof(Y_JOINT),
+            dof(YAW_JOINT),
+            model.actuator(X_ACTUATOR).id,
+            model.actuator(Y_ACTUATOR).id,
+            model.actuator(YAW_ACTUATOR).id,
+            float(scenario.mujoco.timestep),
             float(scenario.mujoco.arm_torque_max),
-        )  # fmt: skip
+        )
 
     def kernel_state(self, model: Any, scenario: Scenario) -> IdealState:
         return IdealState(np.zeros(model.nv), np.zeros(model.nv), np.zeros((model.nv, model.nv)))
@@ -219,8 +223,14 @@ def _record(pm, ps, prec, i):
     """Nothing beyond the common arrays."""
 
 
-register_kernels(IdealModel, heading=_heading, control_start=_control_start, reference=_reference,
-                 actuate=_actuate, record=_record)  # fmt: skip
+register_kernels(
+    IdealModel,
+    heading=_heading,
+    control_start=_control_start,
+    reference=_reference,
+    actuate=_actuate,
+    record=_record,
+)
 
 
 # ---------------------------------------------------------------- kernels of the car model
@@ -244,5 +254,11 @@ def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     _apply_forces(base, ps, m_addr, d_addr, lay, views, sat)
 
 
-register_kernels(IdealCarModel, heading=_car_heading, control_start=_control_start, reference=_reference,
-                 actuate=_car_actuate, record=_record)  # fmt: skip
+register_kernels(
+    IdealCarModel,
+    heading=_car_heading,
+    control_start=_control_start,
+    reference=_reference,
+    actuate=_car_actuate,
+    record=_record,
+)

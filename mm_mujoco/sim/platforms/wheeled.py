@@ -84,9 +84,15 @@ class WheeledModel(NamedTuple):
 
 
 REFERENCE = np.dtype(
-    [("v_ref", np.float64), ("w_ref", np.float64), ("steer", np.float64), ("kappa", np.float64),
-     ("turn_limited", np.int64)], align=True,
-)  # fmt: skip
+    [
+        ("v_ref", np.float64),
+        ("w_ref", np.float64),
+        ("steer", np.float64),
+        ("kappa", np.float64),
+        ("turn_limited", np.int64),
+    ],
+    align=True,
+)
 
 
 class WheeledState(NamedTuple):
@@ -126,8 +132,13 @@ class WheeledPlatform(Platform):
 
     def add_arm_actuator(self, builder: ModelBuilder, k: int, joint: Any) -> None:
         s = builder.sc.mujoco
-        builder.root.actuator.add("velocity", name=names.arm_actuator(k), joint=joint, kv=s.arm_kv,
-                                  forcerange=[-s.arm_torque_max, s.arm_torque_max])  # fmt: skip
+        builder.root.actuator.add(
+            "velocity",
+            name=names.arm_actuator(k),
+            joint=joint,
+            kv=s.arm_kv,
+            forcerange=[-s.arm_torque_max, s.arm_torque_max],
+        )
         builder.ctrl.append(float(builder.init.arm_rates[k - 1]))
 
     def add_running_gear(self, builder: ModelBuilder, chassis: Any) -> None:
@@ -141,8 +152,14 @@ class WheeledPlatform(Platform):
                 side = name.split("_")[1]
                 parent = chassis.add("body", name=f"knuckle_{side}", pos=offset.tolist())
                 parent.add("inertial", pos=[0, 0, 0], mass=KNUCKLE_MASS, diaginertia=[0.01] * 3)
-                parent.add("joint", name=f"steer_{side}", type="hinge", axis=[0, 0, 1],
-                           range=[-limit, limit], armature=ARMATURE)  # fmt: skip
+                parent.add(
+                    "joint",
+                    name=f"steer_{side}",
+                    type="hinge",
+                    axis=[0, 0, 1],
+                    range=[-limit, limit],
+                    armature=ARMATURE,
+                )
                 builder.qpos.append(steer[0] if side == "left" else steer[1])
                 builder.qvel.append(0.0)
                 offset = np.zeros(3)
@@ -150,18 +167,32 @@ class WheeledPlatform(Platform):
             wheel.add("joint", name=spin_joint(name), type="hinge", axis=[0, 1, 0], armature=ARMATURE)
             builder.qpos.append(0.0)
             builder.qvel.append(spins[name])
-            wheel.add("geom", name=wheel_body(name), type="sphere", size=[s.wheel_radius],
-                      mass=s.wheel_mass, friction=[s.friction, 0.005, 0.0001],
-                      solref=[s.contact_timeconst, 1.0], condim=3, group=COLLISION_GROUP,
-                      contype=WHEEL_CONTACT[0], conaffinity=WHEEL_CONTACT[1])  # fmt: skip
+            wheel.add(
+                "geom",
+                name=wheel_body(name),
+                type="sphere",
+                size=[s.wheel_radius],
+                mass=s.wheel_mass,
+                friction=[s.friction, 0.005, 0.0001],
+                solref=[s.contact_timeconst, 1.0],
+                condim=3,
+                group=COLLISION_GROUP,
+                contype=WHEEL_CONTACT[0],
+                conaffinity=WHEEL_CONTACT[1],
+            )
             builder.tyre(wheel, f"tyre_{name}", np.zeros(3))
         for actuator, side in zip(DRIVE, ("left", "right"), strict=True):
-            builder.root.actuator.add("motor", name=actuator, joint=spin_joint(f"rear_{side}"),
-                                      ctrlrange=[-s.wheel_torque_max, s.wheel_torque_max])  # fmt: skip
+            builder.root.actuator.add(
+                "motor",
+                name=actuator,
+                joint=spin_joint(f"rear_{side}"),
+                ctrlrange=[-s.wheel_torque_max, s.wheel_torque_max],
+            )
             builder.ctrl.append(0.0)
         for actuator, angle in zip(STEER, steer, strict=True):
-            builder.root.actuator.add("position", name=actuator, joint=actuator, kp=STEER_KP,
-                                      kv=STEER_KV, ctrlrange=[-limit, limit])  # fmt: skip
+            builder.root.actuator.add(
+                "position", name=actuator, joint=actuator, kp=STEER_KP, kv=STEER_KV, ctrlrange=[-limit, limit]
+            )
             builder.ctrl.append(float(angle))
 
     # ---------------------------------------------------------------- control loop
@@ -169,14 +200,25 @@ class WheeledPlatform(Platform):
         s = scenario.mujoco
         drive_l, drive_r, steer_l, steer_r = (model.actuator(name).id for name in (*DRIVE, *STEER))
         return WheeledModel(
-            model.body(names.CHASSIS).id, drive_l, drive_r, steer_l, steer_r, float(s.timestep),
+            model.body(names.CHASSIS).id,
+            drive_l,
+            drive_r,
+            steer_l,
+            steer_r,
+            float(s.timestep),
             float(scenario.platform_length),
-            float(scenario.platform_width), max_curvature(scenario), STEER_SPEED_FLOOR,
-            float(s.steer_rate), _effective_mass(model), float(s.wheel_radius),
-            _rear_wheel_torque_limit(model, data, scenario), float(s.drive_time_constant),
-            float(s.arm_torque_max), float(s.arm_kv),
+            float(scenario.platform_width),
+            max_curvature(scenario),
+            STEER_SPEED_FLOOR,
+            float(s.steer_rate),
+            _effective_mass(model),
+            float(s.wheel_radius),
+            _rear_wheel_torque_limit(model, data, scenario),
+            float(s.drive_time_constant),
+            float(s.arm_torque_max),
+            float(s.arm_kv),
             LATERAL_GRIP * s.friction * -model.opt.gravity[2],
-        )  # fmt: skip
+        )
 
     def kernel_state(self, model: Any, scenario: Scenario) -> WheeledState:
         n, x0 = scenario.n, model_of(scenario).initial_paper_state(scenario)
@@ -330,8 +372,14 @@ def _record(pm, ps, prec, i):
     prec.steer[i] = ref.steer
 
 
-register_kernels(WheeledModel, heading=_heading, control_start=_control_start, reference=_reference,
-                 actuate=_actuate, record=_record)  # fmt: skip
+register_kernels(
+    WheeledModel,
+    heading=_heading,
+    control_start=_control_start,
+    reference=_reference,
+    actuate=_actuate,
+    record=_record,
+)
 
 
 # ---------------------------------------------------------------- kernels of the car model
@@ -375,5 +423,11 @@ def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     _arm_servos(base, ps, lay, ctrl, views.actuator_force, sat, state, u, n + 4, 1)
 
 
-register_kernels(WheeledCarModel, heading=_car_heading, control_start=_car_control_start,
-                 reference=_car_reference, actuate=_car_actuate, record=_record)  # fmt: skip
+register_kernels(
+    WheeledCarModel,
+    heading=_car_heading,
+    control_start=_car_control_start,
+    reference=_car_reference,
+    actuate=_car_actuate,
+    record=_record,
+)
