@@ -23,7 +23,7 @@ def test_default_is_mode_none_with_no_waypoints(paper_scenario):
 
 def test_registry_names_every_mode():
     assert mode_names() == ("none", "route") == MODES.names()
-    with pytest.raises(KeyError, match="guidance.mode"):
+    with pytest.raises(ConfigError, match="guidance.mode"):
         get_mode("zigzag")
 
 
