@@ -51,11 +51,14 @@ nav:
   - Using it:
       - Configuration: configuration.md
       - Outputs: outputs.md
+      - How a run ends: outcomes.md
       - Videos: videos.md
       - Route guidance: guidance.md
+      - Moving obstacles: moving_obstacles.md
       - The car model: car-model.md
       - Physics fidelity: fidelity.md
       - Batches: batches.md
+      - Tuning: tune.md
       - The environment: environment.md
       - The viewer: viewer.md
   - Reference:

@@ -8,19 +8,37 @@ A run ends with a recorded outcome, never an exception (Theorem 1's conditions, 
   sim.stall_dwell; those two only decide when the run stops. Its ``t_final`` is when it came to
   rest (:func:`rest_index`), a time that does not move with them;
 - ``collision``: a W, EO or RO avoidance function ≤ 0 (and, in MuJoCo, any physical contact);
-- ``constraint_violation``: an S or U avoidance function ≤ 0;
+- ``constraint_violation``: an S or U avoidance function ≤ 0, or (ODE) the solver could not stay
+  inside the barrier domain D(L);
 - ``timeout``: sim.t_max reached;
 - ``diverged``: a non-finite state, a solver failure, or a MuJoCo warning.
 
 A batch records two more for runs that did not finish a simulation (:data:`BATCH_FAILURES`):
 ``error`` (the run raised) and ``timeout_wall`` (the batch's wall-clock limit killed it).
+
+What the ideal model (the ODE backend) can produce: within a leg L never rises (Theorem 1,
+L̇ = −Σδ_r ν_r² ≤ 0), L is finite at the start of every leg (a hand-over keeps the state, whose
+avoidance functions do not depend on the target) and tends to +∞ at every barrier, so in the
+exact model no avoidance function ever reaches 0. The ODE therefore never ends as ``collision``:
+it accepts no step that leaves D(L) (:mod:`mm_mujoco.ode`), and where its steps collapse at a
+barrier (:func:`barrier_reached`) or every retried step still leaves D(L)
+(:func:`barrier_crossed`) it ends as ``constraint_violation`` with the message "the solver could
+not stay inside the barrier": a numerical limit of float64 and the solver, not an event of the
+model. It can end as ``reached``, ``stalled``, ``timeout``, that ``constraint_violation``, and
+``diverged`` (a solver failure, a non-finite state, or steps that collapsed away from every
+barrier). ``collision`` (a contact, or a W/EO/RO function at 0 between the sampled controls) and
+an S/U function ≤ 0 as a physical event are the MuJoCo backend's.
+
+With moving obstacles L may rise (L̇ = −Σδ_r ν_r² + ∂L/∂t, docs/moving_obstacles.md), so the ideal
+model itself can reach a barrier: there the ODE ends by the family reached, ``collision`` for W,
+EO, RO and ``constraint_violation`` for S, U.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
-from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -28,6 +46,15 @@ import numpy as np
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.scenario import Scenario
+
+if sys.version_info >= (3, 11):
+    from enum import StrEnum
+else:  # Python 3.10: the same str-valued members (str() and format() give the value)
+    from enum import Enum
+
+    class StrEnum(str, Enum):
+        def __str__(self) -> str:
+            return str(self.value)
 
 
 class Outcome(StrEnum):
@@ -52,7 +79,8 @@ DESCRIPTIONS = {
     Outcome.REACHED: "end-effector in the target disc, every speed below sim.speed_tol",
     Outcome.STALLED: "at rest outside the target with G/δ ≈ 0 (a local minimum of L)",
     Outcome.COLLISION: "a wall or obstacle avoidance function ≤ 0, or a physical contact (MuJoCo)",
-    Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0",
+    Outcome.CONSTRAINT_VIOLATION: "an arm-singularity (S) or speed-limit (U) function ≤ 0, or the ODE "
+                                  "solver could not stay inside the barrier",
     Outcome.TIMEOUT: "sim.t_max reached first",
     Outcome.DIVERGED: "non-finite state, solver failure or MuJoCo warning",
     Outcome.ERROR: "the run raised an exception (batch)",
@@ -76,6 +104,8 @@ BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 i
 # configuration q stays this close to where the run ends. Independent of sim.stall_tol: halving
 # that moves the end by ~2e-5 (paper seeds 1, 7) and this onset by 0 samples (with 1e-3 here: by 4 and 2).
 REST_DISTANCE = 1e-2
+OUTSIDE = "the solver could not stay inside the barrier"  # the ODE's numerical constraint_violation
+MOVING_NOTE = "(L may rise by ∂L/∂t: docs/moving_obstacles.md)"
 
 
 class Ending(NamedTuple):
@@ -126,40 +156,66 @@ def barrier_reached(scenario: Scenario, minima: np.ndarray, t: float, step: floa
 
     Near a barrier the closed loop becomes so stiff that the solver creeps towards zero without
     ever stepping onto it (Radau with ``gains.delta: 100``: steps of 1e-10 s at U = 2.5e-6); the
-    family closest to zero relative to its scale is the one being reached.
+    family closest to zero relative to its scale is the one being reached. The exact model never
+    reaches it (module doc): ``constraint_violation`` whatever the family, never ``collision``.
     """
     relative = np.asarray(minima, dtype=float) / barrier_scales(scenario)
     f = int(np.argmin(relative))
     if relative[f] > BARRIER_NEAR:
         return Ending(Outcome.DIVERGED, f"the solver's steps collapsed to {step:.2g} s at t = {t:.6g} s")
-    outcome = Outcome.COLLISION if f in COLLISION_FAMILIES else Outcome.CONSTRAINT_VIOLATION
-    return Ending(outcome, f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: "
-                           f"the solver's steps collapsed to {step:.2g} s")  # fmt: skip
+    if scenario.moving:  # L may rise: the barrier is reached in the model itself
+        return Ending(_family_outcome(f), f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at "
+                      f"t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the solver's steps collapsed "
+                      f"to {step:.2g} s)")  # fmt: skip
+    return Ending(Outcome.CONSTRAINT_VIOLATION,
+                  f"avoidance function {FAMILIES[f]} → 0 ({minima[f]:.3g}) at t = {t:.6g} s: {OUTSIDE} "
+                  f"(its steps collapsed to {step:.2g} s)")  # fmt: skip
 
 
-def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
+def _family_outcome(f: int) -> Outcome:
+    return Outcome.COLLISION if f in COLLISION_FAMILIES else Outcome.CONSTRAINT_VIOLATION
+
+
+def barrier_crossed(scenario: Scenario, minima: np.ndarray, t: float, step: float) -> Ending:
+    """ODE: every retried step from the state at ``t``, down to one of ``step`` [s], left D(L):
+    ``minima`` are the (5,) family minima where the last one ended. ``constraint_violation``
+    whatever the family (module doc); the run ends at the last state inside."""
+    fam = [FAMILIES[i] for i in range(5) if minima[i] <= barrier_floors(scenario)[i]]
+    if scenario.moving:  # L may rise: the barrier is reached in the model itself
+        first = next(i for i in range(5) if minima[i] <= barrier_floors(scenario)[i])
+        return Ending(_family_outcome(first), f"avoidance function(s) {', '.join(fam)} ≤ 0 within {step:.2g} s "
+                      f"of t = {t:.6g} s among moving obstacles {MOVING_NOTE} (the last state inside is recorded)")  # fmt: skip
+    return Ending(Outcome.CONSTRAINT_VIOLATION,
+                  f"{OUTSIDE}: a step of {step:.2g} s from t = {t:.6g} s took avoidance function(s) "
+                  f"{', '.join(fam)} to ≤ 0 (the last state inside is recorded)")  # fmt: skip
+
+
+def classify(scenario: Scenario, state: np.ndarray, minima: np.ndarray,
+             floors: np.ndarray | None = None, args: tuple | None = None) -> Outcome | None:  # fmt: skip
     """The outcome a state ends the run with, or None to go on (both backends).
 
     ``minima`` are the (5,) family minima W, EO, RO, S, U at ``state``; a family at or below its
-    :func:`barrier_floors` value has reached zero. ``stalled`` here is the instantaneous
-    condition; :class:`Rules` requires it to hold for ``sim.stall_dwell``.
+    :func:`barrier_floors` value has reached zero (``floors``: those values, if the caller holds
+    them). ``stalled`` here is the instantaneous condition; :class:`Rules` requires it to hold for
+    ``sim.stall_dwell``. ``args``: the model's kernel arguments at this time (moving obstacles
+    where they are now); default the scenario's.
     """
-    if not np.all(np.isfinite(state)):
+    if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
         return Outcome.DIVERGED
-    floors = barrier_floors(scenario)
-    hit = minima <= floors
-    if np.any(hit[list(COLLISION_FAMILIES)]):
-        return Outcome.COLLISION
-    if np.any(hit[list(CONSTRAINT_FAMILIES)]):
-        return Outcome.CONSTRAINT_VIOLATION
+    hit = minima <= (barrier_floors(scenario) if floors is None else floors)
+    if hit.any():
+        return Outcome.COLLISION if hit[_COLLISION_INDEX].any() else Outcome.CONSTRAINT_VIOLATION
     if not at_rest(scenario, state):
         return None
     if math.hypot(*(state[:2] - scenario.target_center)) <= scenario.target_radius:
         return Outcome.REACHED
     model = model_of(scenario)  # its rule: |G/δ| small (the car: and φ̇, σ̇ at rest)
-    if model.stalled(scenario, model.kernel_args(scenario), state):
+    if model.stalled(scenario, model.kernel_args(scenario) if args is None else args, state):
         return Outcome.STALLED
     return None
+
+
+_COLLISION_INDEX = np.array(COLLISION_FAMILIES)  # every family is W, EO, RO (collision) or S, U
 
 
 class Rules:
@@ -174,9 +230,10 @@ class Rules:
         self.scenario = scenario
         self.dwell = scenario.sim.stall_dwell
         self.stall_since: float | None = None
+        self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
 
-    def check(self, t: float, state: np.ndarray, minima: np.ndarray) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima)
+    def check(self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None) -> Outcome | None:
+        outcome = classify(self.scenario, state, minima, self.floors, args)
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

@@ -83,13 +83,14 @@ def grid_size(axis_lengths: Iterable[int], where: str = "sweep") -> int:
 
 def range_length(spec: list[int], where: str) -> int:
     """Length of ``range(*spec)`` without building it, refused past :data:`MAX_RUNS`."""
+    length: float
     try:
         length = len(range(*spec))
     except OverflowError:  # more than sys.maxsize values
         length = math.inf
     if length > MAX_RUNS:
         raise ConfigError(f"{where}: {length:g} values; a batch holds at most {MAX_RUNS} runs")
-    return length
+    return int(length)  # finite here
 
 
 def at_most(count: int, limit: int, path: str, what: str) -> int:
@@ -134,7 +135,13 @@ def show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-__all__ = ["MAX_INT", "MAX_LINKS", "MAX_OBSTACLES", "MAX_PHYSICS_STEPS", "MAX_PLACEMENT_ATTEMPTS",
-           "MAX_RANDOM_OBSTACLES", "MAX_RUNS", "MAX_SAMPLES", "MAX_WORKERS", "at_most", "grid_size",
-           "integer", "is_number", "magnitude", "range_length", "run_length", "show",
-           "workers"]  # fmt: skip
+__all__ = ["MAX_INT", "MAX_LINKS", "MAX_OBSTACLES", "MAX_OBSTACLE_RATE", "MAX_OBSTACLE_SPEED",
+           "MAX_PATH_WAYPOINTS", "MAX_PHYSICS_STEPS", "MAX_PLACEMENT_ATTEMPTS", "MAX_RANDOM_OBSTACLES",
+           "MAX_RUNS", "MAX_SAMPLES", "MAX_WORKERS", "at_most", "grid_size", "integer", "is_number",
+           "magnitude", "range_length", "run_length", "show", "workers"]  # fmt: skip
+# Moving obstacles: the speed sweep goes to 1 m/s and the robot's v_max is 5 m/s; an obstacle
+# faster than 20 m/s crosses the Table II workspace in 2.5 s, which no setting of the paper's
+# controller escapes. Turning and circling rates likewise (10 rad/s: a turn in 0.6 s).
+MAX_OBSTACLE_SPEED = 20.0  # [m/s]
+MAX_OBSTACLE_RATE = 10.0  # [rad/s]
+MAX_PATH_WAYPOINTS = 1000  # every kernel call walks the polyline

@@ -23,7 +23,10 @@ import yaml
 from mm_mujoco.config import yaml_io
 from mm_mujoco.config.bounds import (
     MAX_LINKS,
+    MAX_OBSTACLE_RATE,
+    MAX_OBSTACLE_SPEED,
     MAX_OBSTACLES,
+    MAX_PATH_WAYPOINTS,
     at_most,
     integer,
     is_number,
@@ -42,8 +45,11 @@ from mm_mujoco.robot_models import (
     model_names,
 )
 from mm_mujoco.scenario import (
+    COMPENSATION,
+    MOTION_TYPES,
     CarSettings,
     GuidanceSettings,
+    Motion,
     MujocoSettings,
     Scenario,
     SimSettings,
@@ -56,6 +62,7 @@ from mm_mujoco.scenario import (
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
 _ON_STALL = ("skip", "stop", "detour")
+_FINAL_RECOVERY = ("detour", "replan")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -89,12 +96,16 @@ def default_scenario_dict() -> dict[str, Any]:
 # The allowed keys are the defaults' keys, plus what the defaults leave empty (the keys of a list's
 # items, with their defaults) or out (optional blocks). A mapping's schema lists its keys; leaves
 # are None; a list of mappings is a one-element list holding the item's schema.
-ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0}  # None: required
-ROD_ITEM = {"start": None, "end": None, "sigma": 0.5}
+MOTION_ITEM = {key: None for key in ("type", "velocity", "segment", "center", "omega", "waypoints",
+                                     "speed", "loop", "spin")}  # fmt: skip
+ELLIPSE_ITEM = {"center": None, "axes": None, "angle": None, "gamma": 3.0, "motion": MOTION_ITEM}  # None: required
+ROD_ITEM = {"start": None, "end": None, "sigma": 0.5, "motion": MOTION_ITEM}
 _TEMPLATES: dict[str, Any] = {
-    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "random": RANDOM_DEFAULTS},
+    "obstacles": {"ellipses": [ELLIPSE_ITEM], "rods": [ROD_ITEM], "compensation": None,
+                  "random": {**RANDOM_DEFAULTS, "moving": {"fraction": None, "speed": None}}},  # fmt: skip
     "source": {"random_seed": None},
     "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
+    "guidance": {"replan": 0.0},  # moving obstacles only (written when set)
 }
 
 
@@ -230,6 +241,59 @@ def bundled_config_path(name: str = PAPER_CONFIG) -> Path:
         return Path(path)
 
 
+def bundled_config_dir() -> Path:
+    """The folder of the configs shipped inside the package (``configs/`` in a checkout)."""
+    with resources.as_file(resources.files("mm_mujoco") / "configs") as path:
+        return Path(path)
+
+
+def find_config(source: str | Path) -> Path:
+    """The config file ``source`` names: the path itself where it exists (relative to the current
+    folder), else the bundled config of that name from any folder (``obstacle_free``,
+    ``obstacle_free.yaml``, ``configs/obstacle_free.yaml``, ``batch/ci_small``).
+
+    Raises:
+        ConfigError: neither exists ("no such config file").
+    """
+    path = Path(source)
+    if path.exists() or path.is_absolute():
+        return path
+    parts = path.parts[1:] if path.parts[:1] == ("configs",) else path.parts
+    if parts and ".." not in parts:
+        name = Path(*parts)
+        if name.suffix not in (".yaml", ".yml"):
+            name = name.with_name(name.name + ".yaml")
+        if (bundled := bundled_config_dir() / name).is_file():
+            return bundled
+    raise ConfigError(f"{path}: no such config file, nor a bundled config of that name "
+                      "(mm-mujoco configs lists them)")  # fmt: skip
+
+
+def bundled_configs() -> dict[str, str]:
+    """Every bundled config's name (as :func:`find_config` takes it: ``paper_3mm``,
+    ``batch/ci_small``) → the first sentence of its leading comment; scenarios, then batches."""
+    root = bundled_config_dir()
+    files = sorted(root.glob("*.yaml")) + sorted(root.glob("batch/*.yaml"))
+    return {path.relative_to(root).with_suffix("").as_posix(): config_description(path) for path in files}
+
+
+def config_description(path: Path, limit: int = 100) -> str:
+    """The first sentence of a YAML file's leading comment (up to an indented example line), cut
+    at its first colon, then at ``limit`` characters, when longer."""
+    words = []
+    for line in yaml_io.read_text(path).splitlines():
+        if not line.startswith("#") or line.startswith("#  ") or not line.strip("# "):
+            break
+        words.append(line.lstrip("#").strip())
+    text = " ".join(words)
+    for end in (". ", "? "):
+        if end in text:
+            text = text[: text.index(end) + 1]
+    if len(text) > limit and ": " in text:
+        text = text[: text.index(": ")]
+    return text if len(text) <= limit else text[: limit - 1].rstrip() + "…"
+
+
 def set_dotted(raw: dict[str, Any], dotted_key: str, value: Any) -> None:
     """Set ``a.b.0.c`` in a nested mapping (list items by index).
 
@@ -290,7 +354,8 @@ def load_scenario(
     """Load, validate and resolve a scenario.
 
     Args:
-        source: a YAML path, an already-parsed mapping, or None for the bundled paper scenario.
+        source: a YAML path or a bundled config's name (:func:`find_config`), an already-parsed
+            mapping, or None for the bundled paper scenario.
         seed: replaces ``obstacles.random.seed`` (the scenario must have a ``random`` block).
         overrides: ``(dotted.key, value)`` pairs applied before validation.
         plan: plan the guidance (a route's waypoints); False validates it only (the size of the
@@ -301,7 +366,7 @@ def load_scenario(
     """
     if source is None:
         source = bundled_config_path()
-    raw = dict(source) if isinstance(source, Mapping) else load_yaml(source)
+    raw = dict(source) if isinstance(source, Mapping) else load_yaml(find_config(source))
     raw = copy.deepcopy(raw)
     _check_keys(raw, _SCHEMA, "")
     for key, value in overrides:
@@ -332,20 +397,24 @@ def resolve(raw: Mapping[str, Any], *, plan: bool = True) -> Scenario:
     run_length(base["sim"].t_max, base["sim"].output_dt, base["mujoco"].timestep)
     ellipses = _explicit_ellipses(_items(cfg["obstacles"], "ellipses"), n)
     rods = _explicit_rods(_items(cfg["obstacles"], "rods"), n)
+    motions = _explicit_motions(cfg["obstacles"], base["workspace"])
     random_block = cfg["obstacles"].get("random")
     source_block = cfg.get("source") or {}
     random_seed = None
     if random_block is not None:
-        from mm_mujoco.config.random_layout import draw_layout
+        from mm_mujoco.config.random_layout import draw_layout, draw_motions
 
         random_seed, extra_ellipses, extra_rods = draw_layout(
             random_block, _scenario(base, ellipses, rods, None), "obstacles.random"
         )
+        more = draw_motions(random_block, len(extra_ellipses[0]), len(extra_rods[0]), "obstacles.random")
         ellipses = [np.concatenate([a, b]) for a, b in zip(ellipses, extra_ellipses, strict=True)]
         rods = [np.concatenate([a, b]) for a, b in zip(rods, extra_rods, strict=True)]
+        motions = (motions[0] + more[0], motions[1] + more[1])
     elif "random_seed" in source_block:
         random_seed = _integer(source_block["random_seed"], "source.random_seed")
     scenario = _scenario(base, ellipses, rods, random_seed)
+    scenario = _with_motions(scenario, motions, cfg["obstacles"].get("compensation", "none"))
     check_initial_domain(scenario)
     return _with_guidance(scenario, cfg["guidance"], plan)
 
@@ -495,6 +564,121 @@ def _explicit_rods(items: list[Any], n: int) -> list[np.ndarray]:
     ]  # fmt: skip
 
 
+def _explicit_motions(block: Mapping[str, Any], workspace: np.ndarray) -> tuple[list, list]:
+    """``motion:`` of every explicit ellipse and rod (None for a fixed one)."""
+    out: tuple[list, list] = ([], [])
+    for kind, motions in zip(("ellipses", "rods"), out, strict=True):
+        for i, item in enumerate(block.get(kind) or []):
+            path = f"obstacles.{kind}[{i}].motion"
+            raw = item.get("motion")
+            motions.append(None if raw is None else read_motion(raw, path, workspace, kind == "ellipses"))
+    return out
+
+
+def _with_motions(scenario: Scenario, motions: tuple[list, list], compensation: Any) -> Scenario:
+    """The scenario with its obstacles' motions (fixed: unchanged) and ``obstacles.compensation``."""
+    from dataclasses import replace
+
+    if compensation not in COMPENSATION:
+        raise ConfigError(
+            f"obstacles.compensation: {show(compensation)} is not one of {', '.join(COMPENSATION)}"
+        )
+    if compensation != "none" and scenario.model != "paper":
+        raise ConfigError(f"obstacles.compensation: {compensation} is for robot.model: paper only")
+    ell, rod = motions
+    if not any(m is not None for m in (*ell, *rod)):
+        return replace(scenario, compensation=compensation)
+    for kind, items, centres in (("ellipses", ell, scenario.ellipse_center),
+                                 ("rods", rod, 0.5 * (scenario.rod_start + scenario.rod_end))):  # fmt: skip
+        for i, motion in enumerate(items):
+            if motion is not None:
+                _check_motion_start(motion, centres[i], f"obstacles.{kind}[{i}].motion")
+    return replace(scenario, ellipse_motion=tuple(ell), rod_motion=tuple(rod), compensation=compensation)
+
+
+# keys each motion type takes (spin: any ellipse's); MOTION_ITEM lists them all
+_MOTION_KEYS = {None: (), "linear": ("velocity", "segment"), "circle": ("center", "omega"),
+                "path": ("waypoints", "speed", "loop")}  # fmt: skip
+
+
+def _speed(value: Any, path: str) -> float:
+    """A speed [m/s] in [0, MAX_OBSTACLE_SPEED]."""
+    speed = _non_negative(value, path)
+    if speed > MAX_OBSTACLE_SPEED:
+        raise ConfigError(f"{path}: must be <= {MAX_OBSTACLE_SPEED:g} m/s, got {speed:g}")
+    return speed
+
+
+def _rate(value: Any, path: str) -> float:
+    """An angular rate [rad/s] in [−MAX_OBSTACLE_RATE, MAX_OBSTACLE_RATE]."""
+    rate = _number(value, path)
+    if abs(rate) > MAX_OBSTACLE_RATE:
+        raise ConfigError(f"{path}: |{rate:g}| exceeds {MAX_OBSTACLE_RATE:g} rad/s")
+    return rate
+
+
+def _inside(point: np.ndarray, workspace: np.ndarray, path: str) -> None:
+    if not (np.all(point > 0) and np.all(point < workspace)):
+        raise ConfigError(f"{path}: {point.tolist()} is outside the workspace")
+
+
+def read_motion(raw: Any, path: str, workspace: np.ndarray, ellipse: bool) -> Motion:
+    """One obstacle's ``motion:`` (:class:`Motion`; lbcs.motion for what each type does)."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{path}: expected a mapping like {{type: linear, velocity: [0.2, 0.0]}}")
+    kind = raw.get("type")
+    if kind is not None and kind not in MOTION_TYPES:
+        raise ConfigError(f"{path}.type: {show(kind)} is not one of {', '.join(MOTION_TYPES)}")
+    if kind is None and "spin" not in raw:
+        raise ConfigError(f"{path}.type: missing (one of {', '.join(MOTION_TYPES)})")
+    for key in raw:
+        if key not in ("type", "spin", *_MOTION_KEYS[kind]):
+            raise ConfigError(f"{path}.{key}: not a key of type {kind} (it takes {', '.join(_MOTION_KEYS[kind])})")
+    if "spin" in raw and not ellipse:
+        raise ConfigError(f"{path}.spin: only an ellipse turns")
+    for key in _MOTION_KEYS[kind]:
+        if key not in raw and key not in ("segment", "loop"):
+            raise ConfigError(f"{path}.{key}: missing")
+    values: dict[str, Any] = {"type": kind, "spin": _rate(raw.get("spin", 0.0), f"{path}.spin")}
+    if kind == "linear":
+        velocity = _vector(raw["velocity"], f"{path}.velocity", 2)
+        _speed(float(np.hypot(*velocity)), f"{path}.velocity")
+        values.update(velocity=tuple(velocity.tolist()), segment=_non_negative(raw.get("segment", 0.0), f"{path}.segment"))
+    elif kind == "circle":
+        center = _vector(raw["center"], f"{path}.center", 2)
+        _inside(center, workspace, f"{path}.center")
+        values.update(center=tuple(center.tolist()), omega=_rate(raw["omega"], f"{path}.omega"))
+    elif kind == "path":
+        points = raw["waypoints"]
+        if not isinstance(points, list) or not 1 <= len(points) <= MAX_PATH_WAYPOINTS:
+            raise ConfigError(f"{path}.waypoints: expected 1..{MAX_PATH_WAYPOINTS} points [x, y], got {show(points)}")
+        waypoints = [_vector(p, f"{path}.waypoints[{i}]", 2) for i, p in enumerate(points)]
+        for i, point in enumerate(waypoints):
+            _inside(point, workspace, f"{path}.waypoints[{i}]")
+        loop = raw.get("loop", True)
+        if not isinstance(loop, bool):
+            raise ConfigError(f"{path}.loop: expected true or false, got {show(loop)}")
+        values.update(waypoints=tuple(tuple(w.tolist()) for w in waypoints), loop=loop,
+                      speed=_speed(raw["speed"], f"{path}.speed"))  # fmt: skip
+    return Motion(**values)
+
+
+def _check_motion_start(motion: Motion, start: np.ndarray, path: str) -> None:
+    """What needs the obstacle's start (its reference point at t = 0): a circle's radius > 0,
+    a path's edges of nonzero length, the circle's speed within bounds."""
+    if motion.type == "circle":
+        radius = math.dist(start, motion.center)
+        if radius < 1e-9:
+            raise ConfigError(f"{path}.center: is the obstacle's own start {start.tolist()}; the circle needs a radius")
+        _speed(abs(motion.omega) * radius, f"{path}.omega (× radius {radius:g} m)")
+    if motion.type == "path":
+        points = np.vstack([start, np.asarray(motion.waypoints)])
+        edges = np.diff(np.vstack([points, points[:1]]) if motion.loop else points, axis=0)
+        short = np.hypot(edges[:, 0], edges[:, 1]) < 1e-9
+        if short.any():
+            raise ConfigError(f"{path}.waypoints: edge {int(np.argmax(short))} has zero length (a repeated point)")
+
+
 def _car_settings(block: Mapping[str, Any]) -> CarSettings:
     """``robot.car:`` over the defaults: every constant positive, φ_s/φ_max < 1, k_s > 1."""
     out = {name: _positive(value, f"robot.car.{name}") for name, value in block.items()}
@@ -553,17 +737,37 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         raise ConfigError(f"guidance.mode: {show(mode)} is not one of {', '.join(mode_names())}")
     if on_stall not in _ON_STALL:
         raise ConfigError(f"guidance.on_stall: {show(on_stall)} is not one of {', '.join(_ON_STALL)}")
-    values = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
+    values: dict[str, Any] = {k: _positive(block[k], f"guidance.{k}") for k in ("grid", "spacing", "switch_radius")}
     if values["grid"] > min(scenario.workspace) / 4:
         raise ConfigError(f"guidance.grid: {values['grid']:g} m is too coarse for the workspace")
     waypoints = _waypoints([] if block["waypoints"] is None else block["waypoints"], mode, scenario)
     margin = _non_negative(block["margin"], "guidance.margin")
-    more = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    more: dict[str, Any] = {k: _non_negative(block[k], f"guidance.{k}") for k in ("lookahead", "stretch", "patience")}
+    more["replan"] = _non_negative(block.get("replan", 0.0), "guidance.replan")
+    if more["replan"] and not scenario.moving:
+        raise ConfigError("guidance.replan: only with moving obstacles (a fixed layout's route does not change)")
+    if more["replan"] and mode == "none":
+        raise ConfigError("guidance.replan: only with guidance.mode: route")
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
+    final: dict[str, Any] = _final_recovery(block, mode)
     return GuidanceSettings(mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull,
-                            **values, **more)  # fmt: skip
+                            **values, **more, **final)  # fmt: skip
+
+
+def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
+    """``guidance.final_patience`` (≥ 0 s, 0: off; needs mode route), ``guidance.final_retries`` (≥ 1)
+    and ``guidance.final_recovery`` (detour | replan)."""
+    patience = _non_negative(block["final_patience"], "guidance.final_patience")
+    if patience > 0 and mode != "route":
+        raise ConfigError("guidance.final_patience: only with guidance.mode: route")
+    recovery = block["final_recovery"]
+    if recovery not in _FINAL_RECOVERY:
+        allowed = ", ".join(_FINAL_RECOVERY)
+        raise ConfigError(f"guidance.final_recovery: {show(recovery)} is not one of {allowed}")
+    retries = _integer(block["final_retries"], "guidance.final_retries", 1)
+    return {"final_patience": patience, "final_retries": retries, "final_recovery": recovery}
 
 
 def _waypoints(items: Any, mode: str, scenario: Scenario) -> np.ndarray:
@@ -612,10 +816,14 @@ __all__ = [
     "PAPER_CONFIG",
     "PlacementError",
     "body_name",
+    "bundled_config_dir",
     "bundled_config_path",
+    "bundled_configs",
+    "config_description",
     "check_initial_domain",
     "default_scenario_dict",
     "domain_violations",
+    "find_config",
     "load_scenario",
     "load_yaml",
     "parse_override",

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import dm_env
 import numpy as np
@@ -53,7 +53,7 @@ from mm_mujoco.guidance.legs import Legs
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.outcomes import Outcome
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario
+from mm_mujoco.scenario import Scenario, require_fixed_obstacles
 from mm_mujoco.sim.platforms import get_platform
 
 ScenarioSource = str | Path | Mapping[str, Any] | Scenario | None
@@ -111,6 +111,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         platform_object = get_platform(platform, field="platform")
         self.backend, self.platform, self._reward = backend, platform, reward
         self.scenario = resolve_scenario(scenario, seed)
+        require_fixed_obstacles(self.scenario, "the environment")
         self._stepper = stepper.make(self.scenario, platform_object)
         self._model = model_of(self.scenario)
         self._avoid_args = self._model.avoidance_args(self._model.kernel_args(self.scenario))
@@ -144,7 +145,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         if self._needs_reset:
             return self.reset()
         u = self._clip(action)
-        previous = self._observation
+        previous = cast(Observation, self._observation)  # set by reset()
         ending = self._stepper.step(u)
         self._keep_sample()
         outcome, message = self._ending(ending)  # may hand over to the next leg of a route

@@ -30,6 +30,7 @@ from mm_mujoco.fidelity.measure import (
 from mm_mujoco.fidelity.report import FIGURES, fidelity_figures, fidelity_markdown
 from mm_mujoco.fidelity.result import Fidelity
 from mm_mujoco.report.html import write_index
+from mm_mujoco.runs.progress import run_outcome
 from mm_mujoco.runs.provenance import provenance
 from mm_mujoco.runs.results import Run, write_json
 from mm_mujoco.runs.rundir import COMPARE_MARKERS, RunDir, write_atomic
@@ -71,12 +72,19 @@ def compare(
     resync_count: int = RESYNC_COUNT,
     resync_horizon: float = RESYNC_HORIZON,
     run_figures: bool = False,
+    run_progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    notes: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the ODE and MuJoCo (each platform) backends from ``scenario`` and compare them.
 
     Writes ``out_dir/scenario.yaml``, the run directories ``ode/`` and ``mujoco_<platform>/``
     (with their own figures when ``run_figures``), then ``fidelity.json``, ``fidelity.md`` and
     ``figures/``, all in one transaction (module doc). Returns the ``fidelity.json`` data.
+
+    ``progress`` is told every run's simulated time; or ``run_progress(name, t_max)`` makes one
+    progress callback per run (closed with the run's outcome when it has ``close``, as a
+    :class:`~mm_mujoco.runs.progress.Progress` has). ``notes`` is told each step as it starts, in a
+    line (the run it starts, with its wall time split once done; the report).
 
     Raises:
         RunDirError: ``out_dir`` is in use, a file, a non-empty folder that is not a comparison,
@@ -90,13 +98,24 @@ def compare(
         out = folder.stage
         save_scenario(scenario, out / "scenario.yaml")
 
+        note = notes or (lambda text: None)
+        names = ["ode", *(f"mujoco_{p}" for p in chosen)]
+
         def one(name: str, backend: str, platform: str | None = None) -> Run:
             (out / name).mkdir()
-            return run_into(out / name, scenario, backend, platform, figures=run_figures,
-                            progress=progress)  # fmt: skip
+            note(f"run {names.index(name) + 1} of {len(names)}: {name}/")
+            bar = progress if run_progress is None else run_progress(name, scenario.sim.t_max)
+            run = run_into(out / name, scenario, backend, platform, figures=run_figures, progress=bar)
+            close = getattr(bar, "close", None)
+            if run_progress is not None and close is not None:
+                close(run_outcome(run))
+            note(f"{name}: {run.outcome} at t = {run.t_final:.1f} s; wall {run.wall_time_s:.2f} s (start-up "
+                 f"{run.startup_wall_s:.2f} s, simulation {run.simulation_wall_s:.2f} s)")  # fmt: skip
+            return run
 
         ode_run = one("ode", "ode")
         mj_runs = {p: one(f"mujoco_{p}", "mujoco", p) for p in chosen}
+        note("measuring the fidelity, drawing its figures")
         data = write_comparison(ode_run, mj_runs, out, resync_count=resync_count,
                                 resync_horizon=resync_horizon)  # fmt: skip
         folder.commit()

@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -105,19 +106,31 @@ def cell_centres(workspace: np.ndarray, cell: float) -> tuple[np.ndarray, np.nda
     return (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
 
 
+def _fixed(motions: tuple, count: int) -> list[bool]:
+    """Which of ``count`` obstacles stand still (``motions``: one per obstacle, or empty)."""
+    return [True] * count if not motions else [m is None for m in motions]
+
+
 def obstacle_mask(scenario: Scenario, cell: float) -> np.ndarray:
     """Cells (ny, nx) whose centre lies inside an ellipse or within half a cell diagonal of a rod
-    (so every rod is a 4-connected chain of cells that an 8-connected path cannot slip through)."""
+    (so every rod is a 4-connected chain of cells that an 8-connected path cannot slip through).
+    Only the fixed obstacles: moving ones are left to the controller (docs/moving_obstacles.md)."""
     xs, ys = cell_centres(scenario.workspace, cell)
     px, py = np.meshgrid(xs, ys)
     mask = np.zeros(px.shape, dtype=bool)
-    for c, (a, b), psi in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle, strict=True):
+    ell_fixed = _fixed(scenario.ellipse_motion, scenario.ellipse_center.shape[0])
+    rod_fixed = _fixed(scenario.rod_motion, scenario.rod_start.shape[0])
+    for c, (a, b), psi, fixed in zip(scenario.ellipse_center, scenario.ellipse_axes, scenario.ellipse_angle,
+                                     ell_fixed, strict=True):  # fmt: skip
+        if not fixed:
+            continue
         dx, dy = px - c[0], py - c[1]
         du = dx * math.cos(psi) + dy * math.sin(psi)
         dv = -dx * math.sin(psi) + dy * math.cos(psi)
         mask |= (du / a) ** 2 + (dv / b) ** 2 <= 1.0
-    for s, e in zip(scenario.rod_start, scenario.rod_end, strict=True):
-        mask |= _segment_distance(px, py, s, e) <= cell / math.sqrt(2.0)
+    for s, e, fixed in zip(scenario.rod_start, scenario.rod_end, rod_fixed, strict=True):
+        if fixed:
+            mask |= _segment_distance(px, py, s, e) <= cell / math.sqrt(2.0)
     return mask
 
 
@@ -143,15 +156,39 @@ def clearance(scenario: Scenario, cell: float) -> Clearance:
 
 
 def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
-    """The least clearance [m] of the cells a polyline (P, 2) passes (sampled every half cell)."""
-    points = [polyline[:1]]
-    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
-        count = max(1, int(math.ceil(2.0 * math.dist(a, b) / clear.cell)))
-        points.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
-    xy = np.concatenate(points)
-    i = np.clip((xy[:, 1] // clear.cell).astype(int), 0, clear.distance.shape[0] - 1)
-    j = np.clip((xy[:, 0] // clear.cell).astype(int), 0, clear.distance.shape[1] - 1)
-    return float(clear.distance[i, j].min())
+    """The least clearance [m] of the cells a polyline (P, 2) passes (sampled every half cell).
+
+    Called at every solver step of a guided run (hand-over look-ahead): the sampling is compiled
+    (:func:`_min_clearance_kernel`); the sample counts use ``math.dist`` as the plain-numpy
+    version did, so the same cells are read."""
+    polyline = np.asarray(polyline, dtype=float)
+    counts = np.array([max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell))
+                       for a, b in zip(polyline[:-1].tolist(), polyline[1:].tolist(), strict=True)],
+                      dtype=np.int64)  # fmt: skip
+    return float(_min_clearance_kernel(clear.distance, clear.cell, polyline, counts))
+
+
+@njit(cache=True)
+def _cell_clearance(distance, cell, x, y):
+    """Clearance of the cell holding (x, y), clipped to the grid (floor division as numpy's)."""
+    i = min(max(int(y // cell), 0), distance.shape[0] - 1)
+    j = min(max(int(x // cell), 0), distance.shape[1] - 1)
+    return distance[i, j]
+
+
+@njit(cache=True)
+def _min_clearance_kernel(distance, cell, polyline, counts):
+    """The least clearance at the polyline's first point and at a + (b − a)·k/count, k = 1..count,
+    along each segment a → b (the sample points of :func:`min_clearance_along`)."""
+    best = _cell_clearance(distance, cell, polyline[0, 0], polyline[0, 1])
+    for s in range(counts.shape[0]):
+        ax, ay = polyline[s, 0], polyline[s, 1]
+        dx, dy = polyline[s + 1, 0] - ax, polyline[s + 1, 1] - ay
+        count = counts[s]
+        for k in range(1, count + 1):
+            frac = k / count
+            best = min(best, _cell_clearance(distance, cell, ax + dx * frac, ay + dy * frac))
+    return best
 
 
 def cell_cost(distance: np.ndarray, inflation: float) -> np.ndarray:
@@ -208,7 +245,7 @@ def cell_path(scenario: Scenario, settings: GuidanceSettings) -> np.ndarray:
             f"guidance: no route from initial.ee {start.tolist()} to target.center {goal.tolist()} "
             "through free space"
         )
-    chain = [g_index]
+    chain: list[int] = [int(g_index)]
     while chain[-1] != s_index:
         chain.append(int(pred[chain[-1]]))
     ii, jj = np.unravel_index(np.array(chain[::-1]), shape)

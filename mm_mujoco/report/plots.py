@@ -2,7 +2,7 @@
 
 ``run_figures(run, out_dir)`` writes ``workspace.png`` (Fig. 2), ``lyapunov.png`` (Fig. 3),
 ``platform_velocities.png`` (Fig. 4), ``link_rates.png`` (Fig. 5), ``orientations.png`` (Fig. 6),
-``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a car-model run (issue 11)
+``platform_controls.png`` (Fig. 7) and ``link_controls.png`` (Fig. 8); a run of the car model
 also ``steering.png`` (steering angle φ, gear σ, reversing shaded). The figures read the run in the
 paper's layout (:func:`paper_layout`): for the car ω0 is its yaw rate v0 tan φ/ℓ0 and u2 its yaw
 acceleration, by differences of the samples.
@@ -18,6 +18,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import matplotlib
 import numpy as np
@@ -34,10 +35,14 @@ from matplotlib.path import Path as MplPath
 from mm_mujoco.errors import RenderError
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.report.guidance import draw_route, mark_switches, switch_times
+from mm_mujoco.report.moving import DISTANCE_FILE, distance_figure, draw_tracks
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.runs.results import Run
 from mm_mujoco.runs.rundir import atomic_file
 from mm_mujoco.scenario import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.typing import ColorType, RcKeyType
 
 DPI = 120
 OBSTACLE_GID = "obstacle"  # gid of every ellipse and rod patch drawn by draw_workspace
@@ -47,7 +52,9 @@ TRANSIENT_RATIO = 4.0  # split a panel when the transient exceeds the later rang
 SNAPSHOTS = 6  # robot snapshots along the end-effector path in Fig. 2
 PATH_POINTS = 4000  # at most this many samples drawn per path in Fig. 2
 # rcParams applied (via rc_context, never globally) while these figures are built and saved
-STYLE = {"font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3}
+STYLE: dict[RcKeyType, Any] = {
+    "font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8, "axes.grid": True, "grid.alpha": 0.3
+}
 
 _SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
@@ -109,7 +116,7 @@ def draw_workspace(ax: Axes, scenario: Scenario, *, target: bool = True) -> list
     return artists
 
 
-def workspace_legend(where: Axes | Figure, *args: object, **kwargs: object) -> Legend:
+def workspace_legend(where: Axes | Figure, *args: Any, **kwargs: Any) -> Legend:
     """``where.legend(*args, **kwargs)`` drawing rods (PathPatch segments) as segments, not boxes."""
     handler = HandlerPatch(patch_func=_segment_legend_patch)
     return where.legend(*args, handler_map={PathPatch: handler}, **kwargs)
@@ -144,7 +151,7 @@ def draw_robot(
     state: np.ndarray,
     discs: bool = True,
     *,
-    color: str = "tab:blue",
+    color: ColorType = "tab:blue",
     alpha: float = 1.0,
     zorder: float = 5.0,
     label: str | None = None,
@@ -223,6 +230,8 @@ def run_figures(run: Run, out_dir: str | Path) -> list[Path]:
             written.append(save_figure(build(view), out / name))
         if STEERING_STATES <= set(run.state_names):
             written.append(save_figure(steering_figure(run), out / STEERING_FILE))
+        if run.scenario.moving:
+            written.append(save_figure(distance_figure(run), out / DISTANCE_FILE))
     return written
 
 
@@ -238,13 +247,14 @@ def paper_layout(run: Run) -> Run:
 
 def steering_figure(run: Run) -> Figure:
     """The car's steering angle φ against its servo authority φ_s and lock φ_max, and its gear σ
-    with the reversing intervals (v0 < 0) shaded (issue 11)."""
+    with the reversing intervals (v0 < 0) shaded (issue 11). One legend for both panels, under
+    them: inside, it would sit on the gear line or the ±φ_max dashes, which span the axes."""
     sc = run.scenario
     names = run.state_names
     phi, gear = run.state[:, names.index("phi")], run.state[:, names.index("gear")]
     v0 = run.state[:, names.index("v0")]
-    fig = Figure(figsize=(8.0, 6.4))
-    grid = _grid(fig, 2, top=0.7)
+    fig = Figure(figsize=(8.0, 6.8))
+    grid = _grid(fig, 2, top=0.7, bottom=0.95)
     top = fig.add_subplot(grid[0, 0])
     bottom = fig.add_subplot(grid[1, 0], sharex=top)
     _line(top, run.t, phi, color="tab:blue", label="φ")
@@ -263,8 +273,10 @@ def steering_figure(run: Run) -> Figure:
     bottom.set_xlabel("t [s]")
     share = float(np.mean(reversing)) if reversing.size else 0.0
     fig.suptitle(f"Steering and gear of the car ({share:.0%} of the samples reversing)\n{describe_run(run)}")
-    for ax in (top, bottom):
-        ax.legend(loc="upper right")
+    entries = {label: handle for ax in (top, bottom)
+               for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}  # fmt: skip
+    fig.legend(list(entries.values()), list(entries), loc="lower center", ncol=len(entries), frameon=False,
+               bbox_to_anchor=(0.5, 0.01))  # fmt: skip
     return fig
 
 
@@ -287,6 +299,7 @@ def workspace_figure(run: Run, snapshots: int = SNAPSHOTS) -> Figure:
     ax = fig.add_subplot(_grid(fig, 1, top=0.65, bottom=1.25)[0, 0])
     draw_workspace(ax, sc)
     draw_route(ax, sc)
+    draw_tracks(ax, sc, float(run.t[-1]))
     keep = np.flatnonzero(np.all(np.isfinite(run.state), axis=1))
     keep = keep[_stride_indices(keep.size, PATH_POINTS)]  # a path needs no more points than pixels
     if keep.size:
@@ -391,15 +404,18 @@ def _stride_indices(count: int, limit: int) -> np.ndarray:
 def lyapunov_figure(run: Run) -> Figure:
     """Fig. 3: L(x(t)) (log axis) and L̇(x(t)) (symmetric log axis; Theorem 1 wants L̇ ≤ 0)."""
     fig = Figure(figsize=(7.5, 5.5))
-    top, bottom = _grid(fig, 2, hgap=0.15).subplots(sharex=True)
+    top, bottom = cast("np.ndarray", _grid(fig, 2, hgap=0.15).subplots(sharex=True))  # two Axes
     _line(top, run.t, run.L, color="tab:blue", label="L")
     if np.any(np.isfinite(run.L) & (run.L > 0)):
         top.set_yscale("log")
     top.set_ylabel("L [m²]")
     fig.suptitle(f"Fig. 3 — Lyapunov function and its time derivative\n{describe_run(run)}")
-    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt")
+    dldt = run.extra_arrays.get("dLdt_obstacles")
+    _line(bottom, run.t, run.Ldot, color="tab:red", label="dL/dt" if dldt is None else "dL/dt = −Σδν² + ∂L/∂t")
     bottom.axhline(0.0, color="0.3", lw=0.6)
-    _symlog_to_data(bottom, run.Ldot)
+    if dldt is not None:  # moving obstacles: L may rise by ∂L/∂t (docs/moving_obstacles.md)
+        _line(bottom, run.t, dldt, color="purple", label="∂L/∂t (moving obstacles)")
+    _symlog_to_data(bottom, run.Ldot if dldt is None else np.concatenate([run.Ldot, dldt]))
     bottom.set_ylabel("dL/dt [m²/s]")
     bottom.set_xlabel("t [s]")
     switches = switch_times(run.extra_summary)
@@ -527,7 +543,7 @@ def _sub(k: int) -> str:
     return str(k).translate(_SUBSCRIPTS)
 
 
-def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: object) -> None:
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kwargs: Any) -> None:
     """A line, with markers when there are too few samples for a line to show."""
     if t.size < 3:
         kwargs.setdefault("marker", "o")

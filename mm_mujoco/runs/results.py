@@ -12,18 +12,18 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
-from mm_mujoco.robot_models.columns import Columns, column_names
 from mm_mujoco.config.load import load_scenario, save_scenario
 from mm_mujoco.errors import RunDirError
-from mm_mujoco.outcomes import RUN_OUTCOMES, Outcome, describe, final_time
 from mm_mujoco.lbcs.potentials import FAMILIES
+from mm_mujoco.outcomes import RUN_OUTCOMES, Outcome, describe, final_time
+from mm_mujoco.robot_models.columns import Columns, column_names
 from mm_mujoco.runs.provenance import provenance
 from mm_mujoco.runs.rundir import atomic_file, write_atomic
 from mm_mujoco.scenario import Scenario
@@ -64,12 +64,18 @@ class Run:
     L: np.ndarray
     Ldot: np.ndarray
     minima: np.ndarray
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0  # [s] the whole simulate call: start-up, then the simulation
     message: str = ""
     recording: Recording | None = None  # the MuJoCo backend's (None for the ODE)
     # what else a run carries: the ODE solver's counts, route guidance's target and legs, videos
     extra_arrays: dict[str, np.ndarray] = field(default_factory=dict)
     extra_summary: dict[str, Any] = field(default_factory=dict)
+    startup_wall_s: float = 0.0  # [s] of wall_time_s before the first step: model, numba compilation
+
+    @property
+    def simulation_wall_s(self) -> float:
+        """Wall time [s] after the start-up: the steps, the callbacks, the result's assembly."""
+        return max(float(self.wall_time_s) - float(self.startup_wall_s), 0.0)
 
     @property
     def t_end(self) -> float:
@@ -155,6 +161,8 @@ class Run:
             "final_distance": self.final_distance,
             "min_avoidance": min_avoid,
             "wall_time_s": float(self.wall_time_s),
+            "startup_wall_s": float(self.startup_wall_s),
+            "simulation_wall_s": self.simulation_wall_s,
             "n_links": self.scenario.n,
             "samples": int(self.t.size),
             "random_seed": self.scenario.random_seed,
@@ -221,7 +229,7 @@ def write_run(run: Run, out_dir: str | Path, figures: bool = False) -> Path:
     if not (out / "scenario.yaml").exists():
         save_scenario(run.scenario, out / "scenario.yaml")
     with atomic_file(out / "trajectory.npz") as tmp:
-        np.savez_compressed(tmp, **run.arrays())
+        np.savez_compressed(tmp, **cast("dict[str, Any]", run.arrays()))  # the stub types **kwds as bool
     write_json(out / "summary.json", {**run.summary(), "provenance": provenance()})
     return out
 
@@ -244,12 +252,14 @@ def load_run(run_dir: str | Path, read_recording: RecordingReader | None = None)
     minima = np.stack([arrays.pop(f"min_{f}") for f in FAMILIES], axis=1)
     core = {k: arrays.pop(k) for k in ("t", "state", "u", "L", "Ldot")}
     known = {"backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-             "wall_time_s", "n_links", "samples", "random_seed", "provenance"}  # fmt: skip
+             "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
+             "provenance"}  # fmt: skip
     rest = {k: v for k, v in summary.items() if k not in known}
     recording = None if read_recording is None else read_recording(arrays, rest)
     return Run(
         scenario=scenario, backend=summary["backend"], outcome=Outcome(summary["outcome"]), minima=minima,
         wall_time_s=summary.get("wall_time_s", 0.0), message=summary.get("message", ""),
+        startup_wall_s=summary.get("startup_wall_s", 0.0),
         recording=recording, extra_arrays=arrays, extra_summary=rest,
         **core,
     )  # fmt: skip

@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
 import mujoco
 
@@ -58,7 +59,7 @@ def write_model_xml(scenario: Scenario, path: str | Path, platform: Platform | s
 
 def simulate(
     scenario: Scenario,
-    platform: str | None = None,
+    platform: Platform | str | None = None,
     *,
     progress: Callable[[float], None] | None = None,
     on_sample: Callable[[int, float, mujoco.MjModel, mujoco.MjData], None] | None = None,
@@ -85,11 +86,14 @@ def simulate(
         ``max_lateral_slip`` [m/s], ``max_slip_ratio`` (slip/speed above 0.1 m/s),
         ``max_contacts``, ``controller_evaluations_per_step`` and for ``wheeled``
         ``turn_limited_fraction`` (steps with ω_ref clamped to the car's tightest turn).
+        ``startup_wall_s`` is the wall time before the first step (the model compiled, the
+        numba kernels compiled or loaded from their cache), ``simulation_wall_s`` the rest.
     """
     start_wall = time.perf_counter()
     loop = ClosedLoop(scenario, platform)
     legs = Legs.of(scenario, rules_type=_Watch)
     _follow(loop, legs)
+    legs.warm_up()
     h = scenario.mujoco.timestep
     k_max = round(scenario.sim.t_max / h)
     sps = int(loop.status["per_sample"])
@@ -127,7 +131,9 @@ def simulate(
             progress(t)
         callback_wall += time.perf_counter() - mark
     loop_wall = time.perf_counter() - (loop_start or start_wall) - callback_wall
-    return _finish(scenario, loop, legs, ending, loop_wall, start_wall)
+    run = _finish(scenario, loop, legs, ending, loop_wall, start_wall)
+    run.startup_wall_s = (loop_start or start_wall) - start_wall
+    return run
 
 
 def _follow(loop: ClosedLoop, legs: Legs) -> None:
@@ -164,7 +170,8 @@ def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_ma
     outcome = None
     if code == CHECK or at_t_max:
         minima = loop.robot.family_minima(loop.avoid_args, loop.state)
-        outcome = legs.rules.check_step(loop.k, t, loop.state, minima)
+        rules = cast(_Watch, legs.rules)  # Legs.of(rules_type=_Watch)
+        outcome = rules.check_step(loop.k, t, loop.state, minima)
     ending, next_leg = legs.step_end(loop.state, t, outcome)
     if next_leg:
         _follow(loop, legs)
@@ -178,7 +185,7 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     rec = loop.recording
     states = rec.state[:count].copy()
     times = rec.t[:count].copy()
-    u, lyap, ldot, minima = legs.signals(times, states)
+    u, lyap, ldot, minima, *_ = legs.signals(times, states)
     outcome, message = ending
     steps = loop.steps
     h = scenario.mujoco.timestep

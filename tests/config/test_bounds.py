@@ -208,6 +208,16 @@ def test_batch_workers_are_capped_like_render_workers(tmp_path, workers):
         run_batch(tmp_path / "missing.yaml", tmp_path / "out", workers=workers, progress=False)
 
 
+@pytest.mark.parametrize("workers", [0, 257, 10_000])
+def test_tune_workers_are_capped_like_batch_workers(tmp_path, workers):
+    pytest.importorskip("optuna")
+    from mm_mujoco.tune import run_tune
+
+    with pytest.raises(ConfigError, match=r"^workers: .* is not a whole number of processes in 1\.\.256$"):
+        run_tune(tmp_path / "missing.yaml", tmp_path / "out", workers=workers)
+    assert not (tmp_path / "out").exists()
+
+
 def test_batch_workers_10000_is_one_line_exit_2(tmp_path, capsys):
     status = main(
         ["batch", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "out"), "--workers", "10000"]

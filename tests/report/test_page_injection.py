@@ -166,8 +166,8 @@ def _compare_folder(parent: Path, run: Path) -> Path:
 def _crafted_batch(parent: Path) -> Path:
     """A batch folder whose swept values, run ids, outcomes and error messages carry markup,
     written by the batch's own report code (the scenarios are never built)."""
-    from mm_mujoco.batch.runner import expand, failed_row, load_batch
     from mm_mujoco.batch.report import summarize, summary_markdown
+    from mm_mujoco.batch.runner import expand, failed_row, load_batch
 
     spec = load_batch({"base": {"sim": {"t_max": 0.2}}, "sweep": {"guidance.mode": list(PAYLOADS)}})
     out = parent / f"crafted{SCRIPT.replace('/', '')}"

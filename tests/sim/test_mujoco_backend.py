@@ -197,7 +197,8 @@ def test_summary_reports_the_platform_and_the_physics():
 
 
 def test_a_run_round_trips_through_its_run_directory(tmp_path):
-    from mm_mujoco.runs.results import load_run, write_run
+    from mm_mujoco.api import load_run
+    from mm_mujoco.runs.results import write_run
 
     run = simulate(short(None, 0.5), "wheeled")
     write_run(run, tmp_path, figures=False)
@@ -213,7 +214,8 @@ WHEELED_NPZ = ("t", "state", "u", "L", "Ldot", "min_W", "min_EO", "min_RO", "min
                "qvel", "ctrl", "u_applied", "contacts", "lateral_slip", "saturated", "nu_ref", "steer",
                "state_names", "u_names", "u_applied_names", "nu_ref_names")  # fmt: skip
 WHEELED_SUMMARY = ("backend", "outcome", "message", "t_final", "t_end", "final_distance", "min_avoidance",
-                   "wall_time_s", "n_links", "samples", "random_seed", "platform", "timestep",
+                   "wall_time_s", "startup_wall_s", "simulation_wall_s", "n_links", "samples", "random_seed",
+                   "platform", "timestep",
                    "control_every", "physics_steps", "controller_evaluations_per_step",
                    "real_time_factor", "saturation_fraction", "saturation_by_actuator",
                    "max_lateral_slip", "max_slip_ratio", "max_contacts", "turn_limited_fraction",
@@ -224,7 +226,8 @@ def test_the_recording_is_typed_and_keeps_the_file_names(tmp_path):
     import dataclasses
     import json
 
-    from mm_mujoco.runs.results import jsonable, load_run, write_run
+    from mm_mujoco.api import load_run
+    from mm_mujoco.runs.results import jsonable, write_run
     from mm_mujoco.sim.platforms.wheeled import WheeledRecording
 
     run = simulate(short(None, 0.2), "wheeled")
