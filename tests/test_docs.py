@@ -96,7 +96,8 @@ def test_the_allowed_column_quotes_the_validators(reference):
     tool, page = reference
     rows = {line.split("|")[1].strip(" `"): line.split("|")[4].strip() for line in page.splitlines()
             if line.startswith("| `")}  # fmt: skip
-    assert rows["sim.stall_dwell"] == ">= 0" and rows["sim.t_max"] == "> 0"
+    assert rows["sim.stall_dwell"] == ">= 0"
+    assert rows["sim.t_max"] == "> 0; at most 5000000 samples of sim.output_dt"
     assert "(0, π/2)" in rows["robot.limits.phi_max"]
     assert rows["sim.method"] == "one of LSODA, BDF, Radau"
     assert f"<= {MAX_RANDOM_OBSTACLES}" in rows["obstacles.random.ellipses"]

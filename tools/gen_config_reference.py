@@ -108,6 +108,11 @@ _RULES = (  # a refusal → the rule it enforces (None: a bare type error, which
     (r"^expected (a scalar or \d+ values.*)$", r"\1"),
     (r"^expected (\d+ values.*)$", r"\1"),
     (r"^expected (a|an|true)\b.*$", None),
+    (r"^.* samples of (sim\.output_dt) .* at most (\d+) .*$", r"at most \2 samples of \1"),
+    (r"^.* physics steps of (mujoco\.timestep) .* at most (\S+) .*$", r"at most \2 steps of \1"),
+    (r"^.* cells; the route planner takes at most (\d+) .*$", r"at most \1 planner cells"),
+    (r"^.* waypoints; a route has at most (\d+) .*$", r"at most \1 waypoints"),
+    (r"^\d+ (\w+); a scenario has at most (\d+)$", r"at most \2 \1"),
 )
 
 

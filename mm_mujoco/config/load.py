@@ -383,6 +383,13 @@ def load_scenario(
 def resolve(raw: Mapping[str, Any], *, plan: bool = True) -> Scenario:
     """Validate a raw mapping (already key-checked) over the defaults and build the Scenario
     (``plan``: as in :func:`load_scenario`)."""
+    # a huge or tiny value overflows to inf on its way to its refusal (or is inf-safe, as a far
+    # obstacle): numpy's warnings would print lines around the one-line error
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return _resolve(raw, plan)
+
+
+def _resolve(raw: Mapping[str, Any], plan: bool) -> Scenario:
     cfg = _merge(default_scenario_dict(), raw)
     base = _robot_fields(cfg["robot"])
     n = base["links"].size

@@ -24,6 +24,7 @@ import re
 import resource
 import tempfile
 import tracemalloc
+import warnings
 from pathlib import Path
 
 import pytest
@@ -272,11 +273,14 @@ def _names_a_key(exc: ConfigError, own: tuple[str, ...]) -> bool:
 
 
 def loads_or_refuses(call, *own: str) -> None:
-    """``call()`` returns, or raises a one-line ConfigError naming a key; the peak allocation of
-    either stays under PEAK_BYTES. Any other exception fails the test (Hypothesis reports it)."""
+    """``call()`` returns, or raises a one-line ConfigError naming a key, with no RuntimeWarning;
+    the peak allocation of either stays under PEAK_BYTES. Any other exception (a warning
+    included) fails the test (Hypothesis reports it)."""
     tracemalloc.start()
     try:
-        call()
+        with warnings.catch_warnings():  # a warning would print lines around the one-line error
+            warnings.simplefilter("error", RuntimeWarning)
+            call()
         event("loaded")
     except ConfigError as exc:
         message = str(exc)
@@ -310,6 +314,7 @@ _GUIDED = BASES[2 + [p.name for p in sorted(CONFIGS.glob("*.yaml"))].index("pape
 @example(_with(_SMALL, mujoco__control_every=-(10**400)))
 @example(_with(_SMALL, obstacles__random__margin=10**400))
 @example(_with(_SMALL, gains={"\n": None}))
+@example(_with(_SMALL, robot__clearance__eps3=1.7976931348623157e308))
 def test_a_mutated_config_loads_or_is_one_line_naming_a_key(config):
     loads_or_refuses(lambda: load_scenario(config))
 
