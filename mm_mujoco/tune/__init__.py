@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mm_mujoco.config import bounds
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.tune.spec import TuneSpec, load_tune
 
@@ -59,9 +60,9 @@ def run_tune(
     optuna_module()
     if executor not in ("process", "dask"):
         raise ConfigError(f"executor: {executor!r} is not one of process, dask")
-    for name, value in (("workers", workers), ("trials", trials)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-            raise ConfigError(f"{name}: expected a positive integer, got {value!r}")
+    workers = bounds.workers(workers)  # 1..MAX_WORKERS, as batch and render workers
+    if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int) or trials < 1):
+        raise ConfigError(f"trials: expected a positive integer, got {trials!r}")
     spec = load_tune(source)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
