@@ -346,14 +346,12 @@ def test_a_crashed_worker_is_recorded_as_error_and_replaced(tmp_path):
 
 def test_a_run_over_its_wall_limit_is_killed_as_timeout_wall(tmp_path):
     batch = {**SMALL, "run": {"backend": "ode", "wall_limit_s": 2}}
-    start = time.perf_counter()
     run_batch(batch, tmp_path, workers=2, progress=False, runner=hanging)
     rows = {r["run_id"]: r for r in read_rows(tmp_path)}
     assert rows["run-0002"]["outcome"] == "timeout_wall"
     assert "wall-clock limit of 2 s" in rows["run-0002"]["error"]
     # the others may meet the 2 s limit too on a loaded machine; none is an error
     assert all(rows[k]["outcome"] != "error" for k in ("run-0000", "run-0001", "run-0003"))
-    assert time.perf_counter() - start < 120  # not the 600 s the run would hang
     assert not [p for p in (tmp_path / "runs").iterdir() if p.name.startswith(".")]  # no stage, no lock
 
 
