@@ -53,7 +53,8 @@ from mm_mujoco.guidance.legs import Legs
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.outcomes import Outcome
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario, require_fixed_obstacles
+from mm_mujoco.robot_models.moving import MovingLoop
+from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim.platforms import get_platform
 
 ScenarioSource = str | Path | Mapping[str, Any] | Scenario | None
@@ -121,7 +122,6 @@ class MobileManipulatorEnv(dm_env.Environment):
         platform_object = get_platform(platform, field="platform")
         self.backend, self.platform, self._reward = backend, platform, reward
         self.scenario = resolve_scenario(scenario, seed)
-        require_fixed_obstacles(self.scenario, "the environment")
         self._stepper = stepper.make(self.scenario, platform_object)
         self._model = model_of(self.scenario)
         self._avoid_args = self._model.avoidance_args(self._model.kernel_args(self.scenario))
@@ -133,6 +133,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         self._observation: Observation | None = None
         self._legs = Legs.of(self.scenario)
         self._leg_args = self._model.kernel_args(self.scenario)  # the active leg's (_follow_leg)
+        self._moving: MovingLoop | None = None  # the active leg's obstacles at t, when they move
         self._needs_reset = True
         self.outcome: Outcome | None = None
         self.message = ""
@@ -241,7 +242,7 @@ class MobileManipulatorEnv(dm_env.Environment):
         sc, x = self.scenario, np.array(self._stepper.state, dtype=float)
         n = sc.n
         minima = self._minima(x)
-        lyap = self._model.evaluate(self._leg_args, x).L if np.all(np.isfinite(x)) else math.nan
+        lyap = self._model.evaluate(self._args_now(), x).L if np.all(np.isfinite(x)) else math.nan
         scalars = {
             "distance": math.hypot(*(x[:2] - sc.target_center)),
             "L": lyap,
@@ -266,6 +267,13 @@ class MobileManipulatorEnv(dm_env.Environment):
         leg = self._legs.leg_scenario()
         self._stepper.set_leg(leg)
         self._leg_args = self._model.kernel_args(self.scenario, leg.params)
+        self._moving = MovingLoop(leg, self._leg_args) if self.scenario.moving else None
+
+    def _args_now(self) -> tuple:
+        """The active leg's kernel arguments with the obstacles where they are at the time now."""
+        if self._moving is None:
+            return self._leg_args
+        return self._moving.at(self._stepper.t)[1]
 
     def _keep_sample(self, always: bool = False) -> None:
         """Keep the configuration every ``sim.output_dt`` (and at the end), as a run records it."""
@@ -274,8 +282,12 @@ class MobileManipulatorEnv(dm_env.Environment):
             self._samples[1].append(np.array(self._stepper.state[: self.scenario.n + 3], dtype=float))
 
     def _minima(self, x: np.ndarray) -> np.ndarray:
-        finite = np.all(np.isfinite(x))
-        return self._model.family_minima(self._avoid_args, x) if finite else np.full(5, np.nan)
+        """(5,) the minimum of each avoidance family now (moving obstacles where they are at t)."""
+        if not np.all(np.isfinite(x)):
+            return np.full(5, np.nan)
+        if self._moving is not None:
+            return self._moving.family_minima(self._stepper.t, x)
+        return self._model.family_minima(self._avoid_args, x)
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
         """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,

@@ -13,6 +13,7 @@ import numpy as np
 from mm_mujoco.envs.env import ScenarioSource, action_bounds, resolve_scenario
 from mm_mujoco.envs.stepping import control_interval
 from mm_mujoco.guidance.legs import drive_delta
+from mm_mujoco.lbcs import motion
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.sim.kernel import _velocity_flow
 
@@ -22,7 +23,8 @@ class LbcsPolicy:
     applies it over one control period: the mean of u along the controller's own velocity flow
     ν̇ = u(q, ν) from the observed ``control_state`` at its frozen configuration q, over the
     control interval (sub-stepped so that no speed crosses its bound; one evaluation once u is
-    moderate), towards the observed (active) ``target``.
+    moderate), towards the observed (active) ``target``, with moving obstacles where they are at
+    the observed ``time``.
 
     It is the loop's own kernel (:mod:`mm_mujoco.sim.loop`), so with ``backend="mujoco"`` the
     environment stepped by this policy is the ``mm-mujoco run`` closed loop.
@@ -41,6 +43,9 @@ class LbcsPolicy:
             delta=drive_delta(sc.params.delta, float(observation["pull"])),
         )
         args = self._model.kernel_args(sc, params)
+        if sc.moving:
+            pose = motion.scenario_poses(sc, float(observation["time"]))
+            args = motion.posed_args(args, motion.obstacle_slots(args, params), pose)
         start = np.ascontiguousarray(observation["control_state"], dtype=float)
         mk = self._model.loop_model(args)
         return _velocity_flow(mk, sc.n + 3, start, self._scratch, self._horizon, args)[0]

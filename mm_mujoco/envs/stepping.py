@@ -19,6 +19,7 @@ from mm_mujoco.outcomes import Ending
 from mm_mujoco.registry import Registry
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.robot_models.loop import advance as advance_model
+from mm_mujoco.robot_models.moving import MovingLoop
 from mm_mujoco.scenario import Scenario
 from mm_mujoco.sim.platforms.base import control_start
 
@@ -139,11 +140,15 @@ class IdealStepper:
 
     def set_leg(self, leg: Scenario) -> None:
         self._target = np.array(leg.target_center, dtype=float)
-        self._args = self._model.kernel_args(leg, leg.params._replace(target=self._target))
+        params = leg.params._replace(target=self._target)
+        self._args = self._model.kernel_args(leg, params)
+        # moving obstacles: posed at each interval's start (the car's φ, σ laws read G there)
+        self._moving = MovingLoop(leg, self._args) if leg.moving else None
 
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
-        self.state = self._model.held_step(self._args, self.state, u, self.dt, SUBSTEPS)
+        args = self._args if self._moving is None else self._moving.at(self.t)[1]
+        self.state = self._model.held_step(args, self.state, u, self.dt, SUBSTEPS)
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         return None

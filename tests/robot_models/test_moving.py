@@ -137,7 +137,6 @@ def test_the_route_is_planned_on_the_fixed_obstacles_only():
 
 
 def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
-    from mm_mujoco.envs.env import MobileManipulatorEnv
     from mm_mujoco.errors import ConfigError
     from mm_mujoco.sim.mjcf import build_model
 
@@ -145,8 +144,6 @@ def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
     sc = mm.load_scenario({"obstacles": {"rods": [rod]}})
     with pytest.raises(ConfigError, match="moving obstacles run in the ODE backend.*MuJoCo"):
         build_model(sc)
-    with pytest.raises(ConfigError, match="the environment does not model them"):
-        MobileManipulatorEnv(sc, backend="ode")
 
 
 def test_replanning_hands_over_to_a_route_around_the_obstacles_where_they_are():

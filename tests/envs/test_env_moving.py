@@ -1,0 +1,90 @@
+"""The environment with moving obstacles: they advance with the environment's time, the
+observations carry them at t, reset puts them back at t = 0, and LbcsPolicy stepped through the
+environment follows the ODE run of the same moving scenario."""
+
+import numpy as np
+import pytest
+
+import mm_mujoco as mm
+from mm_mujoco.envs.env import MobileManipulatorEnv
+from mm_mujoco.envs.policies import LbcsPolicy
+from mm_mujoco.envs.stepping import control_interval
+from mm_mujoco.lbcs import motion, potentials
+from mm_mujoco.ode import backend as ode
+
+T_MAX = 2.0
+
+
+def _scenario(velocity, t_max=T_MAX):
+    """The paper robot with one ellipse crossing in front of it at ``velocity`` [m/s]."""
+    ellipse = {
+        "center": [9.0, 7.0],
+        "axes": [1.0, 0.6],
+        "angle": 0.0,
+        "motion": {"type": "linear", "velocity": velocity},
+    }
+    return mm.load_scenario(
+        {"sim": {"t_max": t_max, "output_dt": 0.02}, "obstacles": {"ellipses": [ellipse]}}
+    )
+
+
+def _episode(env, policy, limit=None):
+    steps = [env.reset()]
+    while not steps[-1].last() and (limit is None or len(steps) <= limit):
+        steps.append(env.step(policy(steps[-1].observation)))
+    return steps
+
+
+def _at(scenario, t, x):
+    """min EO and L of state x with the obstacles posed at t, computed apart from the env."""
+    params = motion.posed_params(scenario.params, motion.scenario_poses(scenario, t))
+    return float(np.min(potentials.avoidance(params, x)["EO"])), potentials.lyapunov(params, x).value
+
+
+@pytest.mark.parametrize("backend", ["ode"])
+def test_observations_carry_the_obstacles_at_the_time_of_the_step(backend):
+    sc = _scenario([-1.5, -0.5])
+    env = MobileManipulatorEnv(sc, backend=backend)
+    steps = _episode(env, LbcsPolicy(sc), limit=400)
+    for step in steps[::50]:
+        obs = step.observation
+        eo, lyap = _at(sc, float(obs["time"]), obs["state"])
+        assert obs["min_EO"] == pytest.approx(eo, rel=1e-12)
+        assert obs["L"] == pytest.approx(lyap, rel=1e-12)
+    last = steps[-1].observation
+    assert last["time"] == pytest.approx(400 * control_interval(sc))
+    fixed_eo, _ = _at(sc, 0.0, last["state"])
+    assert abs(float(last["min_EO"]) - fixed_eo) > 0.1  # the obstacle has moved by 1.3 m
+
+
+def test_reset_puts_the_obstacles_back_at_t_zero():
+    sc = _scenario([-1.5, -0.5])
+    env = MobileManipulatorEnv(sc, backend="ode")
+    policy = LbcsPolicy(sc)
+    first = _episode(env, policy, limit=100)
+    again = env.reset().observation
+    assert again["time"] == 0.0
+    for name, value in first[0].observation.items():
+        np.testing.assert_array_equal(again[name], value, err_msg=name)
+    second = [env.step(policy(again))]
+    for name, value in first[1].observation.items():
+        np.testing.assert_array_equal(second[0].observation[name], value, err_msg=name)
+
+
+def test_lbcs_policy_follows_the_ode_run_among_moving_obstacles():
+    """The environment holds u over each interval (the zero-order hold of test_env); with the
+    obstacle moving, it still follows the ODE run of the moving scenario, and that run is far
+    from the one with the obstacle standing still (so reading the obstacles at t matters)."""
+    moving, still = _scenario([-1.5, -0.5]), _scenario([0.0, 0.0])
+    env = MobileManipulatorEnv(moving, backend="ode")
+    steps = _episode(env, LbcsPolicy(moving))
+    states = np.array([s.observation["state"] for s in steps])
+    times = control_interval(moving) * np.arange(len(states))
+    run, fixed = ode.simulate(moving), ode.simulate(still)
+    at = np.searchsorted(times, run.t - 1e-9)
+    error = np.hypot(*(states[at, :2] - run.state[:, :2]).T).max()
+    apart = np.hypot(*(fixed.state[:, :2] - run.state[:, :2]).T).max()
+    print(f"end-effector: env vs ODE run {error:.3g} m; moving vs still obstacle {apart:.3g} m")
+    assert env.outcome == run.outcome
+    assert error < 0.03
+    assert apart > 30 * error
