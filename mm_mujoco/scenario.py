@@ -354,7 +354,8 @@ def require_fixed_obstacles(scenario: Scenario, where: str) -> None:
     run that would show them standing still."""
     if scenario.moving:
         raise ConfigError(
-            f"obstacles: moving obstacles run in the ODE backend (mm-mujoco run, batch, figures); "
+            f"obstacles: moving obstacles run in the ODE and MuJoCo backends (mm-mujoco run, batch, "
+            f"figures); "
             f"{where} does not model them yet"
         )
 

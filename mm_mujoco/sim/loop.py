@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario, steps_per_sample
+from mm_mujoco.scenario import Scenario, require_fixed_obstacles, steps_per_sample
 from mm_mujoco.sim import names
 from mm_mujoco.sim.kernel import (
     CHECK,
@@ -119,6 +119,7 @@ class ClosedLoop:
     def __init__(
         self, scenario: Scenario, platform: Platform | str | None = None, capacity: int | None = None
     ) -> None:
+        require_fixed_obstacles(scenario, "the MuJoCo closed loop")
         self.scenario = scenario
         self.robot = robot = model_of(scenario)
         self.platform = resolve_platform(scenario, platform)

@@ -5,7 +5,9 @@ World frame = the paper's plane: x, y in the workspace (0, η1) × (0, η2), z u
 * the ground (a plane over the workspace), four boundary walls and a visual target disc;
 * the obstacles, as geoms of the static body ``environment``: ellipses as 48-sided elliptic prisms
   (inscribed convex meshes, cross-section within 0.3 % of the ellipse) and rods as capsules lying
-  at the arm plane;
+  at the arm plane; a moving obstacle's geom is the same, held by its own mocap body
+  (:mod:`mm_mujoco.sim.moving`: ``moving_ellipse{i}``, ``moving_rod{k}``, each with a contact
+  sensor after ``robot_contacts``);
 * the platform ``chassis`` (box ℓ0 × b0 centred on the platform reference point p_0, eqs 3–4),
   its joints, wheels and actuators from the platform object (``wheeled``: a free body on two
   driven rear wheels and two steered front wheels in frictional contact with the ground;
@@ -40,8 +42,8 @@ from dm_control import mjcf
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario, require_fixed_obstacles
-from mm_mujoco.sim import names
+from mm_mujoco.scenario import Scenario
+from mm_mujoco.sim import moving, names
 from mm_mujoco.sim.mjcf_parts import (
     ARMATURE,
     ENVIRONMENT_CONTACT,
@@ -144,6 +146,7 @@ class _Builder:
         self.qvel: list[float] = []
         self.ctrl: list[float] = []
         self.init = _InitialMotion(scenario)
+        self.moving = moving.moving_bodies(scenario)
 
     # ------------------------------------------------------------------ top level
     def build(self) -> mjcf.RootElement:
@@ -290,12 +293,16 @@ class _Builder:
             mesh = self.root.asset.add(
                 "mesh", name=f"ellipse{i}", vertex=unit_prism.tolist(), scale=[axes[0], axes[1], top]
             )
-            env.add(
+            body, pos = env, [*centre, 0.0]
+            if ("ellipse", i) in self.moving:  # a mocap body at the centre, yawed by ψ
+                body = self._mocap("ellipse", i, pos, yaw_quat(float(angle)))
+                pos, angle = [0.0, 0.0, 0.0], 0.0
+            body.add(
                 "geom",
                 name=f"ellipse{i}",
                 type="mesh",
                 mesh=mesh,
-                pos=[*centre, 0.0],
+                pos=pos,
                 quat=yaw_quat(float(angle)),
                 material="ellipse",
                 contype=ENVIRONMENT_CONTACT[0],
@@ -303,16 +310,25 @@ class _Builder:
             )
         z = self.h.arm
         for i, (start, end) in enumerate(zip(self.sc.rod_start, self.sc.rod_end, strict=True)):
-            env.add(
+            body, fromto = env, [*start, z, *end, z]
+            if ("rod", i) in self.moving:  # a mocap body at the midpoint, on the arm plane
+                mid = 0.5 * (start + end)
+                body = self._mocap("rod", i, [*mid, z], [1.0, 0.0, 0.0, 0.0])
+                fromto = [*(start - mid), 0.0, *(end - mid), 0.0]
+            body.add(
                 "geom",
                 name=f"rod{i}",
                 type="capsule",
-                fromto=[*start, z, *end, z],
+                fromto=fromto,
                 size=[self.sc.mujoco.rod_radius],
                 material="rod",
                 contype=ENVIRONMENT_CONTACT[0],
                 conaffinity=ENVIRONMENT_CONTACT[1],
             )
+
+    def _mocap(self, kind: str, i: int, pos: list[float], quat: list[float]) -> Any:
+        """The mocap body of a moving obstacle (:mod:`mm_mujoco.sim.moving`), at its pose at t = 0."""
+        return self.root.worldbody.add("body", name=moving.body_name(kind, i), mocap=True, pos=pos, quat=quat)
 
     # ------------------------------------------------------------------ robot
     def _chassis(self) -> Any:
@@ -436,6 +452,17 @@ class _Builder:
             reduce="none",
             num=1,
         )
+        for kind, i in self.moving:  # right after robot_contacts: consecutive sensordata
+            body = moving.body_name(kind, i)
+            sensor.add(
+                "contact",
+                name=moving.contact_sensor_name(body),
+                subtree1=names.CHASSIS,
+                body2=body,
+                data="found",
+                reduce="none",
+                num=1,
+            )
 
 
 class _InitialMotion:
@@ -482,10 +509,8 @@ def build_model(
             present but hidden (group :data:`DISC_GROUP`).
 
     Raises:
-        ConfigError: unknown platform, or mujoco settings that leave no room for the chassis, or
-            moving obstacles (not modelled in MuJoCo yet: its backend, videos, viewer, environment).
+        ConfigError: unknown platform, or mujoco settings that leave no room for the chassis.
     """
-    require_fixed_obstacles(scenario, "MuJoCo (its backend, videos, viewer and environment)")
     return _Builder(scenario, resolve_platform(scenario, platform), discs).build()
 
 

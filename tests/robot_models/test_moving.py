@@ -139,12 +139,9 @@ def test_the_route_is_planned_on_the_fixed_obstacles_only():
 def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
     from mm_mujoco.envs.env import MobileManipulatorEnv
     from mm_mujoco.errors import ConfigError
-    from mm_mujoco.sim.mjcf import build_model
 
     rod = {"start": [30, 30], "end": [32, 30], "motion": {"type": "linear", "velocity": [0.0, 0.2]}}
     sc = mm.load_scenario({"obstacles": {"rods": [rod]}})
-    with pytest.raises(ConfigError, match="moving obstacles run in the ODE backend.*MuJoCo"):
-        build_model(sc)
     with pytest.raises(ConfigError, match="the environment does not model them"):
         MobileManipulatorEnv(sc, backend="ode")
 
