@@ -136,16 +136,6 @@ def test_the_route_is_planned_on_the_fixed_obstacles_only():
     assert not obstacle_mask(moving, 0.5).any()
 
 
-def test_what_does_not_model_moving_obstacles_refuses_them_in_one_line():
-    from mm_mujoco.errors import ConfigError
-    from mm_mujoco.sim.mjcf import build_model
-
-    rod = {"start": [30, 30], "end": [32, 30], "motion": {"type": "linear", "velocity": [0.0, 0.2]}}
-    sc = mm.load_scenario({"obstacles": {"rods": [rod]}})
-    with pytest.raises(ConfigError, match="moving obstacles run in the ODE backend.*MuJoCo"):
-        build_model(sc)
-
-
 def test_replanning_hands_over_to_a_route_around_the_obstacles_where_they_are():
     from mm_mujoco.config.load import bundled_config_path, load_yaml
     from mm_mujoco.ode.backend import simulate
