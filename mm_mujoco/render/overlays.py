@@ -3,7 +3,8 @@
 An :class:`Overlay` turns the run's samples into each frame's scene geoms and text rows, in the
 parent process; the frames are then drawn anywhere (:mod:`mm_mujoco.render.frames`). Built in
 (:func:`default_overlays`): the target beacon, the end-effector path, the paper's text (t,
-distance to the target, v0), the route of a guided run, and the overlays of the robot model
+distance to the target, v0), the route of a guided run, the moving obstacles' tracks
+(:mod:`mm_mujoco.render.moving`), and the overlays of the robot model
 (:data:`mm_mujoco.render.steering.MODEL_OVERLAYS`: the car's steering and gear). Further overlays
 implement the protocol and are passed as ``overlays=`` to the render entry points, or added to
 :func:`default_overlays` when they belong in every video.
@@ -11,7 +12,7 @@ implement the protocol and are passed as ``overlays=`` to the render entry point
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -24,6 +25,7 @@ from mm_mujoco.render.scene import (
     FrameSpec,
     Geom,
     LegendEntry,
+    Mocap,
     OverlayItems,
     Polyline,
     geom_colour,
@@ -47,8 +49,9 @@ TRAIL_RGBA = (0.85, 0.1, 0.75, 1.0)
 @dataclass(frozen=True)
 class Samples:
     """What overlays read, per sample: time [s], qpos, end-effector (x, y, z) [m], v0 [m/s]
-    (None when unknown), plus the scenario and the run's trajectory arrays (``state``, ``u``,
-    and whatever the backend recorded, e.g. ``target``)."""
+    (None when unknown), plus the scenario, the run's trajectory arrays (``state``, ``u``, and
+    whatever the backend recorded, e.g. ``target``) and, when obstacles move, their mocap poses
+    as a function of t (:class:`mm_mujoco.render.moving.ObstaclePlacer`)."""
 
     scenario: Scenario
     t: np.ndarray
@@ -56,6 +59,11 @@ class Samples:
     ee: np.ndarray
     v0: np.ndarray | None
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    mocap: Callable[[float], Mocap] | None = None  # the moving obstacles' mocap poses at t
+
+    def mocap_at(self, index: int) -> Mocap | None:
+        """The moving obstacles' mocap poses at sample ``index`` (None when none move)."""
+        return None if self.mocap is None else self.mocap(float(self.t[index]))
 
 
 class Overlay(Protocol):
@@ -143,6 +151,10 @@ def default_overlays(scenario: Scenario, model: Any, trail: bool = True) -> list
     overlays: list[Overlay] = [TargetOverlay(scenario, has_disc), TextOverlay()]
     if trail:
         overlays.insert(1, TrailOverlay(scenario))
+    if scenario.moving:  # each moving obstacle's track over the run
+        from mm_mujoco.render.moving import TrackOverlay
+
+        overlays.insert(1, TrackOverlay(scenario))
     if scenario.guidance.waypoints.size:  # a guided run: its route and active waypoint
         from mm_mujoco.render.route import RouteOverlay
 
@@ -187,7 +199,7 @@ def frame_spec(samples: Samples, index: int, overlays: Sequence[Overlay]) -> Fra
         items = overlay.frame(samples, index)
         geoms += items.geoms
         rows += items.rows
-    return FrameSpec(samples.qpos[index], tuple(geoms), tuple(rows))
+    return FrameSpec(samples.qpos[index], tuple(geoms), tuple(rows), samples.mocap_at(index))
 
 
 def end_effector_path(model: Any, qpos: np.ndarray) -> np.ndarray:

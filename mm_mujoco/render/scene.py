@@ -94,13 +94,18 @@ class LegendEntry:
     rgba: tuple[float, float, float, float]
 
 
+Mocap = tuple[np.ndarray, np.ndarray]  # (mocap_pos (nmocap, 3), mocap_quat (nmocap, 4)): moving obstacles
+
+
 @dataclass(frozen=True)
 class FrameSpec:
-    """One frame: the pose, the overlay geoms (in every panel), the text rows (label, value)."""
+    """One frame: the pose, the overlay geoms (in every panel), the text rows (label, value), and
+    the moving obstacles' mocap poses at the frame's time (None: the model's own, fixed obstacles)."""
 
     qpos: np.ndarray
     geoms: tuple[Geom | Polyline, ...] = ()
     rows: tuple[tuple[str, str], ...] = ()
+    mocap: Mocap | None = None
 
 
 @dataclass(frozen=True)
@@ -484,10 +489,13 @@ class FrameRenderer:
             raise RenderError(f"camera: the model has no camera {name!r} (it has {names})")
         return cam
 
-    def set_qpos(self, qpos: np.ndarray) -> None:
-        """Pose the private data: positions, then what drawing needs (frames, COMs, cameras)."""
+    def set_qpos(self, qpos: np.ndarray, mocap: Mocap | None = None) -> None:
+        """Pose the private data: positions (and the mocap bodies, when given), then what drawing
+        needs (frames, COMs, cameras)."""
         mj = self._mj
         self.data.qpos[:] = qpos
+        if mocap is not None:
+            self.data.mocap_pos[:], self.data.mocap_quat[:] = mocap
         mj.mj_kinematics(self.model, self.data)
         mj.mj_comPos(self.model, self.data)
         mj.mj_camlight(self.model, self.data)
@@ -623,7 +631,7 @@ class FrameRenderer:
     def draw_frame(self, layout: Layout, spec: FrameSpec, legend: Sequence[LegendEntry] = ()) -> np.ndarray:
         """One frame of ``layout``: each panel's camera with the spec's overlay geoms, then the
         text rows and the legend. Returns the pixels, bottom row first."""
-        self.set_qpos(spec.qpos)
+        self.set_qpos(spec.qpos, spec.mocap)
         if layout.background is not None:
             self.fill(layout.background, PANEL_RGBA)
         for panel in layout.panels:
@@ -686,13 +694,18 @@ def _font_model() -> Any:
 
 
 def obstacle_geoms(model: Any, kind: str) -> list[int]:
-    """Ids of the environment's obstacle geoms of ``kind``: ``rod`` (capsules) or ``ellipse``
-    (meshes); walls are boxes."""
+    """Ids of the obstacle geoms of ``kind``: ``rod`` (capsules) or ``ellipse`` (meshes), fixed
+    ones (of the static body, where walls are boxes) and moving ones (of mocap bodies)."""
     import mujoco
 
     body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.ENVIRONMENT)
     geom_type = {"rod": mujoco.mjtGeom.mjGEOM_CAPSULE, "ellipse": mujoco.mjtGeom.mjGEOM_MESH}[kind]
-    return [i for i in range(model.ngeom) if model.geom_bodyid[i] == body and model.geom_type[i] == geom_type]
+    return [
+        i
+        for i in range(model.ngeom)
+        if (model.geom_bodyid[i] == body or model.body_mocapid[model.geom_bodyid[i]] >= 0)
+        and model.geom_type[i] == geom_type
+    ]
 
 
 def _recolour_rods(model: Any) -> None:

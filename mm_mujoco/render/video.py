@@ -37,6 +37,7 @@ import numpy as np
 from mm_mujoco.errors import RenderError
 from mm_mujoco.render.encode import Mp4Writer, write_png
 from mm_mujoco.render.frames import Drawing, FrameSource
+from mm_mujoco.render.moving import obstacle_placer
 from mm_mujoco.render.options import (
     CAMERAS,
     DEFAULT_FPS,
@@ -67,6 +68,7 @@ from mm_mujoco.render.scene import (
     FrameSpec,
     Geom,
     LegendEntry,
+    Mocap,
     Polyline,
     gl_order,
     make_gl_context,
@@ -278,20 +280,24 @@ def _keyframes(samples: Samples, source: FrameSource, overlays: Sequence[Overlay
     final = frame_spec(samples, last, overlays)
     digits = 0 if samples.t[last] >= 20 else 1
     times = ", ".join(f"{samples.t[i]:.{digits}f}" for i in picks)
-    ghosts = [samples.qpos[i] for i in picks if i != last]
+    ghosts = [(samples.qpos[i], samples.mocap_at(i)) for i in picks if i != last]
     return np.flipud(source.call(draw_keyframes, final, ghosts, ("snapshots at t [s]", times)))
 
 
 def draw_keyframes(
-    renderer: FrameRenderer, final: FrameSpec, ghosts: Sequence[np.ndarray], text: tuple[str, str]
+    renderer: FrameRenderer,
+    final: FrameSpec,
+    ghosts: Sequence[tuple[np.ndarray, Mocap | None]],
+    text: tuple[str, str],
 ) -> np.ndarray:
-    """The keyframes still on ``renderer`` (module level: runs in a render worker too)."""
-    renderer.set_qpos(final.qpos)
+    """The keyframes still on ``renderer`` (module level: runs in a render worker too); a ghost
+    is a snapshot (qpos, and the moving obstacles' mocap poses then, drawn translucent with it)."""
+    renderer.set_qpos(final.qpos, final.mocap)
     renderer.update_scene(renderer.camera_id(KEYFRAME_CAMERA))
-    for qpos in ghosts:
-        renderer.set_qpos(qpos)
+    for qpos, mocap in ghosts:
+        renderer.set_qpos(qpos, mocap)
         renderer.add_ghost(GHOST_ALPHA)
-    renderer.set_qpos(final.qpos)
+    renderer.set_qpos(final.qpos, final.mocap)
     for item in final.geoms:
         renderer.add(item)
     return renderer.draw(text)
@@ -334,7 +340,8 @@ def run_samples(run: Run, model: Any) -> Samples:
     if qpos.shape[1:] != (model.nq,):
         raise RenderError(f"run_dir: qpos has {qpos.shape[1]} columns, the model nq = {model.nq}")
     v0 = run.state[:, run.scenario.n + V0_COLUMN]
-    return Samples(run.scenario, run.t, qpos, end_effector_path(model, qpos), v0, run.arrays())
+    ee = end_effector_path(model, qpos)
+    return Samples(run.scenario, run.t, qpos, ee, v0, run.arrays(), obstacle_placer(model, run.scenario))
 
 
 def simulate_with_video(

@@ -30,13 +30,26 @@ def moving_indices(scenario: Scenario) -> tuple[list[int], list[int]]:
     return ell, rod
 
 
+def track_poses(scenario: Scenario, t_end: float, points: int = TRACK_POINTS) -> list:
+    """The obstacles' poses (lbcs.motion.ObstaclePoses) at ``points`` times evenly over [0, t_end]."""
+    return [scenario_poses(scenario, t) for t in np.linspace(0.0, t_end, points)]
+
+
+def obstacle_tracks(scenario: Scenario, t_end: float, points: int = TRACK_POINTS) -> list[np.ndarray]:
+    """(points, 2) track of each moving obstacle's reference point (an ellipse's centre, a rod's
+    midpoint) over [0, t_end], moving ellipses first, then moving rods (:func:`moving_indices`)."""
+    ell, rod = moving_indices(scenario)
+    poses = track_poses(scenario, t_end, points)
+    tracks = [np.array([p.ell_center[i] for p in poses]) for i in ell]
+    return tracks + [np.array([0.5 * (p.rod_start[k] + p.rod_end[k]) for p in poses]) for k in rod]
+
+
 def draw_tracks(ax: Axes, scenario: Scenario, t_end: float) -> None:
     """Each moving obstacle's track over [0, t_end] (its reference point) and its outline at t_end."""
     if not scenario.moving or t_end <= 0:
         return
     ell, rod = moving_indices(scenario)
-    times = np.linspace(0.0, t_end, TRACK_POINTS)
-    poses = [scenario_poses(scenario, t) for t in times]
+    poses = track_poses(scenario, t_end)
     for j, i in enumerate(ell):
         track = np.array([p.ell_center[i] for p in poses])
         ax.plot(
