@@ -83,9 +83,12 @@ def scene_physics(scenario: Scenario, platform: str) -> Any:
     return dm_mjcf.Physics.from_mjcf_model(build_model(scenario, platform))
 
 
-def pose_ideal(physics: Any, scenario: Scenario, state: np.ndarray) -> None:
+def pose_ideal(physics: Any, scenario: Scenario, state: np.ndarray, t: float = 0.0) -> None:
     """Put the ``ideal`` platform model in the configuration q of a paper state (positions only):
-    its slides hold the rear axle, at the platform centre p_0 (eq. 3) − (ℓ0/2)e(θ0)."""
+    its slides hold the rear axle, at the platform centre p_0 (eq. 3) − (ℓ0/2)e(θ0); moving
+    obstacles (mocap bodies) where they are at time ``t``."""
+    from mm_mujoco.sim.moving import place_obstacles
+
     n = scenario.n
     q = np.ascontiguousarray(state[: n + 3], dtype=float)
     heading = np.array([np.cos(q[2]), np.sin(q[2])])
@@ -94,6 +97,7 @@ def pose_ideal(physics: Any, scenario: Scenario, state: np.ndarray) -> None:
     qpos["platform_x"], qpos["platform_y"], qpos["platform_yaw"] = rear[0], rear[1], q[2]
     for k in range(1, n + 1):
         qpos[f"joint{k}"] = q[2 + k]
+    place_obstacles(physics.model.ptr, physics.data.ptr, scenario, t)
     physics.forward()
 
 
@@ -116,11 +120,11 @@ class IdealStepper:
 
     @property
     def physics(self) -> Any:
-        """The ``ideal`` platform scene posed at the current state (built on first use)."""
+        """The ``ideal`` platform scene posed at the current state and time (built on first use)."""
         if self._physics is None:
             self._physics = scene_physics(self.scenario, "ideal")
         if np.all(np.isfinite(self.state)):
-            pose_ideal(self._physics, self.scenario, self.state)
+            pose_ideal(self._physics, self.scenario, self.state, self.t)
         return self._physics
 
     def reset(self) -> None:

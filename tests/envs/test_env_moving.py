@@ -88,3 +88,22 @@ def test_lbcs_policy_follows_the_ode_run_among_moving_obstacles():
     assert env.outcome == run.outcome
     assert error < 0.03
     assert apart > 30 * error
+
+
+def test_the_ode_scene_shows_the_obstacles_where_they_are_at_the_env_time():
+    from mm_mujoco.sim.moving import body_name
+
+    sc = _scenario([-1.5, -0.5])
+    env = MobileManipulatorEnv(sc, backend="ode")
+    policy = LbcsPolicy(sc)
+    step = env.reset()
+    ellipse = env.physics.model.ptr.body(body_name("ellipse", 0)).id
+    for seconds in (0.0, 1.0):
+        while env.t < seconds - 1e-9:  # 1 s: the ellipse moves 1.6 m
+            step = env.step(policy(step.observation))
+        assert env.t == pytest.approx(seconds)
+        np.testing.assert_allclose(
+            env.physics.data.xpos[ellipse][:2], motion.scenario_poses(sc, env.t).ell_center[0], atol=1e-12
+        )
+    env.reset()
+    np.testing.assert_array_equal(env.physics.data.xpos[ellipse][:2], sc.ellipse_center[0])
