@@ -59,3 +59,37 @@ def test_a_config_without_random_obstacles_keeps_its_layout_on_seeded_reset():
     before = env.env.scenario
     env.reset(seed=1)
     assert env.env.scenario == before and env.np_random is not None
+
+
+def test_a_moving_layout_moves_with_the_episode_and_reset_restarts_it():
+    """``obstacles.random.moving``: the drawn obstacles move with the episode's time (the
+    observations read them at t), and reset(seed=s) starts the same layout over at t = 0."""
+    from mm_mujoco.lbcs import motion, potentials
+
+    moving = {
+        "sim": {"t_max": 1.0},
+        "obstacles": {
+            "random": {
+                **LEAN["obstacles"]["random"],
+                "ellipses": 6,
+                "rods": 6,
+                "moving": {"fraction": 0.5, "speed": [2.0, 3.0]},
+            }
+        },
+    }
+    env = MobileManipulatorGymEnv(moving, backend="ode")
+    first, info = env.reset(seed=3)
+    sc = env.env.scenario
+    assert sc.moving and info["time"] == 0.0
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(250):
+        obs, _, terminated, truncated, info = env.step(zero)
+        assert not (terminated or truncated)
+    assert info["time"] == pytest.approx(0.5)
+    posed = motion.posed_params(sc.params, motion.scenario_poses(sc, 0.5))
+    assert obs["L"] == pytest.approx(potentials.lyapunov(posed, obs["state"]).value, rel=1e-12)
+    fixed = potentials.lyapunov(sc.params, obs["state"]).value  # the obstacles where they started
+    assert abs(float(obs["L"]) - fixed) > 1e-6 * fixed
+    again, _ = env.reset(seed=3)
+    for name, value in first.items():
+        np.testing.assert_array_equal(again[name], value, err_msg=name)
