@@ -5,7 +5,8 @@ stepped by :class:`mm_mujoco.envs.env.MobileManipulatorEnv` with :class:`mm_mujo
 Keys, as in MuJoCo's own viewer: Space pauses and resumes, Backspace starts the run again, ``=`` / ``-``
 double / halve the speed (simulated seconds per wall second), Tab / Shift+Tab show the side panels.
 The target disc, the protective discs and, when the scenario has ``guidance.waypoints``, the route are
-drawn in the scene.
+drawn in the scene. Moving obstacles move with the simulated time (the loop's mocap bodies, copied
+into the viewer's data every frame), each drawing its track so far as a faint line on the floor.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ CLOSE_WAIT_S = 60.0  # wait this long for the viewer's window thread to destroy 
 ROUTE_RGBA = np.array([0.1, 0.45, 0.95, 0.9], dtype=np.float32)
 ROUTE_WIDTH = 0.06  # [m]
 KEY_SPACE, KEY_BACKSPACE, KEY_EQUAL, KEY_MINUS = 32, 259, 61, 45  # GLFW key codes
+TRACK_RGBA = np.array([0.55, 0.2, 0.75, 0.6], dtype=np.float32)  # the videos' track colour
+TRACK_SPACING_S = 0.5  # [s] simulated between the points of a moving obstacle's track
+TRACK_CAP = 400  # points per track; beyond it the track is thinned by half (spacing doubled)
+TRACK_WIDTH = 2.0  # [px]
 
 
 class NoDisplayError(MmError):
@@ -94,8 +99,46 @@ def route_points(scenario: Scenario) -> np.ndarray:
     return points.reshape(-1, 2) if points.size else np.zeros((0, 2))
 
 
+class Tracks:
+    """Each moving obstacle's track (its reference point) from t = 0 to the simulated time now:
+    points every :data:`TRACK_SPACING_S`, and the point now."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.reset()
+
+    def reset(self) -> None:
+        self.spacing = TRACK_SPACING_S
+        self._points: list[np.ndarray] = []  # (M, 2) at k·spacing, k = 0, 1, ..
+
+    def update(self, t: float) -> np.ndarray:
+        """(K, M, 2) the tracks up to ``t`` [s] (the last point: where the obstacles are at t)."""
+        from mm_mujoco.report.moving import reference_points
+
+        while len(self._points) * self.spacing <= t:
+            self._points.append(reference_points(self.scenario, len(self._points) * self.spacing))
+            if len(self._points) > TRACK_CAP:
+                self._points, self.spacing = self._points[::2], 2.0 * self.spacing
+        return np.array([*self._points, reference_points(self.scenario, t)])
+
+
+def _draw_tracks(scene: Any, tracks: np.ndarray, height: float) -> None:
+    """Line segments along each track (columns of ``tracks``) appended to the user scene."""
+    import mujoco
+
+    line = mujoco.mjtGeom.mjGEOM_LINE
+    for j in range(tracks.shape[1]):
+        for a, b in zip(tracks[:-1, j], tracks[1:, j], strict=True):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, line, np.zeros(3), np.zeros(3), np.eye(3).ravel(), TRACK_RGBA)
+            mujoco.mjv_connector(geom, line, TRACK_WIDTH, np.array([*a, height]), np.array([*b, height]))
+            scene.ngeom += 1
+
+
 def _draw_route(scene: Any, points: np.ndarray, start: np.ndarray, height: float) -> None:
-    """Capsules from the start through every waypoint into the user scene."""
+    """Capsules from the start through every waypoint into the user scene (replacing its geoms)."""
     import mujoco
 
     scene.ngeom = 0
@@ -124,6 +167,12 @@ def _show_scene(viewer: Any, model: Any, scenario: Scenario) -> None:
         _draw_route(viewer.user_scn, route_points(scenario), scenario.initial_state, 0.05)
 
 
+def _show_tracks(viewer: Any, scenario: Scenario, tracks: np.ndarray) -> None:
+    """The route, then the moving obstacles' tracks so far, in the user scene (under its lock)."""
+    _draw_route(viewer.user_scn, route_points(scenario), scenario.initial_state, 0.05)
+    _draw_tracks(viewer.user_scn, tracks, 0.03)
+
+
 def view(
     scenario: Scenario, platform: str | None = None, *, duration: float | None = None, speed: float = 1.0
 ) -> ViewResult:
@@ -142,6 +191,7 @@ def view(
     policy = LbcsPolicy(scenario)
     model, data = load_physics(scenario, platform)  # the viewer's copy; the loop's is copied in
     keys = _Keys(speed=speed)
+    tracks = Tracks(scenario) if scenario.moving else None
     step = env.reset()
     policy(step.observation)  # compiles (or loads) the kernels before the clock starts
     frames, closed_by = 0, "window"
@@ -166,6 +216,8 @@ def view(
                 _show_scene(viewer, model, scenario)
             if keys.reset:
                 step, sim_goal, keys.reset = env.reset(), 0.0, False
+                if tracks is not None:
+                    tracks.reset()
             if not keys.paused and not step.last():
                 sim_goal += (now - last) * keys.speed
                 while env.t < sim_goal and not step.last() and time.monotonic() - now < MAX_STEP_WALL_S:
@@ -175,7 +227,9 @@ def view(
             last = now
             physics = env.physics
             with viewer.lock():
-                mujoco.mj_copyData(data, model, physics.data.ptr)
+                mujoco.mj_copyData(data, model, physics.data.ptr)  # the moving obstacles' mocap poses too
+                if tracks is not None:
+                    _show_tracks(viewer, scenario, tracks.update(env.t))
             viewer.sync()
             frames += 1
             time.sleep(max(0.0, FRAME_S - (time.monotonic() - now)))

@@ -35,13 +35,20 @@ def track_poses(scenario: Scenario, t_end: float, points: int = TRACK_POINTS) ->
     return [scenario_poses(scenario, t) for t in np.linspace(0.0, t_end, points)]
 
 
-def obstacle_tracks(scenario: Scenario, t_end: float, points: int = TRACK_POINTS) -> list[np.ndarray]:
-    """(points, 2) track of each moving obstacle's reference point (an ellipse's centre, a rod's
-    midpoint) over [0, t_end], moving ellipses first, then moving rods (:func:`moving_indices`)."""
+def reference_points(scenario: Scenario, t: float) -> np.ndarray:
+    """(M, 2) each moving obstacle's reference point (an ellipse's centre, a rod's midpoint) at t,
+    moving ellipses first, then moving rods (:func:`moving_indices`)."""
     ell, rod = moving_indices(scenario)
-    poses = track_poses(scenario, t_end, points)
-    tracks = [np.array([p.ell_center[i] for p in poses]) for i in ell]
-    return tracks + [np.array([0.5 * (p.rod_start[k] + p.rod_end[k]) for p in poses]) for k in rod]
+    pose = scenario_poses(scenario, t)
+    mids = 0.5 * (pose.rod_start[rod] + pose.rod_end[rod])
+    return np.concatenate([pose.ell_center[ell], mids]).reshape(-1, 2)
+
+
+def obstacle_tracks(scenario: Scenario, t_end: float, points: int = TRACK_POINTS) -> list[np.ndarray]:
+    """(points, 2) track of each moving obstacle's reference point over [0, t_end], in the order
+    of :func:`reference_points`."""
+    at = np.array([reference_points(scenario, t) for t in np.linspace(0.0, t_end, points)])
+    return [at[:, j] for j in range(at.shape[1])]
 
 
 def draw_tracks(ax: Axes, scenario: Scenario, t_end: float) -> None:

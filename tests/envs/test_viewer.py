@@ -310,3 +310,45 @@ def test_the_close_button_ends_the_viewer_with_exit_0_and_says_so():
         x11.disconnect()
         server.kill()
         server.wait(timeout=30)
+
+
+MOVING = {
+    "obstacles": {
+        "ellipses": [
+            {"center": [20, 30], "axes": [4, 3], "angle": 0, "motion": {"type": "linear", "velocity": [3, 0]}}
+        ],
+        "rods": [
+            {
+                "start": [30, 10],
+                "end": [36, 10],
+                "motion": {"type": "circle", "center": [33, 16], "omega": 0.3},
+            }
+        ],
+    }
+}
+
+
+def test_moving_tracks_grow_with_the_time_and_are_drawn_as_lines():
+    import mujoco
+
+    from mm_mujoco.envs.viewer import TRACK_CAP, TRACK_SPACING_S, Tracks, _draw_tracks
+    from mm_mujoco.report.moving import reference_points
+    from mm_mujoco.sim.backend import load_physics
+
+    sc = mm.load_scenario(MOVING)
+    tracks = Tracks(sc)
+    now = tracks.update(2.2)
+    assert now.shape == (6, 2, 2)  # t = 0, 0.5, .., 2.0, and 2.2
+    np.testing.assert_array_equal(now[3], reference_points(sc, 3 * TRACK_SPACING_S))
+    np.testing.assert_array_equal(now[-1], reference_points(sc, 2.2))
+    assert np.hypot(*(now[-1, 0] - now[0, 0])) == pytest.approx(3.0 * 2.2)  # the ellipse at 3 m/s
+    long = tracks.update(TRACK_CAP * TRACK_SPACING_S + 1.0)
+    assert len(long) <= TRACK_CAP + 1 and tracks.spacing == 2 * TRACK_SPACING_S
+    tracks.reset()
+    assert tracks.update(0.0).shape == (2, 2, 2)
+    model, _ = load_physics(sc, "wheeled")
+    scene = mujoco.MjvScene(model, maxgeom=50)
+    _draw_tracks(scene, now, 0.03)
+    assert scene.ngeom == 2 * 5  # five segments per obstacle
+    assert {scene.geoms[k].type for k in range(scene.ngeom)} == {mujoco.mjtGeom.mjGEOM_LINE}
+    np.testing.assert_allclose(scene.geoms[4].pos, [*now[4, 0], 0.03], rtol=1e-6)  # a line starts there
