@@ -103,6 +103,7 @@ from mm_mujoco.fidelity.signals import (
 from mm_mujoco.lbcs.potentials import FAMILIES
 from mm_mujoco.ode.backend import propagate
 from mm_mujoco.robot_models import model_of
+from mm_mujoco.robot_models.moving import MovingLoop
 from mm_mujoco.runs.results import Run, finite_or_none
 from mm_mujoco.scenario import Scenario
 
@@ -319,14 +320,16 @@ def resynchronised_error(run: Run, count: int = RESYNC_COUNT, horizon: float = R
         picks = np.unique(np.linspace(0, usable - 1, count).round().astype(int))
     model = model_of(scenario)
     avoid_args = model.avoidance_args(model.kernel_args(scenario))
+    moving = MovingLoop(scenario) if scenario.moving else None  # the obstacles at each start's t
     targets = run.extra_arrays.get("target")  # a guided run: propagate towards the active leg's
     times, errors, skipped = [], [], 0
     for i in picks:
-        start = tr.state[i]
-        if np.any(model.family_minima(avoid_args, start) <= 0):
+        start, t0 = tr.state[i], float(tr.t[i])
+        minima = model.family_minima(avoid_args, start) if moving is None else moving.family_minima(t0, start)
+        if np.any(minima <= 0):
             skipped += 1
             continue
-        predicted = propagate(scenario, start, horizon, None if targets is None else targets[i])
+        predicted = propagate(scenario, start, horizon, None if targets is None else targets[i], t0)
         actual = metrics.interpolate(tr.t, tr.state, np.array([tr.t[i] + horizon]))[0]
         errors.append(_state_errors(scenario, predicted, actual))
         times.append(float(tr.t[i]))

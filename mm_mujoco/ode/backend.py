@@ -280,25 +280,36 @@ def _warm_up(model, scenario: Scenario, legs: Legs, avoid_args: tuple) -> None:
 
 
 def propagate(
-    scenario: Scenario, state: np.ndarray, horizon: float, target: np.ndarray | None = None
+    scenario: Scenario,
+    state: np.ndarray,
+    horizon: float,
+    target: np.ndarray | None = None,
+    t0: float = 0.0,
 ) -> np.ndarray:
-    """Integrate the ideal closed loop from ``state`` for ``horizon`` seconds; the end state.
+    """Integrate the ideal closed loop from ``state`` at time ``t0`` for ``horizon`` seconds; the
+    end state.
 
     Used by the fidelity comparison to re-synchronise the ODE with a measured MuJoCo state
-    (``target``: the active leg's target of a guided run; default the scenario's).
+    (``target``: the active leg's target of a guided run; default the scenario's). Moving obstacles
+    are where their schedule has them from ``t0`` on.
     """
     params = scenario.params if target is None else scenario.params._replace(target=np.asarray(target, float))
     model = model_of(scenario)
     args = model.kernel_args(scenario, params)
     sim = scenario.sim
+    if scenario.moving:
+        loop = MovingLoop(scenario, args)
+        rhs, jac = (lambda t, x: loop.rhs(t0 + t, x)), (lambda t, x: loop.jacobian(t0 + t, x))
+    else:
+        rhs, jac = (lambda t, x: model.rhs_kernel(x, *args)), (lambda t, x: model.jacobian_kernel(x, *args))
     result = integrate.solve_ivp(
-        lambda t, x: model.rhs_kernel(x, *args),
+        rhs,
         (0.0, horizon),
         np.asarray(state, dtype=float),
         method=sim.method,
         rtol=sim.rtol,
         atol=sim.atol,
-        jac=lambda t, x: model.jacobian_kernel(x, *args),
+        jac=jac,
     )
     if not result.success:
         return np.full_like(np.asarray(state, dtype=float), np.nan)

@@ -423,6 +423,12 @@ def _loop_bounds(mk, args):
 
 
 @njit(cache=True)
+def _loop_gain(mk, state, args):
+    """Not read: the cancelling term of moving obstacles is for the paper model only."""
+    return np.ones(args[_ARG_DELTA].shape[0])
+
+
+@njit(cache=True)
 def _loop_remember(mk, state, args, g_v, g_w):
     """G_v, G_w and the floor of N at the controller's start state, held for the period."""
     mk.held[0] = g_v
@@ -449,6 +455,7 @@ register_loop_kernels(
     read_speeds=_loop_read_speeds,
     control=_loop_control,
     bounds=_loop_bounds,
+    gain=_loop_gain,
     remember=_loop_remember,
     advance=_loop_advance,
     avoidance=_loop_avoidance,

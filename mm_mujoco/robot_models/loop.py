@@ -10,6 +10,8 @@ A model registers its hooks with :func:`register_loop_kernels`:
 * ``control(mk, state, args)`` → (u, G, G_v, G_w): the controller at a state (``args`` the
   model's kernel arguments); G_v, G_w the paper's generalised forces where the model uses them;
 * ``bounds(mk, args)`` → (ν_max, δ) of the model's ν;
+* ``gain(mk, state, args)`` → g of u = −(δ∘ν + G)/g (the weights of Σ g_r ν_r u_r in L̇), read by
+  the cancelling term of moving obstacles (paper model only; another model may return ones);
 * ``remember(mk, state, args, g_v, g_w)``: keep what the model's extra states need from the
   controller evaluation at ``state`` (once per control period);
 * ``advance(mk, state, h)``: step the model's extra states (the car's φ, σ) over one physics step
@@ -39,6 +41,7 @@ def register_loop_kernels(loop_class: type, **kernels: Callable[..., Any]) -> No
 read_speeds = _HOOKS.declare("read_speeds", ("mk", "lay", "views", "state"))
 control = _HOOKS.declare("control", ("mk", "state", "args"))
 bounds = _HOOKS.declare("bounds", ("mk", "args"))
+gain = _HOOKS.declare("gain", ("mk", "state", "args"))
 remember = _HOOKS.declare("remember", ("mk", "state", "args", "g_v", "g_w"))
 advance = _HOOKS.declare("advance", ("mk", "state", "h"))
 avoidance = _HOOKS.declare("avoidance", ("mk", "state", "avoid_args"))

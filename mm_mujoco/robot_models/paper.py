@@ -138,6 +138,11 @@ def _loop_bounds(mk, args):
 
 
 @njit(cache=True)
+def _loop_gain(mk, state, args):
+    return controller._control_kernel(state, *args)[2]
+
+
+@njit(cache=True)
 def _loop_remember(mk, state, args, g_v, g_w):
     """No extra states."""
 
@@ -157,6 +162,7 @@ register_loop_kernels(
     read_speeds=_loop_read_speeds,
     control=_loop_control,
     bounds=_loop_bounds,
+    gain=_loop_gain,
     remember=_loop_remember,
     advance=_loop_advance,
     avoidance=_loop_avoidance,

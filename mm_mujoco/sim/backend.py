@@ -16,6 +16,7 @@ every sample, ``progress`` every 50 samples) or the end.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -114,7 +115,7 @@ def simulate(
     ending: Ending | None = None
     callback_wall, loop_start, next_return, reported = 0.0, None, 0, 0
     while ending is None:
-        code = loop.advance(min(next_return, k_max))
+        code = loop.advance(min(next_return, k_max, _replan_step(scenario, legs)))
         if loop_start is None:  # exclude the kernel's first-call compilation
             loop_start = time.perf_counter()
         k = loop.k
@@ -146,6 +147,18 @@ def simulate(
     return run
 
 
+def _replan_step(scenario: Scenario, legs: Legs) -> int:
+    """The first step at or past the next ``guidance.replan`` time (moving obstacles; else never),
+    so the route is replanned when the ODE backend's would be (the first step end past it)."""
+    every = scenario.guidance.replan
+    if every <= 0.0 or not scenario.moving or legs.is_final:
+        return 2**62
+    h = scenario.mujoco.timestep
+    due = every * (len(legs.replans) + 1)
+    k = math.ceil(due / h)
+    return k if k * h >= due else k + 1
+
+
 def _follow(loop: ClosedLoop, legs: Legs) -> None:
     """Point the loop at the active leg: its target and δ, and HANDOVER returns on intermediate legs."""
     loop.set_leg(legs.leg_scenario())
@@ -160,11 +173,11 @@ class _Watch(Rules):
         super().__init__(scenario)
         self.last_k = -2
 
-    def check_step(self, k: int, t: float, state, minima) -> Outcome | None:
+    def check_step(self, k: int, t: float, state, minima, args: tuple | None = None) -> Outcome | None:
         if k != self.last_k + 1:
             self.interrupt()
         self.last_k = k
-        return self.check(t, state, minima)
+        return self.check(t, state, minima, args)
 
 
 def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_max: bool) -> Ending | None:
@@ -181,8 +194,13 @@ def _ending(scenario: Scenario, loop: ClosedLoop, legs: Legs, code: int, at_t_ma
     if code == CHECK or at_t_max:
         minima = loop.robot.family_minima(loop.avoid_args, loop.state)
         rules = cast(_Watch, legs.rules)  # Legs.of(rules_type=_Watch)
-        outcome = rules.check_step(loop.k, t, loop.state, minima)
+        # moving obstacles: the stall rule's G with the obstacles where they are now
+        args = loop.posed_args(legs.leg_scenario()) if scenario.moving else None
+        outcome = rules.check_step(loop.k, t, loop.state, minima, args)
     ending, next_leg = legs.step_end(loop.state, t, outcome)
+    pose = loop.obstacle_poses()
+    if ending is None and not next_leg and pose is not None:
+        next_leg = legs.replan(t, loop.state.copy(), pose)
     if next_leg:
         _follow(loop, legs)
     if ending is None and at_t_max:
@@ -195,7 +213,10 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
     rec = loop.recording
     states = rec.state[:count].copy()
     times = rec.t[:count].copy()
-    u, lyap, ldot, minima, *_ = legs.signals(times, states)
+    u, lyap, ldot, minima, *moving = legs.signals(times, states)
+    extra = legs.arrays(times) | loop.mocap_arrays()
+    if moving:  # ∂L/∂t of the obstacles' motion (docs/moving_obstacles.md), as the ODE's
+        extra["dLdt_obstacles"] = moving[0]
     outcome, message = ending
     steps = loop.steps
     h = scenario.mujoco.timestep
@@ -226,6 +247,6 @@ def _finish(scenario, loop, legs, ending, loop_wall, start_wall) -> Run:
         wall_time_s=time.perf_counter() - start_wall,
         message=message,
         recording=recording,
-        extra_arrays=legs.arrays(times),
+        extra_arrays=extra,
         extra_summary=legs.summary(),
     ).described()

@@ -37,8 +37,9 @@ from numba import njit
 
 from mm_mujoco.outcomes import STALL_PRECHECK_MARGIN
 from mm_mujoco.robot_models.loop import advance as advance_model
-from mm_mujoco.robot_models.loop import avoidance, bounds, control, read_speeds, remember
+from mm_mujoco.robot_models.loop import avoidance, bounds, control, gain, read_speeds, remember
 from mm_mujoco.sim import mjlib
+from mm_mujoco.sim.moving import cancelling, place, read_obstacles
 from mm_mujoco.sim.platforms.base import actuate, control_start, heading, record, reference
 
 mjlib.load()
@@ -62,6 +63,8 @@ class Views(NamedTuple):
     warning: np.ndarray
     qfrc_bias: np.ndarray
     qfrc_passive: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
 
 
 def views(data: mujoco.MjData) -> Views:
@@ -76,6 +79,8 @@ def views(data: mujoco.MjData) -> Views:
         data.warning.number,
         data.qfrc_bias,
         data.qfrc_passive,
+        data.mocap_pos,
+        data.mocap_quat,
     )
 
 
@@ -88,6 +93,7 @@ class Layout(NamedTuple):
     vel: int  # sensordata address of the rear-axle velocimeter (forward, lateral, vertical)
     angvel: int  # sensordata address of the chassis angular velocity
     contact: int  # sensordata address of the robot–environment contact count
+    contacts: int  # contact sensors from there on (1 + one per moving obstacle, consecutive)
     arm_qpos: np.ndarray  # (n,) qpos address of joint k
     arm_dof: np.ndarray  # (n,) dof address of joint k
     arm_act: np.ndarray  # (n,) actuator id of joint k
@@ -145,6 +151,8 @@ class Recording(NamedTuple):
     contacts: np.ndarray
     lateral_slip: np.ndarray
     saturated: np.ndarray
+    mocap_pos: np.ndarray  # the moving obstacles' poses (none: no column)
+    mocap_quat: np.ndarray
 
     @classmethod
     def allocate(cls, model: mujoco.MjModel, dim: int, n_nu: int, capacity: int) -> Recording:
@@ -160,6 +168,8 @@ class Recording(NamedTuple):
             np.empty(c, dtype=np.int32),
             np.empty(c),
             np.empty((c, model.nu), dtype=np.bool_),
+            np.empty((c, model.nmocap, 3)),
+            np.empty((c, model.nmocap, 4)),
         )
 
 
@@ -211,7 +221,7 @@ def _nonpositive(values):
 
 
 @njit(cache=True)
-def _velocity_flow(mk, n3, start, scratch, horizon, params):
+def _velocity_flow(mk, n3, start, scratch, horizon, params, mv, target):
     """Mean acceleration over ``horizon`` of ν̇ = u(q, ν) (Theorem 1) at the frozen measured q.
 
     The controller's velocity dynamics are as stiff as the physics step (δ h = 1 for δ = 500):
@@ -221,6 +231,8 @@ def _velocity_flow(mk, n3, start, scratch, horizon, params):
     ν sits after the n3 entries of q; the model's extra states (after ν) stay frozen over the
     period. Returns (u_mean (|ν|,), number of controller evaluations, max |G_r/δ_r| at ``start``);
     the model remembers what its extra states need from the evaluation at ``start``.
+    With ``obstacles.compensation: cancel`` u carries the cancelling term of the moving obstacles
+    (:func:`mm_mujoco.robot_models.moving.cancel_term`, their known velocities in ``mv``).
     """
     nu_max, delta = bounds(mk, params)
     n_nu = nu_max.shape[0]
@@ -231,6 +243,8 @@ def _velocity_flow(mk, n3, start, scratch, horizon, params):
     stall = 0.0
     while remaining > 1e-12 * horizon:
         u, big_g, g_v, g_w = control(mk, scratch, params)
+        if mv.cancel:
+            u = u + cancelling(mv, scratch, gain(mk, scratch, params), target, n3, n_nu)
         if evals == 0:
             stall = np.max(np.abs(big_g / delta))
             remember(mk, scratch, params, g_v, g_w)
@@ -258,13 +272,14 @@ def _warned(warning):
 
 
 @njit(cache=True)
-def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args):
-    """Read the state, step the model's extra states, evaluate the controller (every
-    ``lay.every`` steps), actuate, count."""
+def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args, mv):
+    """Read the state (and the moving obstacles' poses), step the model's extra states, evaluate
+    the controller (every ``lay.every`` steps), actuate, count."""
     n = lay.n
     st = ls.status[0]
     state, u, sat = ls.state, ls.u, ls.sat
     _read_state(lay, pm, mk, views, st, state)
+    read_obstacles(mv, views.mocap_pos, views.mocap_quat)
     if st.evals > 0:  # the extra states (φ, σ) move over the step just taken, by the held G
         advance_model(mk, state, consts.h)
     for i in range(state.shape[0]):
@@ -276,7 +291,9 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params,
         start[:] = state
         control_start(pm, ps, start)
         if not st.external:  # u over the period
-            u_mean, evals, stall = _velocity_flow(mk, n + 3, start, ls.scratch, consts.h * lay.every, params)
+            u_mean, evals, stall = _velocity_flow(
+                mk, n + 3, start, ls.scratch, consts.h * lay.every, params, mv, ls.target
+            )
             st.g_max = stall
             u[:] = u_mean
             st.evals += evals
@@ -298,7 +315,7 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params,
             any_sat = True
     st.any_sat += any_sat
     st.steps += 1
-    if views.sensordata[lay.contact] > 0:
+    if _contacts(lay, views) > 0:
         return CONTACT
     if _any_avoidance_violated(mk, state, avoid_args) or (
         _slow(lay, consts, state, u.shape[0]) and _may_end(consts, ls, state)
@@ -307,6 +324,15 @@ def _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params,
     if st.handover_radius > 0.0 and _to_target(ls, state) < st.handover_radius:
         return HANDOVER
     return SAMPLE
+
+
+@njit(cache=True)
+def _contacts(lay, views):
+    """The robot's contacts with walls, fixed and moving obstacles (the contact sensors)."""
+    total = 0.0
+    for c in range(lay.contacts):
+        total += views.sensordata[lay.contact + c]
+    return total
 
 
 @njit(cache=True)
@@ -345,9 +371,11 @@ def _record(rec, prec, i, k, consts, lay, views, ls, pm, ps):
     rec.qvel[i] = views.qvel
     rec.ctrl[i] = views.ctrl
     rec.u_applied[i] = ls.u
-    rec.contacts[i] = views.sensordata[lay.contact]
+    rec.contacts[i] = _contacts(lay, views)
     rec.lateral_slip[i] = views.sensordata[lay.vel + 1]
     rec.saturated[i] = ls.sat
+    rec.mocap_pos[i] = views.mocap_pos
+    rec.mocap_quat[i] = views.mocap_quat
     record(pm, ps, prec, i)
 
 
@@ -361,7 +389,23 @@ def _record_sample(rec, prec, k, consts, lay, views, ls, pm, ps):
 
 @njit(cache=True)
 def _advance(
-    m_addr, d_addr, k, k_return, pending, lay, consts, views, ls, pm, ps, mk, params, avoid_args, rec, prec
+    m_addr,
+    d_addr,
+    k,
+    k_return,
+    pending,
+    lay,
+    consts,
+    views,
+    ls,
+    pm,
+    ps,
+    mk,
+    params,
+    avoid_args,
+    mv,
+    rec,
+    prec,
 ):
     """Step the closed loop from step k, recording samples; return (k, code), mjData after mj_step1.
 
@@ -369,7 +413,8 @@ def _advance(
     Samples fall every ``status.per_sample`` steps (``next_sample``, ``samples`` updated in
     place; the step of the last recorded one is ``status.last``). Returns at ``k_return`` with
     SAMPLE, or earlier with CONTACT, WARNING, NONFINITE, CHECK (a state the outcome rules must
-    look at) or HANDOVER.
+    look at) or HANDOVER. The moving obstacles (``mv``) are placed on their schedule at each
+    step's time before its mj_step1.
     """
     warning = views.warning
     st = ls.status[0]
@@ -378,10 +423,11 @@ def _advance(
         if _warned(warning):
             return k - 1, WARNING
     while True:
+        place(mv, k * consts.h, views.mocap_pos, views.mocap_quat)
         mjlib.mj_step1(m_addr, d_addr)
         if _warned(warning):
             return k, WARNING
-        code = _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args)
+        code = _control_step(m_addr, d_addr, k, lay, consts, views, ls, pm, ps, mk, params, avoid_args, mv)
         if k == st.next_sample and code != NONFINITE and st.samples < rec.t.shape[0]:
             _record_sample(rec, prec, k, consts, lay, views, ls, pm, ps)
             st.next_sample += st.per_sample

@@ -16,9 +16,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mm_mujoco.lbcs.motion import ObstaclePoses
 from mm_mujoco.robot_models import model_of
-from mm_mujoco.scenario import Scenario, require_fixed_obstacles, steps_per_sample
-from mm_mujoco.sim import names
+from mm_mujoco.scenario import Scenario, steps_per_sample
+from mm_mujoco.sim import moving, names
 from mm_mujoco.sim.kernel import (
     CHECK,
     CONTACT,
@@ -68,6 +69,7 @@ def load_physics(
     model = compile_model(scenario, resolve_platform(scenario, platform))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key(names.INITIAL).id)
+    moving.place_obstacles(model, data, scenario, 0.0)
     mujoco.mj_forward(model, data)
     return model, data
 
@@ -75,13 +77,22 @@ def load_physics(
 def _layout(model: mujoco.MjModel, scenario: Scenario) -> Layout:
     n = scenario.n
     joints = [model.joint(names.joint(k)) for k in range(1, n + 1)]
+    contact = int(model.sensor_adr[model.sensor(names.ROBOT_CONTACTS).id])
+    sensors = [names.ROBOT_CONTACTS] + [
+        moving.contact_sensor_name(moving.body_name(*b)) for b in moving.moving_bodies(scenario)
+    ]
+    if [int(model.sensor_adr[model.sensor(s).id]) for s in sensors] != list(
+        range(contact, contact + len(sensors))
+    ):
+        raise RuntimeError("the contact sensors are not consecutive in sensordata")
     return Layout(
         n,
         int(scenario.mujoco.control_every),
         model.site(names.EE).id,
         int(model.sensor_adr[model.sensor(names.REAR_AXLE_VEL).id]),
         int(model.sensor_adr[model.sensor(names.CHASSIS_ANGVEL).id]),
-        int(model.sensor_adr[model.sensor(names.ROBOT_CONTACTS).id]),
+        contact,
+        len(sensors),
         np.array([j.qposadr[0] for j in joints], dtype=np.int64),
         np.array([j.dofadr[0] for j in joints], dtype=np.int64),
         np.array([model.actuator(names.arm_actuator(k)).id for k in range(1, n + 1)], dtype=np.int64),
@@ -119,7 +130,6 @@ class ClosedLoop:
     def __init__(
         self, scenario: Scenario, platform: Platform | str | None = None, capacity: int | None = None
     ) -> None:
-        require_fixed_obstacles(scenario, "the MuJoCo closed loop")
         self.scenario = scenario
         self.robot = robot = model_of(scenario)
         self.platform = resolve_platform(scenario, platform)
@@ -134,10 +144,13 @@ class ClosedLoop:
         self.ls = _loop_state(m, scenario)
         self.pmodel = self.platform.loop_model(m, d, scenario)
         self.pstate = self.platform.kernel_state(m, scenario)
-        # the controller reads the active target from the loop state (a caller may move it)
-        self.params = robot.kernel_args(scenario, scenario.params._replace(target=self.ls.target))
+        # the controller reads the active target from the loop state (a caller may move it) and
+        # the obstacles from arrays the kernel writes from the MuJoCo state (moving obstacles)
+        self.obstacles = moving.obstacle_arrays(scenario)
+        self.params = robot.kernel_args(scenario, self._posable(scenario, target=self.ls.target))
         self.mk = robot.loop_model(self.params)
-        self.avoid_args = robot.avoidance_args(robot.kernel_args(scenario))
+        self.avoid_args = robot.avoidance_args(robot.kernel_args(scenario, self._posable(scenario)))
+        self.movers = moving.movers(m, scenario, self.obstacles)
         self.k = 0
         self.pending = False
         if capacity is None:  # grown as the run records, up to a run to sim.t_max
@@ -175,11 +188,34 @@ class ClosedLoop:
         """The active target centre the controller steers to (write to move it)."""
         return self.ls.target
 
+    def _posable(self, scenario: Scenario, **fields: np.ndarray):
+        """The scenario's ControlParams with the loop's obstacle arrays (and ``fields``)."""
+        return scenario.params._replace(**self.obstacles, **fields)
+
     def set_leg(self, leg: Scenario) -> None:
         """Steer to a route leg's problem from the next evaluation on: its target and its δ
         (:meth:`mm_mujoco.guidance.legs.Legs.leg_scenario`); the model's loop states go on."""
         self.target[:] = leg.target_center
-        self.params = self.robot.kernel_args(leg, leg.params._replace(target=self.ls.target))
+        self.params = self.robot.kernel_args(leg, self._posable(leg, target=self.ls.target))
+
+    def obstacle_poses(self) -> ObstaclePoses | None:
+        """The controller's obstacles as the MuJoCo state has them now (lbcs.motion.ObstaclePoses,
+        velocities from the schedule); None without moving obstacles."""
+        if not self.scenario.moving:
+            return None
+        mv = self.movers
+        return ObstaclePoses(
+            *(a.copy() for a in (mv.ell_center, mv.ell_rotation, mv.ell_velocity, mv.ell_spin)),
+            *(a.copy() for a in (mv.rod_start, mv.rod_end, mv.rod_velocity)),
+        )
+
+    def posed_args(self, leg: Scenario) -> tuple:
+        """The leg's kernel arguments with the obstacles where they are now (copies: the outcome
+        rules read them in Python)."""
+        arrays = {name: a.copy() for name, a in self.obstacles.items()}
+        for a in arrays.values():
+            a.setflags(write=False)
+        return self.robot.kernel_args(leg, leg.params._replace(**arrays))
 
     @property
     def samples(self) -> int:
@@ -212,6 +248,7 @@ class ClosedLoop:
                 self.mk,
                 self.params,
                 self.avoid_args,
+                self.movers,
                 self.recording,
                 self.precording,
             )
@@ -264,6 +301,7 @@ class ClosedLoop:
         self.k, self.pending = last + 1, False
         if self.data.warning.number.any():
             return WARNING
+        self._place()
         mujoco.mj_step1(self.model, self.data)  # positions and sensors only: repeated harmlessly
         self.read_state()
         return SAMPLE
@@ -288,6 +326,7 @@ class ClosedLoop:
     def reset_to_initial(self) -> None:
         """mjData back to the keyframe ``initial``, the state buffer to the initial state."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(names.INITIAL).id)
+        moving.place_obstacles(self.model, self.data, self.scenario, 0.0)
         mujoco.mj_forward(self.model, self.data)
         self.ls.state[:] = self.scenario.initial_state
 
@@ -295,7 +334,12 @@ class ClosedLoop:
         """The model's state of mjData as it is now (after mj_step1 or mj_forward; the car's φ, σ
         as the loop has them)."""
         _read_state_now(self.layout, self.pmodel, self.mk, self.views, self.ls)
+        moving.read_obstacles(self.movers, self.data.mocap_pos, self.data.mocap_quat)
         return self.ls.state.copy()
+
+    def _place(self) -> None:
+        """The moving obstacles at the time of step ``self.k`` (before its mj_step1)."""
+        moving.place(self.movers, self.k * self.consts.h, self.data.mocap_pos, self.data.mocap_quat)
 
     def step_with(self, u: np.ndarray, nu_ref: tuple[float, float] | None = None) -> np.ndarray:
         """One physics step applying prescribed accelerations u (|ν|,) through the actuation.
@@ -304,6 +348,7 @@ class ClosedLoop:
         there u1 is the drive feed-forward). Bypasses the controller and the reference update
         (tests and calibration); returns the state read before the step.
         """
+        self._place()
         mujoco.mj_step1(self.model, self.data)
         state = self.read_state()
         u = np.ascontiguousarray(u, dtype=float)
@@ -321,17 +366,20 @@ class ClosedLoop:
         return float(self.data.sensordata[self.layout.vel + 1])
 
     def robot_contacts(self) -> int:
-        return int(self.data.sensordata[self.layout.contact])
+        lay = self.layout
+        return int(self.data.sensordata[lay.contact : lay.contact + lay.contacts].sum())
 
     def contact_names(self) -> list[str]:
         """'robot geom – environment geom' for each robot contact now in mjData."""
         m, d = self.model, self.data
-        env = m.body(names.ENVIRONMENT).id
+        env = {m.body(names.ENVIRONMENT).id} | {
+            m.body(moving.body_name(*b)).id for b in moving.moving_bodies(self.scenario)
+        }
         out = []
         for i in range(d.ncon):
             g1, g2 = d.contact.geom[i]
-            if env in (m.geom_bodyid[g1], m.geom_bodyid[g2]):
-                robot, other = (g1, g2) if m.geom_bodyid[g2] == env else (g2, g1)
+            if env & {m.geom_bodyid[g1], m.geom_bodyid[g2]}:
+                robot, other = (g1, g2) if m.geom_bodyid[g2] in env else (g2, g1)
                 pair = f"{m.geom(robot).name} – {m.geom(other).name}"
                 if pair not in out:
                     out.append(pair)
@@ -344,8 +392,16 @@ class ClosedLoop:
     def arrays(self) -> dict[str, np.ndarray]:
         """The extra arrays of a Run: the common recording (minus t, state) and the platform's."""
         count = self.samples
-        common = {name: getattr(self.recording, name)[:count].copy() for name in Recording._fields[2:]}
+        common = {name: getattr(self.recording, name)[:count].copy() for name in Recording._fields[2:-2]}
         return common | copy_rows(self.precording, count)
+
+    def mocap_arrays(self) -> dict[str, np.ndarray]:
+        """``mocap_pos`` (samples, moving, 3) and ``mocap_quat`` (samples, moving, 4): the moving
+        obstacles' bodies at each sample (:mod:`mm_mujoco.sim.moving`; none: empty)."""
+        if not self.scenario.moving:
+            return {}
+        count = self.samples
+        return {name: getattr(self.recording, name)[:count].copy() for name in ("mocap_pos", "mocap_quat")}
 
     def summary_counts(self) -> dict[str, Any]:
         """Counters and maxima of the run so far (the summary's loop part)."""

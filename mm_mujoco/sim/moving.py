@@ -21,7 +21,8 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from mm_mujoco.lbcs.motion import reference_point
+from mm_mujoco.lbcs.motion import _dldt_kernel, reference_point
+from mm_mujoco.robot_models.moving import CANCEL_EPS, cancel_term
 from mm_mujoco.scenario import Scenario
 
 __all__ = [
@@ -76,6 +77,13 @@ class Movers(NamedTuple):
     ell_velocity: np.ndarray
     ell_spin: np.ndarray
     rod_velocity: np.ndarray
+    # obstacles.compensation: cancel, and what its ∂L/∂t reads of the controller's parameters
+    cancel: bool
+    lengths: np.ndarray
+    radii: np.ndarray
+    ell_axes: np.ndarray
+    gamma: np.ndarray
+    sigma: np.ndarray
 
 
 def obstacle_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
@@ -118,6 +126,11 @@ def movers(model: mujoco.MjModel, scenario: Scenario, arrays: dict[str, np.ndarr
         np.zeros((q, 2)),
         np.zeros(q),
         np.zeros((z, 2)),
+        scenario.compensation == "cancel",
+        *(
+            np.array(getattr(scenario.params, name))
+            for name in ("lengths", "radii", "ell_axes", "gamma", "sigma")
+        ),
     )
 
 
@@ -171,6 +184,29 @@ def read_obstacles(mv, mocap_pos, mocap_quat):
                 mid = 0.5 * (mv.rod_start0[k, a] + mv.rod_end0[k, a])
                 mv.rod_start[k, a] = mocap_pos[b, a] + (mv.rod_start0[k, a] - mid)
                 mv.rod_end[k, a] = mocap_pos[b, a] + (mv.rod_end0[k, a] - mid)
+
+
+@njit(cache=True)
+def cancelling(mv, state, g, target, n3, n_nu):
+    """Δu of ``obstacles.compensation: cancel`` at ``state`` (g of the controller there): the
+    obstacles where the MuJoCo state has them, moving as their schedule says."""
+    dldt = _dldt_kernel(
+        state,
+        mv.lengths,
+        mv.radii,
+        target,
+        mv.ell_center,
+        mv.ell_axes,
+        mv.ell_rotation,
+        mv.gamma,
+        mv.ell_velocity,
+        mv.ell_spin,
+        mv.rod_start,
+        mv.rod_end,
+        mv.sigma,
+        mv.rod_velocity,
+    )
+    return cancel_term(state[n3 : n3 + n_nu], g, dldt, CANCEL_EPS)
 
 
 def place_obstacles(model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, t: float) -> None:
