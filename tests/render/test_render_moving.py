@@ -159,3 +159,50 @@ def test_a_fixed_layout_gets_no_mocap_poses_and_no_tracks():
     overlays = render.default_overlays(sc, model)
     assert not any(isinstance(o, TrackOverlay) for o in overlays)
     assert frame_spec(samples, 0, overlays).mocap is None
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_mujoco_run_video_moves_the_obstacles_on_the_runs_own_schedule(tmp_path):
+    """``mm-mujoco run --video`` of a moving layout (the library call): the frames pose the
+    obstacles from the run's scenario exactly where the run recorded its mocap bodies; the video's
+    first and last frames differ where the moving ellipse was and is, not over the fixed one; and
+    ``render RUN_DIR`` draws the same frames again."""
+    from helpers import decode
+
+    from mm_mujoco.runs.results import load_run, prepare_run_dir, write_run
+    from mm_mujoco.sim.backend import write_model_xml
+    from mm_mujoco.sim.mjcf import compile_model
+    from mm_mujoco.sim.recording import MujocoRecording
+
+    ellipse = {**ELLIPSE, "center": [12.0, 9.0], "motion": {"type": "linear", "velocity": [-3.0, 1.0]}}
+    sc = mm.load_scenario({"sim": {"t_max": 2.0}, "obstacles": {"ellipses": [ellipse, FIXED], "rods": [ROD]}})
+    out = prepare_run_dir(tmp_path / "run", sc)
+    size = (320, 180)
+    options = {"layout": "single", "camera": "overview", "size": size, "fps": 10, "speed": 1.0}
+    run = render.simulate_with_video(sc, out, **options)
+    write_model_xml(sc, out / "model.xml")
+    write_run(run, out, figures=False)
+    model = compile_model(sc)
+    samples = render.run_samples(load_run(out, MujocoRecording.from_saved), model)
+    recorded = run.arrays()["mocap_pos"]
+    for index in (0, len(run.t) // 2, len(run.t) - 1):
+        np.testing.assert_array_equal(samples.mocap_at(index)[0], recorded[index])
+    with render.FrameRenderer(model, size) as renderer:
+        cam = renderer.camera_id("overview")
+        renderer.update_scene(cam)
+        spots = {
+            name: np.round(project(renderer.model, renderer.data, cam, [*xy, 0.5], size)).astype(int)
+            for name, xy in (
+                ("before", _reference_point(sc, "ellipse", 0.0)),
+                ("after", _reference_point(sc, "ellipse", float(run.t[-1]))),
+                ("fixed", FIXED["center"]),
+            )
+        }
+    frames, _ = decode(out / "video-overview.mp4")
+    first, last = frames[0].astype(int), frames[-1].astype(int)
+    change = {name: np.abs(first[v, u] - last[v, u]).sum() for name, (u, v) in spots.items()}
+    print(f"video: pixel change (sum of |Δrgb|) at the ellipse before, after, the fixed one: {change}")
+    assert change["before"] > 60 and change["after"] > 60 and change["fixed"] < 20
+    again = render.render_run_dir(out, out_dir=tmp_path / "again", **options)
+    np.testing.assert_array_equal(decode(again[0])[0], frames)
