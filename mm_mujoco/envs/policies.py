@@ -7,14 +7,16 @@ for the paper's model, n+1 for the car).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from mm_mujoco.envs.env import ScenarioSource, action_bounds, resolve_scenario
 from mm_mujoco.envs.stepping import control_interval
 from mm_mujoco.guidance.legs import drive_delta
-from mm_mujoco.lbcs import motion
 from mm_mujoco.robot_models import model_of
+from mm_mujoco.scenario import Scenario
+from mm_mujoco.sim import moving
 from mm_mujoco.sim.kernel import _velocity_flow
 
 
@@ -23,8 +25,9 @@ class LbcsPolicy:
     applies it over one control period: the mean of u along the controller's own velocity flow
     ν̇ = u(q, ν) from the observed ``control_state`` at its frozen configuration q, over the
     control interval (sub-stepped so that no speed crosses its bound; one evaluation once u is
-    moderate), towards the observed (active) ``target``, with moving obstacles where they are at
-    the observed ``time``.
+    moderate), towards the observed (active) ``target``. Moving obstacles are where they are at
+    the observed ``time``, placed and read back as the loop reads its mocap bodies
+    (:mod:`mm_mujoco.sim.moving`; with ``compensation: cancel`` their known velocities too).
 
     It is the loop's own kernel (:mod:`mm_mujoco.sim.loop`), so with ``backend="mujoco"`` the
     environment stepped by this policy is the ``mm-mujoco run`` closed loop.
@@ -35,20 +38,37 @@ class LbcsPolicy:
         self._horizon = control_interval(self.scenario)
         self._model = model_of(self.scenario)
         self._scratch = np.empty(self._model.state_dim(self.scenario.n))
+        self._obstacles, self._movers, self._mocap = _obstacles_as_the_loop_reads_them(self.scenario)
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         sc = self.scenario
+        target = np.asarray(observation["target"], dtype=float)
+        if sc.moving:
+            moving.place(self._movers, float(observation["time"]), *self._mocap)
+            moving.read_obstacles(self._movers, *self._mocap)
         params = sc.params._replace(
-            target=np.asarray(observation["target"], dtype=float),
-            delta=drive_delta(sc.params.delta, float(observation["pull"])),
+            **self._obstacles, target=target, delta=drive_delta(sc.params.delta, float(observation["pull"]))
         )
         args = self._model.kernel_args(sc, params)
-        if sc.moving:
-            pose = motion.scenario_poses(sc, float(observation["time"]))
-            args = motion.posed_args(args, motion.obstacle_slots(args, params), pose)
         start = np.ascontiguousarray(observation["control_state"], dtype=float)
         mk = self._model.loop_model(args)
-        return _velocity_flow(mk, sc.n + 3, start, self._scratch, self._horizon, args)[0]
+        return _velocity_flow(mk, sc.n + 3, start, self._scratch, self._horizon, args, self._movers, target)[
+            0
+        ]
+
+
+def _obstacles_as_the_loop_reads_them(scenario: Scenario) -> tuple[dict[str, np.ndarray], Any, tuple]:
+    """The controller's obstacle arrays, the loop's moving-obstacle record over them
+    (:class:`mm_mujoco.sim.moving.Movers`) and mocap arrays of its own to place them in (the
+    model's mocap ids; a fixed layout has none and needs no model)."""
+    arrays = moving.obstacle_arrays(scenario)
+    model = None
+    if scenario.moving:
+        from mm_mujoco.sim.mjcf import compile_model
+
+        model = compile_model(scenario)
+    count = 0 if model is None else model.nmocap
+    return arrays, moving.movers(model, scenario, arrays), (np.zeros((count, 3)), np.zeros((count, 4)))
 
 
 class ProportionalPolicy:

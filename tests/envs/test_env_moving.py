@@ -107,3 +107,40 @@ def test_the_ode_scene_shows_the_obstacles_where_they_are_at_the_env_time():
         )
     env.reset()
     np.testing.assert_array_equal(env.physics.data.xpos[ellipse][:2], sc.ellipse_center[0])
+
+
+# cancel: the first 0.74 s, where its braking already changes the run by 0.69 m; at 0.75 s the
+# kernel cuts a period short for the stall rule (CHECK) and from there the environment's clock
+# lags the run's by one physics step (as for fixed obstacles, test_outcome_rules)
+@pytest.mark.parametrize("compensation, t_max", [("none", T_MAX), ("cancel", 0.74)])
+def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bit(compensation, t_max):
+    """Over the MuJoCo loop the policy reads the obstacles as the loop reads its mocap bodies (a
+    turning ellipse, a rod on a circle), so the environment is ``mm-mujoco run`` bit for bit."""
+    from mm_mujoco import api
+
+    ellipse = {
+        "center": [9.0, 7.0],
+        "axes": [1.0, 0.6],
+        "angle": 0.4,
+        "motion": {"type": "linear", "velocity": [-1.5, -0.5], "spin": 0.7},
+    }
+    rod = {
+        "start": [8.0, 2.0],
+        "end": [9.0, 3.0],
+        "motion": {"type": "circle", "center": [8.0, 4.0], "omega": 0.5},
+    }
+    obstacles = {"ellipses": [ellipse], "rods": [rod], "compensation": compensation}
+    sc = mm.load_scenario({"sim": {"t_max": t_max}, "obstacles": obstacles})
+    env = MobileManipulatorEnv(sc, backend="mujoco")
+    policy = LbcsPolicy(sc)
+    step = env.reset()
+    states = [step.observation["state"]]
+    while not step.last():
+        step = env.step(policy(step.observation))
+        states.append(step.observation["state"])
+    run = api.simulate(sc, "mujoco")
+    per_sample = round(sc.sim.output_dt / env.control_interval)
+    np.testing.assert_array_equal(np.array(states[::per_sample]), run.state)
+    assert env.outcome == run.outcome and env.message == run.message
+    posed = motion.posed_params(sc.params, motion.scenario_poses(sc, env.t))
+    assert step.observation["L"] == pytest.approx(potentials.lyapunov(posed, step.observation["state"]).value)
