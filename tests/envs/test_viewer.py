@@ -352,3 +352,52 @@ def test_moving_tracks_grow_with_the_time_and_are_drawn_as_lines():
     assert scene.ngeom == 2 * 5  # five segments per obstacle
     assert {scene.geoms[k].type for k in range(scene.ngeom)} == {mujoco.mjtGeom.mjGEOM_LINE}
     np.testing.assert_allclose(scene.geoms[4].pos, [*now[4, 0], 0.03], rtol=1e-6)  # a line starts there
+
+
+def _red_centre(image):
+    """(column, row) of the pixels of the ellipses' colour, and how many there are."""
+    rows, cols = np.nonzero(_like(image[..., :3].astype(float), COLOURS["ellipse"]))
+    return np.array([cols.mean(), rows.mean()]) if rows.size else None, rows.size
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_the_viewer_shows_a_moving_obstacle_move(tmp_path):
+    """One ellipse circling (ω = 0.5 rad/s, radius 6 m) away from the robot's way: two screenshots
+    1.5 s of wall time apart (≈ 0.75 rad of its circle at speed 1) show it tens of pixels apart."""
+    if not (shutil.which("Xvfb") and shutil.which("import")):
+        pytest.skip("needs Xvfb and ImageMagick's import (bash tools/setup-gl.sh installs them)")
+    ellipse = (
+        "{center: [12.0, 32.0], axes: [3.0, 2.0], angle: 0.0,"
+        " motion: {type: circle, center: [12.0, 38.0], omega: 0.5}}"
+    )
+    config = tmp_path / "circling.yaml"
+    config.write_text(f"obstacles:\n  ellipses:\n  - {ellipse}\n")
+    server, display = _start_xvfb()
+    viewer = _view(display, str(config), "--duration", "120")
+    shot = tmp_path / "viewer.png"
+
+    def screenshot():
+        subprocess.run(["import", "-display", display, "-window", "root", str(shot)], check=True, timeout=30)
+        return iio.imread(shot)
+
+    try:
+        first, count = None, 0
+        deadline = time.monotonic() + 150
+        while time.monotonic() < deadline and viewer.poll() is None and count < 200:
+            time.sleep(2)  # until the window shows the ellipse (not black, not "LOADING...")
+            first, count = _red_centre(screenshot())
+        time.sleep(1.5)
+        second, count2 = _red_centre(screenshot())
+    finally:
+        try:
+            viewer.kill()
+            _, err = viewer.communicate(timeout=30)
+        finally:
+            server.kill()
+            server.wait(timeout=30)
+    assert first is not None and count >= 200, f"no ellipse in the screenshot ({count} px): {err[-500:]}"
+    assert count2 >= 200
+    moved = float(np.hypot(*(second - first)))
+    print(f"ellipse pixels {count} then {count2}; its centre moved {moved:.1f} px in 1.5 s")
+    assert moved > 15.0
