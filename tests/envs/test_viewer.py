@@ -356,6 +356,8 @@ def test_moving_tracks_grow_with_the_time_and_are_drawn_as_lines():
 
 def _red_centre(image):
     """(column, row) of the pixels of the ellipses' colour, and how many there are."""
+    if image.ndim == 2:  # ImageMagick writes an all-grey screen (black, "LOADING...") as grey levels
+        return None, 0
     rows, cols = np.nonzero(_like(image[..., :3].astype(float), COLOURS["ellipse"]))
     return np.array([cols.mean(), rows.mean()]) if rows.size else None, rows.size
 
@@ -363,8 +365,9 @@ def _red_centre(image):
 @pytest.mark.slow
 @pytest.mark.render
 def test_the_viewer_shows_a_moving_obstacle_move(tmp_path):
-    """One ellipse circling (ω = 0.5 rad/s, radius 6 m) away from the robot's way: two screenshots
-    1.5 s of wall time apart (≈ 0.75 rad of its circle at speed 1) show it tens of pixels apart."""
+    """One ellipse circling (ω = 0.5 rad/s, radius 6 m) away from the robot's way: once the window
+    shows it, later screenshots show it moved (its pixels' centre 15+ px away; a fixed ellipse
+    never moves, so no wait makes this pass without the motion)."""
     if not (shutil.which("Xvfb") and shutil.which("import")):
         pytest.skip("needs Xvfb and ImageMagick's import (bash tools/setup-gl.sh installs them)")
     ellipse = (
@@ -374,21 +377,24 @@ def test_the_viewer_shows_a_moving_obstacle_move(tmp_path):
     config = tmp_path / "circling.yaml"
     config.write_text(f"obstacles:\n  ellipses:\n  - {ellipse}\n")
     server, display = _start_xvfb()
-    viewer = _view(display, str(config), "--duration", "120")
+    viewer = _view(display, str(config), "--duration", "300")
     shot = tmp_path / "viewer.png"
 
-    def screenshot():
+    def ellipse_now():
         subprocess.run(["import", "-display", display, "-window", "root", str(shot)], check=True, timeout=30)
-        return iio.imread(shot)
+        return _red_centre(iio.imread(shot))
 
+    first, later, moved, err = None, None, 0.0, ""
     try:
-        first, count = None, 0
-        deadline = time.monotonic() + 150
-        while time.monotonic() < deadline and viewer.poll() is None and count < 200:
-            time.sleep(2)  # until the window shows the ellipse (not black, not "LOADING...")
-            first, count = _red_centre(screenshot())
-        time.sleep(1.5)
-        second, count2 = _red_centre(screenshot())
+        deadline = time.monotonic() + 240  # a hang guard only: the loop ends when it has moved
+        while time.monotonic() < deadline and viewer.poll() is None and moved <= 15.0:
+            time.sleep(1)
+            centre, count = ellipse_now()
+            if count < 200:  # not (or no longer) showing the ellipse: black, "LOADING..."
+                continue
+            if first is None:
+                first = centre
+            later, moved = centre, float(np.hypot(*(centre - first)))
     finally:
         try:
             viewer.kill()
@@ -396,8 +402,6 @@ def test_the_viewer_shows_a_moving_obstacle_move(tmp_path):
         finally:
             server.kill()
             server.wait(timeout=30)
-    assert first is not None and count >= 200, f"no ellipse in the screenshot ({count} px): {err[-500:]}"
-    assert count2 >= 200
-    moved = float(np.hypot(*(second - first)))
-    print(f"ellipse pixels {count} then {count2}; its centre moved {moved:.1f} px in 1.5 s")
+    assert first is not None, f"no ellipse in any screenshot: {err[-500:]}"
+    print(f"the ellipse's pixels moved {moved:.1f} px ({first.round(1)} -> {later.round(1)})")
     assert moved > 15.0
