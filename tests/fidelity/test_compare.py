@@ -261,3 +261,34 @@ def test_the_result_is_typed_and_its_verdicts_reach_the_json(ode_run):
     assert data["episodes"][0]["causes"][0]["cause"] == "time lag"
     same = fidelity.measure(ode_run, ode_run, resync_count=0).judgement
     assert (same.space_time, same.accumulated, same.carried_over) == ("agree", False, ())
+
+
+@pytest.fixture(scope="module")
+def moving_scenario():
+    """The bundled moving-obstacle scenario, its first 12 s."""
+    config = mm.config.bundled_config_path("moving_obstacles.yaml")
+    return mm.load_scenario(config, overrides=[("sim.t_max", 12.0)])
+
+
+def test_resync_propagates_with_the_obstacles_where_they_are_then(moving_scenario):
+    run = ode.simulate(moving_scenario)
+    targets = run.extra_arrays["target"]
+    i, horizon = np.searchsorted(run.t, 6.0), 2.0
+    j = np.searchsorted(run.t, run.t[i] + horizon)
+    assert run.t[j] == pytest.approx(run.t[i] + horizon)
+    at_t = ode.propagate(moving_scenario, run.state[i], horizon, targets[i], float(run.t[i]))
+    at_0 = ode.propagate(moving_scenario, run.state[i], horizon, targets[i])  # the schedule from t = 0
+    assert np.max(np.abs(at_t - run.state[j])) < 1e-4
+    assert np.max(np.abs(at_0 - run.state[j])) > 10 * np.max(np.abs(at_t - run.state[j]))
+
+
+def test_compare_runs_on_a_moving_obstacle_scenario(moving_scenario, tmp_path):
+    data = compare.compare(moving_scenario, tmp_path / "cmp", platforms=("ideal", "wheeled"), resync_count=4)
+    for platform in ("ideal", "wheeled"):
+        r = data["platforms"][platform]
+        assert r["outcome"] == {"ode": "timeout", "mujoco": "timeout", "agree": True}
+        assert math.isfinite(r["path"]["ee"]["frechet"]) and r["resync"]["count"] > 0
+    # the ideal platform follows the ODE among the moving obstacles (measured: 0.011 m)
+    assert data["platforms"]["ideal"]["path"]["ee"]["frechet"] <= IDEAL_FRECHET_BOUND
+    run = mm.load_run(tmp_path / "cmp" / "mujoco_wheeled")
+    assert run.extra_arrays["mocap_pos"].shape[1] == 12 and "dLdt_obstacles" in run.extra_arrays

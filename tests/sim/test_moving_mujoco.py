@@ -191,3 +191,38 @@ def test_a_moving_run_is_bit_identical_when_rerun(platform):
     assert a.extra_arrays["mocap_pos"].shape == (a.t.size, 2, 3)
     # the recorded bodies are the schedule at each sample's time
     np.testing.assert_allclose(a.extra_arrays["mocap_pos"][-1, 0, :2], closed_form(a.t[-1])[0], atol=1e-9)
+
+
+def bundled_moving(**overrides):
+    config = mm.config.bundled_config_path("moving_obstacles.yaml")
+    return mm.load_scenario(config, overrides=list(overrides.items()))
+
+
+def test_the_cancelling_controller_acts_in_the_compiled_loop():
+    """u applied = the controller's u with the cancelling Δu (docs/moving_obstacles.md), which the
+    run's own post-hoc u has, and not u − Δu, wherever Δu is not negligible."""
+    from mm_mujoco.robot_models.moving import CANCEL_EPS, MovingLoop, cancel_term
+
+    sc = bundled_moving(**{"sim.t_max": 4.0, "obstacles.compensation": "cancel", "mujoco.platform": "ideal"})
+    run = simulate(sc)
+    ml = MovingLoop(sc)
+    du = np.array(
+        [
+            cancel_term(x[sc.n + 3 :], ml.model.control_kernel(x, *ml.at(t)[1])[2], ml.dldt(t, x), CANCEL_EPS)
+            for t, x in zip(run.t, run.state, strict=True)
+        ]
+    )
+    acting = (np.abs(du).max(axis=1) > 1e-2) & (run.t > 1.0)  # after the stiff start (sub-steps)
+    assert acting.sum() > 10
+    applied = run.recording.u_applied[acting]
+    np.testing.assert_allclose(applied, run.u[acting], rtol=0, atol=1e-9)
+    assert np.all(np.abs(applied - (run.u - du)[acting]).max(axis=1) > 1e-2)
+
+
+@pytest.mark.parametrize("platform", mjcf.PLATFORMS)
+def test_replanning_happens_when_the_ode_backend_replans(platform):
+    sc = bundled_moving(**{"guidance.replan": 4.0, "sim.t_max": 9.0, "mujoco.platform": platform})
+    run = simulate(sc)
+    replans = run.extra_summary["replan_times"]
+    assert replans == [4.0, 8.0]  # the first physics step at or past each multiple of 4 s
+    assert all(t in run.extra_summary["switch_times"] for t in replans)
