@@ -221,7 +221,7 @@ def _nonpositive(values):
 
 
 @njit(cache=True)
-def _velocity_flow(mk, n3, start, scratch, horizon, params, mv, target):
+def _velocity_flow(mk, n3, start, scratch, horizon, params, mv=None, target=None):
     """Mean acceleration over ``horizon`` of ν̇ = u(q, ν) (Theorem 1) at the frozen measured q.
 
     The controller's velocity dynamics are as stiff as the physics step (δ h = 1 for δ = 500):
@@ -231,8 +231,9 @@ def _velocity_flow(mk, n3, start, scratch, horizon, params, mv, target):
     ν sits after the n3 entries of q; the model's extra states (after ν) stay frozen over the
     period. Returns (u_mean (|ν|,), number of controller evaluations, max |G_r/δ_r| at ``start``);
     the model remembers what its extra states need from the evaluation at ``start``.
-    With ``obstacles.compensation: cancel`` u carries the cancelling term of the moving obstacles
-    (:func:`mm_mujoco.robot_models.moving.cancel_term`, their known velocities in ``mv``).
+    With ``mv`` (:class:`mm_mujoco.sim.moving.Movers`) and ``obstacles.compensation: cancel``, u
+    carries the cancelling term of the moving obstacles (their known velocities; ``target`` the
+    active target), :func:`mm_mujoco.robot_models.moving.cancel_term`.
     """
     nu_max, delta = bounds(mk, params)
     n_nu = nu_max.shape[0]
@@ -243,8 +244,9 @@ def _velocity_flow(mk, n3, start, scratch, horizon, params, mv, target):
     stall = 0.0
     while remaining > 1e-12 * horizon:
         u, big_g, g_v, g_w = control(mk, scratch, params)
-        if mv.cancel:
-            u = u + cancelling(mv, scratch, gain(mk, scratch, params), target, n3, n_nu)
+        if mv is not None:  # (numba drops the branch where mv is not given)
+            if mv.cancel:
+                u = u + cancelling(mv, scratch, gain(mk, scratch, params), target, n3, n_nu)
         if evals == 0:
             stall = np.max(np.abs(big_g / delta))
             remember(mk, scratch, params, g_v, g_w)

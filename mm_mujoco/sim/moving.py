@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from mm_mujoco.lbcs.motion import _dldt_kernel, reference_point
+from mm_mujoco.lbcs.motion import SPEC_SIZE, MotionTable, _dldt_kernel, reference_point
 from mm_mujoco.robot_models.moving import CANCEL_EPS, cancel_term
 from mm_mujoco.scenario import Scenario
 
@@ -102,35 +102,39 @@ def movers(model: mujoco.MjModel, scenario: Scenario, arrays: dict[str, np.ndarr
     rows = [i if kind == "ellipse" else q + i for kind, i in bodies]
     mocap = [int(model.body_mocapid[model.body(body_name(kind, i)).id]) for kind, i in bodies]
     if scenario.motion is None:  # an empty table: nothing moves
-        table = (
-            np.zeros(0, np.int64),
-            np.zeros((0, 6)),
-            np.zeros((0, 1, 2)),
-            np.zeros(0, np.int64),
-            np.zeros(0),
-            np.zeros((0, 2)),
+        table = MotionTable(
+            kind=np.zeros(0, np.int64),
+            spec=np.zeros((0, SPEC_SIZE)),
+            verts=np.zeros((0, 1, 2)),
+            count=np.zeros(0, np.int64),
+            spin=np.zeros(0),
+            ref0=np.zeros((0, 2)),
         )
     else:
-        table = tuple(scenario.motion)
-    geometry = scenario.obstacle_geometry
+        table = scenario.motion
+    ell_center0, ell_angle0, rod_start0, rod_end0 = (
+        np.ascontiguousarray(g) for g in scenario.obstacle_geometry
+    )
+    p = scenario.params
     return Movers(
-        *table,
-        *(np.ascontiguousarray(g) for g in geometry),
-        np.array(rows, dtype=np.int64),
-        np.array(mocap, dtype=np.int64),
-        float(scenario.mujoco.height),
-        arrays["ell_center"],
-        arrays["ell_rotation"],
-        arrays["rod_start"],
-        arrays["rod_end"],
-        np.zeros((q, 2)),
-        np.zeros(q),
-        np.zeros((z, 2)),
-        scenario.compensation == "cancel",
-        *(
-            np.array(getattr(scenario.params, name))
-            for name in ("lengths", "radii", "ell_axes", "gamma", "sigma")
-        ),
+        **table._asdict(),
+        ell_center0=ell_center0,
+        ell_angle0=ell_angle0,
+        rod_start0=rod_start0,
+        rod_end0=rod_end0,
+        moving=np.array(rows, dtype=np.int64),
+        mocap=np.array(mocap, dtype=np.int64),
+        rod_z=float(scenario.mujoco.height),
+        **arrays,
+        ell_velocity=np.zeros((q, 2)),
+        ell_spin=np.zeros(q),
+        rod_velocity=np.zeros((z, 2)),
+        cancel=scenario.compensation == "cancel",
+        lengths=np.array(p.lengths),
+        radii=np.array(p.radii),
+        ell_axes=np.array(p.ell_axes),
+        gamma=np.array(p.gamma),
+        sigma=np.array(p.sigma),
     )
 
 
