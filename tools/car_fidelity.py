@@ -1,4 +1,4 @@
-"""MuJoCo against the ODE over the seeds of two batch folders (issue 11's fidelity target).
+"""MuJoCo against the ODE over the seeds of two batch folders (the car model's fidelity target).
 
     python tools/car_fidelity.py --ode runs/car_guided_seeds --mujoco runs/car_mujoco \
         [--outcome 18=timeout ...] [--exceptions runs/car_mujoco_exceptions]

@@ -314,7 +314,7 @@ def paper_layout(run: Run) -> Run:
 
 def steering_figure(run: Run) -> Figure:
     """The car's steering angle φ against its servo authority φ_s and lock φ_max, and its gear σ
-    with the reversing intervals (v0 < 0) shaded (issue 11). One legend for both panels, under
+    with the reversing intervals (v0 < 0) shaded. One legend for both panels, under
     them: inside, it would sit on the gear line or the ±φ_max dashes, which span the axes."""
     sc = run.scenario
     names = run.state_names
