@@ -35,6 +35,10 @@ _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.R
 # The solver is stuck when this many steps advance the time by less than this in all: the
 # closed loop at a barrier (a normal step here is 1e-4..1e-1 s; stuck ones are 1e-12..1e-9 s).
 _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
+# Moving obstacles: the solver creeps when this many steps advance the time by less than this in
+# all (a mean step 1e-6 s, 100x below a normal one): an obstacle pins the robot, the closed loop is
+# stiff there and the steps never shrink to the stuck rule's scale. Fixed obstacles never pin.
+_CREEP_STEPS, _CREEP_SPAN_S = 10_000, 1e-2
 # A step that left D(L) is retried from its start with max_step this fraction of its length
 # (until the time has passed the rejected step's end); one shorter than _MIN_STEP_S (the stuck
 # steps' scale) that still leaves it is where the solver could not stay inside the barrier.
@@ -212,6 +216,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     ending, steps = None, 0
     last = (0.0, scenario.initial_state.copy())  # the last accepted step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
+    creep: deque[float] = deque(maxlen=_CREEP_STEPS + 1 if scenario.moving else 1)
     while ending is None:
         loop = MovingLoop(legs.leg_scenario()) if scenario.moving else None
         leg = _LegSolver(
@@ -227,6 +232,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             recent.append(t)
             if len(recent) == recent.maxlen and t - recent[0] < _STUCK_SPAN_S:
                 ending = outcomes.barrier_reached(scenario, leg.minima, t, (t - recent[0]) / _STUCK_STEPS)
+            creep.append(t)
+            if ending is None and loop is not None and _crept(creep):
+                ending = _pinned(scenario, loop, leg, t, (t - creep[0]) / _CREEP_STEPS)
             for tk, xk in leg.samples:
                 times.append(tk)
                 states.append(xk)
@@ -266,6 +274,19 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         extra_summary={"solver": sim.method, "solver_steps": steps, **legs.summary()},
         startup_wall_s=startup,
     ).described()
+
+
+def _crept(times: deque[float]) -> bool:
+    """The last :data:`_CREEP_STEPS` steps (``times``: their ends) advanced less than
+    :data:`_CREEP_SPAN_S` in all."""
+    return len(times) == _CREEP_STEPS + 1 and times[-1] - times[0] < _CREEP_SPAN_S
+
+
+def _pinned(scenario: Scenario, loop: MovingLoop, leg: _LegSolver, t: float, step: float) -> Ending:
+    """The ending of a run whose solver crept (mean ``step`` [s]): the stuck rule's verdict on the
+    family closest to zero, naming the obstacle nearest the robot and how fast it closes in."""
+    outcome, message = outcomes.barrier_reached(scenario, leg.minima, t, step)
+    return Ending(outcome, f"{message}; pinned: {loop.nearest(t, leg.x)}")
 
 
 def _warm_up(model, scenario: Scenario, legs: Legs, avoid_args: tuple) -> None:

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from mm_mujoco.lbcs import motion
+from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.robot_models.registry import model_of
 from mm_mujoco.scenario import Scenario
 
@@ -95,6 +96,42 @@ class MovingLoop:
         assert self._cached is not None  # at(t) filled it
         return self.model.family_minima(self._cached[3], x)
 
+    def nearest(self, t: float, x: np.ndarray) -> str:
+        """The obstacle closest to zero at (t, x) over every body (EO_ml, RO_mk relative to the
+        size of their terms, as :func:`mm_mujoco.outcomes.barrier_scales`) and, if that one is
+        fixed, the moving one closest, in words: which, its value, its speed and its closing
+        speed (∇_p f · v / |∇_p f|, ∇_p f pointing away from the obstacle: > 0 is closing in)."""
+        found = sorted(self._obstacle_values(t, x), key=lambda f: f[0])
+        if not found:
+            return "no obstacle"
+        text = _described(*found[0][1:])
+        if not np.any(found[0][4]):
+            moving = next((f for f in found if np.any(f[4])), None)
+            text += "" if moving is None else f"; nearest moving: {_described(*moving[1:])}"
+        return text
+
+    def _obstacle_values(self, t: float, x: np.ndarray) -> list[tuple]:
+        """(relative value, label, value, ∇_p value, obstacle velocity, body) of every EO_ml, RO_mk."""
+        params = self.scenario.params
+        pose, _ = self.at(t)
+        p = body_centres(np.array(x[: self.scenario.n + 3]), params.lengths)
+        found = []
+        for m, r in enumerate(params.radii):
+            for l, (c, s) in enumerate(pose.ell_rotation):
+                a, b = params.ell_axes[l] + r
+                d = p[m] - pose.ell_center[l]
+                du, dv = (d[0] * c + d[1] * s) / a, (-d[0] * s + d[1] * c) / b
+                value = 0.5 * (du * du + dv * dv - 1.0)
+                grad = np.array([du / a * c - dv / b * s, du / a * s + dv / b * c])
+                found.append((value, f"ellipse {l}", value, grad, pose.ell_velocity[l], m))
+            for k in range(pose.rod_start.shape[0]):
+                seg = pose.rod_end[k] - pose.rod_start[k]
+                lam = min(1.0, max(0.0, float((p[m] - pose.rod_start[k]) @ seg / (seg @ seg))))
+                e = p[m] - (pose.rod_start[k] + lam * seg)
+                value = 0.5 * (e @ e - r * r)
+                found.append((value / r**2, f"rod {k}", value, e, pose.rod_velocity[k], m))
+        return found
+
     def crossed(self, times: np.ndarray, states: np.ndarray, floors: np.ndarray) -> bool:
         """Whether an obstacle's avoidance function (EO, RO: the barriers that move) is at or below
         its floor at one of the states (columns of ``states``, at ``times``), each against the
@@ -129,3 +166,12 @@ class MovingLoop:
             ldot[i] += dldt[i]
             minima[i] = self.family_minima(ti, x)
         return u, lyap, ldot, minima, dldt
+
+
+def _described(label: str, value: float, grad: np.ndarray, velocity: np.ndarray, body: int) -> str:
+    closing = float(grad @ velocity) / max(float(np.hypot(*grad)), 1e-300)
+    kind = "EO" if label.startswith("ellipse") else "RO"
+    return (
+        f"{label} nearest body {body} ({kind} = {value:.3g}), moving at {float(np.hypot(*velocity)):.3g} "
+        f"m/s, closing at {closing:.3g} m/s"
+    )

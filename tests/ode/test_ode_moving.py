@@ -1,0 +1,119 @@
+"""Moving obstacles in the ODE backend: a solver that creeps (an obstacle pins the robot) ends the
+run with a recorded outcome naming the obstacle, keeping every sample computed; fixed obstacles
+are never judged so."""
+
+from collections import deque
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+import mm_mujoco as mm
+from mm_mujoco.ode import backend as ode
+from mm_mujoco.robot_models.moving import MovingLoop
+
+CREEP = 1e-8  # [s] the fake solver's steps after its first one (the creeping scale measured)
+
+
+def _scene(moving: bool, **sim):
+    rod = {"start": [12.0, 2.0], "end": [12.0, 6.0]}
+    if moving:
+        rod["motion"] = {"type": "linear", "velocity": [-0.2, 0.0]}
+    return mm.load_scenario({"obstacles": {"rods": [rod]}, "sim": {"output_dt": 0.1, **sim}})
+
+
+class _Hold(integrate.DenseOutput):
+    def __init__(self, t_old, t, y):
+        super().__init__(t_old, t)
+        self.y = y
+
+    def _call_impl(self, t):
+        return self.y if np.ndim(t) == 0 else np.repeat(self.y[:, None], np.size(t), axis=1)
+
+
+class _Creeping(integrate.OdeSolver):
+    """One step of 0.35 s, then steps of :data:`CREEP` s, the state held; finished after
+    ``budget`` steps."""
+
+    budget = 600
+
+    def __init__(self, fun, t0, y0, t_bound, rtol, atol, jac, max_step=np.inf):
+        super().__init__(fun, t0, y0, t_bound, vectorized=False)
+        self.t_old, self.steps = t0, 0
+
+    def _step_impl(self):
+        self.t_old, self.t = self.t, self.t + (0.35 if self.steps == 0 else CREEP)
+        self.steps += 1
+        if self.steps >= self.budget:
+            self.t_bound = self.t  # the base class then reports "finished"
+        return True, None
+
+    def _dense_output_impl(self):
+        return _Hold(self.t_old, self.t, self.y)
+
+
+@pytest.fixture
+def creeping(monkeypatch):
+    monkeypatch.setitem(ode._SOLVERS, "LSODA", _Creeping)
+    monkeypatch.setattr(ode, "_CREEP_STEPS", 200)  # the rule's window, shortened for the test
+
+
+def test_a_creeping_solver_among_moving_obstacles_ends_the_run_naming_the_obstacle(creeping):
+    run = ode.simulate(_scene(moving=True, t_max=50.0))
+    # far from every barrier: the stuck rule's verdict for steps collapsed away from them
+    assert run.outcome == "diverged", run.message
+    assert "pinned: rod 0" in run.message and "moving at 0.2 m/s" in run.message
+    t_end = 0.35 + 200 * CREEP  # the step that completed the window
+    assert run.t[-1] == pytest.approx(t_end, abs=1e-12)
+    np.testing.assert_allclose(run.t[:-1], [0.0, 0.1, 0.2, 0.3], atol=1e-12)  # every sample kept
+    assert run.extra_summary["solver_steps"] >= 0
+
+
+def test_fixed_obstacles_are_never_judged_creeping(creeping):
+    run = ode.simulate(_scene(moving=False, t_max=50.0))
+    assert run.outcome == "timeout" and "pinned" not in run.message, run.message
+    assert run.t[-1] == pytest.approx(0.35 + (_Creeping.budget - 1) * CREEP, abs=1e-12)
+
+
+def test_the_creep_rule_counts_steps_against_simulated_time():
+    times = deque(np.arange(ode._CREEP_STEPS + 1) * (0.99 * ode._CREEP_SPAN_S / ode._CREEP_STEPS))
+    assert ode._crept(times)
+    times.append(times[-1] + 0.02 * ode._CREEP_SPAN_S)  # the window now spans more than the limit
+    times.popleft()
+    assert not ode._crept(times)
+    assert not ode._crept(deque([0.0] * ode._CREEP_STEPS))  # a window not yet full
+
+
+def test_nearest_names_the_obstacle_and_its_closing_speed():
+    sc = _scene(moving=True)
+    loop = MovingLoop(sc)
+    x = sc.initial_state
+    text = loop.nearest(0.0, x)
+    assert text.startswith("rod 0 nearest body 0"), text
+    # the rod moves at −0.2 m/s in x towards the platform at x < 12: closing at the full speed
+    assert "closing at 0.2 m/s" in text
+    away = mm.load_scenario(
+        {
+            "obstacles": {
+                "rods": [
+                    {
+                        "start": [12.0, 2.0],
+                        "end": [12.0, 6.0],
+                        "motion": {"type": "linear", "velocity": [0.2, 0.0]},
+                    }
+                ]
+            }
+        }
+    )
+    assert "closing at -0.2 m/s" in MovingLoop(away).nearest(0.0, away.initial_state)
+
+
+def test_a_fixed_nearest_obstacle_is_named_with_the_nearest_moving_one():
+    rods = [
+        {"start": [8.0, 2.0], "end": [8.0, 6.0]},
+        {"start": [14.0, 2.0], "end": [14.0, 6.0], "motion": {"type": "linear", "velocity": [0.0, 0.3]}},
+    ]
+    sc = mm.load_scenario({"obstacles": {"rods": rods}})
+    text = MovingLoop(sc).nearest(0.0, sc.initial_state)
+    assert text.startswith("rod 0 ") and "moving at 0 m/s" in text, text
+    assert "; nearest moving: rod 1 " in text and "moving at 0.3 m/s" in text
