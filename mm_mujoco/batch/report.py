@@ -131,7 +131,90 @@ def summarize(
         ],
         "final_distance": distribution([r.final_distance for r in rows]),
         "time_to_target": distribution([r.t_final for r in rows if r.reached]),
+        "rates_vs": rates_vs(spec, groups, values_of),
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# rates against the one swept setting
+# ---------------------------------------------------------------------------------------------
+
+
+def swept_axis(spec: BatchSpec) -> str | None:
+    """The one key a batch sweeps besides its seeds (one axis of one key, two values or more),
+    or None."""
+    axes = [axis for axis in spec.axes if not is_replicate(axis)]
+    if len(axes) != 1 or len(axes[0].keys) != 1 or len(axes[0].values) < 2:
+        return None
+    return axes[0].keys[0]
+
+
+def _leaves(value: Any, path: str = "") -> dict[str, float]:
+    """The numeric leaves of a swept value by dotted path; a list of numbers counts as one leaf,
+    its mean (a ``[min, max]`` range: the midpoint)."""
+    if isinstance(value, bool):
+        return {}
+    if isinstance(value, (int, float)):
+        return {path: float(value)}
+    if isinstance(value, list) and value and all(_leaves(v) == {"": float(v)} for v in value):
+        return {path: float(np.mean(value))}
+    if isinstance(value, Mapping):
+        return {
+            k: v for key, item in value.items() for k, v in _leaves(item, f"{path}.{key}".lstrip(".")).items()
+        }
+    return {}
+
+
+def sweep_positions(values: Sequence[Any]) -> tuple[list[float], str] | None:
+    """Numbers for the values of one swept key and what they are: the value itself, or the one
+    numeric leaf that varies (``speed`` of ``{fraction: 0.25, speed: [v, v]}``); None when the
+    values have no such number (the figure then places them in grid order)."""
+    leaves = [_leaves(v) for v in values]
+    common = set(leaves[0]).intersection(*leaves[1:])
+    varying = sorted(k for k in common if len({leaf[k] for leaf in leaves}) > 1)
+    if len(varying) != 1:
+        return None
+    return [leaf[varying[0]] for leaf in leaves], varying[0]
+
+
+def rates_vs(
+    spec: BatchSpec, groups: Mapping[str, Sequence[BatchRow]], values_of: Mapping[str, Mapping[str, Any]]
+) -> dict[str, Any] | None:
+    """The arrival and collision rates (95 % Wilson intervals) per value of the one swept key
+    (:func:`swept_axis`), in grid order; None for any other batch."""
+    key = swept_axis(spec)
+    if key is None:
+        return None
+    labels = list(groups)
+    values = [values_of[label][key] for label in labels]
+    placed = sweep_positions(values)
+    points = []
+    for label, value in zip(labels, values, strict=True):
+        members = groups[label]
+        collided = sum(str(r.outcome) == outcomes.Outcome.COLLISION for r in members)
+        points.append(
+            {
+                "value": value,
+                "runs": len(members),
+                "reached": sum(r.reached for r in members),
+                "collision": collided,
+                "arrival_rate": _rate(members)["rate"],
+                "arrival_wilson95": _rate(members)["wilson95"],
+                "collision_rate": collided / len(members) if members else 0.0,
+                "collision_wilson95": list(wilson_interval(collided, len(members))),
+            }
+        )
+    return {
+        "key": key,
+        "x": None if placed is None else placed[0],
+        "x_label": key if placed is None or not placed[1] else f"{key}.{placed[1]}",
+        "points": points,
+    }
+
+
+def rates_file(key: str) -> str:
+    """The figure of :func:`rates_vs` for a swept key."""
+    return f"rates_vs_{key}.png"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -193,12 +276,31 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
             "|---:|---:|---:|---:|---:|---:|---:|",
             "| " + " | ".join(cells) + " |",
         ]
-    lines += [
-        "",
-        "Figures: `figures/success_rate.png`, `figures/layouts.png`, `figures/distributions.png`.",
-        "",
-    ]
+    figures = ["success_rate.png", "layouts.png", "distributions.png"]
+    sweep = summary.get("rates_vs")
+    if sweep:
+        lines += _rates_markdown(sweep)
+        figures.append(rates_file(sweep["key"]))
+    lines += ["", "Figures: " + ", ".join(f"`figures/{name}`" for name in figures) + ".", ""]
     return "\n".join(lines)
+
+
+def _rates_markdown(sweep: Mapping[str, Any]) -> list[str]:
+    lines = [
+        "",
+        f"## Arrival and collision rates against `{sweep['x_label']}`",
+        "",
+        "| value | runs | reached | arrival rate (95 % Wilson) | collisions | collision rate (95 % Wilson) |",
+        "|---|---:|---:|---|---:|---|",
+    ]
+    for p in sweep["points"]:
+        (alo, ahi), (clo, chi) = p["arrival_wilson95"], p["collision_wilson95"]
+        lines.append(
+            f"| `{json.dumps(p['value'])}` | {p['runs']} | {p['reached']} | {_pct(p['arrival_rate'])} "
+            f"({_pct(alo)} – {_pct(ahi)}) | {p['collision']} | {_pct(p['collision_rate'])} "
+            f"({_pct(clo)} – {_pct(chi)}) |"
+        )
+    return lines
 
 
 # ---------------------------------------------------------------------------------------------
@@ -237,6 +339,39 @@ def success_rate_figure(summary: Mapping[str, Any]):
     ax.set_ylim(0.0, 1.08)
     ax.set_ylabel("success rate (reached)")
     ax.set_title("Success rate per group (95 % Wilson interval)")
+    return fig
+
+
+def rates_figure(sweep: Mapping[str, Any]):
+    """The arrival and collision rates against the swept value (:func:`rates_vs`), 95 % Wilson
+    intervals as error bars; values without a number are placed in grid order."""
+    from matplotlib.figure import Figure
+
+    points = sweep["points"]
+    x = np.arange(len(points), dtype=float) if sweep["x"] is None else np.asarray(sweep["x"], dtype=float)
+    fig = Figure(figsize=(5.5, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    shift = 0.01 * (float(np.ptp(x)) or 1.0)  # the two series side by side, their bars apart
+    for side, (name, label, colour) in zip(
+        (-shift, shift),
+        (
+            ("arrival", "arrival (reached)", outcomes.colour(outcomes.Outcome.REACHED)),
+            ("collision", "collision", outcomes.colour(outcomes.Outcome.COLLISION)),
+        ),
+        strict=True,
+    ):
+        rate = np.array([p[f"{name}_rate"] for p in points])
+        lo = rate - np.array([p[f"{name}_wilson95"][0] for p in points])
+        hi = np.array([p[f"{name}_wilson95"][1] for p in points]) - rate
+        ax.errorbar(x + side, rate, yerr=[lo, hi], fmt="o-", color=colour, capsize=4, label=label)
+    if sweep["x"] is None:
+        ax.set_xticks(x, [json.dumps(p["value"]) for p in points], rotation=30, ha="right", fontsize=7)
+    ax.set_ylim(-0.03, 1.05)
+    ax.set_xlabel(sweep["x_label"])
+    ax.set_ylabel("share of runs")
+    runs = sorted({p["runs"] for p in points})
+    ax.set_title(f"Rates against {sweep['key']} ({'/'.join(map(str, runs))} runs each; 95 % Wilson)")
+    ax.legend(fontsize=8)
     return fig
 
 
@@ -330,7 +465,8 @@ def _short(value: Any) -> str:
 def write_report(
     out_dir: str | Path, spec: BatchSpec, tasks: Sequence[Task], rows: Sequence[BatchRow]
 ) -> dict[str, Any]:
-    """Write summary.json, summary.md and figures/ (success_rate, layouts, distributions)."""
+    """Write summary.json, summary.md and figures/ (success_rate, layouts, distributions, and for
+    a batch sweeping one key besides its seeds ``rates_vs_<key>.png``)."""
     rows = [as_row(row) for row in rows]
     import matplotlib
 
@@ -345,6 +481,8 @@ def write_report(
     with matplotlib.rc_context({"font.size": 8}):
         save_figure(success_rate_figure(summary), figures / "success_rate.png")
         save_figure(distributions_figure(summary, rows), figures / "distributions.png")
+        if summary["rates_vs"] is not None:
+            save_figure(rates_figure(summary["rates_vs"]), figures / rates_file(summary["rates_vs"]["key"]))
         if rows:
             items = list(_layout_items(out, tasks, rows))
             save_figure(layouts_figure(items, len(rows)), figures / "layouts.png")
