@@ -36,9 +36,9 @@ _SOLVERS = {"LSODA": integrate.LSODA, "BDF": integrate.BDF, "Radau": integrate.R
 # closed loop at a barrier (a normal step here is 1e-4..1e-1 s; stuck ones are 1e-12..1e-9 s).
 _STUCK_STEPS, _STUCK_SPAN_S = 500, 1e-6
 # Moving obstacles: the solver creeps when this many steps advance the time by less than this in
-# all (a mean step 1e-6 s, 100x below a normal one): an obstacle pins the robot, the closed loop is
-# stiff there and the steps never shrink to the stuck rule's scale. Fixed obstacles never pin.
-_CREEP_STEPS, _CREEP_SPAN_S = 10_000, 1e-2
+# all (a mean step of 1e-5 s; a run's steps average ~5e-3 s, squeezes it escaped ~4e-5 s): an
+# obstacle pins the robot and the steps shrink towards, but never reach, the stuck rule's scale.
+_CREEP_STEPS, _CREEP_SPAN_S = 10_000, 0.1
 # A step that left D(L) is retried from its start with max_step this fraction of its length
 # (until the time has passed the rejected step's end); one shorter than _MIN_STEP_S (the stuck
 # steps' scale) that still leaves it is where the solver could not stay inside the barrier.
