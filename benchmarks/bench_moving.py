@@ -1,11 +1,13 @@
 """Per-simulated-second cost of a run with moving obstacles against the same run with them fixed.
 
-    .venv/bin/python benchmarks/bench_moving.py [--seeds 0 1 2] [--t-max 60] [--backend ode]
+    .venv/bin/python benchmarks/bench_moving.py [--seeds 0 1 2] [--t-max 100] [--backend ode]
 
 Target (moving obstacles): a moving-obstacle run costs no more than 1.5× the static run per simulated
 second. The same Table II layouts (bundled paper_guided.yaml) with and without
 ``obstacles.random.moving: {fraction: 0.25, speed: [0.1, 0.3]}``, alternated in one process after a
-warm-up (numba compiled), the wall time of each divided by the simulated time it reached.
+warm-up (numba compiled), the wall time of each divided by the simulated time it reached. Also
+printed: the solver's right-hand-side evaluations per simulated second (ODE), which separate the
+moving run's extra steps (its step cap, steps retried inside) from its extra cost per step.
 """
 
 from __future__ import annotations
@@ -31,12 +33,15 @@ def scenario(seed: int, t_max: float, moving: bool, backend: str):
     return resolve(raw)
 
 
-def cost(seed: int, t_max: float, moving: bool, backend: str) -> float:
-    """Wall seconds per simulated second of one run."""
+def cost(seed: int, t_max: float, moving: bool, backend: str) -> tuple[float, float, str]:
+    """Wall seconds and solver evaluations (ODE; else 0) per simulated second of one run, and
+    how it ended."""
     sc = scenario(seed, t_max, moving, backend)
     start = time.perf_counter()
     run = api.simulate(sc, backend=backend)
-    return (time.perf_counter() - start) / max(float(run.t[-1]), 1e-9)
+    simulated = max(float(run.t[-1]), 1e-9)
+    evaluations = float(run.extra_summary.get("solver_steps", 0)) / simulated
+    return (time.perf_counter() - start) / simulated, evaluations, f"{run.outcome} at {run.t[-1]:.1f} s"
 
 
 def main() -> None:
@@ -49,12 +54,13 @@ def main() -> None:
     cost(0, 1.0, False, args.backend)
     ratios = []
     for seed in args.seeds:
-        static = cost(seed, args.t_max, False, args.backend)
-        moving = cost(seed, args.t_max, True, args.backend)
+        static, static_ev, static_end = cost(seed, args.t_max, False, args.backend)
+        moving, moving_ev, moving_end = cost(seed, args.t_max, True, args.backend)
         ratios.append(moving / static)
         print(
-            f"seed {seed}: static {static * 1e3:.1f} ms/sim-s, moving {moving * 1e3:.1f} ms/sim-s, "
-            f"ratio {moving / static:.2f}"
+            f"seed {seed}: static {static * 1e3:.1f} ms/sim-s ({static_end}), moving {moving * 1e3:.1f} "
+            f"ms/sim-s ({moving_end}), ratio {moving / static:.2f}; evaluations/sim-s {static_ev:.0f} "
+            f"vs {moving_ev:.0f} (ratio {moving_ev / max(static_ev, 1e-9):.2f})"
         )
     print(
         f"median ratio moving/static over {len(ratios)} seeds ({args.backend}): {statistics.median(ratios):.2f} "  # noqa: E501
