@@ -170,7 +170,8 @@ def _fraction_speeds(value: Any, path: str) -> tuple[float, float, float]:
 def draw_motions(block: Mapping[str, Any], ellipses: int, rods: int, path: str = "obstacles.random"):
     """Motions of the drawn obstacles under ``moving:`` (absent: all fixed, ``([], [])`` extended
     by None). round(fraction × count) of them, chosen at random, move straight at a speed drawn in
-    [min, max] in a uniform direction, reflecting at the walls. Drawn from
+    [min, max] in a uniform direction, reflecting at the walls (one drawn at speed 0 stays fixed:
+    ``speed: [0, 0]`` is the fixed layout itself). Drawn from
     ``default_rng([seed, MOTION_STREAM])``, after the layout, so the layout is unchanged."""
     moving = block.get("moving")
     fixed: tuple[list, list] = ([None] * ellipses, [None] * rods)
@@ -186,5 +187,6 @@ def draw_motions(block: Mapping[str, Any], ellipses: int, rods: int, path: str =
         speed = rng.uniform(low, high)
         heading = rng.uniform(-math.pi, math.pi)
         velocity = (speed * math.cos(heading), speed * math.sin(heading))
-        motions[int(i)] = Motion(type="linear", velocity=velocity)
+        if speed > 0.0:  # one drawn at rest stands still: planned around, the layout's fixed twin
+            motions[int(i)] = Motion(type="linear", velocity=velocity)
     return motions[:ellipses], motions[ellipses:]

@@ -117,3 +117,21 @@ def test_a_fixed_nearest_obstacle_is_named_with_the_nearest_moving_one():
     text = MovingLoop(sc).nearest(0.0, sc.initial_state)
     assert text.startswith("rod 0 ") and "moving at 0 m/s" in text, text
     assert "; nearest moving: rod 1 " in text and "moving at 0.3 m/s" in text
+
+
+def test_obstacles_drawn_at_speed_zero_are_the_fixed_layout():
+    from mm_mujoco.config.load import bundled_config_path, load_yaml
+
+    raw = load_yaml(bundled_config_path("paper_guided.yaml"))
+    fixed = mm.load_scenario(raw)
+    still = mm.load_scenario(
+        raw, overrides=[("obstacles.random.moving", {"fraction": 0.25, "speed": [0.0, 0.0]})]
+    )
+    moving = mm.load_scenario(
+        raw, overrides=[("obstacles.random.moving", {"fraction": 0.25, "speed": [0.5, 0.5]})]
+    )
+    assert not still.moving and moving.moving
+    for name in ("ellipse_center", "ellipse_axes", "ellipse_angle", "rod_start", "rod_end"):
+        np.testing.assert_array_equal(getattr(still, name), getattr(fixed, name))
+    drawn = [m is not None for m in (*moving.ellipse_motion, *moving.rod_motion)]
+    assert sum(drawn) == round(0.25 * len(drawn))  # speed > 0: the same share moves
