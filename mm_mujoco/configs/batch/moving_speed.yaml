@@ -1,6 +1,7 @@
 # Moving obstacles (docs/moving_obstacles.md): arrival and collision rates against obstacle speed.
 # The Table II layouts of paper_guided.yaml with a quarter of the obstacles moving straight at one
-# speed (min = max) from 0 to 1 m/s, ODE backend.
+# speed (min = max) from 0 to 1 m/s, ODE backend. At speed 0 the drawn obstacles stand still:
+# that point is the fixed layout itself (planned around, bit-identical to paper_guided.yaml).
 #   mm-mujoco batch configs/batch/moving_speed.yaml --out runs/moving_speed --workers 2
 base: ../paper_guided.yaml
 sweep:
