@@ -62,7 +62,7 @@ from mm_mujoco.scenario import (
 PAPER_CONFIG = "paper_3mm.yaml"
 _METHODS = ("LSODA", "BDF", "Radau")
 _ON_STALL = ("skip", "stop", "detour")
-_FINAL_RECOVERY = ("detour", "replan")
+_FINAL_RECOVERY = ("detour", "replan", "reapproach")
 
 
 def default_scenario_dict() -> dict[str, Any]:
@@ -824,7 +824,7 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
 
 def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:
     """``guidance.final_patience`` (≥ 0 s, 0: off; needs mode route), ``guidance.final_retries`` (≥ 1)
-    and ``guidance.final_recovery`` (detour | replan)."""
+    and ``guidance.final_recovery`` (detour | replan | reapproach)."""
     patience = _non_negative(block["final_patience"], "guidance.final_patience")
     if patience > 0 and mode != "route":
         raise ConfigError("guidance.final_patience: only with guidance.mode: route")

@@ -36,10 +36,12 @@ from mm_mujoco.guidance import get_mode
 from mm_mujoco.guidance.planner import (
     Clearance,
     NoRouteError,
+    RouteSearch,
     clearance,
     min_clearance_along,
     plan_route,
     polyline_length,
+    resample,
 )
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.outcomes import Ending, Outcome
@@ -50,6 +52,12 @@ from mm_mujoco.scenario import Scenario
 PROGRESS_TOL = 0.05
 # bearings [rad] of the detour candidates from the platform heading: ahead first, then behind
 DETOUR_BEARINGS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60, 180, 150, -150, 120, -120))
+# bearings [rad] from the target of the re-approach lines tried (every 15°), and the fractions of
+# the standoff tried along each (a target near a wall has room only for a shorter run-in)
+APPROACH_BEARINGS = tuple(math.radians(a) for a in range(0, 360, 15))
+APPROACH_SCALES = (1.0, 0.6)
+# [rad] a later re-approach of the same run comes from at least this far round from an earlier one
+APPROACH_SEPARATION = math.radians(45)
 
 
 @dataclass
@@ -73,6 +81,8 @@ class Legs:
     _best: tuple[float, float] = field(default=(math.inf, 0.0), repr=False)  # lowest |ee − p_j|, since when
     _view: tuple = field(default=(), repr=False)  # the active leg as the per-step rules read it
     replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
+    reapproach_legs: list[int] = field(default_factory=list)  # legs to a back-off, run-up or staging point
+    _approaches: list[float] = field(default_factory=list, repr=False)  # bearings of the re-approaches
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -85,12 +95,12 @@ class Legs:
         pull stays strong up to the hand-over (the speed the controller settles to grows with
         |ee − p|). The longest of stretch, stretch/2, stretch/4 whose point is inside the workspace
         and in clear sight as a look-ahead's must be (:meth:`_clear_lines`), else the waypoint
-        itself (always for the final leg). Fixed for the leg: each leg stays the paper's problem
-        with a constant target (Theorem 1)."""
+        itself (always for the final leg and a re-approach's own points). Fixed for the leg: each
+        leg stays the paper's problem with a constant target (Theorem 1)."""
         stretch, point = self.scenario.guidance.stretch, self.targets[self.active]
         away = point - state[:2]
         norm = float(np.hypot(*away))
-        if self.is_final or stretch <= 0.0 or norm < 1e-9:
+        if self.is_final or stretch <= 0.0 or norm < 1e-9 or self.active in self.reapproach_legs:
             return np.array(point, dtype=float)
         need = min(min_clearance_along(self._grid(), np.array([state[:2], point])), self._inflation)
         for length in (stretch, stretch / 2, stretch / 4):
@@ -184,10 +194,12 @@ class Legs:
         ):
             self.advance(t, state)
             moved = True
-        # a detour leg looks no further: its next target is the waypoint the car could not turn to
+        # a detour leg looks no further: its next target is the waypoint the car could not turn to;
+        # nor does a re-approach's run-up or staging leg: the line in is what it is for
         while (
             not self.is_final
             and self.active not in self.detours
+            and self.active not in self.reapproach_legs
             and self._in_sight(state, self.targets[self.active + 1])
         ):
             self.advance(t, state)
@@ -298,6 +310,8 @@ class Legs:
         j = self.active
         self.targets = np.vstack([self.targets[: j + 1], points, self.targets[j:]])
         self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+        shift = len(points) + 1  # a re-approach's legs still ahead move down with the rest
+        self.reapproach_legs = [k + shift if k > j else k for k in self.reapproach_legs]
 
     def advance(self, t: float, state: np.ndarray) -> None:
         """Hand over to the next leg at time t, at ``state``."""
@@ -353,13 +367,20 @@ class Legs:
         if self._final_patience() <= 0:
             return False
         self.final_recoveries.append(self.active)
+        if self.scenario.guidance.final_recovery == "reapproach":
+            points, marked = self._reapproach_points(state)
+            if points is not None:
+                self._insert_legs(points)
+                self.reapproach_legs.extend(self.active + 1 + k for k in marked)
+                self.advance(t, state)
+                return True
         if self.scenario.guidance.final_recovery == "replan":
             points = self._replan(state)
             if points is not None and len(points):
                 self._insert_legs(points)
                 self.advance(t, state)
                 return True
-        point = self._detour_point(state)  # detour, and replan where no new waypoint was planned
+        point = self._detour_point(state)  # detour, and the others where they found no points
         if point is None:
             self._best = (math.dist(state[:2].tolist(), self.waypoint.tolist()), float(t))
             return False
@@ -377,6 +398,87 @@ class Legs:
         except NoRouteError:
             return None
         return route.waypoints[:-1]
+
+    def approach_geometry(self) -> tuple[float, float, float]:
+        """(standoff, run-up, reach) [m] of a re-approach: the staging point S where the new final
+        leg begins is the robot's length ℓ0 + Σℓk plus ``switch_radius`` from the target, the run-up
+        point R 2·``switch_radius`` further out on the same line, and the platform's path in is
+        checked up to Σℓk + ℓ0/2 from the target (its centre with the arm stretched to it)."""
+        lengths = self.scenario.lengths
+        radius = self.scenario.guidance.switch_radius
+        arm = float(np.sum(lengths[1:]))
+        return arm + float(lengths[0]) + radius, 2.0 * radius, arm + float(lengths[0]) / 2.0
+
+    def _reapproach_points(self, state: np.ndarray) -> tuple[np.ndarray | None, list[int]]:
+        """The targets (k, 2) of a re-approach and which of them look no further: a back-off point
+        B straight behind the platform (:meth:`_back_off`), a route planned on the grid from B (or
+        the end-effector) to the run-up point R of a line in (:func:`approach_lines`; its
+        waypoints, R the last), then the staging point S: the new final leg starts at S with the
+        platform lined up on R → S → p. Of the reachable lines at least APPROACH_SEPARATION round
+        from an earlier re-approach's: the cheapest (:meth:`_approach_cost`) clear of the
+        inflation, else the widest clear of r0. (None, []) when there is none."""
+        standoff, runup, reach = self.approach_geometry()
+        lines = [
+            line
+            for line in approach_lines(
+                self._grid(), self.targets[-1], standoff, runup, reach, self.scenario.workspace
+            )
+            if all(_angle_between(line.bearing, b) >= APPROACH_SEPARATION for b in self._approaches)
+        ]
+        guidance = self.scenario.guidance
+        back = self._back_off(state)
+        start = state[:2] if back is None else back
+        search = RouteSearch(self.scenario, guidance, start)
+        costs = [(self._approach_cost(search, line), i) for i, line in enumerate(lines)]
+        reachable = [
+            (c, i) for c, i in costs if math.isfinite(c) and lines[i].clearance >= self.scenario.radii[0]
+        ]
+        if not reachable:
+            return None, []
+        wide = [(c, i) for c, i in reachable if lines[i].clearance >= self._inflation]
+        line = lines[min(wide)[1] if wide else max(reachable, key=lambda ci: lines[ci[1]].clearance)[1]]
+        self._approaches.append(line.bearing)
+        route = resample(search.path_to(line.runup), guidance.spacing)
+        points = np.vstack([route, line.staging[None]])
+        if back is not None:
+            points = np.vstack([back[None], points])
+        marked = [len(points) - 2, len(points) - 1]  # R and S
+        return points, ([0] if back is not None else []) + marked
+
+    def _back_off(self, state: np.ndarray) -> np.ndarray | None:
+        """The end-effector's target moved straight back along the platform heading θ0 by the
+        robot's length ℓ0 + Σℓk (past the platform centre: no folding of the arm reaches it, the
+        platform has to reverse), else by 2·``switch_radius``, where the platform centre's line
+        back by as much keeps its protective radius r0 clear on the grid (or as much as it has now,
+        if less): a platform pinned against an obstacle reverses out, it cannot side-step; the arm
+        finds its own way, its avoidance functions keep it clear. None where neither is clear."""
+        ee, centre = self._starts(state)
+        back = -np.array([math.cos(float(state[2])), math.sin(float(state[2]))])
+        need = min(float(self.scenario.radii[0]), min_clearance_along(self._grid(), centre[None]))
+        for length in (float(np.sum(self.scenario.lengths)), 2.0 * self.scenario.guidance.switch_radius):
+            move = length * back
+            point = ee + move
+            inside = all(
+                np.all(p > 0) and np.all(p < self.scenario.workspace) for p in (point, centre + move)
+            )
+            if inside and min_clearance_along(self._grid(), np.array([centre, centre + move])) >= need:
+                return point
+        return None
+
+    def _approach_cost(self, search: RouteSearch, line: Approach) -> float:
+        """Route cost to the run-up point plus the turn [rad] from the route's last heading onto
+        the line in, times the line's length (a U-turn at R costs about a loop)."""
+        cost = search.cost_to(line.runup)
+        if not math.isfinite(cost):
+            return cost
+        path = search.path_to(line.runup)
+        back = path[max(0, len(path) - 1 - int(self.scenario.guidance.spacing / search.cell))]
+        arrival = line.runup - back
+        inward = line.staging - line.runup
+        if float(np.hypot(*arrival)) < 1e-9:
+            return cost
+        turn = _angle_between(math.atan2(arrival[1], arrival[0]), math.atan2(inward[1], inward[0]))
+        return cost + turn * float(np.hypot(*(line.runup - self.targets[-1])))
 
     def _no_progress(self, state: np.ndarray, t: float) -> tuple[Ending | None, bool]:
         """The patience rule ended the active leg: handled as a stall (:meth:`on_stall`; the final
@@ -475,10 +577,58 @@ class Legs:
             "detour_legs": list(self.detours),
             "leg_pulls": [float(p) for p in self.pulls],
             **({"final_recoveries": list(self.final_recoveries)} if guidance.final_patience > 0 else {}),
+            **(
+                {"reapproach_legs": list(self.reapproach_legs)}
+                if guidance.final_recovery == "reapproach"
+                else {}
+            ),
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
             **({"replan_times": list(self.replans)} if guidance.replan else {}),
         }
+
+
+@dataclass(frozen=True)
+class Approach:
+    """A line in to the target for a re-approach: its bearing [rad] from the target, the staging
+    point S, the run-up point R further out, and the least clearance [m] along R → S → in to the
+    reach (where the platform drives)."""
+
+    bearing: float
+    staging: np.ndarray
+    runup: np.ndarray
+    clearance: float
+
+
+def approach_lines(
+    clear: Clearance,
+    target: np.ndarray,
+    standoff: float,
+    runup: float,
+    reach: float,
+    workspace: np.ndarray,
+) -> list[Approach]:
+    """For each of APPROACH_BEARINGS b, e = (cos b, sin b): at the first of APPROACH_SCALES s with
+    R = p + s(standoff + runup)·e and S = p + s·standoff·e inside the workspace, the line with its
+    least grid clearance along R → p + min(reach, s·standoff)·e (the platform's path in, up to
+    where the arm reaches p). Bearings with no scale inside are left out."""
+    lines = []
+    for bearing in APPROACH_BEARINGS:
+        e = np.array([math.cos(bearing), math.sin(bearing)])
+        for scale in APPROACH_SCALES:
+            far, near = target + scale * (standoff + runup) * e, target + scale * standoff * e
+            if not all(np.all(p > 0) and np.all(p < workspace) for p in (far, near)):
+                continue
+            end = target + min(reach, scale * standoff) * e
+            least = min_clearance_along(clear, np.array([far, near, end]))
+            lines.append(Approach(bearing, near, far, least))
+            break
+    return lines
+
+
+def _angle_between(a: float, b: float) -> float:
+    """The angle [rad, 0..π] between two bearings."""
+    return abs((a - b + math.pi) % (2.0 * math.pi) - math.pi)
 
 
 def drive_delta(delta: np.ndarray, pull: float) -> np.ndarray:

@@ -232,32 +232,54 @@ def _cell_of(point: np.ndarray, shape: tuple[int, int], cell: float) -> tuple[in
     return i, j
 
 
+class RouteSearch:
+    """Cheapest cell paths from one start over the planner's graph (:func:`cell_cost`, 8-connected):
+    one Dijkstra, then the cost of and the path to any number of goals. ``free`` cells (the start's
+    and any given points') are allowed even inside an obstacle."""
+
+    def __init__(self, scenario: Scenario, settings: GuidanceSettings, start: np.ndarray, free=()) -> None:
+        clear = clearance(scenario, settings.grid)
+        inflation = float(scenario.radii[0]) + settings.margin
+        cost = cell_cost(clear.distance, inflation)
+        self.start, self.cell, self.shape = np.asarray(start, dtype=float), clear.cell, cost.shape
+        blocked = clear.blocked.copy()
+        for point in (self.start, *free):
+            blocked[_cell_of(point, self.shape, self.cell)] = False  # the ends themselves are always allowed
+        graph = _grid_graph(cost, blocked, clear.cell).tocsr()
+        self._origin = int(np.ravel_multi_index(_cell_of(self.start, self.shape, self.cell), self.shape))
+        self._dist, self._pred = dijkstra(graph, indices=self._origin, return_predecessors=True)
+
+    def _index(self, goal: np.ndarray) -> int:
+        return int(np.ravel_multi_index(_cell_of(goal, self.shape, self.cell), self.shape))
+
+    def cost_to(self, goal: np.ndarray) -> float:
+        """The cheapest path's cost (length × cell cost) to ``goal``'s cell; inf if unconnected."""
+        return float(self._dist[self._index(goal)])
+
+    def path_to(self, goal: np.ndarray) -> np.ndarray:
+        """The cheapest cell-centre path (P, 2) to ``goal``, the exact start and goal its ends.
+        Raises NoRouteError when they are not connected."""
+        goal = np.asarray(goal, dtype=float)
+        g_index = self._index(goal)
+        if not math.isfinite(self._dist[g_index]):
+            raise NoRouteError(
+                f"guidance: no route from initial.ee {self.start.tolist()} to target.center {goal.tolist()} "
+                "through free space"
+            )
+        chain: list[int] = [g_index]
+        while chain[-1] != self._origin:
+            chain.append(int(self._pred[chain[-1]]))
+        ii, jj = np.unravel_index(np.array(chain[::-1]), self.shape)
+        path = np.stack([(jj + 0.5) * self.cell, (ii + 0.5) * self.cell], axis=1)
+        path[0], path[-1] = self.start, goal
+        return path
+
+
 def cell_path(scenario: Scenario, settings: GuidanceSettings) -> np.ndarray:
     """Cheapest cell-centre path (P, 2) from the end-effector's start to the target, with the
     exact start and target as its ends. Raises NoRouteError when they are not connected."""
-    clear = clearance(scenario, settings.grid)
-    inflation = float(scenario.radii[0]) + settings.margin
-    cost = cell_cost(clear.distance, inflation)
-    start, goal = scenario.initial_state[:2], scenario.target_center
-    shape = cost.shape
-    si, gi = _cell_of(start, shape, clear.cell), _cell_of(goal, shape, clear.cell)
-    blocked = clear.blocked.copy()
-    blocked[si] = blocked[gi] = False  # the ends themselves are always allowed
-    graph = _grid_graph(cost, blocked, clear.cell).tocsr()
-    s_index, g_index = np.ravel_multi_index(si, shape), np.ravel_multi_index(gi, shape)
-    dist, pred = dijkstra(graph, indices=s_index, return_predecessors=True)
-    if not math.isfinite(dist[g_index]):
-        raise NoRouteError(
-            f"guidance: no route from initial.ee {start.tolist()} to target.center {goal.tolist()} "
-            "through free space"
-        )
-    chain: list[int] = [int(g_index)]
-    while chain[-1] != s_index:
-        chain.append(int(pred[chain[-1]]))
-    ii, jj = np.unravel_index(np.array(chain[::-1]), shape)
-    path = np.stack([(jj + 0.5) * clear.cell, (ii + 0.5) * clear.cell], axis=1)
-    path[0], path[-1] = start, goal
-    return path
+    goal = scenario.target_center
+    return RouteSearch(scenario, settings, scenario.initial_state[:2], free=(goal,)).path_to(goal)
 
 
 def resample(path: np.ndarray, spacing: float) -> np.ndarray:
