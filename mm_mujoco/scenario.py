@@ -181,7 +181,9 @@ class GuidanceSettings:
     # progress this long (the arrival rule stays the paper's); 0: off
     final_patience: float = 0.0
     final_retries: int = 2  # re-approaches of the final leg at most, per run (with final_patience > 0)
-    final_recovery: str = "detour"  # detour (a clear point, then the target) | replan (a new route from here)
+    # detour (a clear point, then the target) | replan (a new route from here) | reapproach (back off, a
+    # route to a run-up point, in on a clear line)
+    final_recovery: str = "detour"
     # [s] with moving obstacles: replan the rest of the route from the current state every this
     # long, around the obstacles where they are then; 0: plan once, on the fixed obstacles
     replan: float = 0.0

@@ -97,7 +97,7 @@ source.random_seed: {unit: "", meaning: "written into a resolved scenario: the s
 # added with route recovery and moving obstacles
 guidance.final_patience: {unit: s, meaning: "a final leg that stalls or makes no progress this long re-approaches the target (0: off; needs mode route); see [Tuning](tune.md)"}
 guidance.final_retries: {unit: "", meaning: "re-approaches of the final leg at most, per run (with final_patience > 0)"}
-guidance.final_recovery: {unit: "", meaning: "how the final leg re-approaches: `detour` (a clear point, then the target) or `replan` (a route planned afresh from the stall)"}
+guidance.final_recovery: {unit: "", meaning: "how the final leg re-approaches: `detour` (a clear point, then the target), `replan` (a route planned afresh from the stall) or `reapproach` (back off, then a route to a run-up point and in on a clear line)"}
 guidance.replan: {unit: s, meaning: "with moving obstacles: replan the rest of the route every this long around where they are then (0: plan once, on the fixed obstacles); see [Moving obstacles](moving_obstacles.md)"}
 obstacles.compensation: {unit: "", meaning: "moving obstacles: `none` (the paper's controller, obstacles where they are now) or `cancel` (a term that cancels a rising ∂L/∂t where ν allows)"}
 obstacles.random.moving.fraction: {unit: "", meaning: "the share of the drawn obstacles that move (straight, reflecting at the walls), in [0, 1]"}

@@ -51,12 +51,16 @@ def test_a_target_near_a_wall_gets_the_shorter_line_or_none_on_the_wall_side():
     scenario = open_scenario(target=(47.0, 25.0))  # 3 m from the right wall
     by_bearing = {
         round(math.degrees(line.bearing)): line
-        for line in approach_lines(clearance(scenario, CELL), scenario.target_center, 5.7, 3.0, 3.3, scenario.workspace)
+        for line in approach_lines(
+            clearance(scenario, CELL), scenario.target_center, 5.7, 3.0, 3.3, scenario.workspace
+        )
     }
     assert 0 not in by_bearing and 15 not in by_bearing  # R at 8.7 m or 0.6 × 8.7 m: past the wall
     np.testing.assert_allclose(by_bearing[180].runup, [47.0 - 8.7, 25.0])  # the open side: full length
     assert 60 in by_bearing  # steep enough to fit at 0.6 × 8.7 m: 47 + 5.22 cos 60° < 50
-    np.testing.assert_allclose(by_bearing[60].runup, [47.0 + 0.6 * 8.7 * 0.5, 25.0 + 0.6 * 8.7 * math.sqrt(0.75)])
+    np.testing.assert_allclose(
+        by_bearing[60].runup, [47.0 + 0.6 * 8.7 * 0.5, 25.0 + 0.6 * 8.7 * math.sqrt(0.75)]
+    )
 
 
 def test_a_rod_across_a_line_in_leaves_it_no_clearance():
@@ -64,7 +68,9 @@ def test_a_rod_across_a_line_in_leaves_it_no_clearance():
     scenario = open_scenario(rods=[rod])
     lines = {
         round(math.degrees(line.bearing)): line
-        for line in approach_lines(clearance(scenario, CELL), scenario.target_center, 5.7, 3.0, 3.3, scenario.workspace)
+        for line in approach_lines(
+            clearance(scenario, CELL), scenario.target_center, 5.7, 3.0, 3.3, scenario.workspace
+        )
     }
     assert lines[90].clearance < CELL  # R → S crosses the rod
     # from below: the nearest is the rod, 30 − (25 − 3.3) m from the reach's end of the line
@@ -173,9 +179,10 @@ def test_a_final_leg_stall_of_the_guided_batch_is_rescued():
 
     config = mm.config.load.bundled_config_path("paper_guided.yaml")
     stalled = ode.simulate(mm.load_scenario(config, seed=38))
-    assert stalled.outcome == Outcome.STALLED and stalled.extra_summary["legs_completed"] == len(
-        stalled.scenario.guidance.waypoints
-    ) - 1  # on the final leg
+    assert (
+        stalled.outcome == Outcome.STALLED
+        and stalled.extra_summary["legs_completed"] == len(stalled.scenario.guidance.waypoints) - 1
+    )  # on the final leg
     over = [("guidance.final_patience", 60.0), ("guidance.final_recovery", "reapproach")]
     run = ode.simulate(mm.load_scenario(config, seed=38, overrides=over))
     assert run.outcome == Outcome.REACHED
@@ -183,6 +190,9 @@ def test_a_final_leg_stall_of_the_guided_batch_is_rescued():
     assert math.dist(run.state[-1, :2], run.scenario.target_center) < run.scenario.target_radius
     params = run.scenario.params
     lyap = np.array(
-        [evaluate(params._replace(target=p), x).L for p, x in zip(run.extra_arrays["target"], run.state, strict=True)]
+        [
+            evaluate(params._replace(target=p), x).L
+            for p, x in zip(run.extra_arrays["target"], run.state, strict=True)
+        ]
     )
     assert_lyapunov_recomputed_and_monotone_per_leg(run, lyap)
