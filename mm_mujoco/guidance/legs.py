@@ -16,9 +16,11 @@ leg drives as fast as the paper's target would make it from where the leg begins
 divided by |ee − p|/|ee − p_j| there (at most ``pull``), fixed for the leg, so Theorem 1 (any
 δ > 0) still holds within it. The final leg keeps the paper's target disc, δ and at-rest rule;
 with ``final_patience`` > 0, a final leg that stalls or makes no progress that long hands over
-to a detour point (``final_recovery: detour``) or to the waypoints of a route planned afresh
-from where it is (``replan``), then to the target again, at most ``final_retries`` times: a
-re-approach from elsewhere, each a leg with a fixed target, arrival judged as the paper's.
+to a detour point (``final_recovery: detour``), to the waypoints of a route planned afresh
+from where it is (``replan``), or (``reapproach``) to a point straight behind the platform, a
+route to a run-up point on a clear line in and a staging point on it, then to the target again,
+at most ``final_retries`` times: a re-approach from elsewhere, each a leg with a fixed target,
+arrival judged as the paper's.
 The backend integrates; this class decides.
 """
 
