@@ -284,6 +284,61 @@ def _serve(
     return w
 
 
+class KeptWorker:
+    """Tasks one at a time in one spawned worker process kept between calls (its warm-up paid
+    once); a run past its ``wall_limit_s`` is killed as ``timeout_wall`` and the next run gets a
+    fresh process. What a caller that runs its own sequence of tasks (a tune trial's rungs) uses
+    to honour the wall limit without a pool per call."""
+
+    def __init__(self, runner: Runner = run_task) -> None:
+        self._ctx = mp.get_context("spawn")
+        self._runner = runner
+        self._worker: _Worker | None = None
+
+    def run(self, task: Task) -> BatchRow:
+        w = self._ready()
+        if w is None:
+            return failed_row(task, Outcome.ERROR, "worker process failed to start", 0.0)
+        if not w.dispatch(task):
+            return self._dead(task, w.receive() or ("dead", None))
+        while True:
+            wait_connections([w.conn, w.proc.sentinel], timeout=_poll_timeout([w]))
+            message = w.receive()
+            if message is not None and message[0] == "row":
+                w.task = None
+                return cast(BatchRow, message[1])
+            if message is not None:
+                return self._dead(task, message)
+            if w.overdue(time.perf_counter()):
+                elapsed = time.perf_counter() - w.since
+                w.kill()
+                self._worker = None
+                return _timeout_row(task, elapsed)
+
+    def _ready(self) -> _Worker | None:
+        """The kept worker, started (and warm) if there is none."""
+        if self._worker is None:
+            w = _Worker(self._ctx, self._runner)
+            wait_connections([w.conn, w.proc.sentinel], timeout=_START_TIMEOUT_S)
+            message = w.receive()
+            if message is None or message[0] != "ready":
+                if message is None:
+                    w.kill()
+                return None
+            w.start_s, self._worker = time.perf_counter() - w.born, w
+        return self._worker
+
+    def _dead(self, task: Task, message: tuple[str, Any]) -> BatchRow:
+        self._worker = None
+        _remove_tmp(task.runs_dir, task.run_id)
+        return failed_row(task, Outcome.ERROR, f"worker process died (exit code {message[1]})", 0.0)
+
+    def close(self) -> None:
+        if self._worker is not None:
+            self._worker.stop()
+            self._worker = None
+
+
 # ---------------------------------------------------------------------------------------------
 # Dask: the same tasks on a distributed cluster; a wall limit runs each in a killable child
 # ---------------------------------------------------------------------------------------------

@@ -2,8 +2,9 @@
 
 Each seed is a batch task (:class:`~mm_mujoco.batch.spec.Task`) run by :func:`evaluate_task`
 (a simulation kept in memory: no run folder, only its results row). Locally a trial runs its
-seeds in its own process (trials run in parallel: :mod:`mm_mujoco.tune.study`); on Dask each
-rung is one batch on the cluster (:func:`mm_mujoco.batch.execute_tasks`).
+seeds in its own process (trials run in parallel: :mod:`mm_mujoco.tune.study`), or, under a
+``run.wall_limit_s``, in a worker process that process keeps and kills past the limit; on Dask
+each rung is one batch on the cluster (:func:`mm_mujoco.batch.execute_tasks`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mm_mujoco.batch.spec import BatchRow, RunOptions, Task
-from mm_mujoco.batch.workers import failed_row, result_row
+from mm_mujoco.batch.workers import KeptWorker, failed_row, result_row
 from mm_mujoco.outcomes import Outcome
 from mm_mujoco.tune.spec import TuneSpec
 
@@ -115,6 +116,15 @@ RungRunner = Callable[[list[Task]], list[BatchRow]]
 def in_process(tasks: list[Task]) -> list[BatchRow]:
     """Run the tasks one after another in this process."""
     return [evaluate_task(task) for task in tasks]
+
+
+def in_worker(worker: KeptWorker) -> RungRunner:
+    """Run the tasks one after another in a kept worker process, each killed past its wall limit."""
+
+    def run(tasks: list[Task]) -> list[BatchRow]:
+        return [worker.run(task) for task in tasks]
+
+    return run
 
 
 def on_dask(scratch: Path, workers: int, address: str | None) -> RungRunner:

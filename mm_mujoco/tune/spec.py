@@ -5,7 +5,7 @@ A tune YAML has these top-level keys and no others:
 - ``base``: a scenario file (relative to the tune file) or an inline scenario mapping;
 - ``set`` (optional): ``{dotted.key: value}`` fixed for every trial and the held-out runs;
 - ``run`` (optional): ``backend`` (ode | mujoco), ``platform`` (wheeled | ideal), ``model``
-  (``robot.model``: paper | car) and ``wall_limit_s`` (a run's wall-clock limit on Dask);
+  (``robot.model``: paper | car) and ``wall_limit_s`` (a run's wall-clock limit [s], locally and on Dask);
 - ``search``: ``{dotted.key: {low, high[, log][, step][, type: float | int]} | {choices: [...]}}``;
 - ``seeds``: ``train`` and ``heldout``, each a list or ``{range: [start, stop]}`` of
   ``obstacles.random.seed`` values, disjoint;

@@ -8,7 +8,8 @@ process was killed (kill -9) is marked failed by the next process that optimises
 does not count, so a kill loses at most the trials that were running.
 
 Locally, ``--workers N`` runs N optimising processes on the one storage (each trial's seeds in
-its own process); with ``executor: dask`` one process optimises and each rung of a trial is a
+its own process, or under a ``run.wall_limit_s`` in a worker process it keeps and kills past the
+limit); with ``executor: dask`` one process optimises and each rung of a trial is a
 batch on the cluster.
 """
 
@@ -23,10 +24,20 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from mm_mujoco.batch.workers import KeptWorker
 from mm_mujoco.config.load import load_scenario
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.scenario import scenario_to_dict
-from mm_mujoco.tune.objective import RungRunner, Score, evaluate, hopeless, in_process, on_dask
+from mm_mujoco.tune.objective import (
+    RungRunner,
+    Score,
+    evaluate,
+    evaluate_task,
+    hopeless,
+    in_process,
+    in_worker,
+    on_dask,
+)
 from mm_mujoco.tune.spec import TuneSpec
 
 STUDY_FILE = "study.db"
@@ -201,13 +212,20 @@ def optimise(
     left = total - finished(study)
     if left <= 0:
         return
-    run_rung = on_dask(scratch or Path("."), workers, address) if executor == "dask" else in_process
+    kept = KeptWorker(evaluate_task) if executor != "dask" and spec.wall_limit_s else None
+    run_rung: RungRunner = in_process if kept is None else in_worker(kept)
+    if executor == "dask":
+        run_rung = on_dask(scratch or Path("."), workers, address)
     states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-    study.optimize(
-        objective(spec, run_rung, t_max_of(spec)),
-        n_trials=left,
-        callbacks=[optuna.study.MaxTrialsCallback(total, states=states)],
-    )
+    try:
+        study.optimize(
+            objective(spec, run_rung, t_max_of(spec)),
+            n_trials=left,
+            callbacks=[optuna.study.MaxTrialsCallback(total, states=states)],
+        )
+    finally:
+        if kept is not None:
+            kept.close()
 
 
 def prepare(spec: TuneSpec, url: str) -> Any:

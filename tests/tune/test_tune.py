@@ -7,14 +7,16 @@ import csv
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 
 import mm_mujoco as mm
 from mm_mujoco.batch.spec import BatchRow
+from mm_mujoco.batch.workers import KeptWorker
 from mm_mujoco.errors import ConfigError
 from mm_mujoco.tune import load_tune, run_tune
-from mm_mujoco.tune.objective import evaluate, hopeless, score
+from mm_mujoco.tune.objective import evaluate, evaluate_task, hopeless, in_worker, score
 from mm_mujoco.tune.report import choose, pareto
 
 optuna = pytest.importorskip("optuna")
@@ -307,3 +309,34 @@ def test_held_out_batches_follow_the_chosen_configuration(tmp_path):
     for name in ("heldout", "heldout_bundled"):
         batch = json.loads((tmp_path / name / "tune_batch.json").read_text())
         assert batch["base"]["sim"]["t_max"] == 150.0 and later.info["heldout"][name]["runs"] == 1
+
+
+def hangs_on_seed_1(task):
+    """A trial's run as the tune runs it, but the run of layout 1 never finishes."""
+    if task.values.get("obstacles.random.seed") == 1:
+        time.sleep(600)
+    return evaluate_task(task)
+
+
+def test_a_local_trial_kills_a_run_past_its_wall_limit_and_goes_on():
+    spec = load_tune(tiny_spec(run={"wall_limit_s": 2}, seeds={"train": [0, 1, 2], "heldout": [50]}))
+    worker = KeptWorker(hangs_on_seed_1)
+    try:
+        values = {"gains.delta": 500.0, "guidance.on_stall": "detour"}
+        result, rows = evaluate(spec, values, "t", 200.0, in_worker(worker))
+    finally:
+        worker.close()
+    outcomes = {r.values["obstacles.random.seed"]: str(r.outcome) for r in rows}
+    assert outcomes[1] == "timeout_wall" and "wall-clock limit of 2 s" in rows[1].error
+    # seed 2 ran in a fresh process after the kill (a loaded machine may stop it at 2 s too)
+    assert sorted(outcomes) == [0, 1, 2] and "error" not in outcomes.values()
+    assert result.failures >= 1
+
+
+def test_local_tune_trials_honour_run_wall_limit_s(tmp_path):
+    """No run of a guided layout ends within a millisecond: the trial's first run is killed, the
+    trial is infeasible and pruned after its first rung."""
+    run_tune(tiny_spec(run={"wall_limit_s": 0.001}), tmp_path, trials=1, heldout=False)
+    (trial,) = _trials(f"sqlite:///{tmp_path / 'study.db'}")
+    assert trial.state == optuna.trial.TrialState.PRUNED
+    assert trial.user_attrs["outcomes"] == {"0": "timeout_wall"} and trial.user_attrs["failures"] == 1

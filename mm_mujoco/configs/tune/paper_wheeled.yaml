@@ -1,12 +1,13 @@
 # Tune the paper model's guided settings on the wheeled car in MuJoCo (rear-wheel drive, Ackermann
-# steering; configs/batch/guided_mujoco.yaml runs it with pull 1). A MuJoCo run costs ~10x an ODE
-# run: plan on a cluster (--executor dask --address ...) or a few cores for hours.
+# steering; configs/batch/guided_mujoco.yaml runs it with pull 1). δ below ~120 ends guided runs in
+# collisions (README); a pull above ~3 asks the drive for speeds its loop overshoots. A trial is
+# stopped once it cannot reach 90 % of the training seeds (the held-out target is 95 %).
 #   mm-mujoco tune configs/tune/paper_wheeled.yaml --out runs/tune_paper_wheeled --workers 2
 base: ../paper_guided.yaml
 set: {guidance.pull: 1.0}
-run: {backend: mujoco, platform: wheeled, wall_limit_s: 900}
+run: {backend: mujoco, platform: wheeled, wall_limit_s: 300}
 search:
-  gains.delta: {low: 100, high: 1000, log: true}
+  gains.delta: {low: 120, high: 800, log: true}
   guidance.pull: {low: 1.0, high: 4.0}
   guidance.stretch: {low: 0.0, high: 5.0}
   guidance.lookahead: {low: 5.0, high: 25.0}
@@ -18,5 +19,5 @@ seeds:
 objectives: [arrival_rate, median_time]
 sampler: tpe
 budget: {trials: 40}
-prune: {rung: 5, min_rate: 0.75}
+prune: {rung: 5, min_rate: 0.9}
 select: {min_rate: 0.95}
