@@ -201,7 +201,7 @@ def test_bad_specs_are_one_line_naming_the_key(change, fragment):
 
 
 def test_the_bundled_tune_specs_load():
-    for name in ("paper_ode", "paper_wheeled", "car_ode"):
+    for name in ("paper_ode", "paper_wheeled", "car_ode", "car_wheeled"):
         spec = load_tune(mm.config.bundled_config_path(f"tune/{name}.yaml"))
         assert len(spec.train) == 20 and len(spec.heldout) == 100 and not set(spec.train) & set(spec.heldout)
 
