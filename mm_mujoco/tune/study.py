@@ -257,8 +257,9 @@ def run_trials(
         optimise(spec, url, total, 0, "dask", workers, address, scratch)
         return study
     ctx = mp.get_context("spawn")
+    # not daemonic: under a wall limit each helper starts a worker process of its own
     helpers = [
-        ctx.Process(target=optimise, args=(spec, url, total, i), name=f"mm-tune-{i}", daemon=True)
+        ctx.Process(target=optimise, args=(spec, url, total, i), name=f"mm-tune-{i}")
         for i in range(1, workers)
     ]
     for proc in helpers:

@@ -334,9 +334,12 @@ def test_a_local_trial_kills_a_run_past_its_wall_limit_and_goes_on():
 
 
 def test_local_tune_trials_honour_run_wall_limit_s(tmp_path):
-    """No run of a guided layout ends within a millisecond: the trial's first run is killed, the
-    trial is infeasible and pruned after its first rung."""
-    run_tune(tiny_spec(run={"wall_limit_s": 0.001}), tmp_path, trials=1, heldout=False)
-    (trial,) = _trials(f"sqlite:///{tmp_path / 'study.db'}")
-    assert trial.state == optuna.trial.TrialState.PRUNED
-    assert trial.user_attrs["outcomes"] == {"0": "timeout_wall"} and trial.user_attrs["failures"] == 1
+    """No run of a guided layout ends within a millisecond: each trial's first run is killed, the
+    trial is infeasible and pruned after its first rung, in the spawned optimising process too
+    (which must be allowed a worker process of its own)."""
+    run_tune(tiny_spec(run={"wall_limit_s": 0.001}), tmp_path, trials=4, workers=2, heldout=False)
+    trials = _trials(f"sqlite:///{tmp_path / 'study.db'}")
+    assert len(trials) >= 4  # the two processes may each start one more before seeing the count
+    assert {t.state for t in trials} == {optuna.trial.TrialState.PRUNED}
+    for trial in trials:
+        assert trial.user_attrs["outcomes"] == {"0": "timeout_wall"} and trial.user_attrs["failures"] == 1

@@ -2,7 +2,7 @@
 # steering servo's gain, look-ahead, spacing, pull and the final leg's recovery.
 #   mm-mujoco tune configs/tune/car_ode.yaml --out runs/tune_car_ode --workers 2
 base: ../car_guided.yaml
-run: {backend: ode, model: car}
+run: {backend: ode, model: car, wall_limit_s: 180}
 search:
   gains.delta: {low: 50, high: 1000, log: true}
   gains.beta: {low: 0.5, high: 10.0, log: true}

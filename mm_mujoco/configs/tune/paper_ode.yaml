@@ -3,7 +3,7 @@
 # evaluated on layouts 1000-1099, which no trial sees.
 #   mm-mujoco tune configs/tune/paper_ode.yaml --out runs/tune_paper_ode --workers 2
 base: ../paper_guided.yaml
-run: {backend: ode}
+run: {backend: ode, wall_limit_s: 120}   # a run that crawls (small δ, high pull) is killed: the trial is infeasible
 search:
   gains.delta: {low: 50, high: 1000, log: true}
   guidance.pull: {low: 1.0, high: 8.0}
