@@ -1,16 +1,22 @@
 """Cost of one guided ODE run against its compiled kernels (tuning runs thousands of them).
 
 Target: a warm guided ODE run of ``configs/paper_guided.yaml`` takes ≤ 2× the time spent in its
-compiled kernels (the closed loop's ẋ, its Jacobian, the avoidance minima checked per step).
+compiled kernels.
 
-Both are CPU time of this thread (time descheduled on a shared machine does not count): the run's
-best of ``--repeats``, and the kernels' sum over one more run with each kernel call timed. With
-``--against REV`` the same run is timed on the package as of git revision REV (``git archive``
-into a temporary folder, run in a subprocess) and printed side by side; its trajectory hash must
-equal this tree's, else the comparison says so. The kernel time is this tree's for both: the
-kernels and their call counts are the same when the trajectories are.
+Kernel time: the thread CPU time of one run spent inside the model's compiled kernels the run
+cannot do without: the closed loop's ẋ (``rhs_kernel``), its Jacobian (``jacobian_kernel``) and
+the avoidance minima of the barrier-domain check (``family_minima``), each call timed, numba's
+dispatch included, less the timer's own cost per call (measured on a no-op in the same process).
+Run time: the thread CPU time of a whole warm run (time descheduled on a shared machine does not
+count), the best of ``--repeats``. Both trees are measured the same way, each in its own process:
+with ``--against REV`` the package as of git revision REV (``git archive`` into a temporary
+folder, run in a subprocess) is timed seed by seed alternately with this tree, and its trajectory
+hash must equal this tree's, else the row says so.
 
-    python benchmarks/bench_tune.py [--against main] [--config configs/paper_guided.yaml]
+Measured on the 2-core shared machine (load average 2–4), paper_guided seeds 200–209, against the
+tree before the per-step work was trimmed: see docs/tune.md ("Cheap runs") for the table.
+
+    python benchmarks/bench_tune.py [--against main] [--seed 200 201 ...] [--config configs/paper_guided.yaml]
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+KERNELS = ("rhs_kernel", "jacobian_kernel", "family_minima")
 
 
 def _digest(run) -> str:
@@ -47,97 +54,182 @@ def _ode():
     return backend
 
 
-def _run_time(config: str, repeats: int) -> tuple[float, object]:
-    """The best thread CPU time of ``repeats`` warm runs, and the last run."""
-    from mm_mujoco.config import load_scenario
-
-    ode = _ode()
-
-    scenario = load_scenario(config)
-    ode.simulate(scenario)  # compiles (or loads the cache) and plans nothing: the route is planned at load
-    best, run = np.inf, None
-    for _ in range(repeats):
+def _timed(spent: dict, calls: dict, name: str, fn):
+    def wrapper(*args):
         start = time.thread_time()
-        run = ode.simulate(scenario)
-        best = min(best, time.thread_time() - start)
-    return best, run
+        out = fn(*args)
+        spent[name] += time.thread_time() - start
+        calls[name] += 1
+        return out
+
+    return wrapper
 
 
-def _kernel_time(config: str) -> tuple[float, dict[str, int]]:
+def _timer_cost() -> float:
+    """Seconds the timing wrapper itself adds to one call (measured on a no-op, best of 5)."""
+    spent, calls = {"noop": 0.0}, {"noop": 0}
+    noop = _timed(spent, calls, "noop", lambda *args: None)
+    best = np.inf
+    for _ in range(5):
+        spent["noop"] = 0.0
+        for _ in range(20000):
+            noop(1.0, 2.0)
+        best = min(best, spent["noop"] / 20000)
+    return best
+
+
+def _kernel_time(scenario) -> tuple[float, dict[str, int]]:
     """Thread CPU time inside the model's ẋ, Jacobian and family-minima calls over one run."""
-    from mm_mujoco.config import load_scenario
-
-    ode = _ode()
     from mm_mujoco.robot_models import model_of
 
-    scenario = load_scenario(config)
+    ode = _ode()
     cls = type(model_of(scenario))
     spent = {"rhs": 0.0, "jacobian": 0.0, "minima": 0.0}
     calls = dict.fromkeys(spent, 0)
-
-    def timed(name, fn):
-        def wrapper(*args):
-            start = time.thread_time()
-            out = fn(*args)
-            spent[name] += time.thread_time() - start
-            calls[name] += 1
-            return out
-
-        return wrapper
-
-    saved = {
-        k: cls.__dict__[k] for k in ("rhs_kernel", "jacobian_kernel", "family_minima") if k in cls.__dict__
-    }
+    saved = {k: cls.__dict__[k] for k in KERNELS if k in cls.__dict__}
     try:
-        cls.rhs_kernel = staticmethod(timed("rhs", cls.rhs_kernel))
-        cls.jacobian_kernel = staticmethod(timed("jacobian", cls.jacobian_kernel))
-        cls.family_minima = timed("minima", cls.family_minima)
+        cls.rhs_kernel = staticmethod(_timed(spent, calls, "rhs", cls.rhs_kernel))
+        cls.jacobian_kernel = staticmethod(_timed(spent, calls, "jacobian", cls.jacobian_kernel))
+        cls.family_minima = _timed(spent, calls, "minima", cls.family_minima)
         ode.simulate(scenario)
     finally:
-        for key in ("rhs_kernel", "jacobian_kernel", "family_minima"):
+        for key in KERNELS:
             if key in saved:
                 setattr(cls, key, saved[key])
-    return sum(spent.values()), calls
+    return sum(spent.values()) - _timer_cost() * sum(calls.values()), calls
 
 
-def _against(rev: str, config: str, repeats: int) -> dict:
-    """The run time of the package at ``rev``, measured in a subprocess."""
-    with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True)
-        subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
-        env = {**os.environ, "PYTHONPATH": tmp}
-        out = subprocess.run(
-            [sys.executable, __file__, "--json", "--config", str(ROOT / config), "--repeats", str(repeats)],
-            env=env,
-            cwd=tmp,
-            check=True,
-            capture_output=True,
+class _Tree:
+    """The measurements of the package this process imports (scenarios loaded once per seed)."""
+
+    def __init__(self, config: str) -> None:
+        self.config, self.scenarios = config, {}
+
+    def scenario(self, seed: int | None):
+        if seed not in self.scenarios:
+            from mm_mujoco.config import load_scenario
+
+            self.scenarios[seed] = load_scenario(self.config, seed=seed)
+            _ode().simulate(
+                self.scenarios[seed]
+            )  # compiles (or loads the cache); the route is planned at load
+        return self.scenarios[seed]
+
+    def run(self, seed: int | None) -> dict:
+        """The thread CPU time of one warm run."""
+        scenario = self.scenario(seed)
+        start = time.thread_time()
+        run = _ode().simulate(scenario)
+        spent = time.thread_time() - start
+        return {
+            "run_s": spent,
+            "digest": _digest(run),
+            "outcome": str(run.outcome),
+            "t_final": float(run.t_final),
+        }
+
+    def kernels(self, seed: int | None) -> dict:
+        kernel_s, calls = _kernel_time(self.scenario(seed))
+        return {"kernel_s": kernel_s, "calls": calls}
+
+
+def _serve(config: str) -> None:
+    """Answer "SEED run|kernels" lines on stdin with one JSON line each (the side-by-side's other tree)."""
+    tree = _Tree(config)
+    for line in sys.stdin:
+        seed, kind = line.split()
+        print(json.dumps(getattr(tree, kind)(None if seed == "-" else int(seed))), flush=True)
+
+
+class _Other:
+    """The package extracted in ``folder``, measured in a subprocess (:func:`_serve`)."""
+
+    def __init__(self, folder: str, config: str) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, __file__, "--serve", "--config", str(ROOT / config)],
+            env={**os.environ, "PYTHONPATH": folder},
+            cwd=folder,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
             text=True,
         )
-    return json.loads(out.stdout.strip().splitlines()[-1])
+
+    def ask(self, seed: int | None, kind: str) -> dict:
+        assert self.process.stdin is not None and self.process.stdout is not None
+        self.process.stdin.write(f"{'-' if seed is None else seed} {kind}\n")
+        self.process.stdin.flush()
+        return json.loads(self.process.stdout.readline())
+
+    def close(self) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def _best(results: list[dict], key: str) -> dict:
+    return min(results, key=lambda r: r[key])
+
+
+def _measure(tree, seed: int | None, repeats: int, other: _Other | None) -> tuple[dict, dict | None]:
+    """This tree's and the other's best run and best kernel time, measured alternately."""
+    mine: dict[str, list[dict]] = {"run": [], "kernels": []}
+    theirs: dict[str, list[dict]] = {"run": [], "kernels": []}
+    for _ in range(repeats):
+        for kind in ("run", "kernels"):
+            mine[kind].append(getattr(tree, kind)(seed))
+            if other is not None:
+                theirs[kind].append(other.ask(seed, kind))
+    new = {**_best(mine["run"], "run_s"), **_best(mine["kernels"], "kernel_s")}
+    old = {**_best(theirs["run"], "run_s"), **_best(theirs["kernels"], "kernel_s")} if other else None
+    return new, old
+
+
+def _cells(m: dict) -> str:
+    return f"{m['run_s']:9.3f} {m['kernel_s']:9.3f} {m['run_s'] / m['kernel_s']:5.2f}"
+
+
+def _load() -> str:
+    return "/".join(f"{v:.2f}" for v in os.getloadavg())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--config", default="configs/paper_guided.yaml")
+    parser.add_argument(
+        "--seed", type=int, nargs="*", default=[None], help="layout seeds (default: the config's)"
+    )
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--against", help="a git revision to time side by side (e.g. main)")
-    parser.add_argument("--json", action="store_true", help="print only this tree's run time (as JSON)")
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    run_s, run = _run_time(args.config, args.repeats)
-    if args.json:
-        print(json.dumps({"run_s": run_s, "digest": _digest(run), "outcome": str(run.outcome)}))
+    if args.serve:
+        _serve(args.config)
         return
-    kernel_s, calls = _kernel_time(args.config)
-    print(f"{args.config}: outcome {run.outcome} at t = {run.t_final:.2f} s, trajectory {_digest(run)}")
-    print(f"kernel calls: {calls}; kernel CPU time {kernel_s:.3f} s")
-    print(f"this tree: run {run_s:.3f} s, ratio run / kernels {run_s / kernel_s:.2f} (target ≤ 2)")
-    if args.against:
-        old = _against(args.against, args.config, args.repeats)
-        same = "identical" if old["digest"] == _digest(run) else f"DIFFERENT ({old['digest']})"
+    tree = _Tree(args.config)
+    with tempfile.TemporaryDirectory() as tmp:
+        other = None
+        if args.against:
+            archive = subprocess.run(
+                ["git", "-C", str(ROOT), "archive", args.against], check=True, capture_output=True
+            )
+            subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+            other = _Other(tmp, args.config)
+        print(f"{args.config}: thread CPU seconds, each the best of {args.repeats}, the trees alternately")
+        print(f"load average (1/5/15 min) {_load()}")
+        head = "seed  outcome     t_final   this: run   kernels ratio"
+        print(head + (f"   {args.against}: run   kernels ratio  trajectory" if args.against else ""))
+        for seed in args.seed:
+            new, old = _measure(tree, seed, args.repeats, other)
+            name = seed if seed is not None else "-"
+            row = f"{name:>4}  {new['outcome']:<10} {new['t_final']:8.2f}   {_cells(new)}"
+            if old is not None:
+                same = "identical" if old["digest"] == new["digest"] else f"DIFFERENT ({old['digest']})"
+                row += f"   {_cells(old)}  {same}"
+            print(row, flush=True)
+        if other is not None:
+            other.close()
         print(
-            f"{args.against}: run {old['run_s']:.3f} s, ratio run / kernels {old['run_s'] / kernel_s:.2f}; "
-            f"outcome {old['outcome']}, trajectory {same}"
+            f"kernel calls (last seed, this tree): {new['calls']}; load average {_load()}; target ratio ≤ 2"
         )
 
 

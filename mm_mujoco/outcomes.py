@@ -37,6 +37,7 @@ EO, RO and ``constraint_violation`` for S, U.
 from __future__ import annotations
 
 import math
+import operator
 import sys
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -233,8 +234,9 @@ def classify(
     """
     if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
         return Outcome.DIVERGED
-    hit = minima <= (barrier_floors(scenario) if floors is None else floors)
-    if hit.any():
+    floors = barrier_floors(scenario) if floors is None else floors
+    if any(map(operator.le, minima.tolist(), floors.tolist())):  # on floats: asked at every solver step
+        hit = minima <= floors
         return Outcome.COLLISION if hit[_COLLISION_INDEX].any() else Outcome.CONSTRAINT_VIOLATION
     if not at_rest(scenario, state):
         return None

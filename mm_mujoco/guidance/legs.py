@@ -25,6 +25,7 @@ The backend integrates; this class decides.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,6 +39,7 @@ from mm_mujoco.guidance.planner import (
     NoRouteError,
     clearance,
     min_clearance_along,
+    min_clearances_along,
     plan_route,
     polyline_length,
 )
@@ -175,12 +177,12 @@ class Legs:
         then (with a look-ahead) to every next waypoint in clear sight; True if any."""
         guidance = self.scenario.guidance
         ee = state[:2]
+        at = (
+            ee.tolist()
+        )  # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
         moved = False
-        # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
         while (
-            not self._leg()[0]
-            and math.dist(ee.tolist(), self._leg()[1]) < guidance.switch_radius
-            or self._passed(ee)
+            not self._leg()[0] and math.dist(at, self._leg()[1]) < guidance.switch_radius or self._passed(ee)
         ):
             self.advance(t, state)
             moved = True
@@ -200,11 +202,13 @@ class Legs:
         deeper) are no closer to an obstacle than the route (ee → active waypoint → point), or
         clear of the inflation altogether."""
         guidance = self.scenario.guidance
-        ee = state[:2]
-        if guidance.lookahead <= 0.0 or math.dist(ee.tolist(), point.tolist()) > guidance.lookahead:
+        ee, to = state[:2].tolist(), point.tolist()
+        if guidance.lookahead <= 0.0 or math.dist(ee, to) > guidance.lookahead:
             return False
-        route = min_clearance_along(self._grid(), np.array([ee, self.waypoint, point]))
-        return self._clear_lines(state, point, min(route, self._inflation))
+        lines = [[start.tolist(), to] for start in self._starts(state)]
+        route, *clear = min_clearances_along(self._grid(), [[ee, self._leg()[1], to], *lines])
+        need = min(route, self._inflation)
+        return all(c >= need for c in clear)
 
     def _grid(self) -> Clearance:
         """The route's clearance grid, computed on first use and kept for the run."""
@@ -212,8 +216,9 @@ class Legs:
             self._clearance = clearance(self.scenario, self.scenario.guidance.grid)
         return self._clearance
 
-    @property
+    @functools.cached_property
     def _inflation(self) -> float:
+        """r0 + margin [m] (asked at every solver step by the look-ahead)."""
         return float(self.scenario.radii[0]) + self.scenario.guidance.margin
 
     def _starts(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -224,10 +229,9 @@ class Legs:
     def _clear_lines(self, state: np.ndarray, point: np.ndarray, need: float) -> bool:
         """The straight lines to ``point`` from the end-effector and from the platform centre
         keep at least ``need`` of clearance."""
-        return all(
-            min_clearance_along(self._grid(), np.array([start, point])) >= need
-            for start in self._starts(state)
-        )
+        to = point.tolist()
+        lines = [[start.tolist(), to] for start in self._starts(state)]
+        return all(c >= need for c in min_clearances_along(self._grid(), lines))
 
     def _detour_point(self, state: np.ndarray) -> np.ndarray | None:
         """Of the points 2·switch_radius from the end-effector at DETOUR_BEARINGS from the

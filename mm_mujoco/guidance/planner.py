@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,6 +172,34 @@ def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
         dtype=np.int64,
     )
     return float(_min_clearance_kernel(clear.distance, clear.cell, polyline, counts))
+
+
+def min_clearances_along(clear: Clearance, polylines: Sequence[Sequence[Sequence[float]]]) -> list[float]:
+    """:func:`min_clearance_along` of each polyline (given as lists of (x, y) floats), in one
+    compiled call: the look-ahead asks for three at every solver step of a guided run."""
+    points = [point for polyline in polylines for point in polyline]
+    counts = [
+        max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell)) if b is not None else 0
+        for polyline in polylines
+        for a, b in zip(polyline, [*polyline[1:], None], strict=True)
+    ]
+    ends = np.cumsum([len(polyline) for polyline in polylines])
+    out = _min_clearances_kernel(
+        clear.distance, clear.cell, np.array(points, dtype=float), np.array(counts, dtype=np.int64), ends
+    )
+    return out.tolist()
+
+
+@njit(cache=True)
+def _min_clearances_kernel(distance, cell, points, counts, ends):
+    """:func:`_min_clearance_kernel` of each polyline points[ends[m-1]:ends[m]] (counts aligned
+    with the points: that of the segment each begins)."""
+    out = np.empty(ends.shape[0])
+    start = 0
+    for m in range(ends.shape[0]):
+        out[m] = _min_clearance_kernel(distance, cell, points[start : ends[m]], counts[start : ends[m] - 1])
+        start = ends[m]
+    return out
 
 
 @njit(cache=True)

@@ -16,6 +16,8 @@ obstacles then; L may rise (∂L/∂t), so a barrier reached is an event of the 
 
 from __future__ import annotations
 
+import math
+import operator
 import time
 from collections import deque
 from collections.abc import Callable
@@ -94,6 +96,7 @@ class _LegSolver:
     ) -> None:
         self.leg, self.family_minima, self.loop = leg, family_minima, loop
         self.floors = outcomes.barrier_floors(leg)
+        self._floors = self.floors.tolist()
         self.t, self.x = t0, x0
         self.minima = family_minima(t0, x0)
         self.samples: list[tuple[float, np.ndarray]] = []
@@ -115,7 +118,10 @@ class _LegSolver:
 
     def _minima(self, t: float, x: np.ndarray) -> np.ndarray:
         """The (5,) family minima at (t, x) (NaN for a non-finite state)."""
-        return self.family_minima(t, x) if np.all(np.isfinite(x)) else np.full(5, np.nan)
+        # a finite sum has no non-finite term: the cheap look at every step and sample
+        if math.isfinite(x.sum()) or np.all(np.isfinite(x)):
+            return self.family_minima(t, x)
+        return np.full(5, np.nan)
 
     def _inside_step(self, solver: integrate.OdeSolver, t: float) -> np.ndarray | None:
         """Moving obstacles: the family minima at the first of :data:`_INSIDE_STEP` of the step
@@ -136,8 +142,9 @@ class _LegSolver:
         )
 
     def _inside(self, minima: np.ndarray) -> bool:
-        """Every family above its zero floor (:func:`mm_mujoco.outcomes.barrier_floors`)."""
-        return bool(np.all(minima > self.floors))
+        """Every family above its zero floor (:func:`mm_mujoco.outcomes.barrier_floors`; NaN is
+        not above it). On floats: numpy's per-call cost is most of this check's at every step."""
+        return all(map(operator.gt, minima.tolist(), self._floors))
 
     def step(self, sample_times: Callable[[float], list[float]]) -> Ending | None:
         """Advance by one accepted step (None) or end the run (its Ending; :attr:`t`, :attr:`x`
@@ -154,13 +161,7 @@ class _LegSolver:
                 return outcomes.solver_failure(self.t, failure or "")
             t, x = solver.t, solver.y
             minima = self._minima(t, x)
-            times = sample_times(t) if self._inside(minima) else []
-            dense = solver.dense_output() if times else None
-            samples = [(tk, dense(tk)) for tk in times] if dense is not None else []
-            ends = (minima, *(self._minima(tk, xk) for tk, xk in samples))
-            left = next((m for m in ends if not self._inside(m)), None)
-            if left is None:
-                left = self._inside_step(solver, t)
+            left, samples = self._left(solver, t, minima, sample_times)
             if left is None:
                 self.t, self.x, self.minima, self.samples = t, x.copy(), minima, samples
                 if self.capped_until is not None and t >= self.capped_until and not self.finished:
@@ -172,6 +173,29 @@ class _LegSolver:
                 return self._gave_up(left, length)
             self.capped_until = t if self.capped_until is None else max(self.capped_until, t)
             self._restart(_RETRY_SHRINK * length)
+
+    def _left(
+        self,
+        solver: integrate.OdeSolver,
+        t: float,
+        minima: np.ndarray,
+        sample_times: Callable[[float], list[float]],
+    ) -> tuple[np.ndarray | None, list[tuple[float, np.ndarray]]]:
+        """The family minima where the step self.t → t (its end's ``minima``) left D(L), None if
+        it did not: at its end, then at its output samples (from the dense output), then inside it
+        (:meth:`_inside_step`); and the samples [(t_k, x_k)]."""
+        if not self._inside(minima):
+            return minima, []
+        times = sample_times(t)
+        samples = []
+        if times:
+            dense = solver.dense_output()
+            samples = [(tk, dense(tk)) for tk in times]
+            for tk, xk in samples:
+                at = self._minima(tk, xk)
+                if not self._inside(at):
+                    return at, samples
+        return self._inside_step(solver, t), samples
 
     def _gave_up(self, left: np.ndarray, length: float) -> Ending:
         """Even a step of ``length`` s from the last accepted state left D(L) (``left``: the

@@ -11,7 +11,7 @@ import pytest
 import mm_mujoco as mm
 from mm_mujoco import outcomes
 from mm_mujoco.config.load import bundled_config_path, load_yaml
-from mm_mujoco.guidance.planner import Clearance, min_clearance_along
+from mm_mujoco.guidance.planner import Clearance, min_clearance_along, min_clearances_along
 from mm_mujoco.lbcs import controller, potentials
 
 
@@ -37,6 +37,18 @@ def test_min_clearance_along_matches_its_definition(cell):
         if trial % 2:
             polyline = np.round(polyline / cell) * cell  # on cell edges: floor division's corner cases
         assert min_clearance_along(clear, polyline) == _numpy_min_clearance(clear, polyline)
+
+
+def test_min_clearances_along_is_min_clearance_along_of_each():
+    rng = np.random.default_rng(11)
+    distance = rng.random((200, 200))
+    clear = Clearance(distance, np.zeros(distance.shape, bool), 0.25)
+    for _ in range(300):
+        polylines = [
+            rng.random((int(rng.integers(1, 4)), 2)) * 52.0 - 1.0 for _ in range(int(rng.integers(1, 4)))
+        ]
+        got = min_clearances_along(clear, [p.tolist() for p in polylines])
+        assert got == [min_clearance_along(clear, p) for p in polylines]
 
 
 def _states(scenario, count=20):
