@@ -177,9 +177,8 @@ class Legs:
         then (with a look-ahead) to every next waypoint in clear sight; True if any."""
         guidance = self.scenario.guidance
         ee = state[:2]
-        at = (
-            ee.tolist()
-        )  # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
+        # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
+        at = ee.tolist()
         moved = False
         while (
             not self._leg()[0] and math.dist(at, self._leg()[1]) < guidance.switch_radius or self._passed(ee)

@@ -177,17 +177,21 @@ def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
 def min_clearances_along(clear: Clearance, polylines: Sequence[Sequence[Sequence[float]]]) -> list[float]:
     """:func:`min_clearance_along` of each polyline (given as lists of (x, y) floats), in one
     compiled call: the look-ahead asks for three at every solver step of a guided run."""
-    points = [point for polyline in polylines for point in polyline]
-    counts = [
-        max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell)) if b is not None else 0
-        for polyline in polylines
-        for a, b in zip(polyline, [*polyline[1:], None], strict=True)
-    ]
-    ends = np.cumsum([len(polyline) for polyline in polylines])
-    out = _min_clearances_kernel(
-        clear.distance, clear.cell, np.array(points, dtype=float), np.array(counts, dtype=np.int64), ends
+    points: list[Sequence[float]] = []
+    counts: list[int] = []  # aligned with the points: the samples of the segment each begins
+    ends: list[int] = []
+    for polyline in polylines:
+        a = polyline[0]
+        for b in polyline[1:]:
+            counts.append(max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell)))
+            a = b
+        counts.append(0)
+        points += polyline
+        ends.append(len(points))
+    kernel = _min_clearances_kernel(
+        clear.distance, clear.cell, np.array(points, dtype=float), np.array(counts), np.array(ends)
     )
-    return out.tolist()
+    return kernel.tolist()
 
 
 @njit(cache=True)

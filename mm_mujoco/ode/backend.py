@@ -63,16 +63,22 @@ def _solver(
             max_step=min(max_step, loop.max_step),
         )
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
-    return _SOLVERS[sim.method](
-        lambda t, x: model.rhs_kernel(x, *args),
+    rhs_kernel, jacobian_kernel = model.rhs_kernel, model.jacobian_kernel
+    rhs = lambda t, x: rhs_kernel(x, *args)  # noqa: E731
+    solver = _SOLVERS[sim.method](
+        rhs,
         t0,
         x0,
         sim.t_max,
         rtol=sim.rtol,
         atol=sim.atol,
-        jac=lambda t, x: model.jacobian_kernel(x, *args),
+        jac=lambda t, x: jacobian_kernel(x, *args),
         max_step=max_step,
     )
+    # SciPy calls fun_single(t, x) per ẋ (counting nfev): without its np.asarray wrapper, a no-op
+    # on the kernel's float64 ẋ
+    solver.fun_single = rhs
+    return solver
 
 
 class _LegSolver:
@@ -118,8 +124,8 @@ class _LegSolver:
 
     def _minima(self, t: float, x: np.ndarray) -> np.ndarray:
         """The (5,) family minima at (t, x) (NaN for a non-finite state)."""
-        # a finite sum has no non-finite term: the cheap look at every step and sample
-        if math.isfinite(x.sum()) or np.all(np.isfinite(x)):
+        # a finite x·x has no non-finite term: the cheap look at every step and sample
+        if math.isfinite(x @ x) or np.all(np.isfinite(x)):
             return self.family_minima(t, x)
         return np.full(5, np.nan)
 

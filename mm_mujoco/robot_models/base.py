@@ -158,9 +158,10 @@ class RobotModel(ABC):
 
     def at_rest(self, scenario: Scenario, state: np.ndarray) -> bool:
         """Every |ν_r| below ``sim.speed_tol`` (the reached and stalled rules both need it)."""
-        nu = state[self.nu_slice(scenario.n)].tolist()  # floats: asked at every solver step
-        tol = scenario.sim.speed_tol
-        return all(abs(v) < tol for v in nu)  # NaN is not below it, as in max|ν| < tol
+        nu = state[self.nu_slice(scenario.n)].tolist()  # on floats: asked at every solver step
+        return all(
+            map(scenario.sim.speed_tol.__gt__, map(abs, nu))
+        )  # NaN is not below it, as in max|ν| < tol
 
     def stalled(self, scenario: Scenario, args: tuple, state: np.ndarray) -> bool:
         """At rest (checked first, by :meth:`at_rest`) outside the target, and the quasi-static
