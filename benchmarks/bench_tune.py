@@ -184,6 +184,21 @@ def _measure(tree, seed: int | None, repeats: int, other: _Other | None) -> tupl
     return new, old
 
 
+def _extracted(rev: str) -> str:
+    """The package as of ``rev``, extracted once into a folder named by its commit and kept (its
+    numba cache with it: a fresh folder compiles every kernel again, a minute of start-up)."""
+    sha = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", rev], check=True, capture_output=True, text=True
+    ).stdout.strip()
+    folder = Path(tempfile.gettempdir()) / f"bench_tune-{sha[:12]}"
+    if not (folder / "mm_mujoco").is_dir():
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", sha], check=True, capture_output=True)
+        partial = Path(tempfile.mkdtemp(prefix=folder.name + ".", dir=folder.parent))
+        subprocess.run(["tar", "-x", "-C", str(partial)], input=archive.stdout, check=True)
+        partial.rename(folder)  # whole or not at all: an interrupted extraction is not reused
+    return str(folder)
+
+
 def _cells(m: dict) -> str:
     return f"{m['run_s']:9.3f} {m['kernel_s']:9.3f} {m['run_s'] / m['kernel_s']:5.2f}"
 
@@ -206,31 +221,22 @@ def main() -> None:
         _serve(args.config)
         return
     tree = _Tree(args.config)
-    with tempfile.TemporaryDirectory() as tmp:
-        other = None
-        if args.against:
-            archive = subprocess.run(
-                ["git", "-C", str(ROOT), "archive", args.against], check=True, capture_output=True
-            )
-            subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
-            other = _Other(tmp, args.config)
-        print(f"{args.config}: thread CPU seconds, each the best of {args.repeats}, the trees alternately")
-        print(f"load average (1/5/15 min) {_load()}")
-        head = "seed  outcome     t_final   this: run   kernels ratio"
-        print(head + (f"   {args.against}: run   kernels ratio  trajectory" if args.against else ""))
-        for seed in args.seed:
-            new, old = _measure(tree, seed, args.repeats, other)
-            name = seed if seed is not None else "-"
-            row = f"{name:>4}  {new['outcome']:<10} {new['t_final']:8.2f}   {_cells(new)}"
-            if old is not None:
-                same = "identical" if old["digest"] == new["digest"] else f"DIFFERENT ({old['digest']})"
-                row += f"   {_cells(old)}  {same}"
-            print(row, flush=True)
-        if other is not None:
-            other.close()
-        print(
-            f"kernel calls (last seed, this tree): {new['calls']}; load average {_load()}; target ratio ≤ 2"
-        )
+    other = _Other(_extracted(args.against), args.config) if args.against else None
+    print(f"{args.config}: thread CPU seconds, each the best of {args.repeats}, the trees alternately")
+    print(f"load average (1/5/15 min) {_load()}")
+    head = "seed  outcome     t_final   this: run   kernels ratio"
+    print(head + (f"   {args.against}: run   kernels ratio  trajectory" if args.against else ""))
+    for seed in args.seed:
+        new, old = _measure(tree, seed, args.repeats, other)
+        name = seed if seed is not None else "-"
+        row = f"{name:>4}  {new['outcome']:<10} {new['t_final']:8.2f}   {_cells(new)}"
+        if old is not None:
+            same = "identical" if old["digest"] == new["digest"] else f"DIFFERENT ({old['digest']})"
+            row += f"   {_cells(old)}  {same}"
+        print(row, flush=True)
+    if other is not None:
+        other.close()
+    print(f"kernel calls (last seed, this tree): {new['calls']}; load average {_load()}; target ratio ≤ 2")
 
 
 if __name__ == "__main__":

@@ -232,7 +232,7 @@ def classify(
     ``sim.stall_dwell``. ``args``: the model's kernel arguments at this time (moving obstacles
     where they are now); default the scenario's.
     """
-    if not math.isfinite(state.sum()) and not np.all(np.isfinite(state)):  # the sum: a cheap first look
+    if not math.isfinite(state @ state) and not np.all(np.isfinite(state)):  # x·x: a cheap first look
         return Outcome.DIVERGED
     floors = barrier_floors(scenario) if floors is None else floors
     if any(map(operator.le, minima.tolist(), floors.tolist())):  # on floats: asked at every solver step
