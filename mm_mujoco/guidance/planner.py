@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -171,6 +172,38 @@ def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
         dtype=np.int64,
     )
     return float(_min_clearance_kernel(clear.distance, clear.cell, polyline, counts))
+
+
+def min_clearances_along(clear: Clearance, polylines: Sequence[Sequence[Sequence[float]]]) -> list[float]:
+    """:func:`min_clearance_along` of each polyline (given as lists of (x, y) floats), in one
+    compiled call: the look-ahead asks for three at every solver step of a guided run."""
+    points: list[Sequence[float]] = []
+    counts: list[int] = []  # aligned with the points: the samples of the segment each begins
+    ends: list[int] = []
+    for polyline in polylines:
+        a = polyline[0]
+        for b in polyline[1:]:
+            counts.append(max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell)))
+            a = b
+        counts.append(0)
+        points += polyline
+        ends.append(len(points))
+    kernel = _min_clearances_kernel(
+        clear.distance, clear.cell, np.array(points, dtype=float), np.array(counts), np.array(ends)
+    )
+    return kernel.tolist()
+
+
+@njit(cache=True)
+def _min_clearances_kernel(distance, cell, points, counts, ends):
+    """:func:`_min_clearance_kernel` of each polyline points[ends[m-1]:ends[m]] (counts aligned
+    with the points: that of the segment each begins)."""
+    out = np.empty(ends.shape[0])
+    start = 0
+    for m in range(ends.shape[0]):
+        out[m] = _min_clearance_kernel(distance, cell, points[start : ends[m]], counts[start : ends[m] - 1])
+        start = ends[m]
+    return out
 
 
 @njit(cache=True)
