@@ -270,14 +270,17 @@ def moving_scenario():
     return mm.load_scenario(config, overrides=[("sim.t_max", 12.0)])
 
 
-def test_resync_propagates_with_the_obstacles_where_they_are_then(moving_scenario):
-    run = ode.simulate(moving_scenario)
-    targets = run.extra_arrays["target"]
-    i, horizon = np.searchsorted(run.t, 6.0), 2.0
-    j = np.searchsorted(run.t, run.t[i] + horizon)
+def test_resync_propagates_with_the_obstacles_where_they_are_then():
+    """``propagate`` from a sample's time follows the ODE's own run (unguided: one target, one δ)."""
+    config = mm.config.bundled_config_path("moving_obstacles.yaml")
+    sc = mm.load_scenario(config, overrides=[("sim.t_max", 7.0), ("guidance.mode", "none")])
+    run = ode.simulate(sc)
+    horizon = 2.0
+    i = np.searchsorted(run.t, 4.0)
+    j = i + round(horizon / sc.sim.output_dt)
     assert run.t[j] == pytest.approx(run.t[i] + horizon)
-    at_t = ode.propagate(moving_scenario, run.state[i], horizon, targets[i], float(run.t[i]))
-    at_0 = ode.propagate(moving_scenario, run.state[i], horizon, targets[i])  # the schedule from t = 0
+    at_t = ode.propagate(sc, run.state[i], horizon, t0=float(run.t[i]))
+    at_0 = ode.propagate(sc, run.state[i], horizon)  # the schedule from t = 0
     assert np.max(np.abs(at_t - run.state[j])) < 1e-4
     assert np.max(np.abs(at_0 - run.state[j])) > 10 * np.max(np.abs(at_t - run.state[j]))
 
