@@ -13,8 +13,11 @@ with ``--against REV`` the package as of git revision REV (``git archive`` into 
 folder, run in a subprocess) is timed seed by seed alternately with this tree, and its trajectory
 hash must equal this tree's, else the row says so.
 
-Measured on the 2-core shared machine (load average 2–4), paper_guided seeds 200–209, against the
-tree before the per-step work was trimmed: see docs/tune.md ("Cheap runs") for the table.
+Measured (docs/tune.md, "Cheap runs", for the table): ``--against main --seed 200 201 202 203 204``
+on the 2-core machine shared with ~8 sessions (load average 15–20): run / kernels 2.18–2.84 for this
+tree against 2.60–3.94 for main before the per-step trimming, the run 0.58–0.84 of main's CPU time,
+trajectories identical. The target is not met there; at that load the kernel time of the same calls
+scatters by ±25 % between the trees.
 
     python benchmarks/bench_tune.py [--against main] [--seed 200 201 ...] [--config configs/paper_guided.yaml]
 """
