@@ -351,17 +351,6 @@ class Scenario:
     __hash__ = None  # type: ignore[assignment]
 
 
-def require_fixed_obstacles(scenario: Scenario, where: str) -> None:
-    """Refuse moving obstacles where they are not modelled (yet): a one-line ConfigError, never a
-    run that would show them standing still."""
-    if scenario.moving:
-        raise ConfigError(
-            f"obstacles: moving obstacles run in the ODE and MuJoCo backends (mm-mujoco run, batch, "
-            f"figures); "
-            f"{where} does not model them yet"
-        )
-
-
 def _floats(a: np.ndarray) -> Any:
     return np.asarray(a, dtype=float).tolist()
 
