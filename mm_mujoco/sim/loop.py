@@ -189,8 +189,11 @@ class ClosedLoop:
         return self.ls.target
 
     def _posable(self, scenario: Scenario, **fields: np.ndarray):
-        """The scenario's ControlParams with the loop's obstacle arrays (and ``fields``)."""
-        return scenario.params._replace(**self.obstacles, **fields)
+        """The scenario's ControlParams with the loop's obstacle arrays (and ``fields``). Fixed
+        obstacles keep the scenario's read-only arrays: the kernels' signatures stay those the
+        start-up compiled (a writable array is another numba type)."""
+        obstacles = self.obstacles if scenario.moving else {}
+        return scenario.params._replace(**obstacles, **fields)
 
     def set_leg(self, leg: Scenario) -> None:
         """Steer to a route leg's problem from the next evaluation on: its target and its δ
