@@ -107,7 +107,7 @@ def load_batch(source: str | Path | Mapping[str, Any], base_dir: str | Path | No
     _check_known(raw, BATCH_KEYS, "")
     if "base" not in raw:
         raise ConfigError("base: missing; give a scenario file or an inline scenario mapping")
-    base = _read_base(raw["base"], folder)
+    base = read_base(raw["base"], folder)
     axes = _read_axes(raw.get("sweep"), raw.get("zip"))
     options = _read_options(raw.get("run"))
     return BatchSpec(source=where, base=base, axes=axes, options=options, raw=raw)
@@ -120,7 +120,8 @@ def _check_known(block: Mapping[str, Any], allowed: Sequence[str], path: str) ->
             raise UnknownKeyError(f"{where}: unknown key; allowed here: {', '.join(allowed)}")
 
 
-def _read_base(value: Any, folder: Path) -> dict[str, Any]:
+def read_base(value: Any, folder: Path) -> dict[str, Any]:
+    """A spec's ``base:``: a scenario mapping (copied) or a YAML file relative to the spec's folder."""
     if isinstance(value, Mapping):
         return copy.deepcopy(dict(value))
     if isinstance(value, str):

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mm_mujoco.batch.spec import read_base
 from mm_mujoco.config.bounds import integer
 from mm_mujoco.config.load import load_scenario, load_yaml, set_dotted
 from mm_mujoco.errors import ConfigError, UnknownKeyError
@@ -133,7 +134,7 @@ def load_tune(source: str | Path | Mapping[str, Any], base_dir: str | Path | Non
     _known(raw, TUNE_KEYS, "")
     if "base" not in raw:
         raise ConfigError("base: missing; give a scenario file or an inline scenario mapping")
-    base = _base(raw["base"], folder)
+    base = read_base(raw["base"], folder)
     run = _mapping(raw.get("run", {}), "run")
     _known(run, RUN_KEYS, "run")
     fixed = dict(_mapping(raw.get("set", {}), "set"))
@@ -217,17 +218,6 @@ def _sub(value: Any, path: str, allowed: Sequence[str]) -> Mapping[str, Any]:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _base(value: Any, folder: Path) -> dict[str, Any]:
-    if isinstance(value, Mapping):
-        return copy.deepcopy(dict(value))
-    if isinstance(value, str):
-        path = Path(value) if Path(value).is_absolute() else folder / value
-        if not path.is_file():
-            raise ConfigError(f"base: no scenario file {value!r} (looked for {path})")
-        return load_yaml(path)
-    raise ConfigError(f"base: expected a scenario file path or mapping, got {value!r}")
 
 
 def _param(key: str, value: Any) -> Param:
