@@ -116,10 +116,13 @@ def test_two_processes_share_one_sqlite_study(tmp_path):
 def test_a_study_of_another_spec_is_not_resumed_into(tiny):
     _, out = tiny
     first = json.loads((out / "tune.json").read_text())["study"]
+    storage = f"sqlite:///{out / 'study.db'}"
+    trials_before = len(optuna.load_study(study_name=first, storage=storage).trials)
     other = tiny_spec(seeds={"train": [0, 2], "heldout": []})
     result = run_tune(other, out, trials=1, heldout=False)  # its own study in the same storage
     assert result.info["study"] != first and result.finished == 1
-    assert len(optuna.load_study(study_name=first, storage=f"sqlite:///{out / 'study.db'}").trials) == 4
+    # the first study gained no trial (its count depends on which tests used the fixture before)
+    assert len(optuna.load_study(study_name=first, storage=storage).trials) == trials_before >= 3
 
 
 def _row(seed, outcome, t=50.0):
