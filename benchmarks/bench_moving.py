@@ -1,11 +1,12 @@
 """Per-simulated-second cost of a run with moving obstacles against the same run with them fixed.
 
-    .venv/bin/python benchmarks/bench_moving.py [--seeds 0 1 2] [--t-max 100] [--backend ode]
+    .venv/bin/python benchmarks/bench_moving.py [--seeds 0 1 2] [--t-max 100] [--backend ode] [--repeats 3]
 
 Target (moving obstacles): a moving-obstacle run costs no more than 1.5× the static run per simulated
 second. The same Table II layouts (bundled paper_guided.yaml) with and without
 ``obstacles.random.moving: {fraction: 0.25, speed: [0.1, 0.3]}``, alternated in one process after a
-warm-up (numba compiled), the wall time of each divided by the simulated time it reached. Also
+warm-up (numba compiled), the CPU time of each (``time.process_time``: time descheduled on a shared
+machine does not count) divided by the simulated time it reached, the least of ``--repeats``. Also
 printed: the solver's right-hand-side evaluations per simulated second (ODE), which separate the
 moving run's extra steps (its step cap, steps retried inside) from its extra cost per step.
 """
@@ -34,14 +35,14 @@ def scenario(seed: int, t_max: float, moving: bool, backend: str):
 
 
 def cost(seed: int, t_max: float, moving: bool, backend: str) -> tuple[float, float, str]:
-    """Wall seconds and solver evaluations (ODE; else 0) per simulated second of one run, and
+    """CPU seconds and solver evaluations (ODE; else 0) per simulated second of one run, and
     how it ended."""
     sc = scenario(seed, t_max, moving, backend)
-    start = time.perf_counter()
+    start = time.process_time()
     run = api.simulate(sc, backend=backend)
     simulated = max(float(run.t[-1]), 1e-9)
     evaluations = float(run.extra_summary.get("solver_steps", 0)) / simulated
-    return (time.perf_counter() - start) / simulated, evaluations, f"{run.outcome} at {run.t[-1]:.1f} s"
+    return (time.process_time() - start) / simulated, evaluations, f"{run.outcome} at {run.t[-1]:.1f} s"
 
 
 def main() -> None:
@@ -49,13 +50,20 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--t-max", type=float, default=60.0)
     parser.add_argument("--backend", default="ode", choices=["ode", "mujoco"])
+    parser.add_argument(
+        "--repeats", type=int, default=1, help="each the least CPU time of this many, alternated"
+    )
     args = parser.parse_args()
     cost(0, 1.0, True, args.backend)  # compile
     cost(0, 1.0, False, args.backend)
     ratios = []
     for seed in args.seeds:
-        static, static_ev, static_end = cost(seed, args.t_max, False, args.backend)
-        moving, moving_ev, moving_end = cost(seed, args.t_max, True, args.backend)
+        pairs = [
+            (cost(seed, args.t_max, False, args.backend), cost(seed, args.t_max, True, args.backend))
+            for _ in range(args.repeats)
+        ]
+        static, static_ev, static_end = min(p[0] for p in pairs)
+        moving, moving_ev, moving_end = min(p[1] for p in pairs)
         ratios.append(moving / static)
         print(
             f"seed {seed}: static {static * 1e3:.1f} ms/sim-s ({static_end}), moving {moving * 1e3:.1f} "

@@ -264,11 +264,26 @@ class Rules:
         self.dwell = scenario.sim.stall_dwell
         self.stall_since: float | None = None
         self.floors = barrier_floors(scenario)  # the same at every check (checked per solver step)
+        self._floors = self.floors.tolist()
+        self._at_rest = model_of(scenario).at_rest
+
+    def _moving_on(self, state: np.ndarray, minima: np.ndarray) -> bool:
+        """:func:`classify` would say None before its at-rest rules: a finite state, every family
+        above its floor, not at rest (the common case at every solver step, on floats)."""
+        return (
+            math.isfinite(state @ state)
+            and all(map(operator.gt, minima.tolist(), self._floors))
+            and not self._at_rest(self.scenario, state)
+        )
 
     def check(
         self, t: float, state: np.ndarray, minima: np.ndarray, args: tuple | None = None
     ) -> Outcome | None:
-        outcome = classify(self.scenario, state, minima, self.floors, args)
+        outcome = (
+            None
+            if self._moving_on(state, minima)
+            else classify(self.scenario, state, minima, self.floors, args)
+        )
         if outcome != Outcome.STALLED:
             self.stall_since = None
             return outcome

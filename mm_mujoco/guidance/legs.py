@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import operator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +47,9 @@ from mm_mujoco.guidance.planner import (
     plan_route,
     polyline_length,
     resample,
+    sample_count,
+    sight_check,
+    sight_clearances,
 )
 from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.outcomes import Ending, Outcome
@@ -57,6 +61,12 @@ PROGRESS_TOL = 0.05
 # bearings [rad] of the detour candidates from the platform heading: ahead first, then behind
 DETOUR_BEARINGS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60, 180, 150, -150, 120, -120))
 # bearings [rad] from the target of the re-approach lines tried (every 15°), and the fractions of
+# The look-ahead's clearance of a sampled line moves by at most the shift of its start plus this many
+# grid cells (samples ≤ ½ cell apart: ¼; the cell read holds the point: √2, the grid 1-Lipschitz), so a
+# next waypoint out of sight stays so until the body has moved half the margin it was hidden by.
+SIGHT_CELLS = 0.25 + math.sqrt(2.0)
+SIGHT_SLACK = 1e-6  # [m] the grid's and the samples' rounding, many times over
+_EPS = float(np.finfo(float).eps)
 # the standoff tried along each (a target near a wall has room only for a shorter run-in)
 APPROACH_BEARINGS = tuple(math.radians(a) for a in range(0, 360, 15))
 APPROACH_SCALES = (1.0, 0.6)
@@ -87,6 +97,9 @@ class Legs:
     replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
     reapproach_legs: list[int] = field(default_factory=list)  # legs to a back-off, run-up or staging point
     _approaches: list[float] = field(default_factory=list, repr=False)  # bearings of the re-approaches
+    _hidden: tuple = field(default=(), repr=False)  # the last look-ahead that failed (:meth:`_still_hidden`)
+    _tail: tuple = field(default=(), repr=False)  # the look-ahead's waypoint, next one, samples between
+    _still: tuple = field(default=(), repr=False)  # (leg key, q, slack) of the last hand-over that found none
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -133,21 +146,29 @@ class Legs:
         return self.pulls[self.active]
 
     def _leg(self) -> tuple:
-        """(final, waypoint as floats, waypoint, aim − waypoint) of the active leg: what the rules
-        checked at every solver step read, computed once per leg (a hand-over or a detour
-        inserted changes the key)."""
+        """(final, waypoint as floats, waypoint, aim − waypoint, the same as floats) of the active
+        leg: what the rules checked at every solver step read, computed once per leg (a hand-over
+        or a detour inserted changes the key)."""
         key = (self.active, len(self.targets))
         if not self._view or self._view[0] != key:
             point = self.targets[self.active]
-            self._view = (key, self.is_final, point.tolist(), point, self.aims[self.active] - point)
+            ahead = self.aims[self.active] - point
+            self._view = (key, self.is_final, point.tolist(), point, ahead, ahead.tolist())
         return self._view[1:]
 
     def _passed(self, ee: np.ndarray) -> bool:
         """With a stretched target: the end-effector has passed the active waypoint (it is
         beyond the line through the waypoint square to the leg's aim)."""
-        final, _, point, ahead = self._leg()
+        final, at, point, ahead, ahead_floats = self._leg()
         if self.scenario.guidance.stretch <= 0.0 or final:
             return False
+        # on floats first: numpy's dot of these differences has the same sign wherever the sum is
+        # clear of its rounding (a few ulps of the terms); at the line itself numpy decides
+        x, y = ee.tolist()
+        terms = ((x - at[0]) * ahead_floats[0], (y - at[1]) * ahead_floats[1])
+        dot = terms[0] + terms[1]
+        if abs(dot) > 8.0 * _EPS * (abs(terms[0]) + abs(terms[1])):
+            return dot > 0.0
         return float(np.dot(ee - point, ahead)) > 0.0
 
     @classmethod
@@ -186,15 +207,27 @@ class Legs:
 
     def hand_over(self, state: np.ndarray, t: float) -> bool:
         """Advance past every intermediate waypoint within switch_radius of the end-effector,
-        then (with a look-ahead) to every next waypoint in clear sight; True if any."""
+        then (with a look-ahead) to every next waypoint in clear sight; True if any. Where it
+        found none, it finds none again until the configuration has moved (:meth:`_shift`) by
+        the least of the margins it found none by (:meth:`_slack`)."""
+        q = state[: self.scenario.n + 3].tolist()
+        still = self._still
+        if still and still[0] == (self.active, len(self.targets)) and self._shift(q, still[1]) < still[2]:
+            return False
+        moved = self._hand_over(state, t)
+        self._still = () if moved else ((self.active, len(self.targets)), q, self._slack(q))
+        return moved
+
+    def _hand_over(self, state: np.ndarray, t: float) -> bool:
         guidance = self.scenario.guidance
         ee = state[:2]
         # math.dist on floats: the same value as on the arrays, without numpy's per-call cost
         at = ee.tolist()
         moved = False
-        while (
-            not self._leg()[0] and math.dist(at, self._leg()[1]) < guidance.switch_radius or self._passed(ee)
-        ):
+        while True:
+            final, point = self._leg()[:2]
+            if final or not (math.dist(at, point) < guidance.switch_radius or self._passed(ee)):
+                break
             self.advance(t, state)
             moved = True
         # a detour leg looks no further: its next target is the waypoint the car could not turn to;
@@ -218,10 +251,77 @@ class Legs:
         ee, to = state[:2].tolist(), point.tolist()
         if guidance.lookahead <= 0.0 or math.dist(ee, to) > guidance.lookahead:
             return False
-        lines = [[start.tolist(), to] for start in self._starts(state)]
-        route, *clear = min_clearances_along(self._grid(), [[ee, self._leg()[1], to], *lines])
+        q, waypoint = state[: self.scenario.n + 3].tolist(), self._leg()[1]
+        if self._still_hidden(q, waypoint, to):
+            return False
+        grid = self._grid()
+        if self._tail[:2] != (waypoint, to):
+            self._tail = (waypoint, to, sample_count(waypoint, to, grid.cell))
+        route, *clear, px, py, counted = sight_check(  # type: ignore[call-arg]
+            grid.distance, grid.cell, state, self._lengths, *waypoint, *to, self._tail[2]
+        )
+        if not counted:  # a count at an integer's edge: as math.dist has it
+            pairs = ((ee, waypoint), (waypoint, to), (ee, to), ((px, py), to))
+            counts = tuple(sample_count(a, b, grid.cell) for a, b in pairs)
+            route, *clear = sight_clearances(  # type: ignore[call-arg]
+                grid.distance, grid.cell, *ee, *waypoint, *to, px, py, counts
+            )
         need = min(route, self._inflation)
-        return all(c >= need for c in clear)
+        if all(c >= need for c in clear):
+            return True
+        margin = need - min(clear) - 2.0 * (SIGHT_CELLS * grid.cell + SIGHT_SLACK)
+        self._hidden = (waypoint, to, q, margin)
+        return False
+
+    def _still_hidden(self, q: list[float], waypoint: list[float], to: list[float]) -> bool:
+        """The look-ahead to ``to`` failed at an earlier configuration (``_hidden``) and must fail at
+        ``q`` too: its lines' clearance rises, and the route's falls, by at most the shift of their
+        starts (:meth:`_shift`) plus :data:`SIGHT_CELLS` cells each."""
+        if not self._hidden or self._hidden[0] != waypoint or self._hidden[1] != to:
+            return False
+        return 2.0 * self._shift(q, self._hidden[2]) < self._hidden[3]
+
+    def _shift(self, q: list[float], q0: list[float]) -> float:
+        """|Δee| + Σℓ Σ|Δθ| [m] between two configurations: no farther than this has the end-effector
+        or the platform centre moved (p0 = ee − ℓ0/2 e(φ0) − Σ_k≥1 ℓk e(φk), |Δe(φ)| ≤ |Δφ|)."""
+        turned = sum(map(abs, map(operator.sub, q[2:], q0[2:])))
+        return math.dist(q[:2], q0[:2]) + self._reach * turned
+
+    def _slack(self, q: list[float]) -> float:
+        """How far (:meth:`_shift`) the configuration q, at which no hand-over was found, must move
+        before one can be: the end-effector to the switch radius, or to the line past the waypoint
+        (a stretched leg), or the look-ahead into range and sight (either margin, :meth:`_in_sight`),
+        less :data:`SIGHT_SLACK` for the rounding; 0 for a non-finite q."""
+        final, point, _, _, ahead = self._leg()
+        if final:
+            return math.inf
+        if not all(map(math.isfinite, q)):
+            return 0.0
+        guidance, ee = self.scenario.guidance, q[:2]
+        slack = math.dist(ee, point) - guidance.switch_radius
+        norm = math.hypot(*ahead)
+        if guidance.stretch > 0.0 and norm > 0.0:
+            slack = min(slack, -((ee[0] - point[0]) * ahead[0] + (ee[1] - point[1]) * ahead[1]) / norm)
+        if (
+            guidance.lookahead > 0.0
+            and self.active not in self.detours
+            and self.active not in self.reapproach_legs
+        ):
+            to = self.targets[self.active + 1].tolist()
+            look = math.dist(ee, to) - guidance.lookahead
+            if self._hidden and self._hidden[0] == point and self._hidden[1] == to:
+                look = max(look, 0.5 * self._hidden[3] - self._shift(q, self._hidden[2]))
+            slack = min(slack, look)
+        return max(0.0, slack - SIGHT_SLACK)
+
+    @functools.cached_property
+    def _lengths(self) -> np.ndarray:
+        return self.scenario.params.lengths
+
+    @functools.cached_property
+    def _reach(self) -> float:
+        """Σℓ [m]: no body reference point is farther from the end-effector."""
+        return float(np.sum(self.scenario.params.lengths))
 
     def _grid(self) -> Clearance:
         """The route's clearance grid, computed on first use and kept for the run."""

@@ -29,6 +29,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from mm_mujoco.errors import ConfigError
+from mm_mujoco.lbcs.kinematics import body_centres
 from mm_mujoco.scenario import GuidanceSettings, Scenario
 
 # Cost of a cell: 1 + CLEAR_WEIGHT (R/d)² outside the inflation radius R (so a route keeps
@@ -166,7 +167,7 @@ def min_clearance_along(clear: Clearance, polyline: np.ndarray) -> float:
     polyline = np.asarray(polyline, dtype=float)
     counts = np.array(
         [
-            max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell))
+            sample_count(a, b, clear.cell)
             for a, b in zip(polyline[:-1].tolist(), polyline[1:].tolist(), strict=True)
         ],
         dtype=np.int64,
@@ -183,7 +184,7 @@ def min_clearances_along(clear: Clearance, polylines: Sequence[Sequence[Sequence
     for polyline in polylines:
         a = polyline[0]
         for b in polyline[1:]:
-            counts.append(max(1, math.ceil(2.0 * math.dist(a, b) / clear.cell)))
+            counts.append(sample_count(a, b, clear.cell))
             a = b
         counts.append(0)
         points += polyline
@@ -220,13 +221,82 @@ def _min_clearance_kernel(distance, cell, polyline, counts):
     along each segment a → b (the sample points of :func:`min_clearance_along`)."""
     best = _cell_clearance(distance, cell, polyline[0, 0], polyline[0, 1])
     for s in range(counts.shape[0]):
-        ax, ay = polyline[s, 0], polyline[s, 1]
-        dx, dy = polyline[s + 1, 0] - ax, polyline[s + 1, 1] - ay
-        count = counts[s]
-        for k in range(1, count + 1):
-            frac = k / count
-            best = min(best, _cell_clearance(distance, cell, ax + dx * frac, ay + dy * frac))
+        best = _segment_clearance(
+            distance,
+            cell,
+            polyline[s, 0],
+            polyline[s, 1],
+            polyline[s + 1, 0],
+            polyline[s + 1, 1],
+            counts[s],
+            best,
+        )
     return best
+
+
+@njit(cache=True)
+def _segment_clearance(distance, cell, ax, ay, bx, by, count, best):
+    """``best`` and the clearance at a + (b − a)·k/count, k = 1..count, the least of them."""
+    dx, dy = bx - ax, by - ay
+    for k in range(1, count + 1):
+        frac = k / count
+        best = min(best, _cell_clearance(distance, cell, ax + dx * frac, ay + dy * frac))
+    return best
+
+
+def sample_count(a: Sequence[float], b: Sequence[float], cell: float) -> int:
+    """Samples of the segment a → b, every half cell at most (``math.dist``: the cells read)."""
+    return max(1, math.ceil(2.0 * math.dist(a, b) / cell))
+
+
+# 2|b − a|/cell this close (relative) to an integer: the count is taken from ``math.dist`` (another
+# norm's last bits could round it to the other side)
+COUNT_DOUBT = 1e-9
+
+
+@njit(cache=True)
+def _doubtless_count(ax, ay, bx, by, cell):
+    """:func:`sample_count` of a → b from a compiled norm, and whether that is certainly its
+    value (2|b − a|/cell farther than :data:`COUNT_DOUBT` from an integer)."""
+    q = 2.0 * math.sqrt((bx - ax) * (bx - ax) + (by - ay) * (by - ay)) / cell
+    up = math.ceil(q)
+    doubt = COUNT_DOUBT * max(q, 1.0)
+    return max(1, int(up)), up - q > doubt and q - (up - 1.0) > doubt
+
+
+@njit(cache=True)
+def sight_check(distance, cell, state, lengths, wx, wy, tx, ty, c1):
+    """:func:`sight_clearances` of the end-effector (state[0], state[1]), the platform centre
+    (:func:`~mm_mujoco.lbcs.kinematics.body_centres`), the waypoint w and the target t (``c1``:
+    :func:`sample_count` of w → t; waypoints on the grid often sit whole cells apart), the other
+    counts compiled: (route, from e, from p, p_x, p_y, whether every count is certain; if not, the
+    clearances are not computed and :func:`sample_count` must give the counts)."""
+    p = body_centres(state, lengths)
+    ex, ey, px, py = state[0], state[1], p[0, 0], p[0, 1]
+    c0, ok0 = _doubtless_count(ex, ey, wx, wy, cell)
+    c2, ok2 = _doubtless_count(ex, ey, tx, ty, cell)
+    c3, ok3 = _doubtless_count(px, py, tx, ty, cell)
+    if not (ok0 and ok2 and ok3):
+        return math.nan, math.nan, math.nan, px, py, False
+    route, from_e, from_p = sight_clearances(distance, cell, ex, ey, wx, wy, tx, ty, px, py, (c0, c1, c2, c3))
+    return route, from_e, from_p, px, py, True
+
+
+@njit(cache=True)
+def sight_clearances(distance, cell, ex, ey, wx, wy, tx, ty, px, py, counts):
+    """:func:`min_clearance_along` of the route e → w → t and of the lines e → t and p → t, in one
+    compiled call on floats (``counts``: :func:`sample_count` of e → w, w → t, e → t, p → t)."""
+    route = _segment_clearance(
+        distance, cell, ex, ey, wx, wy, counts[0], _cell_clearance(distance, cell, ex, ey)
+    )
+    route = _segment_clearance(distance, cell, wx, wy, tx, ty, counts[1], route)
+    from_e = _segment_clearance(
+        distance, cell, ex, ey, tx, ty, counts[2], _cell_clearance(distance, cell, ex, ey)
+    )
+    from_p = _segment_clearance(
+        distance, cell, px, py, tx, ty, counts[3], _cell_clearance(distance, cell, px, py)
+    )
+    return route, from_e, from_p
 
 
 def cell_cost(distance: np.ndarray, inflation: float) -> np.ndarray:

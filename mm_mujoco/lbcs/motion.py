@@ -128,14 +128,44 @@ def reference_point(t, kind, spec, verts, count, ref0):
 def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0):
     q = ell_center0.shape[0]
     z = rod_start0.shape[0]
-    ell_center = np.empty((q, 2))
-    ell_rotation = np.empty((q, 2))
-    ell_velocity = np.empty((q, 2))
-    ell_spin = np.empty(q)
-    rod_start = np.empty((z, 2))
-    rod_end = np.empty((z, 2))
-    rod_velocity = np.empty((z, 2))
-    for i in range(q + z):
+    out = (
+        np.empty((q, 2)),
+        np.empty((q, 2)),
+        np.empty((q, 2)),
+        np.empty(q),
+        np.empty((z, 2)),
+        np.empty((z, 2)),
+        np.empty((z, 2)),
+    )
+    poses_into(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0, *out)
+    return out
+
+
+@njit(cache=True)
+def poses_into(
+    t,
+    kind,
+    spec,
+    verts,
+    count,
+    spin,
+    ref0,
+    ell_center0,
+    ell_angle0,
+    rod_start0,
+    rod_end0,
+    ell_center,
+    ell_rotation,
+    ell_velocity,
+    ell_spin,
+    rod_start,
+    rod_end,
+    rod_velocity,
+):
+    """The obstacles at time t written into the seven :class:`ObstaclePoses` arrays (no
+    allocation: the right-hand side poses them at every time the solver asks)."""
+    q = ell_center0.shape[0]
+    for i in range(q + rod_start0.shape[0]):
         x, y, vx, vy = reference_point(t, kind[i], spec[i], verts[i], count[i], ref0[i])
         dx = x - ref0[i, 0]
         dy = y - ref0[i, 1]
@@ -156,7 +186,6 @@ def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angl
             rod_end[k, 1] = rod_end0[k, 1] + dy
             rod_velocity[k, 0] = vx
             rod_velocity[k, 1] = vy
-    return ell_center, ell_rotation, ell_velocity, ell_spin, rod_start, rod_end, rod_velocity
 
 
 @njit(cache=True)

@@ -48,6 +48,7 @@ _RETRY_SHRINK, _MIN_STEP_S = 0.25, 1e-12
 # Moving obstacles: a step is also checked at these fractions of it (the dense output against the
 # obstacles at those times): an obstacle can cross a body inside a step whose ends are clear.
 _INSIDE_STEP = (0.25, 0.5, 0.75)
+_INSIDE_FRACTIONS = np.array(_INSIDE_STEP)
 __all__ = ["propagate", "simulate"]
 
 
@@ -133,13 +134,16 @@ class _LegSolver:
             return self.family_minima(t, x)
         return np.full(5, np.nan)
 
-    def _inside_step(self, solver: integrate.OdeSolver, t: float) -> np.ndarray | None:
+    def _inside_step(
+        self, solver: integrate.OdeSolver, t: float, dense: integrate.DenseOutput | None = None
+    ) -> np.ndarray | None:
         """Moving obstacles: the family minima at the first of :data:`_INSIDE_STEP` of the step
-        self.t → t where a moving barrier is crossed, or None (fixed obstacles: None)."""
+        self.t → t where a moving barrier is crossed, or None (fixed obstacles: None).
+        ``dense``: the step's dense output, if already built."""
         if self.loop is None:
             return None
-        times = self.t + np.asarray(_INSIDE_STEP) * (t - self.t)
-        states = solver.dense_output()(times)
+        times = self.t + _INSIDE_FRACTIONS * (t - self.t)
+        states = (solver.dense_output() if dense is None else dense)(times)
         if not self.loop.crossed(times, states, self.floors):
             return None
         return next(
@@ -197,7 +201,7 @@ class _LegSolver:
         if not self._inside(minima):
             return minima, []
         times = sample_times(t)
-        samples = []
+        samples, dense = [], None
         if times:
             dense = solver.dense_output()
             samples = [(tk, dense(tk)) for tk in times]
@@ -205,7 +209,7 @@ class _LegSolver:
                 at = self._minima(tk, xk)
                 if not self._inside(at):
                     return at, samples
-        return self._inside_step(solver, t), samples
+        return self._inside_step(solver, t, dense), samples
 
     def _gave_up(self, left: np.ndarray, length: float) -> Ending:
         """Even a step of ``length`` s from the last accepted state left D(L) (``left``: the

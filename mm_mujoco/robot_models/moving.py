@@ -50,23 +50,33 @@ class MovingLoop:
         self.nu = self.model.nu_slice(scenario.n)
         self.cancel = scenario.compensation == "cancel"
         self.geometry = scenario.obstacle_geometry
-        self._cached: tuple[float, motion.ObstaclePoses, tuple, tuple] | None = None
+        # the poses are written in place (motion.poses_into) and read through read-only views, of
+        # the same type as Scenario's arrays (the same compiled kernels): the kernel arguments are
+        # then built once, and posing at a new time allocates nothing
+        buffers = _pose_buffers(len(self.geometry[1]), len(self.geometry[2]))
+        self._pose_call = (*scenario.motion, *self.geometry, *buffers)
+        self._pose = motion.ObstaclePoses(*map(_read_only, buffers))
+        self._posed_args = motion.posed_args(self.args, self.slots, self._pose)
+        self._posed_avoid = motion.posed_args(self.avoid_args, self.avoid_slots, self._pose)
+        self._posed_t: float | None = None
+        params = scenario.params
+        self._crossing_call = (
+            *scenario.motion,
+            *self.geometry,
+            params.lengths,
+            params.radii,
+            params.ell_axes,
+        )
         speed = motion.peak_speed(scenario)
         self.max_step = math.inf if speed == 0.0 else STEP_TRAVEL * float(np.min(scenario.radii)) / speed
 
     def at(self, t: float) -> tuple[motion.ObstaclePoses, tuple]:
-        """The obstacles' poses and the kernel arguments at time t (the last one is kept)."""
-        if self._cached is None or self._cached[0] != t:
-            pose = motion.poses(self.scenario.motion, self.geometry, t)
-            for array in pose:
-                array.setflags(write=False)  # as Scenario's arrays: the same compiled kernels
-            self._cached = (
-                t,
-                pose,
-                motion.posed_args(self.args, self.slots, pose),
-                motion.posed_args(self.avoid_args, self.avoid_slots, pose),
-            )
-        return self._cached[1], self._cached[2]
+        """The obstacles' poses and the kernel arguments at time t. Both are views of one buffer
+        that the next call for another time rewrites: copy what must outlive it."""
+        if self._posed_t != t:
+            motion.poses_into(float(t), *self._pose_call)
+            self._posed_t = t
+        return self._pose, self._posed_args
 
     def dldt(self, t: float, x: np.ndarray) -> float:
         """∂L/∂t at (t, x): the obstacles' motion at fixed state."""
@@ -93,8 +103,7 @@ class MovingLoop:
     def family_minima(self, t: float, x: np.ndarray) -> np.ndarray:
         """(5,) minimum of each avoidance family at (t, x)."""
         self.at(t)
-        assert self._cached is not None  # at(t) filled it
-        return self.model.family_minima(self._cached[3], x)
+        return self.model.family_minima(self._posed_avoid, x)
 
     def nearest(self, t: float, x: np.ndarray) -> str:
         """The obstacle closest to zero at (t, x) over every body (EO_ml, RO_mk relative to the
@@ -136,16 +145,7 @@ class MovingLoop:
         """Whether an obstacle's avoidance function (EO, RO: the barriers that move) is at or below
         its floor at one of the states (columns of ``states``, at ``times``), each against the
         obstacles where they are then."""
-        params = self.scenario.params
-        eo, ro = motion.obstacle_minima_kernel(  # type: ignore[call-arg]
-            times,
-            states,
-            *self.scenario.motion,
-            *self.geometry,
-            params.lengths,
-            params.radii,
-            params.ell_axes,
-        )
+        eo, ro = motion.obstacle_minima_kernel(times, states, *self._crossing_call)
         return bool(eo <= floors[1] or ro <= floors[2])
 
     def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -166,6 +166,25 @@ class MovingLoop:
             ldot[i] += dldt[i]
             minima[i] = self.family_minima(ti, x)
         return u, lyap, ldot, minima, dldt
+
+
+def _pose_buffers(q: int, z: int) -> tuple[np.ndarray, ...]:
+    """Writable arrays of :class:`motion.ObstaclePoses`' shapes (q ellipses, z rods)."""
+    return (
+        np.zeros((q, 2)),
+        np.zeros((q, 2)),
+        np.zeros((q, 2)),
+        np.zeros(q),
+        np.zeros((z, 2)),
+        np.zeros((z, 2)),
+        np.zeros((z, 2)),
+    )
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.setflags(write=False)
+    return view
 
 
 def _described(label: str, value: float, grad: np.ndarray, velocity: np.ndarray, body: int) -> str:
