@@ -23,6 +23,7 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 from scipy import integrate
 
 from mm_mujoco import outcomes
@@ -49,6 +50,10 @@ _RETRY_SHRINK, _MIN_STEP_S = 0.25, 1e-12
 # obstacles at those times): an obstacle can cross a body inside a step whose ends are clear.
 _INSIDE_STEP = (0.25, 0.5, 0.75)
 _INSIDE_FRACTIONS = np.array(_INSIDE_STEP)
+# The inside-the-step check first reads LSODA's history compiled (:func:`_nordsieck_states`: its
+# states within ~1e-12 of SciPy's dense output); moving barriers farther than this above their floors
+# there are clear in SciPy's states too, nearer ones are judged on SciPy's (the run stays bit for bit)
+_INSIDE_DOUBT = 1e-6
 __all__ = ["propagate", "simulate"]
 
 
@@ -108,6 +113,7 @@ class _LegSolver:
         self.leg, self.family_minima, self.loop = leg, family_minima, loop
         self.floors = outcomes.barrier_floors(leg)
         self._floors = self.floors.tolist()
+        self._doubt_floors = self.floors + _INSIDE_DOUBT
         self.t, self.x = t0, x0
         self.minima = family_minima(t0, x0)
         self.samples: list[tuple[float, np.ndarray]] = []
@@ -143,6 +149,11 @@ class _LegSolver:
         if self.loop is None:
             return None
         times = self.t + _INSIDE_FRACTIONS * (t - self.t)
+        history = _lsoda_history(solver)
+        if history is not None:
+            rough = _nordsieck_states(*history, solver.n, t, times)
+            if self.loop.clear(times, rough, self._doubt_floors):
+                return None
         states = (solver.dense_output() if dense is None else dense)(times)
         if not self.loop.crossed(times, states, self.floors):
             return None
@@ -220,6 +231,30 @@ class _LegSolver:
                 f"non-finite state after t = {self.t:.6g} s (the last finite state is recorded)",
             )
         return outcomes.barrier_crossed(self.leg, left, self.t, length)
+
+
+def _lsoda_history(solver: integrate.OdeSolver) -> tuple[np.ndarray, np.ndarray] | None:
+    """LSODA's (rwork, iwork), which hold its Nordsieck history (None for another solver)."""
+    integrator = getattr(getattr(solver, "_lsoda_solver", None), "_integrator", None)
+    return None if integrator is None else (integrator.rwork, integrator.iwork)
+
+
+@njit(cache=True)
+def _nordsieck_states(rwork, iwork, n, t, times):
+    """(n, len(times)) LSODA's dense output at ``times`` from the history of its last step ending at
+    t, as SciPy's ``LsodaDenseOutput`` computes it (order iwork[13], the next step rwork[11], the
+    history rwork[20:] by columns, the last one rescaled if the order is to drop), summed in another
+    order: equal to it up to rounding."""
+    order, h = iwork[13], rwork[11]
+    last = (h / rwork[10]) ** order if iwork[14] < order else 1.0
+    out = np.zeros((n, times.shape[0]))
+    for j in range(times.shape[0]):
+        s = (times[j] - t) / h
+        for k in range(order + 1):
+            w = s**k * (last if k == order else 1.0)
+            for i in range(n):
+                out[i, j] += rwork[20 + k * n + i] * w
+    return out
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:

@@ -148,6 +148,11 @@ class MovingLoop:
         eo, ro = motion.obstacle_minima_kernel(times, states, *self._crossing_call)
         return bool(eo <= floors[1] or ro <= floors[2])
 
+    def clear(self, times: np.ndarray, states: np.ndarray, floors: np.ndarray) -> bool:
+        """Every moving barrier (EO, RO) above its floor at every state (NaN is not)."""
+        eo, ro = motion.obstacle_minima_kernel(times, states, *self._crossing_call)
+        return bool(eo > floors[1] and ro > floors[2])
+
     def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
         """u, L, L̇ (the total, ∂L/∂t included), family minima and ∂L/∂t at each sample."""
         count = states.shape[0]

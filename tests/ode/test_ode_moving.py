@@ -135,3 +135,32 @@ def test_obstacles_drawn_at_speed_zero_are_the_fixed_layout():
         np.testing.assert_array_equal(getattr(still, name), getattr(fixed, name))
     drawn = [m is not None for m in (*moving.ellipse_motion, *moving.rod_motion)]
     assert sum(drawn) == round(0.25 * len(drawn))  # speed > 0: the same share moves
+
+
+def test_the_compiled_history_gives_scipys_dense_output_within_rounding():
+    sc = mm.load_scenario(
+        {
+            "obstacles": {
+                "rods": [
+                    {
+                        "start": [12.0, 2.0],
+                        "end": [12.0, 6.0],
+                        "motion": {"type": "linear", "velocity": [-0.2, 0.0]},
+                    }
+                ]
+            },
+        }
+    )
+    loop = MovingLoop(sc)
+    solver = ode._solver(sc, 0.0, sc.initial_state.copy(), loop=loop)
+    orders = set()
+    for _ in range(300):
+        t_old = solver.t
+        solver.step()
+        times = t_old + ode._INSIDE_FRACTIONS * (solver.t - t_old)
+        rough = ode._nordsieck_states(*ode._lsoda_history(solver), solver.n, solver.t, times)
+        exact = solver.dense_output()(times)
+        assert np.allclose(rough, exact, rtol=1e-12, atol=1e-12)
+        orders.add(int(ode._lsoda_history(solver)[1][13]))
+    assert len(orders) > 1  # several orders of the history met
+    assert ode._lsoda_history(integrate.BDF(lambda t, x: -x, 0.0, np.ones(2), 1.0)) is None
