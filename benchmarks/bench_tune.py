@@ -14,10 +14,9 @@ folder, run in a subprocess) is timed seed by seed alternately with this tree, a
 hash must equal this tree's, else the row says so.
 
 Measured (docs/tune.md, "Cheap runs", for the table): ``--against main --seed 200 201 202 203 204``
-on the 2-core machine shared with ~8 sessions (load average 12–19): run / kernels 2.18–2.84 for this
-tree against 2.60–3.94 for main before the per-step trimming, the run 0.58–0.84 of main's CPU time,
-trajectories identical. The target is not met there; at that load the kernel time of the same calls
-scatters by ±25 % between the trees.
+on the 2-core machine shared with ~8 sessions (load average 12): run / kernels 1.79–2.97 for this
+tree against 2.35–3.67 for main, the run 0.75–0.92 of main's CPU time, trajectories identical. The
+target is met on seed 200 only there; at that load the ratios scatter by ±0.3 between calls.
 
     python benchmarks/bench_tune.py [--against main] [--seed 200 201 ...] [--config configs/paper_guided.yaml]
 """

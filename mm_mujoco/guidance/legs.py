@@ -210,7 +210,7 @@ class Legs:
         then (with a look-ahead) to every next waypoint in clear sight; True if any. Where it
         found none, it finds none again until the configuration has moved (:meth:`_shift`) by
         the least of the margins it found none by (:meth:`_slack`)."""
-        q = state[: self.scenario.n + 3].tolist()
+        q = state[: self._q_size].tolist()
         still = self._still
         if still and still[0] == (self.active, len(self.targets)) and self._shift(q, still[1]) < still[2]:
             return False
@@ -251,7 +251,7 @@ class Legs:
         ee, to = state[:2].tolist(), point.tolist()
         if guidance.lookahead <= 0.0 or math.dist(ee, to) > guidance.lookahead:
             return False
-        q, waypoint = state[: self.scenario.n + 3].tolist(), self._leg()[1]
+        q, waypoint = state[: self._q_size].tolist(), self._leg()[1]
         if self._still_hidden(q, waypoint, to):
             return False
         grid = self._grid()
@@ -313,6 +313,11 @@ class Legs:
                 look = max(look, 0.5 * self._hidden[3] - self._shift(q, self._hidden[2]))
             slack = min(slack, look)
         return max(0.0, slack - SIGHT_SLACK)
+
+    @functools.cached_property
+    def _q_size(self) -> int:
+        """n + 3: the configuration q = (x, y, θ0..θn) at the front of the state."""
+        return self.scenario.n + 3
 
     @functools.cached_property
     def _lengths(self) -> np.ndarray:

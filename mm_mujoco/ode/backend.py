@@ -62,7 +62,7 @@ def _solver(
 ) -> integrate.OdeSolver:
     model, sim = model_of(scenario), scenario.sim  # robot.model: its compiled closed loop
     if loop is not None:  # moving obstacles: their known motion in the right-hand side
-        return _SOLVERS[sim.method](
+        solver = _SOLVERS[sim.method](
             loop.rhs,
             t0,
             x0,
@@ -72,6 +72,8 @@ def _solver(
             jac=loop.jacobian,
             max_step=min(max_step, loop.max_step),
         )
+        solver.fun_single = loop.rhs  # as below: ẋ is float64 already
+        return solver
     args = model.kernel_args(scenario)  # bound once per leg (the leg's target)
     rhs_kernel, jacobian_kernel = model.rhs_kernel, model.jacobian_kernel
     rhs = lambda t, x: rhs_kernel(x, *args)  # noqa: E731
