@@ -11,7 +11,10 @@ A run ends with a recorded outcome, never an exception (Theorem 1's conditions, 
 - ``constraint_violation``: an S or U avoidance function ≤ 0, or (ODE) the solver could not stay
   inside the barrier domain D(L);
 - ``timeout``: sim.t_max reached;
-- ``diverged``: a non-finite state, a solver failure, or a MuJoCo warning.
+- ``diverged``: a non-finite state, a solver failure, or a MuJoCo warning;
+- ``crawled`` (ODE, only under sim.max_step_rate > 0): the solver's last :data:`CRAWL_STEPS`
+  accepted steps advanced less than CRAWL_STEPS / sim.max_step_rate seconds: a budget on the
+  solver's work per simulated second, cut deterministically (not a wall clock).
 
 A batch records two more for runs that did not finish a simulation (:data:`BATCH_FAILURES`):
 ``error`` (the run raised) and ``timeout_wall`` (the batch's wall-clock limit killed it).
@@ -67,6 +70,7 @@ class Outcome(StrEnum):
     CONSTRAINT_VIOLATION = "constraint_violation"
     TIMEOUT = "timeout"
     DIVERGED = "diverged"
+    CRAWLED = "crawled"
     ERROR = "error"
     TIMEOUT_WALL = "timeout_wall"
 
@@ -78,6 +82,7 @@ RUN_OUTCOMES = (
     Outcome.CONSTRAINT_VIOLATION,
     Outcome.TIMEOUT,
     Outcome.DIVERGED,
+    Outcome.CRAWLED,
 )
 BATCH_FAILURES = (Outcome.ERROR, Outcome.TIMEOUT_WALL)  # a batch run that finished no simulation
 ALL_OUTCOMES = RUN_OUTCOMES + BATCH_FAILURES
@@ -90,6 +95,7 @@ DESCRIPTIONS = {
     "solver could not stay inside the barrier",
     Outcome.TIMEOUT: "sim.t_max reached first",
     Outcome.DIVERGED: "non-finite state, solver failure or MuJoCo warning",
+    Outcome.CRAWLED: "the ODE solver needed more than sim.max_step_rate steps per simulated second",
     Outcome.ERROR: "the run raised an exception (batch)",
     Outcome.TIMEOUT_WALL: "the batch's wall-clock limit stopped the run",
 }
@@ -100,6 +106,7 @@ COLOURS = {  # matplotlib colours of the batch figures
     Outcome.CONSTRAINT_VIOLATION: "tab:purple",
     Outcome.TIMEOUT: "tab:gray",
     Outcome.DIVERGED: "black",
+    Outcome.CRAWLED: "tab:olive",
     Outcome.ERROR: "tab:brown",
     Outcome.TIMEOUT_WALL: "tab:pink",
 }
@@ -116,6 +123,7 @@ BARRIER_NEAR = 1e-4  # a collapsed solver is reaching the barrier closest to 0 i
 # configuration q stays this close to where the run ends. Independent of sim.stall_tol: halving
 # that moves the end by ~2e-5 (paper seeds 1, 7) and this onset by 0 samples (with 1e-3 here: by 4 and 2).
 REST_DISTANCE = 1e-2
+CRAWL_STEPS = 1000  # crawled: the window of accepted steps sim.max_step_rate is measured over
 OUTSIDE = "the solver could not stay inside the barrier"  # the ODE's numerical constraint_violation
 MOVING_NOTE = "(L may rise by ∂L/∂t: docs/moving_obstacles.md)"
 
@@ -337,6 +345,18 @@ def describe(
 def solver_failure(t: float, detail: str) -> Ending:
     """ODE: the stiff solver gave up."""
     return Ending(Outcome.DIVERGED, f"solver failed at t = {t:.4g}: {detail}")
+
+
+def crawled(times: Sequence[float], rate: float) -> Ending | None:
+    """ODE, sim.max_step_rate = ``rate`` > 0: ``times``, the ends of the last accepted steps
+    (:data:`CRAWL_STEPS` + 1 of them), advanced less than CRAWL_STEPS / rate s; else None."""
+    if len(times) <= CRAWL_STEPS or times[-1] - times[0] >= CRAWL_STEPS / rate:
+        return None
+    return Ending(
+        Outcome.CRAWLED,
+        f"the solver crawled: its last {CRAWL_STEPS} steps advanced {times[-1] - times[0]:.3g} s by "
+        f"t = {times[-1]:.6g} s (sim.max_step_rate {rate:g}/s allows {CRAWL_STEPS / rate:.3g} s)",
+    )
 
 
 def contact(pairs: Sequence[str], t: float) -> Ending:

@@ -64,6 +64,9 @@ class SimSettings:
     # links still settle, time constant ~26 s; over seeds 0-7 of the paper layout every dip that
     # broke again ended within 20 s). 0 gives the instantaneous rule.
     stall_dwell: float = 20.0
+    # [1/s] ODE: a run whose last outcomes.CRAWL_STEPS accepted steps advanced less than
+    # CRAWL_STEPS / this ends as crawled (0: off). The bundled runs peak near 1300.
+    max_step_rate: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

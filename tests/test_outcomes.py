@@ -23,6 +23,14 @@ def test_every_outcome_has_a_description_and_its_own_colour():
     assert [o for o in Outcome if outcomes.is_failure(o)] == [Outcome.ERROR, Outcome.TIMEOUT_WALL]
 
 
+def test_the_crawl_rule_needs_a_full_window_slower_than_the_rate():
+    n = outcomes.CRAWL_STEPS
+    assert outcomes.crawled([0.0] * n, 1e4) is None  # a window of n + 1 step ends is not full yet
+    assert outcomes.crawled(np.linspace(0.0, 0.1, n + 1), 1e4) is None  # n steps per 0.1 s: the limit
+    ending = outcomes.crawled(np.linspace(5.0, 5.05, n + 1), 1e4)
+    assert ending is not None and ending.outcome == Outcome.CRAWLED and "t = 5.05 s" in ending.message
+
+
 def test_a_slow_state_outside_the_target_with_a_pull_goes_on():
     sc = mm.load_scenario(chain_config(3))
     rest = sc.initial_state.copy()

@@ -61,6 +61,7 @@ sim.atol: {unit: "", meaning: "the ODE solver's absolute tolerance"}
 sim.speed_tol: {unit: "m/s, rad/s", meaning: "reached / stalled: every |ν_r| below this"}
 sim.stall_tol: {unit: "", meaning: "stalled: every |G_r/δ_r| below this, outside the target"}
 sim.stall_dwell: {unit: s, meaning: "stalled: the stall condition held this long without a break (0: the instantaneous rule)"}
+sim.max_step_rate: {unit: 1/s, meaning: "ODE: a run whose last 1000 accepted solver steps advanced less than 1000 / this seconds ends as `crawled` (0: off)"}
 
 mujoco.platform: {unit: "", meaning: "`wheeled` (rear-wheel drive, Ackermann steering, wheel–ground friction) or `ideal` (planar joints, no sideslip held exactly)"}
 mujoco.timestep: {unit: s, meaning: "the physics step"}

@@ -760,7 +760,8 @@ def _sim_settings(block: Mapping[str, Any]) -> SimSettings:
         name: _positive(block[name], f"sim.{name}")
         for name in ("t_max", "output_dt", "rtol", "atol", "speed_tol", "stall_tol")
     }
-    values["stall_dwell"] = _non_negative(block["stall_dwell"], "sim.stall_dwell")
+    for name in ("stall_dwell", "max_step_rate"):
+        values[name] = _non_negative(block[name], f"sim.{name}")
     return SimSettings(method=method, **values)
 
 

@@ -247,6 +247,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     last = (0.0, scenario.initial_state.copy())  # the last accepted step end
     recent: deque[float] = deque(maxlen=_STUCK_STEPS + 1)  # the times of the last steps
     creep: deque[float] = deque(maxlen=_CREEP_STEPS + 1 if scenario.moving else 1)
+    crawl: deque[float] = deque(maxlen=outcomes.CRAWL_STEPS + 1 if sim.max_step_rate else 1)
     while ending is None:
         loop = MovingLoop(legs.leg_scenario()) if scenario.moving else None
         leg = _LegSolver(
@@ -265,6 +266,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             creep.append(t)
             if ending is None and loop is not None and _crept(creep):
                 ending = _pinned(scenario, loop, leg, t, (t - creep[0]) / _CREEP_STEPS)
+            crawl.append(t)
+            if ending is None:
+                ending = outcomes.crawled(crawl, sim.max_step_rate)
             for tk, xk in leg.samples:
                 times.append(tk)
                 states.append(xk)

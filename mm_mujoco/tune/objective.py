@@ -27,6 +27,7 @@ FAILURES = (
     Outcome.COLLISION,
     Outcome.CONSTRAINT_VIOLATION,
     Outcome.DIVERGED,
+    Outcome.CRAWLED,
     Outcome.ERROR,
     Outcome.TIMEOUT_WALL,
 )
@@ -110,27 +111,40 @@ def rungs(spec: TuneSpec) -> list[tuple[int, ...]]:
     return [spec.train[i : i + size] for i in range(0, len(spec.train), size)]
 
 
-RungRunner = Callable[[list[Task]], list[BatchRow]]
+# stop(rows of the rung so far) → True: leave the rung's remaining seeds unrun
+Stop = Callable[[list[BatchRow]], bool]
+RungRunner = Callable[[list[Task], Stop | None], list[BatchRow]]
 
 
-def in_process(tasks: list[Task]) -> list[BatchRow]:
-    """Run the tasks one after another in this process."""
-    return [evaluate_task(task) for task in tasks]
+def _one_by_one(run: Callable[[Task], BatchRow], tasks: list[Task], stop: Stop | None) -> list[BatchRow]:
+    rows: list[BatchRow] = []
+    for task in tasks:
+        rows.append(run(task))
+        if stop is not None and stop(rows):
+            break
+    return rows
+
+
+def in_process(tasks: list[Task], stop: Stop | None = None) -> list[BatchRow]:
+    """Run the tasks one after another in this process, until ``stop``."""
+    return _one_by_one(evaluate_task, tasks, stop)
 
 
 def in_worker(worker: KeptWorker) -> RungRunner:
-    """Run the tasks one after another in a kept worker process, each killed past its wall limit."""
+    """Run the tasks one after another in a kept worker process, each killed past its wall limit,
+    until ``stop``."""
 
-    def run(tasks: list[Task]) -> list[BatchRow]:
-        return [worker.run(task) for task in tasks]
+    def run(tasks: list[Task], stop: Stop | None = None) -> list[BatchRow]:
+        return _one_by_one(worker.run, tasks, stop)
 
     return run
 
 
 def on_dask(scratch: Path, workers: int, address: str | None) -> RungRunner:
-    """Run each rung as one batch on a Dask cluster (rows kept in ``scratch``/results.jsonl)."""
+    """Run each rung as one batch on a Dask cluster (rows kept in ``scratch``/results.jsonl); the
+    whole rung runs in parallel, so ``stop`` is not consulted."""
 
-    def run(tasks: list[Task]) -> list[BatchRow]:
+    def run(tasks: list[Task], stop: Stop | None = None) -> list[BatchRow]:
         from mm_mujoco.batch.runner import execute_tasks, read_rows
 
         scratch.mkdir(parents=True, exist_ok=True)
@@ -149,6 +163,11 @@ def on_dask(scratch: Path, workers: int, address: str | None) -> RungRunner:
     return run
 
 
+def _stop(before: list[BatchRow], on_rung: Callable[[Score], bool], t_max: float) -> Stop:
+    """``on_rung`` on the rows before this rung and the rung's rows so far."""
+    return lambda rung_rows: on_rung(score(before + rung_rows, t_max))
+
+
 def evaluate(
     spec: TuneSpec,
     values: Mapping[str, Any],
@@ -158,10 +177,17 @@ def evaluate(
     on_rung: Callable[[Score], bool] | None = None,
 ) -> tuple[Score, list[BatchRow]]:
     """Run the training seeds rung by rung; after each rung ``on_rung(score)`` may stop the trial
-    (True: pruned). Returns the score and rows of the seeds run."""
+    (True: pruned). Returns the score and rows of the seeds run.
+
+    Before the last rung a runner that goes seed by seed (locally) asks ``on_rung`` after each
+    run and leaves the rung's remaining seeds unrun once it says True: :func:`hopeless` never
+    turns False again as runs are added, so the trials pruned are the same, at the cost of the
+    runs up to the one that decided it."""
     rows: list[BatchRow] = []
     for seeds in rungs(spec):
-        rows += run_rung(seed_tasks(spec, values, seeds, tag, "."))
+        more = len(rows) + len(seeds) < len(spec.train)
+        stop = _stop(list(rows), on_rung, t_max) if on_rung is not None and more else None
+        rows += run_rung(seed_tasks(spec, values, seeds, tag, "."), stop)
         partial = score(rows, t_max)
         if on_rung is not None and len(rows) < len(spec.train) and on_rung(partial):
             break

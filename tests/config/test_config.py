@@ -128,6 +128,7 @@ def _write(tmp_path, text, name="bad.yaml"):
             "start and end coincide",
         ),
         ({"sim": {"method": "Euler"}}, ConfigError, "sim.method"),
+        ({"sim": {"max_step_rate": -1}}, ConfigError, "sim.max_step_rate: must be >= 0"),
         ({"robot": {"limits": {"phi_max": 2.0}}}, ConfigError, "phi_max"),
     ],
     ids=lambda v: v if isinstance(v, str) else None,

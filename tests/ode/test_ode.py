@@ -59,6 +59,14 @@ def test_timeout_is_an_outcome():
     assert run.outcome == "timeout" and run.t[-1] == pytest.approx(5.0)
 
 
+def test_a_run_past_sim_max_step_rate_ends_as_crawled():
+    # 1000 steps of this run span ~1-3 s: a rate of 10/s (1000 steps in 100 s) cuts it after them
+    run = ode.simulate(mm.load_scenario(chain_config(3, sim={"max_step_rate": 10.0})))
+    assert run.outcome == "crawled"
+    assert "its last 1000 steps advanced" in run.message and "sim.max_step_rate 10/s" in run.message
+    assert run.t[-1] < 100  # at its first full window (uncut, it enters the target at ≈ 113 s)
+
+
 @pytest.mark.slow
 def test_a_table_ii_seed_stalls_and_is_reported_so():
     """paper-notes: most Table II layouts stall far from the target (seed 0 does)."""

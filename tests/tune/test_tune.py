@@ -15,8 +15,8 @@ import mm_mujoco as mm
 from mm_mujoco.batch.spec import BatchRow
 from mm_mujoco.batch.workers import KeptWorker
 from mm_mujoco.errors import ConfigError
-from mm_mujoco.tune import load_tune, run_tune
-from mm_mujoco.tune.objective import evaluate, evaluate_task, hopeless, in_worker, score
+from mm_mujoco.tune import load_tune, objective, run_tune
+from mm_mujoco.tune.objective import evaluate, evaluate_task, hopeless, in_process, in_worker, score
 from mm_mujoco.tune.report import choose, pareto
 
 optuna = pytest.importorskip("optuna")
@@ -138,12 +138,50 @@ def test_hopeless_trials_are_pruned_after_a_rung():
     assert not hopeless(spec, score([_row(0, "reached"), _row(1, "timeout")], 200.0))  # 3/4 still possible
     calls = []
 
-    def rung(tasks):
+    def rung(tasks, stop=None):  # a whole rung at once (as on Dask): stop is not consulted
         calls.append([t.values["obstacles.random.seed"] for t in tasks])
         return [_row(t.values["obstacles.random.seed"], "collision") for t in tasks]
 
     result, rows = evaluate(spec, {}, "t", 200.0, rung, lambda s: hopeless(spec, s))
     assert calls == [[0, 1]] and result.runs == 2 and result.failures == 2
+
+
+def _fake_runs(monkeypatch, outcomes):
+    """evaluate_task replaced: seed s ends as outcomes[s]; returns the seeds run, in order."""
+    ran = []
+
+    def fake(task):
+        seed = task.values["obstacles.random.seed"]
+        ran.append(seed)
+        return _row(seed, outcomes[seed])
+
+    monkeypatch.setattr(objective, "evaluate_task", fake)
+    return ran
+
+
+def test_a_local_rung_stops_at_the_run_that_makes_the_trial_hopeless(monkeypatch):
+    spec = load_tune(
+        tiny_spec(seeds={"train": [0, 1, 2, 3, 4, 5], "heldout": []}, prune={"rung": 3, "min_rate": 0.5})
+    )
+    ran = _fake_runs(monkeypatch, ["reached", "crawled", "reached", "reached", "reached", "reached"])
+    result, _ = evaluate(spec, {}, "t", 200.0, in_process, lambda s: hopeless(spec, s))
+    assert ran == [0, 1] and result.runs == 2 and result.failures == 1  # seed 2 is left unrun
+
+
+def test_a_local_rung_stops_once_the_rate_is_out_of_reach(monkeypatch):
+    spec = load_tune(
+        tiny_spec(seeds={"train": [0, 1, 2, 3, 4, 5], "heldout": []}, prune={"rung": 3, "min_rate": 0.7})
+    )
+    ran = _fake_runs(monkeypatch, ["timeout", "stalled", "reached", "reached", "reached", "reached"])
+    result, _ = evaluate(spec, {}, "t", 200.0, in_process, lambda s: hopeless(spec, s))
+    assert ran == [0, 1] and result.reached == 0  # at most 4/6 < 0.7 after seed 1
+
+
+def test_the_last_rung_runs_every_seed(monkeypatch):
+    spec = load_tune(tiny_spec(seeds={"train": [0, 1, 2], "heldout": []}, prune={"rung": 2, "min_rate": 0.0}))
+    ran = _fake_runs(monkeypatch, ["reached", "reached", "collision"])
+    evaluate(spec, {}, "t", 200.0, in_process, lambda s: hopeless(spec, s))
+    assert ran == [0, 1, 2]  # nothing left to save: the trial completes (infeasible)
 
 
 def test_pareto_front_and_choice():

@@ -3,7 +3,10 @@
 # evaluated on layouts 1000-1099, which no trial sees.
 #   mm-mujoco tune configs/tune/paper_ode.yaml --out runs/tune_paper_ode --workers 2
 base: ../paper_guided.yaml
-run: {backend: ode, wall_limit_s: 120}   # a run that crawls (small δ, high pull) is killed: the trial is infeasible
+# a run that crawls (small δ, high pull: 1000 solver steps in < 0.1 s of simulated time, where the
+# bundled runs take >= 0.78 s) ends as `crawled`, a failure: the trial is infeasible, and pruned at it
+set: {sim.max_step_rate: 10000}
+run: {backend: ode, wall_limit_s: 600}   # a backstop only (a run crawling just below the rate)
 search:
   gains.delta: {low: 50, high: 1000, log: true}
   guidance.pull: {low: 1.0, high: 8.0}
