@@ -159,6 +159,16 @@ def _no_waypoints() -> np.ndarray:
 
 
 @dataclass(frozen=True, slots=True)
+class EvadeSettings:
+    """``guidance.evade`` (moving obstacles, mode route; :mod:`mm_mujoco.guidance.evade`)."""
+
+    horizon: float = 8.0  # [s] how far ahead a contact is predicted (and an evasion leg's longest)
+    clearance: float = 0.5  # [m] a predicted clearance below this is a threat
+    every: float = 0.5  # [s] how often the prediction is made
+    pull: float = 8.0  # an evasion leg's drive δ (of v0) is divided by this (1: the paper's δ)
+
+
+@dataclass(frozen=True, slots=True)
 class GuidanceSettings:
     """Route guidance (``guidance:`` in YAML): which mode, its planner settings, the planned route.
 
@@ -187,6 +197,8 @@ class GuidanceSettings:
     # [s] with moving obstacles: replan the rest of the route from the current state every this
     # long, around the obstacles where they are then; 0: plan once, on the fixed obstacles
     replan: float = 0.0
+    # with moving obstacles: step out of a moving obstacle's predicted path; None: off
+    evade: EvadeSettings | None = None
     waypoints: np.ndarray = field(default_factory=_no_waypoints)
     planning_time_s: float | None = field(default=None, compare=False)
 
@@ -378,6 +390,10 @@ def guidance_dict(guidance: GuidanceSettings) -> dict[str, Any]:
     out.pop("planning_time_s")
     if guidance.replan == 0.0:  # written only when set: a fixed scenario's YAML stays as it was
         out.pop("replan")
+    if guidance.evade is None:  # written only when set, as replan
+        out.pop("evade")
+    else:
+        out["evade"] = settings_dict(guidance.evade)
     out["waypoints"] = _floats(guidance.waypoints)
     return out
 

@@ -48,6 +48,7 @@ from mm_mujoco.scenario import (
     COMPENSATION,
     MOTION_TYPES,
     CarSettings,
+    EvadeSettings,
     GuidanceSettings,
     Motion,
     MujocoSettings,
@@ -117,7 +118,8 @@ _TEMPLATES: dict[str, Any] = {
     },
     "source": {"random_seed": None},
     "initial": {"phi": None, "gear": None},  # the car model's (robot_models.CarModel.initial_extras)
-    "guidance": {"replan": 0.0},  # moving obstacles only (written when set)
+    # moving obstacles only (written when set)
+    "guidance": {"replan": 0.0, "evade": {key: None for key in ("horizon", "clearance", "every", "pull")}},
 }
 
 
@@ -813,6 +815,7 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         )
     if more["replan"] and mode == "none":
         raise ConfigError("guidance.replan: only with guidance.mode: route")
+    more["evade"] = _evade(block.get("evade"), scenario, mode)
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
@@ -820,6 +823,45 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
     return GuidanceSettings(
         mode=mode, on_stall=on_stall, margin=margin, waypoints=waypoints, pull=pull, **values, **more, **final
     )
+
+
+# bounds of guidance.evade: (lowest, highest, whether the lowest is allowed)
+_EVADE_BOUNDS = {
+    "horizon": (0.0, 60.0, False),
+    "clearance": (0.0, 10.0, True),
+    "every": (0.0, 60.0, False),
+    "pull": (1.0, 100.0, True),
+}
+
+
+def _evade(block: Any, scenario: Scenario, mode: str) -> EvadeSettings | None:
+    """``guidance.evade`` (a mapping; its missing keys take their defaults): moving obstacles and
+    mode route only; horizon in (0, 60] s, clearance in [0, 10] m, every in (0, horizon] s, pull in
+    [1, 100]."""
+    if block is None:
+        return None
+    if not isinstance(block, Mapping):
+        raise ConfigError(
+            f"guidance.evade: expected a mapping (horizon, clearance, every, pull), got {show(block)}"
+        )
+    if not scenario.moving:
+        raise ConfigError("guidance.evade: only with moving obstacles (nothing to evade in a fixed layout)")
+    if mode != "route":
+        raise ConfigError("guidance.evade: only with guidance.mode: route")
+    values = settings_dict(EvadeSettings())
+    for key, (low, high, closed) in _EVADE_BOUNDS.items():
+        if block.get(key) is None:
+            continue
+        number = _number(block[key], f"guidance.evade.{key}")
+        if number < low or (number == low and not closed) or number > high:
+            left = "[" if closed else "("
+            raise ConfigError(f"guidance.evade.{key}: must be in {left}{low:g}, {high:g}], got {number:g}")
+        values[key] = number
+    if values["every"] > values["horizon"]:
+        raise ConfigError(
+            f"guidance.evade.every: must be at most the horizon ({values['horizon']:g} s), got {values['every']:g}"
+        )
+    return EvadeSettings(**values)
 
 
 def _final_recovery(block: Mapping[str, Any], mode: str) -> dict[str, Any]:

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from mm_mujoco import outcomes
-from mm_mujoco.guidance import get_mode
+from mm_mujoco.guidance import evade, get_mode
 from mm_mujoco.guidance.planner import (
     Clearance,
     NoRouteError,
@@ -87,6 +87,9 @@ class Legs:
     replans: list[float] = field(default_factory=list)  # when the route was replanned (guidance.replan)
     reapproach_legs: list[int] = field(default_factory=list)  # legs to a back-off, run-up or staging point
     _approaches: list[float] = field(default_factory=list, repr=False)  # bearings of the re-approaches
+    evade_legs: list[int] = field(default_factory=list)  # legs to an evasion point (guidance.evade)
+    evasions: list[dict[str, Any]] = field(default_factory=list)  # each evasion: when, from what
+    evade_due: float = 0.0  # [s] the next evasion check (guidance.evade.every)
 
     def __post_init__(self) -> None:
         self.aims = [self._aim(self.scenario.initial_state)]
@@ -104,7 +107,8 @@ class Legs:
         stretch, point = self.scenario.guidance.stretch, self.targets[self.active]
         away = point - state[:2]
         norm = float(np.hypot(*away))
-        if self.is_final or stretch <= 0.0 or norm < 1e-9 or self.active in self.reapproach_legs:
+        own = self.active in self.reapproach_legs or self.active in self.evade_legs
+        if self.is_final or stretch <= 0.0 or norm < 1e-9 or own:
             return np.array(point, dtype=float)
         need = min(min_clearance_along(self._grid(), np.array([state[:2], point])), self._inflation)
         for length in (stretch, stretch / 2, stretch / 4):
@@ -120,6 +124,8 @@ class Legs:
         to −G_1/δ_1 (δ = 500 damps in ms), and G grows with the distance to the target: the
         paper's controller drives fast far from p, a leg slows as |ee − p_j| shrinks."""
         most = self.scenario.guidance.pull
+        if self.active in self.evade_legs:
+            return self.scenario.guidance.evade.pull  # type: ignore[union-attr]  # set: it made the leg
         if self.is_final or most <= 1.0:
             return 1.0
         ee = state[:2]
@@ -193,7 +199,10 @@ class Legs:
         at = ee.tolist()
         moved = False
         while (
-            not self._leg()[0] and math.dist(at, self._leg()[1]) < guidance.switch_radius or self._passed(ee)
+            not self._leg()[0]
+            and self.active not in self.evade_legs  # an evasion resumes by :meth:`evade`
+            and math.dist(at, self._leg()[1]) < guidance.switch_radius
+            or self._passed(ee)
         ):
             self.advance(t, state)
             moved = True
@@ -203,6 +212,7 @@ class Legs:
             not self.is_final
             and self.active not in self.detours
             and self.active not in self.reapproach_legs
+            and self.active not in self.evade_legs
             and self._in_sight(state, self.targets[self.active + 1])
         ):
             self.advance(t, state)
@@ -502,9 +512,13 @@ class Legs:
         ), False
 
     def replan(self, t: float, state: np.ndarray, pose: Any) -> bool:
-        """With ``guidance.replan`` T > 0: every T s, plan the rest of the route from the
-        end-effector around every obstacle where ``pose`` (lbcs.motion.ObstaclePoses at t) has it,
-        and hand over to its first waypoint (a new leg). True if it did; no route found: keep it."""
+        """The guidance's look at the moving obstacles after a step (both backends call it): an
+        evasion first (:meth:`evade`), then with ``guidance.replan`` T > 0, every T s, the rest of
+        the route planned from the end-effector around every obstacle where ``pose``
+        (lbcs.motion.ObstaclePoses at t) has it, handing over to its first waypoint (a new leg).
+        True if a new leg starts; no route found: keep it."""
+        if self.evade(t, state):
+            return True
         every = self.scenario.guidance.replan
         if every <= 0.0 or self.is_final or t < every * (len(self.replans) + 1):
             return False
@@ -526,6 +540,54 @@ class Legs:
         j = self.active
         self.targets = np.vstack([self.targets[: j + 1], route.waypoints])
         self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+        self.advance(t, state)
+        return True
+
+    def evade(self, t: float, state: np.ndarray) -> bool:
+        """With ``guidance.evade``, every ``every`` s (the first step end at or past each multiple):
+        a predicted contact with a moving obstacle (:func:`~mm_mujoco.guidance.evade.threat`)
+        inserts a leg to the best evasion point (:func:`~mm_mujoco.guidance.evade.evasion_point`),
+        then the active waypoint again. An evasion leg has no hand-over radius: it resumes the
+        route once the way on to the next target is clear over the horizon
+        (:func:`~mm_mujoco.guidance.evade.resume_threat`) or it has run 2 × ``horizon`` s (or its
+        target is reached, as any leg's); while blocked, a new threat where it is chains a new
+        evasion in its place. True if a new leg starts."""
+        settings = self.scenario.guidance.evade
+        if settings is None or t < self.evade_due:
+            return False
+        self.evade_due = settings.every * (math.floor(t / settings.every) + 1)
+        evading = self.active in self.evade_legs
+        if evading:
+            on = self.targets[self.active + 1]
+            blocked = evade.resume_threat(self.scenario, state, t, settings.horizon, settings.clearance, on)
+            if blocked is None or t - self.switch_times[-1] >= 2.0 * settings.horizon:
+                self.advance(t, state)
+                return True
+        found = evade.threat(self.scenario, state, t, settings.horizon, settings.clearance)
+        if found is None:
+            return False
+        chosen = evade.evasion_point(self.scenario, self._grid(), state, t, settings.horizon, 0.0)
+        if chosen is None:
+            return False
+        point, predicted, stay = chosen
+        if evading:  # in place of the active evasion: then on to the waypoint it left
+            j = self.active
+            self.targets = np.vstack([self.targets[: j + 1], point[None], self.targets[j + 1 :]])
+            self._leg_scenarios = {k: v for k, v in self._leg_scenarios.items() if k <= j}
+            self.reapproach_legs = [k + 1 if k > j else k for k in self.reapproach_legs]
+        else:
+            self._insert_legs(point[None])
+        self.evade_legs.append(self.active + 1)
+        self.evasions.append(
+            {
+                "t": float(t),
+                "obstacle": found.label,
+                "time_to_contact": round(found.time, 3),
+                "clearance": round(found.clearance, 3),
+                "evaded_clearance": round(predicted, 3),
+                "course_clearance": round(stay, 3),
+            }
+        )
         self.advance(t, state)
         return True
 
@@ -590,6 +652,11 @@ class Legs:
             "route_length": polyline_length(polyline),
             "planning_time_s": guidance.planning_time_s,
             **({"replan_times": list(self.replans)} if guidance.replan else {}),
+            **(
+                {"evade_legs": list(self.evade_legs), "evasions": list(self.evasions)}
+                if guidance.evade
+                else {}
+            ),
         }
 
 

@@ -148,13 +148,19 @@ def simulate(
 
 
 def _replan_step(scenario: Scenario, legs: Legs) -> int:
-    """The first step at or past the next ``guidance.replan`` time (moving obstacles; else never),
-    so the route is replanned when the ODE backend's would be (the first step end past it)."""
+    """The first step at or past the next ``guidance.replan`` or ``guidance.evade`` check (moving
+    obstacles; else never), so the guidance looks when the ODE backend's would (the first step end
+    past it)."""
+    if not scenario.moving:
+        return 2**62
     every = scenario.guidance.replan
-    if every <= 0.0 or not scenario.moving or legs.is_final:
+    dues = [] if every <= 0.0 or legs.is_final else [every * (len(legs.replans) + 1)]
+    if scenario.guidance.evade is not None:
+        dues.append(legs.evade_due)
+    if not dues:
         return 2**62
     h = scenario.mujoco.timestep
-    due = every * (len(legs.replans) + 1)
+    due = min(dues)
     k = math.ceil(due / h)
     return k if k * h >= due else k + 1
 
@@ -162,7 +168,9 @@ def _replan_step(scenario: Scenario, legs: Legs) -> int:
 def _follow(loop: ClosedLoop, legs: Legs) -> None:
     """Point the loop at the active leg: its target and δ, and HANDOVER returns on intermediate legs."""
     loop.set_leg(legs.leg_scenario())
-    loop.status["handover_radius"] = 0.0 if legs.is_final else legs.scenario.guidance.switch_radius
+    # the final leg ends as the paper's; an evasion leg resumes by Legs.evade
+    own = legs.is_final or legs.active in legs.evade_legs
+    loop.status["handover_radius"] = 0.0 if own else legs.scenario.guidance.switch_radius
 
 
 class _Watch(Rules):
