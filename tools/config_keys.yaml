@@ -99,6 +99,10 @@ guidance.final_patience: {unit: s, meaning: "a final leg that stalls or makes no
 guidance.final_retries: {unit: "", meaning: "re-approaches of the final leg at most, per run (with final_patience > 0)"}
 guidance.final_recovery: {unit: "", meaning: "how the final leg re-approaches: `detour` (a clear point, then the target), `replan` (a route planned afresh from the stall) or `reapproach` (back off, then a route to a run-up point and in on a clear line)"}
 guidance.replan: {unit: s, meaning: "with moving obstacles: replan the rest of the route every this long around where they are then (0: plan once, on the fixed obstacles); see [Moving obstacles](moving_obstacles.md)"}
+guidance.evade.horizon: {unit: s, meaning: "with moving obstacles: how far ahead a contact with a moving obstacle is predicted, and an evasion leg's longest wait is twice this (the block `guidance.evade: {}` turns the evasion on; absent: off); see [Moving obstacles](moving_obstacles.md)"}
+guidance.evade.clearance: {unit: m, meaning: "a moving obstacle predicted to come closer than this to a protective disc within the horizon is a threat"}
+guidance.evade.every: {unit: s, meaning: "how often the threat is predicted (at most the horizon)"}
+guidance.evade.pull: {unit: "", meaning: "an evasion leg's drive δ (of v0) is divided by this (1: the paper's δ)"}
 obstacles.compensation: {unit: "", meaning: "moving obstacles: `none` (the paper's controller, obstacles where they are now) or `cancel` (a term that cancels a rising ∂L/∂t where ν allows)"}
 obstacles.random.moving.fraction: {unit: "", meaning: "the share of the drawn obstacles that move (straight, reflecting at the walls), in [0, 1]"}
 obstacles.random.moving.speed: {unit: m/s, meaning: "[min, max] of their speeds, drawn uniformly from the seed's own motion stream"}

@@ -815,7 +815,7 @@ def _guidance_settings(block: Mapping[str, Any], scenario: Scenario) -> Guidance
         )
     if more["replan"] and mode == "none":
         raise ConfigError("guidance.replan: only with guidance.mode: route")
-    more["evade"] = _evade(block.get("evade"), scenario, mode)
+    more["evade"] = _evade(block.get("evade"), mode)
     pull = _number(block["pull"], "guidance.pull")
     if pull < 1.0:
         raise ConfigError(f"guidance.pull: must be >= 1 (1: the paper's δ), got {pull:g}")
@@ -834,9 +834,9 @@ _EVADE_BOUNDS = {
 }
 
 
-def _evade(block: Any, scenario: Scenario, mode: str) -> EvadeSettings | None:
-    """``guidance.evade`` (a mapping; its missing keys take their defaults): moving obstacles and
-    mode route only; horizon in (0, 60] s, clearance in [0, 10] m, every in (0, horizon] s, pull in
+def _evade(block: Any, mode: str) -> EvadeSettings | None:
+    """``guidance.evade`` (a mapping; its missing keys take their defaults): mode route only (with
+    no moving obstacle it never acts: a speed sweep's speed 0 is the fixed layout's run); horizon in (0, 60] s, clearance in [0, 10] m, every in (0, horizon] s, pull in
     [1, 100]."""
     if block is None:
         return None
@@ -844,8 +844,6 @@ def _evade(block: Any, scenario: Scenario, mode: str) -> EvadeSettings | None:
         raise ConfigError(
             f"guidance.evade: expected a mapping (horizon, clearance, every, pull), got {show(block)}"
         )
-    if not scenario.moving:
-        raise ConfigError("guidance.evade: only with moving obstacles (nothing to evade in a fixed layout)")
     if mode != "route":
         raise ConfigError("guidance.evade: only with guidance.mode: route")
     values = settings_dict(EvadeSettings())

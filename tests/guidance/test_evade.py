@@ -158,5 +158,5 @@ def test_the_config_key_is_validated_and_recorded():
         with pytest.raises(ConfigError, match=key.replace(".", r"\.")) as info:
             scene(evade_block=block)
         assert "\n" not in str(info.value)
-    with pytest.raises(ConfigError, match="only with moving obstacles"):
-        mm.load_scenario({"guidance": {"mode": "route", "evade": {}}})
+    with pytest.raises(ConfigError, match="guidance.evade: only with guidance.mode: route"):
+        mm.load_scenario({"guidance": {"mode": "none", "evade": {}}})

@@ -46,3 +46,19 @@ def test_the_evasion_turns_a_collision_into_an_arrival():
     assert all(e["evaded_clearance"] >= e["course_clearance"] + 0.25 for e in evasions)
     legs = run.extra_summary["evade_legs"]
     assert len(legs) == len(evasions) and run.extra_summary["legs"] > len(wall_scene(True).guidance.waypoints)
+
+
+def test_with_no_moving_obstacle_the_evasion_changes_no_array():
+    fixed = {
+        "obstacles": {"rods": [{"start": [12.0, 2.0], "end": [12.0, 6.0]}]},
+        "guidance": {"mode": "route"},
+        "sim": {"t_max": 20.0},
+    }
+    plain = ode.simulate(mm.load_scenario(fixed))
+    fixed["guidance"]["evade"] = {"horizon": 6.0}
+    run = ode.simulate(mm.load_scenario(fixed))
+    assert run.outcome == plain.outcome and run.extra_summary["evasions"] == []
+    for name in ("t", "state", "u", "L", "Ldot", "minima"):
+        assert getattr(run, name).tobytes() == getattr(plain, name).tobytes(), name
+    assert run.extra_arrays.keys() == plain.extra_arrays.keys()
+    assert all(run.extra_arrays[k].tobytes() == plain.extra_arrays[k].tobytes() for k in run.extra_arrays)

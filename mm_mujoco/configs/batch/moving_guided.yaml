@@ -6,6 +6,7 @@ base: ../paper_guided.yaml
 sweep:
   obstacles.random.seed: {range: [0, 100]}
   obstacles.random.moving: [{fraction: 0.25, speed: [0.1, 0.3]}]
+  guidance.evade: [{}]    # the evasion of moving obstacles at its defaults (docs/moving_obstacles.md)
 run:
   backend: ode
   wall_limit_s: 900

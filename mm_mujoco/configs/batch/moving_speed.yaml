@@ -9,6 +9,7 @@ sweep:
   obstacles.random.moving: [{fraction: 0.25, speed: [0.0, 0.0]}, {fraction: 0.25, speed: [0.25, 0.25]},
                             {fraction: 0.25, speed: [0.5, 0.5]}, {fraction: 0.25, speed: [0.75, 0.75]},
                             {fraction: 0.25, speed: [1.0, 1.0]}]
+  guidance.evade: [{}]    # the evasion of moving obstacles at its defaults (docs/moving_obstacles.md)
 run:
   backend: ode
   wall_limit_s: 900
