@@ -835,9 +835,9 @@ _EVADE_BOUNDS = {
 
 
 def _evade(block: Any, mode: str) -> EvadeSettings | None:
-    """``guidance.evade`` (a mapping; its missing keys take their defaults): mode route only (with
-    no moving obstacle it never acts: a speed sweep's speed 0 is the fixed layout's run); horizon in (0, 60] s, clearance in [0, 10] m, every in (0, horizon] s, pull in
-    [1, 100]."""
+    """``guidance.evade`` (a mapping; its missing keys take their defaults), mode route only; with
+    no moving obstacle it never acts (a speed sweep's speed 0 is the fixed layout's run). Bounds:
+    :data:`_EVADE_BOUNDS`, and every at most the horizon."""
     if block is None:
         return None
     if not isinstance(block, Mapping):
@@ -857,7 +857,8 @@ def _evade(block: Any, mode: str) -> EvadeSettings | None:
         values[key] = number
     if values["every"] > values["horizon"]:
         raise ConfigError(
-            f"guidance.evade.every: must be at most the horizon ({values['horizon']:g} s), got {values['every']:g}"
+            f"guidance.evade.every: must be at most the horizon ({values['horizon']:g} s), "
+            f"got {values['every']:g}"
         )
     return EvadeSettings(**values)
 
