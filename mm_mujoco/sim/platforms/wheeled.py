@@ -11,6 +11,20 @@ speed floor, rate limited), rear-wheel torques = feed-forward m u1 r/2 plus spee
 clipped at the torque limit and near the friction limit; the arm by implicit joint velocity
 servos tracking ω_ref,k += h u_k (kept within τ_max/kv of the measured ω_k).
 
+The bounds hold for the measured speeds, not only for the references (|v_ref| < v_max and
+|ω_ref,k| < ωk_max by the controller's barrier): each loop's command saturates so that its
+physical speed stays under the bound less :data:`BOUND_MARGIN`. The drive torque pushes no
+further once the measured v0 is at that cap, and brakes past it; each rear wheel's torque, too,
+once its rim speed less its share ω0 b0/2 of the turn is at the cap (an unloaded wheel, lifted
+by a bounce, would otherwise spin up under the shared drive torque and throw the car past v_max
+when it lands). An arm servo's command is held where the command plus
+the servo's last tracking offset (measured ω_k minus the last command) is at the bound. The
+margin covers the one-step jumps of the measured speeds the wheel-ground contacts cause (up to
+≈ 0.05 m/s in v0 and 0.015 rad/s in ω1 while the drive pushes). Like the arm's, the drive's
+reference waits for the car: v_ref is kept within the drive's reach of the measured v0 (the
+speed error at which its feedback alone saturates both rear wheels), so a traction-limited
+car is never steered from speeds it does not have.
+
 The car model (``robot.model: car``) has its own steering: the front wheels follow its φ
 (Ackermann per wheel for the bicycle curvature tan φ/ℓ0; φ is rate-limited by the model's own
 servo, so neither the speed floor nor this platform's rate limit applies), the reference model
@@ -45,6 +59,8 @@ LATERAL_GRIP = 0.5  # the reference turns at most at this fraction of μ g sidew
 KNUCKLE_MASS = 0.5  # [kg] steering knuckle
 STEER_KP = 400.0  # [N m/rad] steering position servo
 STEER_KV = 20.0  # [N m s/rad]
+BOUND_MARGIN = 2e-2  # the drive and the arm servos saturate at this fraction under v_max, ωk_max
+SPIN_DEADBEAT = 0.5  # a free rear wheel's rim-speed excess removed per physics step
 
 # element names this platform adds
 FREE_JOINT = "chassis_free"
@@ -81,6 +97,13 @@ class WheeledModel(NamedTuple):
     arm_torque_max: float  # [N m]
     arm_kv: float  # [N m s/rad] arm velocity servo gain
     lateral_accel: float  # [m/s²] grip limit of the reference turn
+    spin_left: int  # dof address of the rear wheels' spin joints
+    spin_right: int
+    spin_gain: float  # [N m s/m] rim-speed governor: torque per m/s of rim speed under the cap
+    speed_gain: float  # [N m s/m] axle-speed governor: torque per m/s of v0 under the cap
+    speed_reach: float  # [m/s] v_ref kept this close to the measured v0 (the drive's reach)
+    speed_cap: float  # [m/s] v_max (1 − BOUND_MARGIN)
+    arm_cap: np.ndarray  # (n,) [rad/s] ωk_max (1 − BOUND_MARGIN)
 
 
 REFERENCE = np.dtype(
@@ -218,6 +241,13 @@ class WheeledPlatform(Platform):
             float(s.arm_torque_max),
             float(s.arm_kv),
             LATERAL_GRIP * s.friction * -model.opt.gravity[2],
+            _spin_dof(model, "rear_left"),
+            _spin_dof(model, "rear_right"),
+            _spin_gain(model, float(s.timestep)),
+            _speed_gain(model, scenario),
+            _speed_reach(model, data, scenario),
+            float(scenario.v_max) * (1.0 - BOUND_MARGIN),
+            np.asarray(scenario.omega_max, dtype=np.float64) * (1.0 - BOUND_MARGIN),
         )
 
     def kernel_state(self, model: Any, scenario: Scenario) -> WheeledState:
@@ -256,14 +286,43 @@ def _rear_wheel_torque_limit(model: Any, data: Any, scenario: Scenario) -> float
     return float(min(s.wheel_torque_max, FRICTION_MARGIN * s.friction * rear_load * s.wheel_radius))
 
 
+def _speed_gain(model: Any, scenario: Scenario) -> float:
+    """Axle-speed governor gain [N m s/m] per rear wheel: the car on the ground loses SPIN_DEADBEAT
+    of its speed over the cap in one physics step."""
+    s = scenario.mujoco
+    return SPIN_DEADBEAT * _effective_mass(model) * float(s.wheel_radius) / (2.0 * float(s.timestep))
+
+
+def _speed_reach(model: Any, data: Any, scenario: Scenario) -> float:
+    """[m/s] the speed error at which the drive's feedback alone saturates both rear wheels:
+    2 τ_lim τ_drive / (r m_eff)."""
+    s = scenario.mujoco
+    limit = _rear_wheel_torque_limit(model, data, scenario)
+    return 2.0 * limit * float(s.drive_time_constant) / (float(s.wheel_radius) * _effective_mass(model))
+
+
+def _spin_dof(model: Any, wheel: str) -> int:
+    return int(model.joint(spin_joint(wheel)).dofadr[0])
+
+
+def _spin_inertia(model: Any, wheel: str) -> float:
+    """A wheel's inertia about its spin axis, armature included [kg m²]."""
+    return float(model.body(wheel_body(wheel)).inertia[1] + model.dof_armature[_spin_dof(model, wheel)])
+
+
+def _spin_gain(model: Any, h: float) -> float:
+    """Rim-speed governor gain [N m s/m]: a rear wheel off the ground loses SPIN_DEADBEAT of its
+    rim speed over the cap in one physics step h (the torque acts explicitly: at most 1)."""
+    wheel = "rear_left"
+    radius = float(model.geom(wheel_body(wheel)).size[0])
+    return SPIN_DEADBEAT * _spin_inertia(model, wheel) / (radius * h)
+
+
 def _effective_mass(model: Any) -> float:
     """Robot mass plus the wheels' rolling inertia I/r² [kg] (for the drive feed-forward)."""
     mass = float(model.body_subtreemass[model.body(names.CHASSIS).id])
     for name in WHEEL_NAMES:
-        body = model.body(wheel_body(name))
-        joint = model.joint(spin_joint(name))
-        spin_inertia = body.inertia[1] + model.dof_armature[joint.dofadr[0]]
-        mass += float(spin_inertia) / model.geom(wheel_body(name)).size[0] ** 2
+        mass += _spin_inertia(model, name) / model.geom(wheel_body(name)).size[0] ** 2
     return mass
 
 
@@ -314,6 +373,7 @@ def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     ref = ps.ref[0]
     n = lay.n
     h = pm.h
+    _unwind(pm, ref, state[n + 3])
     v_ref, w_ref = ref.v_ref, ref.w_ref
     # steering: hold the curvature while v_ref is near zero (no lock-to-lock flips), rate limit
     if abs(v_ref) >= pm.speed_floor:
@@ -330,19 +390,41 @@ def _actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     rate_limited = abs(change) > step
     sat[sl] = rate_limited
     sat[sr] = rate_limited
-    _drive(pm, ctrl, sat, u[0], v_ref, state[n + 3])
+    _drive(pm, lay, views, sat, u[0], v_ref, state[n + 3])
     _arm_servos(pm, ps, lay, ctrl, act_force, sat, state, u, n + 5, 2)
 
 
 @njit(cache=True)
-def _drive(pm, ctrl, sat, u_v, v_ref, v):
-    """Rear wheels: feed-forward m_eff u1 plus feedback on the rear-axle speed, shared equally."""
+def _unwind(pm, ref, v):
+    """v_ref kept within the drive's reach of the measured v0 (no wind-up: a reference the
+    traction-limited car cannot follow would drive the controller from speeds it does not have)."""
+    reach = pm.speed_reach
+    ref.v_ref = min(v + reach, max(v - reach, ref.v_ref))
+
+
+@njit(cache=True)
+def _drive(pm, lay, views, sat, u_v, v_ref, v):
+    """Rear wheels: feed-forward m_eff u1 plus feedback on the rear-axle speed, shared equally,
+    governed (:func:`_governed`) on the measured v0 and on each wheel's rim speed less its share
+    of the turn (r ω0 b0/2), clipped at the torque limit."""
+    ctrl = views.ctrl
     force = pm.effective_mass * (u_v + (v_ref - v) / pm.drive_time_constant)
     torque = 0.5 * force * pm.wheel_radius
     limit = pm.torque_limit
-    for a in (pm.drive_left, pm.drive_right):
-        sat[a] = abs(torque) > limit
-        ctrl[a] = clip(torque, limit)
+    turn = 0.5 * pm.track * views.sensordata[lay.angvel + 2]  # the right wheel's rim speed of the turn
+    axle = _governed(pm.speed_gain, pm.speed_cap, torque, v)
+    for a, dof, side in ((pm.drive_left, pm.spin_left, -1.0), (pm.drive_right, pm.spin_right, 1.0)):
+        rim = pm.wheel_radius * views.qvel[dof]
+        governed = _governed(pm.spin_gain, pm.speed_cap, axle, rim - side * turn)
+        sat[a] = abs(governed) > limit or governed != torque
+        ctrl[a] = clip(governed, limit)
+
+
+@njit(cache=True)
+def _governed(gain, cap, torque, speed):
+    """``torque`` limited so ``speed`` is driven no further past ±cap: at most ``gain`` times
+    the room left under the cap (at the cap, no push; past it, a brake)."""
+    return min(gain * (cap - speed), max(-gain * (cap + speed), torque))
 
 
 @njit(cache=True)
@@ -360,8 +442,16 @@ def _arm_servos(pm, ps, lay, ctrl, act_force, sat, state, u, omega_at, u_at):
         arm = ps.arm_ref[k] + h * u[u_at + k]
         arm = min(measured + reach, max(measured - reach, arm))
         ps.arm_ref[k] = arm
-        ctrl[a] = arm
-        sat[a] = abs(act_force[a]) >= limit * (1.0 - 1e-9)
+        command = _servo_governed(arm, measured - ctrl[a], pm.arm_cap[k])
+        ctrl[a] = command
+        sat[a] = abs(act_force[a]) >= limit * (1.0 - 1e-9) or command != arm
+
+
+@njit(cache=True)
+def _servo_governed(command, offset, cap):
+    """A velocity servo's command held where it plus the servo's tracking ``offset`` (the
+    measured speed less the last command: the steady disturbance τ/kv) is at ±cap."""
+    return min(cap - offset, max(-cap - offset, command))
 
 
 @njit(cache=True)
@@ -409,6 +499,7 @@ def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     """Front wheels at the car model's φ (Ackermann), rear-wheel torques for v_ref, arm servos."""
     base, ref, n = pm.base, ps.ref[0], lay.n
     ctrl = views.ctrl
+    _unwind(base, ref, state[n + 3])
     phi = state[-2]
     kappa = math.tan(phi) / base.wheelbase
     ref.steer = phi
@@ -419,7 +510,7 @@ def _car_actuate(pm, ps, m_addr, d_addr, lay, views, state, u, sat):
     ctrl[base.steer_right] = right
     sat[base.steer_left] = False  # the model's servo limits the rate, never this platform
     sat[base.steer_right] = False
-    _drive(base, ctrl, sat, u[0], ref.v_ref, state[n + 3])
+    _drive(base, lay, views, sat, u[0], ref.v_ref, state[n + 3])
     _arm_servos(base, ps, lay, ctrl, views.actuator_force, sat, state, u, n + 4, 1)
 
 
