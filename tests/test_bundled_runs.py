@@ -11,15 +11,15 @@ run                           1-ulp change of x(0)        real change δ·(1 + 1
 ODE paper_3mm                 2.8e-7                      6.5e-5
 ODE obstacle_free             4.1e-7                      1.7e-5
 ODE five_link                 1.8e-7                      2.7e-5
-MuJoCo paper_3mm, wheeled     2.4e-6                      6.5e-5
+MuJoCo paper_3mm, wheeled     2.7e-6                      6.2e-5
 MuJoCo paper_3mm, ideal       1.3e-13                     6.5e-5
 ============================  =========================  ========================
 
 (1 ulp: every initial coordinate, or x alone, moved to the next float.) LSODA's trajectory is
 exact only to ~rtol (1e-8 × its size): any rounding that changes its step sequence moves the state
 by that much, and no more, so another CPU's rounding is of the ulp column's size. STATE_TOL sits
-between the columns, by backend, with a margin of at least 5 on each side (ODE 3e-6: 7x the largest
-rounding, 1/5.7 of the smallest change; MuJoCo 1.2e-5: 5x and 1/5.4). ``t_final`` is no such
+between the columns, by backend, with a margin of about 5 on each side (ODE 3e-6: 7x the largest
+rounding, 1/5.7 of the smallest change; MuJoCo 1.2e-5: 4.4x the wheeled rounding and 1/5.2 of its change). ``t_final`` is no such
 separator in the ODE: a speed grazing sim.speed_tol near the target makes the moment ``reached``
 holds jump, by up to 0.30 s for a 1-ulp change (obstacle_free; MuJoCo: 0), 0.03-0.20 s for the real
 one; T_TOL only catches a run that ends elsewhere in time.

@@ -20,7 +20,7 @@ by a bounce, would otherwise spin up under the shared drive torque and throw the
 when it lands). An arm servo's command is held where the command plus
 the servo's last tracking offset (measured ω_k minus the last command) is at the bound. The
 margin covers the one-step jumps of the measured speeds the wheel-ground contacts cause (up to
-≈ 0.05 m/s in v0 and 0.015 rad/s in ω1 while the drive pushes). Like the arm's, the drive's
+≈ 0.04 m/s in v0 and 0.012 rad/s in ω1 while the drive pushes). Like the arm's, the drive's
 reference waits for the car: v_ref is kept within the drive's reach of the measured v0 (the
 speed error at which its feedback alone saturates both rear wheels), so a traction-limited
 car is never steered from speeds it does not have.
