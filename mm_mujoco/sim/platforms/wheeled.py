@@ -406,7 +406,7 @@ def _unwind(pm, ref, v):
 def _drive(pm, lay, views, sat, u_v, v_ref, v):
     """Rear wheels: feed-forward m_eff u1 plus feedback on the rear-axle speed, shared equally,
     governed (:func:`_governed`) on the measured v0 and on each wheel's rim speed less its share
-    of the turn (r ω0 b0/2), clipped at the torque limit."""
+    of the turn (ω0 b0/2), clipped at the torque limit."""
     ctrl = views.ctrl
     force = pm.effective_mass * (u_v + (v_ref - v) / pm.drive_time_constant)
     torque = 0.5 * force * pm.wheel_radius
