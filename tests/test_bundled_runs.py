@@ -19,10 +19,10 @@ MuJoCo paper_3mm, ideal       1.3e-13                     6.5e-5
 exact only to ~rtol (1e-8 × its size): any rounding that changes its step sequence moves the state
 by that much, and no more, so another CPU's rounding is of the ulp column's size. STATE_TOL sits
 between the columns, by backend, with a margin of about 5 on each side (ODE 3e-6: 7x the largest
-rounding, 1/5.7 of the smallest change; MuJoCo 1.2e-5: 4.4x the wheeled rounding and 1/5.2 of its change). ``t_final`` is no such
-separator in the ODE: a speed grazing sim.speed_tol near the target makes the moment ``reached``
-holds jump, by up to 0.30 s for a 1-ulp change (obstacle_free; MuJoCo: 0), 0.03-0.20 s for the real
-one; T_TOL only catches a run that ends elsewhere in time.
+rounding, 1/5.7 of the smallest change; MuJoCo 1.2e-5: 4.4x the wheeled rounding and 1/5.2 of its
+change). ``t_final`` is no such separator in the ODE: a speed grazing sim.speed_tol near the
+target makes the moment ``reached`` holds jump, by up to 0.30 s for a 1-ulp change (obstacle_free;
+MuJoCo: 0), 0.03-0.20 s for the real one; T_TOL only catches a run that ends elsewhere in time.
 
 Bit for bit: where the machine fingerprint (CPU model and flags, Python, numpy, scipy, mujoco,
 numba: :func:`mm_mujoco.runs.provenance.machine_fingerprint`) is the one the reference was recorded
