@@ -3,7 +3,7 @@
 # ODE's, guided_vs_faithful.yaml's route half) and on the wheeled car (rear-wheel drive,
 # Ackermann steering: its turn limit and its contacts are what this batch measures).
 # The ideal platform keeps paper_guided.yaml's pull of 4; the wheeled car runs without it
-# (guidance.pull 1): its drive overshoots v_max at the speeds a pulled leg asks for (README).
+# (guidance.pull 1), the setting these measurements were made with (docs/guidance.md).
 #   mm-mujoco batch configs/batch/guided_mujoco.yaml --out runs/guided_mujoco --workers 2
 base: ../paper_guided.yaml
 sweep:

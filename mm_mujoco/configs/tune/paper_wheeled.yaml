@@ -1,6 +1,6 @@
 # Tune the paper model's guided settings on the wheeled car in MuJoCo (rear-wheel drive, Ackermann
 # steering; configs/batch/guided_mujoco.yaml runs it with pull 1). δ below ~120 ends guided runs in
-# collisions (README); a pull above ~3 asks the drive for speeds its loop overshoots. A trial is
+# collisions (README); the drive's governors hold v0 under v_max at any pull (docs/tune.md). A trial is
 # stopped once it cannot reach 90 % of the training seeds (the held-out target is 95 %).
 #   mm-mujoco tune configs/tune/paper_wheeled.yaml --out runs/tune_paper_wheeled --workers 2
 base: ../paper_guided.yaml
