@@ -168,7 +168,7 @@ class EvadeSettings:
     horizon: float = 8.0  # [s] how far ahead a contact is predicted (and an evasion leg's longest)
     clearance: float = 0.5  # [m] a predicted clearance below this is a threat
     every: float = 0.5  # [s] how often the prediction is made
-    pull: float = 2.0  # an evasion leg's drive δ (of v0) is divided by this (1: the paper's δ)
+    pull: float = 8.0  # an evasion leg's drive δ (of v0) is divided by this (1: the paper's δ)
 
 
 @dataclass(frozen=True, slots=True)
