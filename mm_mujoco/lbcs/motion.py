@@ -125,18 +125,22 @@ def reference_point(t, kind, spec, verts, count, ref0):
 
 
 @njit(cache=True)
-def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0):
-    q = ell_center0.shape[0]
-    z = rod_start0.shape[0]
-    out = (
-        np.empty((q, 2)),
-        np.empty((q, 2)),
-        np.empty((q, 2)),
-        np.empty(q),
-        np.empty((z, 2)),
-        np.empty((z, 2)),
-        np.empty((z, 2)),
+def pose_buffers(q, z):
+    """Writable arrays of :class:`ObstaclePoses`' shapes (q ellipses, z rods), for :func:`poses_into`."""
+    return (
+        np.zeros((q, 2)),
+        np.zeros((q, 2)),
+        np.zeros((q, 2)),
+        np.zeros(q),
+        np.zeros((z, 2)),
+        np.zeros((z, 2)),
+        np.zeros((z, 2)),
     )
+
+
+@njit(cache=True)
+def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0):
+    out = pose_buffers(ell_center0.shape[0], rod_start0.shape[0])
     poses_into(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0, *out)
     return out
 

@@ -53,7 +53,7 @@ class MovingLoop:
         # the poses are written in place (motion.poses_into) and read through read-only views, of
         # the same type as Scenario's arrays (the same compiled kernels): the kernel arguments are
         # then built once, and posing at a new time allocates nothing
-        buffers = _pose_buffers(len(self.geometry[1]), len(self.geometry[2]))
+        buffers = motion.pose_buffers(len(self.geometry[1]), len(self.geometry[2]))
         self._pose_call = (*scenario.motion, *self.geometry, *buffers)
         self._pose = motion.ObstaclePoses(*map(_read_only, buffers))
         self._posed_args = motion.posed_args(self.args, self.slots, self._pose)
@@ -171,19 +171,6 @@ class MovingLoop:
             ldot[i] += dldt[i]
             minima[i] = self.family_minima(ti, x)
         return u, lyap, ldot, minima, dldt
-
-
-def _pose_buffers(q: int, z: int) -> tuple[np.ndarray, ...]:
-    """Writable arrays of :class:`motion.ObstaclePoses`' shapes (q ellipses, z rods)."""
-    return (
-        np.zeros((q, 2)),
-        np.zeros((q, 2)),
-        np.zeros((q, 2)),
-        np.zeros(q),
-        np.zeros((z, 2)),
-        np.zeros((z, 2)),
-        np.zeros((z, 2)),
-    )
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
