@@ -272,6 +272,7 @@ class Scenario:
     compensation: str = "none"  # obstacles.compensation: none | cancel (docs/moving_obstacles.md)
     params: ControlParams = field(init=False, repr=False, compare=False)
     motion: Any = field(init=False, repr=False, compare=False)  # lbcs.motion.MotionTable or None
+    n: int = field(init=False, repr=False, compare=False)  # number of arm links (asked at every solver step)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -280,6 +281,7 @@ class Scenario:
                 array = np.array(value, dtype=float)
                 array.setflags(write=False)
                 object.__setattr__(self, f.name, array)
+        object.__setattr__(self, "n", int(self.links.shape[0]))
         object.__setattr__(self, "params", self._control_params())
         moving = any(m is not None for m in (*self.ellipse_motion, *self.rod_motion))
         object.__setattr__(self, "motion", self._motion_table() if moving else None)
@@ -303,11 +305,6 @@ class Scenario:
         from mm_mujoco.lbcs.motion import motion_table
 
         return motion_table(self)
-
-    @property
-    def n(self) -> int:
-        """Number of arm links."""
-        return int(self.links.shape[0])
 
     @property
     def lengths(self) -> np.ndarray:

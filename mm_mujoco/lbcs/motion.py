@@ -141,13 +141,23 @@ def pose_buffers(q, z):
 @njit(cache=True)
 def _poses_kernel(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0):
     out = pose_buffers(ell_center0.shape[0], rod_start0.shape[0])
-    poses_into(t, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0, *out)
+    rows = np.arange(kind.shape[0])
+    poses_into(
+        t, rows, kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0, *out
+    )
     return out
+
+
+def moving_rows(table: MotionTable) -> np.ndarray:
+    """The rows of ``table`` whose pose changes with time (a translation or a spin): the others'
+    are the same at every time, bit for bit (their offset from t = 0 is 0.0, their angle ψ0 + 0·t)."""
+    return np.flatnonzero((table.kind != STATIC) | (table.spin != 0.0)).astype(np.int64)
 
 
 @njit(cache=True)
 def poses_into(
     t,
+    rows,
     kind,
     spec,
     verts,
@@ -166,10 +176,11 @@ def poses_into(
     rod_end,
     rod_velocity,
 ):
-    """The obstacles at time t written into the seven :class:`ObstaclePoses` arrays (no
-    allocation: the right-hand side poses them at every time the solver asks)."""
+    """The obstacles of ``rows`` (indices into the table) at time t written into the seven
+    :class:`ObstaclePoses` arrays (no allocation: the right-hand side poses them at every time
+    the solver asks; the rows left out keep what they hold)."""
     q = ell_center0.shape[0]
-    for i in range(q + rod_start0.shape[0]):
+    for i in rows:
         x, y, vx, vy = reference_point(t, kind[i], spec[i], verts[i], count[i], ref0[i])
         dx = x - ref0[i, 0]
         dy = y - ref0[i, 1]
@@ -261,18 +272,47 @@ def obstacle_minima_kernel(
     ell_angle0,
     rod_start0,
     rod_end0,
+    rows,
+    ell_center,
+    ell_rotation,
+    ell_velocity,
+    ell_spin,
+    rod_start,
+    rod_end,
+    rod_velocity,
     lengths,
     radii,
     ell_axes,
 ):
     """(min EO, min RO) over every body, obstacle and time: states[:, j] at times[j], the obstacles
-    where they are then (+inf for an empty family). The moving barriers of one solver step."""
+    where they are then (+inf for an empty family). The moving barriers of one solver step.
+
+    The seven pose arrays are scratch (:func:`pose_buffers`) holding every obstacle's pose but for
+    ``rows``, which are posed at each time (:func:`poses_into`)."""
     min_eo = np.inf
     min_ro = np.inf
     n3 = lengths.shape[0] + 2
     for j in range(times.shape[0]):
-        ell_center, ell_rotation, _, _, rod_start, rod_end, _ = _poses_kernel(
-            times[j], kind, spec, verts, count, spin, ref0, ell_center0, ell_angle0, rod_start0, rod_end0
+        poses_into(
+            times[j],
+            rows,
+            kind,
+            spec,
+            verts,
+            count,
+            spin,
+            ref0,
+            ell_center0,
+            ell_angle0,
+            rod_start0,
+            rod_end0,
+            ell_center,
+            ell_rotation,
+            ell_velocity,
+            ell_spin,
+            rod_start,
+            rod_end,
+            rod_velocity,
         )
         p = body_centres(states[:n3, j].copy(), lengths)
         for m in range(p.shape[0]):

@@ -28,6 +28,7 @@ from scipy import integrate
 
 from mm_mujoco import outcomes
 from mm_mujoco.guidance.legs import Legs
+from mm_mujoco.lbcs.motion import obstacle_minima_kernel
 from mm_mujoco.outcomes import Ending, Outcome
 from mm_mujoco.robot_models import model_of
 from mm_mujoco.robot_models.moving import MovingLoop
@@ -115,7 +116,7 @@ class _LegSolver:
         self.leg, self.family_minima, self.loop = leg, family_minima, loop
         self.floors = outcomes.barrier_floors(leg)
         self._floors = self.floors.tolist()
-        self._doubt_floors = self.floors + _INSIDE_DOUBT
+        self._doubt_floors = (self.floors[1:3] + _INSIDE_DOUBT).tolist()  # EO, RO: the moving families
         self.t, self.x = t0, x0
         self.minima = family_minima(t0, x0)
         self.samples: list[tuple[float, np.ndarray]] = []
@@ -150,12 +151,12 @@ class _LegSolver:
         ``dense``: the step's dense output, if already built."""
         if self.loop is None:
             return None
-        times = self.t + _INSIDE_FRACTIONS * (t - self.t)
         history = _lsoda_history(solver)
         if history is not None:
-            rough = _nordsieck_states(*history, solver.n, t, times)
-            if self.loop.clear(times, rough, self._doubt_floors):
+            eo, ro = _rough_minima(*history, solver.n, self.t, t, _INSIDE_FRACTIONS, self.loop.crossing_args)
+            if eo > self._doubt_floors[0] and ro > self._doubt_floors[1]:
                 return None
+        times = self.t + _INSIDE_FRACTIONS * (t - self.t)
         states = (solver.dense_output() if dense is None else dense)(times)
         if not self.loop.crossed(times, states, self.floors):
             return None
@@ -216,8 +217,7 @@ class _LegSolver:
         times = sample_times(t)
         samples, dense = [], None
         if times:
-            dense = solver.dense_output()
-            samples = [(tk, dense(tk)) for tk in times]
+            samples, dense = _samples(solver, times)
             for tk, xk in samples:
                 at = self._minima(tk, xk)
                 if not self._inside(at):
@@ -233,6 +233,26 @@ class _LegSolver:
                 f"non-finite state after t = {self.t:.6g} s (the last finite state is recorded)",
             )
         return outcomes.barrier_crossed(self.leg, left, self.t, length)
+
+
+def _samples(
+    solver: integrate.OdeSolver, times: list[float]
+) -> tuple[list[tuple[float, np.ndarray]], integrate.DenseOutput | None]:
+    """[(t_k, x_k)] at ``times`` inside the solver's last step, from its dense output, and that
+    interpolant if built. LSODA's: the operations of SciPy's ``LsodaDenseOutput`` (its Nordsieck
+    history up to the last order, the last column rescaled if the order is to drop, then
+    yh · ((t_k − t)/h)^p), bit for bit, without building the interpolant at every step."""
+    history = _lsoda_history(solver)
+    if history is None:
+        dense = solver.dense_output()
+        return [(tk, dense(tk)) for tk in times], dense
+    rwork, iwork = history
+    order, h = iwork[13], rwork[11]
+    yh = np.reshape(rwork[20 : 20 + (order + 1) * solver.n], (solver.n, order + 1), order="F").copy()
+    if iwork[14] < order:
+        yh[:, -1] *= (h / rwork[10]) ** order
+    powers, t = np.arange(order + 1), solver.t
+    return [(tk, np.dot(yh, ((tk - t) / h) ** powers)) for tk in times], None
 
 
 def _lsoda_history(solver: integrate.OdeSolver) -> tuple[np.ndarray, np.ndarray] | None:
@@ -257,6 +277,16 @@ def _nordsieck_states(rwork, iwork, n, t, times):
             for i in range(n):
                 out[i, j] += rwork[20 + k * n + i] * w
     return out
+
+
+@njit(cache=True)
+def _rough_minima(rwork, iwork, n, t0, t, fractions, crossing_args):
+    """(min EO, min RO) at the ``fractions`` of the LSODA step t0 → t, on its states from the
+    history (:func:`_nordsieck_states`), against the obstacles then
+    (:func:`mm_mujoco.lbcs.motion.obstacle_minima_kernel` of ``crossing_args``): one compiled call
+    for the inside-the-step check of every step."""
+    times = t0 + fractions * (t - t0)
+    return obstacle_minima_kernel(times, _nordsieck_states(rwork, iwork, n, t, times), *crossing_args)
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Run:

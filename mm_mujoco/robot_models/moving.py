@@ -53,22 +53,35 @@ class MovingLoop:
         # the poses are written in place (motion.poses_into) and read through read-only views, of
         # the same type as Scenario's arrays (the same compiled kernels): the kernel arguments are
         # then built once, and posing at a new time allocates nothing
-        buffers = motion.pose_buffers(len(self.geometry[1]), len(self.geometry[2]))
-        self._pose_call = (*scenario.motion, *self.geometry, *buffers)
+        # the obstacles that do not move are posed once, here; at each time only the others
+        rows = motion.moving_rows(scenario.motion)
+        buffers, scratch = self._posed_buffers(), self._posed_buffers()
+        self._pose_call = (rows, *scenario.motion, *self.geometry, *buffers)
         self._pose = motion.ObstaclePoses(*map(_read_only, buffers))
         self._posed_args = motion.posed_args(self.args, self.slots, self._pose)
         self._posed_avoid = motion.posed_args(self.avoid_args, self.avoid_slots, self._pose)
-        self._posed_t: float | None = None
+        self._posed_t = 0.0
         params = scenario.params
-        self._crossing_call = (
+        # the crossing check poses into its own scratch arrays: the loop's poses stay those at _posed_t
+        self.crossing_args = (
             *scenario.motion,
             *self.geometry,
+            rows,
+            *scratch,
             params.lengths,
             params.radii,
             params.ell_axes,
         )
         speed = motion.peak_speed(scenario)
         self.max_step = math.inf if speed == 0.0 else STEP_TRAVEL * float(np.min(scenario.radii)) / speed
+
+    def _posed_buffers(self) -> tuple[np.ndarray, ...]:
+        """The seven pose arrays (:func:`mm_mujoco.lbcs.motion.pose_buffers`) with every obstacle
+        posed at t = 0."""
+        buffers = motion.pose_buffers(len(self.geometry[1]), len(self.geometry[2]))
+        every = np.arange(len(self.scenario.motion.kind), dtype=np.int64)
+        motion.poses_into(0.0, every, *self.scenario.motion, *self.geometry, *buffers)
+        return buffers
 
     def at(self, t: float) -> tuple[motion.ObstaclePoses, tuple]:
         """The obstacles' poses and the kernel arguments at time t. Both are views of one buffer
@@ -145,13 +158,8 @@ class MovingLoop:
         """Whether an obstacle's avoidance function (EO, RO: the barriers that move) is at or below
         its floor at one of the states (columns of ``states``, at ``times``), each against the
         obstacles where they are then."""
-        eo, ro = motion.obstacle_minima_kernel(times, states, *self._crossing_call)
+        eo, ro = motion.obstacle_minima_kernel(times, states, *self.crossing_args)
         return bool(eo <= floors[1] or ro <= floors[2])
-
-    def clear(self, times: np.ndarray, states: np.ndarray, floors: np.ndarray) -> bool:
-        """Every moving barrier (EO, RO) above its floor at every state (NaN is not)."""
-        eo, ro = motion.obstacle_minima_kernel(times, states, *self._crossing_call)
-        return bool(eo > floors[1] and ro > floors[2])
 
     def signals(self, t: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, ...]:
         """u, L, L̇ (the total, ∂L/∂t included), family minima and ∂L/∂t at each sample."""

@@ -164,3 +164,56 @@ def test_the_compiled_history_gives_scipys_dense_output_within_rounding():
         orders.add(int(ode._lsoda_history(solver)[1][13]))
     assert len(orders) > 1  # several orders of the history met
     assert ode._lsoda_history(integrate.BDF(lambda t, x: -x, 0.0, np.ones(2), 1.0)) is None
+
+
+def _stepped(sc, loop=None, steps=300):
+    """(solver, t_old) after each of ``steps`` LSODA steps of the closed loop."""
+    solver = ode._solver(sc, 0.0, sc.initial_state.copy(), loop=loop)
+    for _ in range(steps):
+        t_old = solver.t
+        solver.step()
+        yield solver, t_old
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_the_output_samples_are_scipys_dense_output_bit_for_bit(moving):
+    rod = {"start": [12.0, 2.0], "end": [12.0, 6.0]}
+    if moving:
+        rod["motion"] = {"type": "linear", "velocity": [-0.2, 0.0]}
+    sc = mm.load_scenario({"obstacles": {"rods": [rod]}})
+    dropped = 0
+    for solver, t_old in _stepped(sc, MovingLoop(sc) if moving else None):
+        times = [t_old + f * (solver.t - t_old) for f in (0.0, 0.3, 0.9, 1.0)]
+        samples, dense = ode._samples(solver, times)
+        assert dense is None  # LSODA's: no interpolant built
+        exact = solver.dense_output()
+        for tk, xk in samples:
+            assert np.array_equal(xk, exact(tk))
+        iwork = ode._lsoda_history(solver)[1]
+        dropped += int(iwork[14] < iwork[13])
+    assert dropped  # steps whose order is to drop (the last column rescaled) were met
+    bdf = integrate.BDF(lambda t, x: -x, 0.0, np.ones(2), 1.0)
+    bdf.step()
+    samples, dense = ode._samples(bdf, [0.5 * bdf.t])
+    assert dense is not None and np.array_equal(samples[0][1], dense(0.5 * bdf.t))
+
+
+def test_the_one_call_inside_the_step_check_is_the_history_then_the_crossing_kernel():
+    from mm_mujoco.lbcs.motion import obstacle_minima_kernel
+
+    rods = [
+        {"start": [12.0, 2.0], "end": [12.0, 6.0], "motion": {"type": "linear", "velocity": [-0.2, 0.0]}},
+        {"start": [3.0, 8.0], "end": [6.0, 8.0]},
+    ]
+    ellipses = [{"center": [5.0, 12.0], "axes": [1.0, 0.5], "angle": 0.4, "motion": {"spin": 0.3}}]
+    sc = mm.load_scenario({"obstacles": {"rods": rods, "ellipses": ellipses}})
+    loop = MovingLoop(sc)
+    for solver, t_old in _stepped(sc, loop, 100):
+        history = ode._lsoda_history(solver)
+        one = ode._rough_minima(
+            *history, solver.n, t_old, solver.t, ode._INSIDE_FRACTIONS, loop.crossing_args
+        )
+        times = t_old + ode._INSIDE_FRACTIONS * (solver.t - t_old)
+        rough = ode._nordsieck_states(*history, solver.n, solver.t, times)
+        assert one == obstacle_minima_kernel(times, rough, *loop.crossing_args)
+        assert np.isfinite(one).all()

@@ -87,3 +87,25 @@ def test_the_crossing_check_finds_the_moving_barriers_the_reference_finds(scene)
                 assert loop.crossed(times, states, shifted) == crossed
                 found[crossed] += 1
     assert found[True] and found[False]
+
+
+def test_only_the_obstacles_that_move_or_turn_are_posed_at_each_time():
+    ellipses = [
+        {"center": [20.0, 20.0], "axes": [2.5, 1.0], "angle": 0.3, "motion": {"spin": 0.4}},  # turns only
+        {"center": [12.0, 30.0], "axes": [1.0, 2.0], "angle": 1.0},
+    ]
+    rods = [
+        {"start": [4.0, 4.0], "end": [6.0, 4.0]},
+        {"start": [30.0, 12.0], "end": [33.0, 14.0], "motion": MOTIONS[0]},
+    ]
+    sc = mm.load_scenario({"obstacles": {"ellipses": ellipses, "rods": rods}})
+    assert motion.moving_rows(sc.motion).tolist() == [0, 3]  # ellipses first, then rods
+    loop = MovingLoop(sc)
+    x = random_legal_states(sc, 1, seed=2)[0]
+    for t in (3.0, 0.0, 250.0, 3.0):
+        loop.at(t)
+        loop.crossed(np.array([t + 7.0]), x[:, None], np.zeros(5))  # poses its own scratch arrays
+        pose, _ = loop.at(t)  # the poses at t, kept
+        expected = motion.scenario_poses(sc, t)
+        for name in motion.ObstaclePoses._fields:
+            assert np.array_equal(getattr(pose, name), getattr(expected, name)), (t, name)
