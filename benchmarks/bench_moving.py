@@ -8,7 +8,8 @@ second. The same Table II layouts (bundled paper_guided.yaml) with and without
 warm-up (numba compiled), the CPU time of each (``time.process_time``: time descheduled on a shared
 machine does not count) divided by the simulated time it reached, the least of ``--repeats``. Also
 printed: the solver's right-hand-side evaluations per simulated second (ODE), which separate the
-moving run's extra steps (its step cap, steps retried inside) from its extra cost per step.
+moving run's extra steps (its step cap, steps retried inside) from its extra cost per step (the
+CPU time per evaluation, moving over static: the ratio divided by the evaluations' ratio).
 
 With ``--against REV`` the package as of git revision REV (extracted as ``bench_tune.py`` does, run
 in a subprocess) is timed too, run by run alternately with this tree (static and moving of one
@@ -105,7 +106,8 @@ def _row(pairs: list) -> tuple[float, str]:
     text = (
         f"static {static * 1e3:.1f} ms/sim-s ({static_end}), moving {moving * 1e3:.1f} "
         f"ms/sim-s ({moving_end}), ratio {moving / static:.2f}; evaluations/sim-s {static_ev:.0f} "
-        f"vs {moving_ev:.0f} (ratio {moving_ev / max(static_ev, 1e-9):.2f})"
+        f"vs {moving_ev:.0f} (ratio {moving_ev / max(static_ev, 1e-9):.2f}); CPU per evaluation, "
+        f"moving/static {(moving / max(moving_ev, 1e-9)) / (static / max(static_ev, 1e-9)):.2f}"
     )
     return moving / static, text
 
