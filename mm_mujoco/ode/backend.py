@@ -215,7 +215,8 @@ class _LegSolver:
         if not self._inside(minima):
             return minima, []
         times = sample_times(t)
-        samples, dense = [], None
+        samples: list[tuple[float, np.ndarray]] = []
+        dense = None
         if times:
             samples, dense = _samples(solver, times)
             for tk, xk in samples:
