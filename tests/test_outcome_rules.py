@@ -140,17 +140,22 @@ def test_a_physics_step_the_mujoco_kernel_did_not_flag_breaks_the_hold():
 
 
 def test_the_environment_ends_a_stall_and_dates_it_as_mm_mujoco_run_does():
-    """Over the MuJoCo loop the environment with LbcsPolicy stops where the run does (the dwell)
-    and dates the stall by the same rule (measured: t_final 22.918 s against the run's 22.92 s:
-    the environment's clock lags one physics step after a period the kernel cut short)."""
+    """Over the MuJoCo loop the environment with LbcsPolicy is the run: the same states every
+    sample, through the periods the kernel cuts short to look at a slow state, the same stop
+    after the dwell and the same date for the stall."""
     scenario = _quick_stall(stall_dwell=2.0)
     env = MobileManipulatorEnv(scenario, backend="mujoco", platform="ideal")
     policy = LbcsPolicy(scenario)
     step = env.reset()
+    states = [step.observation["state"]]
     while not step.last():
         step = env.step(policy(step.observation))
+        states.append(step.observation["state"])
     run = mujoco_backend.simulate(scenario)
     assert env.outcome == run.outcome == "stalled"
-    assert env.t == pytest.approx(run.t_end, abs=scenario.sim.output_dt)
-    assert env.t_final == pytest.approx(run.t_final, abs=scenario.sim.output_dt) and env.t_final < env.t - 0.5
+    assert (env.t, env.t_final, env.message) == (run.t_end, run.t_final, run.message)
+    assert env.t_final < env.t - 0.5
+    per_sample = round(scenario.sim.output_dt / env.control_interval)
+    sampled = np.array(states[::per_sample])
+    np.testing.assert_array_equal(sampled, run.state[: len(sampled)])
     assert f"at rest since t = {env.t_final:.2f} s, stopped at t = {env.t:.2f} s" in env.message

@@ -290,12 +290,21 @@ class ClosedLoop:
         that ``self.state`` is the state at the end of the period, not yet actuated. Returns
         the kernel's code: SAMPLE, or the event that stopped the period early (mjData then as
         :meth:`advance` leaves it). :meth:`advance` hands control back to the controller.
+
+        A CHECK at the period's first step is not returned: that state is the one the last
+        period ended on, which the caller has already judged; stopping there would leave the
+        caller's clock one physics step behind the run's from then on.
         """
         self.ls.u[:] = np.asarray(u, dtype=float)
         self.status["external"] = True
         try:
-            last = self.k + self.pending + self.layout.every - 1
+            first = self.k + self.pending
+            judged = not self.pending  # else the period starts after a step that stopped early
+            last = first + self.layout.every - 1
             code = self.advance(last)
+            if code == CHECK and judged and self.k == first:
+                # the rest of the period; with one step per period, only finishing that step
+                code = SAMPLE if first == last else self.advance(last)
         finally:
             self.status["external"] = False
         if code != SAMPLE:

@@ -109,23 +109,8 @@ def test_the_ode_scene_shows_the_obstacles_where_they_are_at_the_env_time():
     np.testing.assert_array_equal(env.physics.data.xpos[ellipse][:2], sc.ellipse_center[0])
 
 
-# cancel: the first 0.74 s, where its braking already changes the run by 0.69 m; at 0.75 s the
-# kernel cuts a period short for the stall rule (CHECK) and from there the environment's clock
-# lags the run's by one physics step (as for fixed obstacles, test_outcome_rules). Since the
-# wheeled governors the two part earlier, at 0.49 s (the same u and references every period, the
-# positions apart after it; stepping the loop's own kernel with the policy's u does not part)
-PARTED = pytest.mark.xfail(
-    strict=True,
-    reason="since the wheeled bound governors the environment and the run part at t = 0.49 s "
-    "under compensation: cancel (0.04 by 0.74 s; cause not established)",
-)
-
-
-@pytest.mark.parametrize(
-    "compensation, t_max",
-    [("none", T_MAX), ("cancel", 0.48), pytest.param("cancel", 0.74, marks=PARTED)],
-)
-def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bit(compensation, t_max):
+@pytest.mark.parametrize("compensation", ["none", "cancel"])
+def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bit(compensation):
     """Over the MuJoCo loop the policy reads the obstacles as the loop reads its mocap bodies (a
     turning ellipse, a rod on a circle), so the environment is ``mm-mujoco run`` bit for bit."""
     from mm_mujoco import api
@@ -142,7 +127,7 @@ def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bi
         "motion": {"type": "circle", "center": [8.0, 4.0], "omega": 0.5},
     }
     obstacles = {"ellipses": [ellipse], "rods": [rod], "compensation": compensation}
-    sc = mm.load_scenario({"sim": {"t_max": t_max}, "obstacles": obstacles})
+    sc = mm.load_scenario({"sim": {"t_max": T_MAX}, "obstacles": obstacles})
     env = MobileManipulatorEnv(sc, backend="mujoco")
     policy = LbcsPolicy(sc)
     step = env.reset()
