@@ -291,14 +291,19 @@ class MobileManipulatorEnv(dm_env.Environment):
 
     def _ending(self, ending: outcomes.Ending | None) -> tuple[Outcome | None, str]:
         """The backend's own ending, else the rules of ``mm-mujoco run`` (the active leg's rules,
-        ``legs.rules``, and a route's hand-overs, :meth:`~mm_mujoco.guidance.legs.Legs.step_end`),
-        else the timeout. Every state is checked, in time order, as the rules require."""
+        ``legs.rules``, and a route's hand-overs, :meth:`~mm_mujoco.guidance.legs.Legs.step_end`;
+        among moving obstacles the guidance's replanning and evasion,
+        :meth:`~mm_mujoco.guidance.legs.Legs.replan`), else the timeout. Every state is checked,
+        in time order, as the rules require."""
         if ending is not None:
             self.t_final = self._stepper.t
             return ending.outcome, ending.message
         sc, x, t = self.scenario, np.array(self._stepper.state), self._stepper.t
         minima = self._minima(x)
         ending, next_leg = self._legs.step_end(x, t, self._legs.rules.check(t, x, minima))
+        if ending is None and not next_leg and self._moving is not None:
+            # guidance.replan and guidance.evade look at the moving obstacles as a run's do
+            next_leg = self._legs.replan(t, x.copy(), self._stepper.obstacle_poses())
         if next_leg:
             self._follow_leg()
         if ending is None and self._stepper.steps >= self._max_steps:

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from mm_mujoco.lbcs.kinematics import body_centres
+from mm_mujoco.lbcs.motion import ObstaclePoses
 from mm_mujoco.outcomes import Ending
 from mm_mujoco.registry import Registry
 from mm_mujoco.robot_models import model_of
@@ -68,6 +69,10 @@ class Stepper(Protocol):
     def set_leg(self, leg: Scenario) -> None:
         """Hand the controller a route leg's problem: its target (the next waypoint) and δ
         (:meth:`mm_mujoco.guidance.legs.Legs.leg_scenario`)."""
+        ...
+
+    def obstacle_poses(self) -> ObstaclePoses | None:
+        """The moving obstacles where the controller has them now (None for a fixed layout)."""
         ...
 
 
@@ -149,6 +154,9 @@ class IdealStepper:
         # moving obstacles: posed at each interval's start (the car's φ, σ laws read G there)
         self._moving = MovingLoop(leg, self._args) if leg.moving else None
 
+    def obstacle_poses(self) -> ObstaclePoses | None:
+        return None if self._moving is None else self._moving.at(self.t)[0]
+
     def step(self, u: np.ndarray) -> Ending | None:
         u = np.ascontiguousarray(u, dtype=float)
         args = self._args if self._moving is None else self._moving.at(self.t)[1]
@@ -203,6 +211,10 @@ class MujocoStepper:
 
     def set_leg(self, leg: Scenario) -> None:
         self.loop.set_leg(leg)
+
+    def obstacle_poses(self) -> ObstaclePoses | None:
+        """As the loop reads them from its mocap bodies (what the run's guidance is given)."""
+        return self.loop.obstacle_poses()
 
     def _read(self) -> np.ndarray:
         """The state now: the loop's, with the model's extra states (the car's φ, σ) moved over the

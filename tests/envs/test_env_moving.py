@@ -141,3 +141,28 @@ def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bi
     assert env.outcome == run.outcome and env.message == run.message
     posed = motion.posed_params(sc.params, motion.scenario_poses(sc, env.t))
     assert step.observation["L"] == pytest.approx(potentials.lyapunov(posed, step.observation["state"]).value)
+
+
+def test_the_environment_evades_when_the_guided_run_does():
+    """With ``guidance.evade`` the environment's legs look at the moving obstacles as a run's do
+    (Legs.replan after each step): a rod coming down on the robot by the wall sends the observed
+    target to an evasion point at the ODE run's evasion checks."""
+    import dataclasses
+
+    from helpers import wall_scene
+
+    sc = wall_scene(evade=True)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, t_max=3.5))
+    run = ode.simulate(sc)
+    evaded = [e["t"] for e in run.extra_summary["evasions"]]
+    assert len(evaded) >= 2
+    env = MobileManipulatorEnv(sc, backend="ode")
+    policy = LbcsPolicy(sc)
+    step, switches = env.reset(), []
+    while not step.last():
+        target = step.observation["target"]
+        step = env.step(policy(step.observation))
+        if not np.array_equal(step.observation["target"], target):
+            switches.append(env.t)
+    for t in evaded:  # the ODE looks at the first step end past each check, the env at its step
+        assert any(abs(s - t) < 0.01 for s in switches), (t, switches)

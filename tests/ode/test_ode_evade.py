@@ -3,34 +3,10 @@ the bottom wall pins it there (a collision) without the evasion, and the run arr
 
 from __future__ import annotations
 
+from helpers import wall_scene
+
 import mm_mujoco as mm
 from mm_mujoco.ode import backend as ode
-
-
-def wall_scene(evade: bool):
-    """A 30 × 12 m corridor; the robot at rest by the bottom wall heading +x to the target 20 m
-    ahead; a 4 m rod 5.5 m above its route coming down at 0.8 m/s (it reflects at the wall)."""
-    guidance = {"mode": "route", "lookahead": 15.0, "stretch": 2.5, "pull": 4.0}
-    if evade:
-        guidance["evade"] = {}
-    return mm.load_scenario(
-        {
-            "workspace": {"width": 30.0, "height": 12.0},
-            "initial": {"ee": [6.0, 2.5], "theta": [0.0, 0.6, -0.5, -0.3], "v0": 0.0, "omega": [0, 0, 0, 0]},
-            "target": {"center": [26.0, 2.5], "radius": 0.5},
-            "obstacles": {
-                "rods": [
-                    {
-                        "start": [9.0, 8.0],
-                        "end": [13.0, 8.0],
-                        "motion": {"type": "linear", "velocity": [0.0, -0.8]},
-                    }
-                ]
-            },
-            "guidance": guidance,
-            "sim": {"t_max": 200.0},
-        }
-    )
 
 
 def test_the_evasion_turns_a_collision_into_an_arrival():
