@@ -11,6 +11,10 @@ printed: the solver's right-hand-side evaluations per simulated second (ODE), wh
 moving run's extra steps (its step cap, steps retried inside) from its extra cost per step (the
 CPU time per evaluation, moving over static: the ratio divided by the evaluations' ratio).
 
+Measured (docs/moving_obstacles.md, "Cost per simulated second"): ``--against 7cab6b1 --seeds 0 1 2
+3 4 5 --t-max 100 --repeats 2`` twice at load ~4: median 1.72 and 1.76 (7cab6b1: 1.83, 1.86);
+seed 3 2.46–2.55, its evaluations 2.14×.
+
 With ``--against REV`` the package as of git revision REV (extracted as ``bench_tune.py`` does, run
 in a subprocess) is timed too, run by run alternately with this tree (static and moving of one
 seed, then the other tree's), and the sha256 of each run's ``t`` and ``state`` must equal this

@@ -16,7 +16,8 @@ hash must equal this tree's, else the row says so.
 Measured (docs/tune.md, "Cheap runs", for the table): ``--against main --seed 200 201 202 203 204``
 on the 2-core machine shared with ~8 sessions (load average 12): run / kernels 1.79–2.97 for this
 tree against 2.35–3.67 for main, the run 0.75–0.92 of main's CPU time, trajectories identical. The
-target is met on seed 200 only there; at that load the ratios scatter by ±0.3 between calls.
+target is met on seed 200 only there; at that load the ratios scatter by ±0.3 between calls. Later,
+``--against 7cab6b1`` twice at load ~4: 2.09–2.76 against 2.34–3.59, the run 0.78–1.15 of 7cab6b1's.
 
     python benchmarks/bench_tune.py [--against main] [--seed 200 201 ...] [--config configs/paper_guided.yaml]
 """
