@@ -30,3 +30,4 @@ guidance:
   on_stall: detour     # a stalled intermediate leg: detour (a clear point ahead of or behind the platform,
                        # then the waypoint again) | skip (to the next waypoint) | stop (the run ends stalled)
   final_patience: 30.0 # [s] a final leg with no new low in its distance this long recovers (docs/tune.md)
+  final_recovery: reapproach # back off, then in again on a clear line (detour: a point 3 m off; replan)
