@@ -2,8 +2,9 @@
 # (mm-mujoco tune configs/tune/paper_wheeled.yaml, docs/tune.md#tuned-configs): a higher pull with
 # a slightly stiffer δ, waypoints closer and handed over later, and a final-leg patience of 30 s.
 #   mm-mujoco run configs/tuned_guided.yaml --backend mujoco --out runs/tuned_guided
-# Held-out layouts 1000-1099 (docs/tune.md): wheeled 89/100 at a median of 145.2 s against 86/100 at
-# 215.1 s for paper_guided.yaml with pull 1; in the ODE (--backend ode) 97/100 at 144.4 s.
+# Held-out layouts 1000-1099 (docs/tune.md): wheeled 95/100 at a median of 146.8 s, no contact,
+# collision or violation, against 86/100 at 215.1 s for paper_guided.yaml with pull 1 (measured before
+# the wheeled bound governors); in the ODE (--backend ode) 99/100 at 144.9 s.
 mujoco: {platform: wheeled}
 robot:
   links: [0.8, 0.8, 0.8]
