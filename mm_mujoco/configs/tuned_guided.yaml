@@ -3,8 +3,8 @@
 # a slightly stiffer δ, waypoints closer and handed over later, and a final-leg patience of 30 s.
 #   mm-mujoco run configs/tuned_guided.yaml --backend mujoco --out runs/tuned_guided
 # Held-out layouts 1000-1099 (docs/tune.md): wheeled 95/100 at a median of 146.8 s, no contact,
-# collision or violation, against 86/100 at 215.1 s for paper_guided.yaml with pull 1 (measured before
-# the wheeled bound governors); in the ODE (--backend ode) 99/100 at 144.9 s.
+# collision or violation, against 87/100 at 216.5 s for paper_guided.yaml with pull 1 (0.678x);
+# in the ODE (--backend ode) 99/100 at 144.9 s.
 mujoco: {platform: wheeled}
 robot:
   links: [0.8, 0.8, 0.8]
