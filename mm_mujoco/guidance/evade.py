@@ -14,8 +14,9 @@ t (:mod:`mm_mujoco.lbcs.motion`), so the guidance looks ahead instead:
   :data:`CLOSING` below its value now, is a threat; its time to contact is when it first does
   (linear between the samples).
 - **evasion point** (:func:`evasion_point`): the platform can only drive along its heading, so the
-  candidates are displacements of the whole robot by D (its length ℓ0 + Σℓk, or half) along
-  θ0 + β for β in :data:`BEARINGS` (ahead and behind, and turned up to 60°). Each must keep the
+  candidates (:func:`candidates`) are displacements of the whole robot by D (its length
+  ℓ0 + Σℓk, a half or a quarter of it) along θ0 + β for β in :data:`BEARINGS` (every 15°: ahead
+  and behind first, then across the heading, along a wall it faces or backs onto). Each must keep the
   platform's and the end-effector's straight lines inside the workspace and clear of the walls and
   fixed obstacles on the route's grid (no closer than r0 / r_n, or than they are now); of those, the
   one whose discs, moved there at :data:`DRIVE_SPEED` after turning at :data:`TURN_RATE`, keep the
@@ -23,8 +24,10 @@ t (:mod:`mm_mujoco.lbcs.motion`), so the guidance looks ahead instead:
   beats staying on course by :data:`GAIN`.
 
 The leg to it is the paper's problem with a fixed target (Theorem 1 holds within it), so the
-evasion only chooses targets; it ends at the hand-over radius or after ``horizon`` s, and the
-route resumes at the waypoint it left. Everything is a function of (t, state): deterministic.
+evasion only chooses targets; its δ of v0 is divided by ``pull`` less where it begins near its
+speed bounds (:func:`leg_pull`), and the guidance (:meth:`~mm_mujoco.guidance.legs.Legs.evade`)
+ends it when the way on is clear or at its point. Everything is a function of (t, state):
+deterministic.
 """
 
 from __future__ import annotations
@@ -44,13 +47,24 @@ from mm_mujoco.scenario import Scenario
 SAMPLE_S = 0.25
 # [m] a threat must close in at least this much over the horizon (not one passing alongside)
 CLOSING = 0.1
-# bearings [rad] of the evasion candidates from the platform heading (ahead first, then behind)
-BEARINGS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60, 180, 150, -150, 120, -120))
+# bearings [rad] of the evasion candidates from the platform heading (ahead first, then behind),
+# then the rest of every 15°: along a wall the car faces or backs onto, or across a threat's path
+# (the car turns on radii down to ρ_min = ℓ0/tan φ_max, under a metre in Table II)
+BEARINGS = tuple(
+    math.radians(a)
+    for a in (0, 30, -30, 60, -60, 180, 150, -150, 120, -120)
+    + tuple(b for b in range(-165, 181, 15) if b % 30 or abs(b) == 90)
+)
+# the candidates' displacements, as fractions of the robot's length ℓ0 + Σℓk
+DISTANCES = (1.0, 0.5, 0.25)
 # [m/s], [rad/s] the speeds the prediction assumes for an evasion: a tenth of v_max and half of
 # ω_max of Table II (the guided runs drive at 2–10 % of v_max, docs/moving_obstacles.md)
 DRIVE_SPEED, TURN_RATE = 0.5, 0.5
 # [m] an evasion must keep this much more clearance than staying on course
 GAIN = 0.25
+# the fraction of its bound a speed may have at an evasion's start for the full ``pull``; from
+# there to the bound the leg's divisor falls linearly to 1 (the paper's δ)
+SPEED_KNEE = 0.5
 
 
 @dataclass(frozen=True)
@@ -198,26 +212,49 @@ def resume_threat(
     return first_threat(scenario, path, centres[None] + travel[:, None, None] * direction[None, None], margin)
 
 
-def evasion_point(
-    scenario: Scenario, grid: Clearance, state: np.ndarray, t: float, horizon: float, reach: float
-) -> tuple[np.ndarray, float, float] | None:
-    """(end-effector target, predicted least clearance there, staying on course) of the best
-    evasion (module doc), or None when no candidate is clear or beats staying by :data:`GAIN`.
-    The target is the end-effector moved by the displacement plus ``reach`` along it (the leg
-    hands over ``reach`` short of its target: where the robot has moved by the displacement)."""
-    lengths = scenario.params.lengths
+def leg_pull(scenario: Scenario, state: np.ndarray, pull: float) -> float:
+    """The divisor of the drive's δ for an evasion leg begun at ``state``: ``pull`` while every
+    speed is within :data:`SPEED_KNEE` of its bound, falling linearly to 1 (the paper's δ) as the
+    fastest one, |ν_r|/ν_max_r, reaches its bound. A leg begun at its speed bounds near its target
+    would bring F → 0 with U small, where the term F·β/U of L = F(1 + Φ) + ½|ν|² no longer holds U off
+    zero; the paper's δ settles the speeds to −G/δ first. Fixed for the leg (Theorem 1 holds for
+    any δ > 0)."""
+    model = model_of(scenario)
+    nu = np.asarray(state[model.nu_slice(scenario.n)], dtype=float)
+    bounds = np.asarray(model.nu_bounds(scenario), dtype=float)
+    if nu.shape != bounds.shape:
+        return pull
+    fastest = float(np.max(np.abs(nu) / bounds))
+    share = min(1.0, max(0.0, (1.0 - fastest) / (1.0 - SPEED_KNEE)))
+    return 1.0 + (pull - 1.0) * share
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """An admissible evasion: the whole robot moved by ``move`` (``distance`` [m] along the
+    platform heading turned by ``bearing`` [rad]), the end-effector's target ``aim``."""
+
+    bearing: float
+    distance: float
+    move: np.ndarray
+    aim: np.ndarray
+
+
+def candidates(scenario: Scenario, grid: Clearance, state: np.ndarray, reach: float) -> list[Candidate]:
+    """The displacements by each of :data:`DISTANCES` × (ℓ0 + Σℓk) along θ0 + β for β in
+    :data:`BEARINGS` whose platform-centre and end-effector lines stay inside the workspace and
+    clear of the walls and fixed obstacles on the route's grid (no closer than r0 / r_n, or than
+    they are now), in that order; the aim is ``reach`` beyond the moved end-effector."""
     radii = scenario.params.radii
     centres, _ = disc_motion(scenario, state)
     ee, centre = np.asarray(state[:2], dtype=float), centres[0]
     workspace = scenario.workspace
     now = min_clearances_along(grid, [[centre.tolist()], [ee.tolist()]])
     need = (min(float(radii[0]), now[0]), min(float(radii[-1]), now[1]))
-    path = track(scenario, t, horizon)
-    taus = path.taus
     heading = float(state[2])
-    best: tuple[float, np.ndarray] | None = None
-    full = float(np.sum(lengths))
-    for distance in (full, full / 2.0):
+    full = float(np.sum(scenario.params.lengths))
+    found = []
+    for distance in (fraction * full for fraction in DISTANCES):
         for bearing in BEARINGS:
             direction = np.array([math.cos(heading + bearing), math.sin(heading + bearing)])
             move = distance * direction
@@ -227,12 +264,28 @@ def evasion_point(
             lines = [[centre.tolist(), (centre + move).tolist()], [ee.tolist(), aim.tolist()]]
             if any(c < n for c, n in zip(min_clearances_along(grid, lines), need, strict=True)):
                 continue
-            turn = min(abs(bearing), math.pi - abs(bearing)) / TURN_RATE
-            share = np.clip((taus - turn) / (distance / DRIVE_SPEED), 0.0, 1.0)
-            discs = centres[None] + share[:, None, None] * move[None, None]
-            score = float(predicted(scenario, path, discs).min())
-            if best is None or score > best[0]:
-                best = (score, aim)
+            found.append(Candidate(bearing, distance, move, aim))
+    return found
+
+
+def evasion_point(
+    scenario: Scenario, grid: Clearance, state: np.ndarray, t: float, horizon: float, reach: float
+) -> tuple[np.ndarray, float, float] | None:
+    """(end-effector target, predicted least clearance there, staying on course) of the best
+    evasion (module doc), or None when no candidate is clear or beats staying by :data:`GAIN`.
+    The target is the end-effector moved by the displacement plus ``reach`` along it (the leg
+    hands over ``reach`` short of its target: where the robot has moved by the displacement)."""
+    centres, _ = disc_motion(scenario, state)
+    path = track(scenario, t, horizon)
+    taus = path.taus
+    best: tuple[float, np.ndarray] | None = None
+    for option in candidates(scenario, grid, state, reach):
+        turn = min(abs(option.bearing), abs(math.pi - abs(option.bearing))) / TURN_RATE
+        share = np.clip((taus - turn) / (option.distance / DRIVE_SPEED), 0.0, 1.0)
+        discs = centres[None] + share[:, None, None] * option.move[None, None]
+        score = float(predicted(scenario, path, discs).min())
+        if best is None or score > best[0]:
+            best = (score, option.aim)
     stay = float(predicted(scenario, path, on_course(scenario, state, taus)).min())
     if best is None or best[0] < stay + GAIN:
         return None

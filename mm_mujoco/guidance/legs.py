@@ -138,7 +138,8 @@ class Legs:
         paper's controller drives fast far from p, a leg slows as |ee − p_j| shrinks."""
         most = self.scenario.guidance.pull
         if self.active in self.evade_legs:
-            return self.scenario.guidance.evade.pull  # type: ignore[union-attr]  # set: it made the leg
+            settings = self.scenario.guidance.evade
+            return evade.leg_pull(self.scenario, state, settings.pull)  # type: ignore[union-attr]  # set: it made the leg
         if self.is_final or most <= 1.0:
             return 1.0
         ee = state[:2]
@@ -655,24 +656,33 @@ class Legs:
         route once the way on to the next target is clear over the horizon
         (:func:`~mm_mujoco.guidance.evade.resume_threat`) or it has run 2 × ``horizon`` s (or its
         target is reached, as any leg's); while blocked, a new threat where it is chains a new
-        evasion in its place. True if a new leg starts."""
+        evasion in its place, and so does the threat on the way on once the end-effector is
+        within the target radius of its point (there F → 0, and with it the barrier terms F·Φ of
+        L), or with no better point the route resumes. True if a new leg starts."""
         settings = self.scenario.guidance.evade
         if settings is None or t < self.evade_due:
             return False
         self.evade_due = settings.every * (math.floor(t / settings.every) + 1)
         evading = self.active in self.evade_legs
+        arrived, blocked = False, None
         if evading:
             on = self.targets[self.active + 1]
             blocked = evade.resume_threat(self.scenario, state, t, settings.horizon, settings.clearance, on)
             if blocked is None or t - self.switch_times[-1] >= 2.0 * settings.horizon:
                 self.advance(t, state)
                 return True
+            # at its point F → 0 and with it every barrier term F·Φ of L: it does not wait there
+            arrived = math.dist(state[:2], self.aims[self.active]) < self.scenario.target_radius
         found = evade.threat(self.scenario, state, t, settings.horizon, settings.clearance)
+        if found is None and arrived:
+            found = blocked
         if found is None:
             return False
         chosen = evade.evasion_point(self.scenario, self._grid(), state, t, settings.horizon, 0.0)
         if chosen is None:
-            return False
+            if arrived:  # nowhere better to go: back to the route, whose target is far
+                self.advance(t, state)
+            return arrived
         point, predicted, stay = chosen
         if evading:  # in place of the active evasion: then on to the waypoint it left
             j = self.active
