@@ -109,23 +109,8 @@ def test_the_ode_scene_shows_the_obstacles_where_they_are_at_the_env_time():
     np.testing.assert_array_equal(env.physics.data.xpos[ellipse][:2], sc.ellipse_center[0])
 
 
-# cancel: the first 0.74 s, where its braking already changes the run by 0.69 m; at 0.75 s the
-# kernel cuts a period short for the stall rule (CHECK) and from there the environment's clock
-# lags the run's by one physics step (as for fixed obstacles, test_outcome_rules). Since the
-# wheeled governors the two part earlier, at 0.49 s (the same u and references every period, the
-# positions apart after it; stepping the loop's own kernel with the policy's u does not part)
-PARTED = pytest.mark.xfail(
-    strict=True,
-    reason="since the wheeled bound governors the environment and the run part at t = 0.49 s "
-    "under compensation: cancel (0.04 by 0.74 s; cause not established)",
-)
-
-
-@pytest.mark.parametrize(
-    "compensation, t_max",
-    [("none", T_MAX), ("cancel", 0.48), pytest.param("cancel", 0.74, marks=PARTED)],
-)
-def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bit(compensation, t_max):
+@pytest.mark.parametrize("compensation", ["none", "cancel"])
+def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bit(compensation):
     """Over the MuJoCo loop the policy reads the obstacles as the loop reads its mocap bodies (a
     turning ellipse, a rod on a circle), so the environment is ``mm-mujoco run`` bit for bit."""
     from mm_mujoco import api
@@ -142,7 +127,7 @@ def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bi
         "motion": {"type": "circle", "center": [8.0, 4.0], "omega": 0.5},
     }
     obstacles = {"ellipses": [ellipse], "rods": [rod], "compensation": compensation}
-    sc = mm.load_scenario({"sim": {"t_max": t_max}, "obstacles": obstacles})
+    sc = mm.load_scenario({"sim": {"t_max": T_MAX}, "obstacles": obstacles})
     env = MobileManipulatorEnv(sc, backend="mujoco")
     policy = LbcsPolicy(sc)
     step = env.reset()
@@ -156,3 +141,28 @@ def test_lbcs_policy_reproduces_the_mujoco_run_among_moving_obstacles_bit_for_bi
     assert env.outcome == run.outcome and env.message == run.message
     posed = motion.posed_params(sc.params, motion.scenario_poses(sc, env.t))
     assert step.observation["L"] == pytest.approx(potentials.lyapunov(posed, step.observation["state"]).value)
+
+
+def test_the_environment_evades_when_the_guided_run_does():
+    """With ``guidance.evade`` the environment's legs look at the moving obstacles as a run's do
+    (Legs.replan after each step): a rod coming down on the robot by the wall sends the observed
+    target to an evasion point at the ODE run's evasion checks."""
+    import dataclasses
+
+    from helpers import wall_scene
+
+    sc = wall_scene(evade=True)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, t_max=3.5))
+    run = ode.simulate(sc)
+    evaded = [e["t"] for e in run.extra_summary["evasions"]]
+    assert len(evaded) >= 2
+    env = MobileManipulatorEnv(sc, backend="ode")
+    policy = LbcsPolicy(sc)
+    step, switches = env.reset(), []
+    while not step.last():
+        target = step.observation["target"]
+        step = env.step(policy(step.observation))
+        if not np.array_equal(step.observation["target"], target):
+            switches.append(env.t)
+    for t in evaded:  # the ODE looks at the first step end past each check, the env at its step
+        assert any(abs(s - t) < 0.01 for s in switches), (t, switches)
