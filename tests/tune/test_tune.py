@@ -267,6 +267,16 @@ def _trials(url):
     return optuna.load_study(study_name=summaries[0].study_name, storage=storage).trials if summaries else []
 
 
+def _beating(db, trial):
+    """Whether ``trial`` has sent its first heartbeat (Optuna's table): a trial killed before it
+    has none, so no later process can tell it from a live one."""
+    import sqlite3
+
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.5) as con:
+        query = "SELECT COUNT(*) FROM trial_heartbeats WHERE trial_id = ?"
+        return con.execute(query, (trial._trial_id,)).fetchone()[0] > 0
+
+
 @pytest.mark.e2e
 def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
     """kill -9 mid-study: the next call marks the trial that was running failed (its heartbeat
@@ -280,24 +290,26 @@ def test_a_killed_tune_loses_only_its_running_trial(tmp_path, monkeypatch):
     spec_file.write_text(json.dumps(tiny_spec()))
     code = (
         "import json, sys; from mm_mujoco.tune import run_tune; "
-        "run_tune(json.load(open(sys.argv[1])), sys.argv[2], trials=50, heldout=False)"
+        "run_tune(json.load(open(sys.argv[1])), sys.argv[2], trials=1000, heldout=False)"
     )
     proc = subprocess.Popen([sys.executable, "-c", code, str(spec_file), str(tmp_path / "out")])
-    storage = f"sqlite:///{tmp_path / 'out' / 'study.db'}"
+    db = tmp_path / "out" / "study.db"
+    storage = f"sqlite:///{db}"
     deadline = time.monotonic() + 600
     try:
         while time.monotonic() < deadline:
             time.sleep(0.5)
-            if not (tmp_path / "out" / "study.db").is_file():
+            if not db.is_file():
                 continue
             proc.send_signal(signal.SIGSTOP)  # frozen while we look: the kill lands in the state seen
             try:
                 trials = _trials(storage)
+                states = [t.state for t in trials]
+                running = states[-1] == optuna.trial.TrialState.RUNNING
+                if optuna.trial.TrialState.COMPLETE in states and running and _beating(db, trials[-1]):
+                    break
             except Exception:  # noqa: BLE001 -- frozen inside a write: look again later
-                trials = []
-            states = [t.state for t in trials]
-            if optuna.trial.TrialState.COMPLETE in states and states[-1] == optuna.trial.TrialState.RUNNING:
-                break
+                pass
             proc.send_signal(signal.SIGCONT)
         else:
             pytest.fail("the tune did not reach a complete and a running trial in time")
