@@ -4,7 +4,8 @@
 #   mm-mujoco run configs/tuned_guided.yaml --backend mujoco --out runs/tuned_guided
 # Held-out layouts 1000-1099 (docs/tune.md): wheeled 95/100 at a median of 146.8 s, no contact,
 # collision or violation, against 87/100 at 216.5 s for paper_guided.yaml with pull 1 (0.678x);
-# in the ODE (--backend ode) 99/100 at 144.9 s.
+# in the ODE (--backend ode) 99/100 at 144.9 s. The final-leg recovery was chosen from those layouts'
+# misses; on fresh layouts 2000-2099, wheeled: 94/100 at 144.8 s, one RO crossing (no contact).
 mujoco: {platform: wheeled}
 robot:
   links: [0.8, 0.8, 0.8]
