@@ -1,8 +1,10 @@
-# The car model on the paper's scenario (Table II) with route guidance, tuned in the ODE
-# (mm-mujoco tune configs/tune/car_ode.yaml, docs/tune.md#tuned-configs): δ 250 instead of 500 and an
-# intermediate leg pulled up to 2× (car_guided.yaml has no pull); everything else as car_guided.yaml.
+# The car model on the paper's scenario (Table II) with route guidance: an intermediate leg pulled up
+# to 2× (car_guided.yaml has no pull) at the paper's δ 500; everything else as car_guided.yaml. The ODE
+# study (configs/tune/car_ode.yaml) chose δ 250, which collided on the wheeled car in 10 of layouts
+# 1000-1099; δ 500 keeps the car's start soft (docs/tune.md#tuned-configs).
 #   mm-mujoco run configs/tuned_car.yaml --out runs/tuned_car
-# Held-out layouts 1000-1099: see docs/tune.md.
+# Fresh layouts 2000-2099: wheeled 92/100 at a median of 234.5 s (one collision), 0.57× car_guided.yaml
+# on the 88 layouts it was run on; ODE 93/100 at 235.3 s.
 robot:
   links: [0.8, 0.8, 0.8]
   platform: {length: 1.8, width: 0.8}
@@ -25,7 +27,7 @@ target: {center: [49.0, 45.0], radius: 0.5}
 workspace: {width: 50.0, height: 50.0}
 obstacles:
   random: {seed: 0, ellipses: 20, rods: 20}
-gains: {alpha: 1.0, xi: 0.5, beta: 2.5, delta: 250.0}
+gains: {alpha: 1.0, xi: 0.5, beta: 2.5, delta: 500.0}
 sim: {t_max: 1500.0}
 guidance:
   mode: route
