@@ -222,8 +222,6 @@ def leg_pull(scenario: Scenario, state: np.ndarray, pull: float) -> float:
     model = model_of(scenario)
     nu = np.asarray(state[model.nu_slice(scenario.n)], dtype=float)
     bounds = np.asarray(model.nu_bounds(scenario), dtype=float)
-    if nu.shape != bounds.shape:
-        return pull
     fastest = float(np.max(np.abs(nu) / bounds))
     share = min(1.0, max(0.0, (1.0 - fastest) / (1.0 - SPEED_KNEE)))
     return 1.0 + (pull - 1.0) * share
